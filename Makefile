@@ -1,0 +1,30 @@
+# Two commands do all the set-up on a fresh machine: `make demo` (the main job) and `make test`.
+# Both create .venv and install what they need. torch comes first, pinned to the CPU build
+# that lies on this machine's disk, so that nothing later asks pip for a (multi-GB) CUDA build.
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+export MUJOCO_GL ?= egl
+
+.PHONY: demo test lint clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet torch==2.13.0
+	$(PY) -m pip install --quiet -e ".[rl,dev]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(PY) -m baselines.demo
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+lint: $(STAMP)
+	$(PY) -m ruff check arm_envs baselines tests
+	$(PY) -m ruff format --check arm_envs baselines tests
+
+clean:
+	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,179 @@
+"""The env's control modes: how an action in [-1, 1]^k becomes joint torques.
+
+Every mode is a small class with three duties:
+
+- `configure(spec)`: shape the MuJoCo model before it is compiled. Torque mode keeps the motors;
+  the position modes turn the actuators into joint PD servos and switch on MuJoCo's gravity
+  compensation through the actuators, so that PD + gravity compensation is evaluated by MuJoCo at
+  every physics substep (stable at high gains, no Python per substep) and stays within the
+  torque limits (`actuatorfrcrange`).
+- `reset(q)`: clear internal state at the start of an episode.
+- `apply(action, q)`: write `data.ctrl` for the next env step.
+
+Actions are validated by the env (shape, finiteness) and clipped to [-1, 1] here.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from arm_envs.robot import Arm
+
+CONTROL_MODES = ("torque", "joint_position", "ee_delta")
+
+#: Joint PD gains of the position servos (N m/rad, N m s/rad). Chosen for a damping ratio near one
+#: with the iiwa's link and armature inertias; stable at the 2 ms step with implicitfast.
+DEFAULT_KP = np.array([800.0, 800.0, 400.0, 400.0, 200.0, 100.0, 50.0])
+DEFAULT_KD = np.array([80.0, 80.0, 40.0, 40.0, 15.0, 8.0, 4.0])
+
+
+def _as_gain(value: object, n: int, name: str) -> np.ndarray:
+    gain = np.asarray(value, dtype=np.float64)
+    if gain.ndim == 0:
+        gain = np.full(n, float(gain))
+    if gain.shape != (n,):
+        raise ValueError(f"{name} must be a number or {n} numbers, got shape {gain.shape}")
+    if not np.all(np.isfinite(gain)) or np.any(gain < 0):
+        raise ValueError(f"{name} must be finite and non-negative, got {gain.tolist()}")
+    return gain
+
+
+class TorqueControl:
+    """`torque`: the action is the joint torque divided by the torque limits."""
+
+    name: ClassVar[str] = "torque"
+
+    def __init__(self, arm_dofs: int) -> None:
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(arm_dofs,), dtype=np.float32)
+        self._scale = np.ones(arm_dofs)
+
+    def configure(self, spec: mujoco.MjSpec) -> None:
+        """Motors as in the MJCF; nothing to change."""
+
+    def bind(self, arm: Arm, data: mujoco.MjData) -> None:
+        self._scale = arm.torque_limits.copy()
+        self._ctrl = data.ctrl
+
+    def reset(self, q: np.ndarray) -> None:
+        """Stateless."""
+
+    def apply(self, action: np.ndarray, q: np.ndarray) -> None:
+        self._ctrl[:] = np.minimum(np.maximum(action, -1.0), 1.0) * self._scale
+
+
+class _ServoControl:
+    """Shared set-up of the position-servo modes: PD actuators plus MuJoCo gravity compensation."""
+
+    def __init__(self, kp: object, kd: object, arm_dofs: int) -> None:
+        self.kp = _as_gain(DEFAULT_KP if kp is None else kp, arm_dofs, "kp")
+        self.kd = _as_gain(DEFAULT_KD if kd is None else kd, arm_dofs, "kd")
+
+    def configure(self, spec: mujoco.MjSpec) -> None:
+        for index, actuator in enumerate(spec.actuators):
+            joint = spec.joint(actuator.target)
+            actuator.set_to_position(kp=float(self.kp[index]), kv=float(self.kd[index]))
+            actuator.ctrlrange = joint.range
+            actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            # Gravity compensation is applied through the actuators, so it counts against
+            # (and is clipped by) the joint's actuator force range: the real torque limits.
+            joint.actgravcomp = True
+        for body in spec.bodies[1:]:
+            body.gravcomp = 1.0
+
+    def bind(self, arm: Arm, data: mujoco.MjData) -> None:
+        self.arm = arm
+        self._ctrl = data.ctrl
+        self._low = arm.joint_limits[:, 0].copy()
+        self._high = arm.joint_limits[:, 1].copy()
+
+
+class JointPositionControl(_ServoControl):
+    """`joint_position`: the action maps linearly onto the joint range as the PD target."""
+
+    name: ClassVar[str] = "joint_position"
+
+    def __init__(self, arm_dofs: int, kp: object = None, kd: object = None) -> None:
+        super().__init__(kp, kd, arm_dofs)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(arm_dofs,), dtype=np.float32)
+
+    def reset(self, q: np.ndarray) -> None:
+        """Stateless."""
+
+    def apply(self, action: np.ndarray, q: np.ndarray) -> None:
+        unit = np.minimum(np.maximum(action, -1.0), 1.0)
+        self._ctrl[:] = self._low + 0.5 * (unit + 1.0) * (self._high - self._low)
+
+    def action_for(self, q_target: np.ndarray) -> np.ndarray:
+        """The action that asks for joint target q_target (inverse of `apply`)."""
+        return 2.0 * (np.asarray(q_target) - self._low) / (self._high - self._low) - 1.0
+
+
+class EEDeltaControl(_ServoControl):
+    """`ee_delta`: a bounded Cartesian displacement of the end effector per env step.
+
+    The env keeps a joint-space target q*. Each step the displacement dx = action * max_step (m)
+    is mapped through the damped least-squares inverse of the position Jacobian at q*, so the
+    target moves by dx in Cartesian space; the PD servos pull the arm after it. The target stays
+    within the joint limits and within `max_lag` rad of the measured configuration, so that a
+    blocked arm (the floor, a table) does not wind the target up.
+    """
+
+    name: ClassVar[str] = "ee_delta"
+
+    def __init__(
+        self,
+        arm_dofs: int,
+        kp: object = None,
+        kd: object = None,
+        max_step: float = 0.02,
+        damping: float = 0.05,
+        max_lag: float = 0.3,
+    ) -> None:
+        super().__init__(kp, kd, arm_dofs)
+        for name, value in (("max_step", max_step), ("damping", damping), ("max_lag", max_lag)):
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        self.max_step = float(max_step)
+        self.damping = float(damping)
+        self.max_lag = float(max_lag)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        self.q_target = np.zeros(arm_dofs)
+
+    def reset(self, q: np.ndarray) -> None:
+        self.q_target = np.array(q, dtype=np.float64)
+
+    def apply(self, action: np.ndarray, q: np.ndarray) -> None:
+        dx = np.minimum(np.maximum(action, -1.0), 1.0) * self.max_step
+        jac = self.arm.jacobian(self.q_target)[:3]
+        jjt = jac @ jac.T
+        jjt[np.diag_indices(3)] += self.damping**2
+        step = jac.T @ np.linalg.solve(jjt, dx)
+        target = self.arm.clip_to_limits(self.q_target + step)
+        self.q_target = np.minimum(np.maximum(target, q - self.max_lag), q + self.max_lag)
+        self._ctrl[:] = self.q_target
+
+
+ControlMode = TorqueControl | JointPositionControl | EEDeltaControl
+
+
+def make_control(
+    control_mode: str,
+    arm_dofs: int,
+    kp: object = None,
+    kd: object = None,
+    ee_max_step: float = 0.02,
+) -> ControlMode:
+    """The control mode named `control_mode`, or a ValueError listing the valid ones."""
+    if control_mode == "torque":
+        if kp is not None or kd is not None:
+            raise ValueError("kp and kd apply to the position modes, not control_mode='torque'")
+        return TorqueControl(arm_dofs)
+    if control_mode == "joint_position":
+        return JointPositionControl(arm_dofs, kp=kp, kd=kd)
+    if control_mode == "ee_delta":
+        return EEDeltaControl(arm_dofs, kp=kp, kd=kd, max_step=ee_max_step)
+    raise ValueError(f"unknown control_mode {control_mode!r}; valid: {list(CONTROL_MODES)}")

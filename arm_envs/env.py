@@ -1,0 +1,307 @@
+"""`ArmEnv`: one Gymnasium env class = an `Arm` + a task + a control mode, on one MuJoCo model.
+
+The env owns the simulation (`model`, `data`, as in Gymnasium's `MujocoEnv`); the task decides
+what is asked and how it is scored; the control mode turns actions into joint torques. The env
+also keeps `arm`, an `Arm` on the env's model with its own `MjData`, so code that needs the arm's
+kinematics never disturbs the simulation.
+
+Timing: physics at 2 ms (the MJCF's timestep), `frame_skip` = 10 substeps per env step, so the
+agent acts at 50 Hz (`env.dt` = 0.02 s). All three control modes are stable at that rate: torque
+mode through the drives' damping and the implicitfast integrator, the position modes because their
+PD servos run inside MuJoCo at every 2 ms substep.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from arm_envs.control import ControlMode, make_control
+from arm_envs.robot import SCENE_XML, Arm
+from arm_envs.tasks.base import ArmState, Task
+from arm_envs.tasks.reach import ReachTask
+
+DEFAULT_CAMERA_CONFIG = {"distance": 2.6, "azimuth": 140.0, "elevation": -22.0, "lookat": np.array([0.3, 0.0, 0.45])}
+_DIVERGENCE_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+)
+
+
+class ArmEnv(gym.Env):
+    """A task on the torque-controlled arm. Use the registered ids (`ArmReach-v0`, ...).
+
+    Args:
+        task: what the episode asks (see `arm_envs.tasks`).
+        control_mode: "torque", "joint_position" or "ee_delta" (see `arm_envs.control`).
+        xml_file: the scene MJCF (default: the bundled iiwa 14 on a floor); it needs a site named
+            `ee_site` and one actuator per joint.
+        ee_site: the end-effector site.
+        frame_skip: physics steps per env step.
+        kp, kd: PD gains of the position modes (a number or one per joint).
+        ee_max_step: the largest end-effector displacement per step in `ee_delta` mode (m).
+        render_mode: "human", "rgb_array" or "depth_array".
+        width, height, camera_name, default_camera_config: offscreen rendering settings.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 50}
+
+    def __init__(
+        self,
+        task: Task,
+        control_mode: str = "torque",
+        xml_file: str | Path | None = None,
+        ee_site: str = "ee",
+        frame_skip: int = 10,
+        kp: object = None,
+        kd: object = None,
+        ee_max_step: float = 0.02,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 480,
+        camera_name: str | None = None,
+        default_camera_config: dict[str, Any] | None = None,
+    ) -> None:
+        if not (isinstance(frame_skip, (int, np.integer)) and frame_skip >= 1):
+            raise ValueError(f"frame_skip must be a positive int, got {frame_skip!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"unknown render_mode {render_mode!r}; valid: {self.metadata['render_modes']} or None"
+            )
+        xml = Path(SCENE_XML if xml_file is None else xml_file)
+        if not xml.is_file():
+            raise FileNotFoundError(f"xml_file not found: {xml}")
+
+        self.task = task
+        self.frame_skip = int(frame_skip)
+        self.control_mode = control_mode
+        spec = mujoco.MjSpec.from_file(str(xml))
+        self.control: ControlMode = make_control(
+            control_mode, arm_dofs=_count_dofs(spec), kp=kp, kd=kd, ee_max_step=ee_max_step
+        )
+        task.build(spec)
+        self.control.configure(spec)
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self.arm = Arm(self.model, ee_site=ee_site)
+        if self.model.nu != self.arm.n:
+            raise ValueError(
+                f"xml_file must have one actuator per joint ({self.arm.n}), it has {self.model.nu}"
+            )
+        self.control.bind(self.arm, self.data)
+        self.task.bind(self.model, self.arm, self.dt)
+
+        self.action_space: spaces.Box = self.control.action_space
+        self.observation_space = self.task.observation_space
+        self._action_shape = self.action_space.shape
+        self._site_id = self.arm.site_id
+        marker_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "target")
+        self._marker_mocap = int(self.model.body_mocapid[marker_body]) if marker_body >= 0 else -1
+        self._state: ArmState | None = None
+
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
+        self._renderer = None
+        self._render_kwargs = {
+            "default_cam_config": DEFAULT_CAMERA_CONFIG if default_camera_config is None else default_camera_config,
+            "width": int(width),
+            "height": int(height),
+            "camera_name": camera_name,
+        }
+        if camera_name is not None and mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, camera_name) < 0:
+            cameras = [self.model.camera(i).name for i in range(self.model.ncam)]
+            raise ValueError(f"camera {camera_name!r} not found; available: {cameras}")
+
+    # ---------------------------------------------------------------- timing
+    @property
+    def dt(self) -> float:
+        """Seconds per env step."""
+        return float(self.model.opt.timestep) * self.frame_skip
+
+    # ------------------------------------------------------------------- API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        super().reset(seed=seed)
+        qpos = self.task.reset(self.np_random, self.arm, options)
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = qpos
+        self.control.reset(qpos)
+        self._place_marker()
+        mujoco.mj_forward(self.model, self.data)
+        self._state = ArmState(
+            q=self.data.qpos.copy(),
+            dq=self.data.qvel.copy(),
+            ee_pos=self.data.site_xpos[self._site_id].copy(),
+            ee_vel=np.zeros(3),
+            time=float(self.data.time),
+        )
+        self._last_observation = self.task.observation(self._state)
+        info = {**self.task.info(self._state), "is_success": self.task.is_success(self._state)}
+        if self.render_mode == "human":
+            self.render()
+        return self._last_observation, info
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        if self._state is None:
+            raise gym.error.ResetNeeded("call reset() before step()")
+        action = self._validate_action(action)
+        previous = self._state
+        self.control.apply(action, previous.q)
+        self.task.before_step(previous, self.data)
+        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
+        # mj_step leaves the kinematics one substep behind qpos; bring the site up to date.
+        mujoco.mj_kinematics(self.model, self.data)
+
+        divergence = self._divergence()
+        if divergence is not None:
+            return self._diverged(divergence)
+
+        ee_pos = self.data.site_xpos[self._site_id].copy()
+        state = ArmState(
+            q=self.data.qpos.copy(),
+            dq=self.data.qvel.copy(),
+            ee_pos=ee_pos,
+            ee_vel=(ee_pos - previous.ee_pos) / self.dt,
+            time=float(self.data.time),
+        )
+        self._state = state
+        observation = self.task.observation(state)
+        self._last_observation = observation
+        reward, terms = self.task.reward(state, action)
+        info = self.task.info(state)
+        info.update(terms)
+        info["is_success"] = self.task.is_success(state)
+        if self.render_mode == "human":
+            self.render()
+        return observation, reward, self.task.terminated(state), False, info
+
+    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
+        """Vectorised reward of goal-conditioned tasks (for HER)."""
+        compute = getattr(self.task, "compute_reward", None)
+        if compute is None:
+            raise AttributeError(f"{type(self.task).__name__} is not goal-conditioned")
+        return compute(achieved_goal, desired_goal, info)
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode to gym.make")
+            return None
+        if self._renderer is None:
+            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
+
+            self._renderer = MujocoRenderer(self.model, self.data, **self._render_kwargs)
+        return self._renderer.render(self.render_mode)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # --------------------------------------------------------------- helpers
+    def _validate_action(self, action: Any) -> np.ndarray:
+        try:
+            array = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as error:
+            raise TypeError(
+                f"action must be numeric with shape {self._action_shape}, got {action!r}"
+            ) from error
+        if array.shape != self._action_shape:
+            raise ValueError(
+                f"action must have shape {self._action_shape} for control_mode="
+                f"{self.control_mode!r}, got shape {array.shape}"
+            )
+        if not np.isfinite(array).all():
+            raise ValueError(f"action must be finite, got {array.tolist()}")
+        return array
+
+    def _place_marker(self) -> None:
+        if self._marker_mocap < 0:
+            return
+        position = self.task.marker_position()
+        if position is None:
+            position = np.array([0.0, 0.0, -10.0])  # out of sight, under the floor
+        self.data.mocap_pos[self._marker_mocap] = position
+
+    def _divergence(self) -> str | None:
+        warnings = self.data.warning
+        for kind in _DIVERGENCE_WARNINGS:
+            if warnings[kind].number:
+                return f"MuJoCo warning {kind.name} at t={self.data.time:.3f} s"
+        if not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()):
+            return "non-finite joint state"
+        return None
+
+    def _diverged(self, reason: str) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        """End the episode as truncated; the last finite observation stands in for the broken one."""
+        self._state = None  # step() now needs a reset
+        info = {"diverged": True, "divergence": reason, "is_success": False}
+        return self._last_observation, 0.0, False, True, info
+
+
+def _count_dofs(spec: mujoco.MjSpec) -> int:
+    return len(spec.actuators)
+
+
+class ArmReachEnv(ArmEnv):
+    """`ArmReach-v0`: bring the end effector to a 3-D target (goal-conditioned, Fetch-style).
+
+    Observation: a Dict with `observation` (q, dq, ee position, ee velocity: 20 numbers),
+    `achieved_goal` (the ee position) and `desired_goal` (the target). Reward: dense -distance (m),
+    or sparse -1 until within `distance_threshold`, 0 after; minus `ctrl_cost_weight` * |a|^2.
+    `info["is_success"]` is 1 within `distance_threshold`. Episodes never terminate; they are
+    truncated after 100 steps (2 s). Reset options: `target` (3,) and `qpos` (7,).
+    """
+
+    def __init__(
+        self,
+        control_mode: str = "torque",
+        distance_threshold: float = 0.05,
+        reward_type: str = "dense",
+        ctrl_cost_weight: float = 0.0,
+        init_qpos_noise: float = 0.1,
+        target_joint_fraction: float = 0.9,
+        min_height: float = 0.1,
+        min_radius: float = 0.3,
+        xml_file: str | Path | None = None,
+        ee_site: str = "ee",
+        frame_skip: int = 10,
+        kp: object = None,
+        kd: object = None,
+        ee_max_step: float = 0.02,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 480,
+        camera_name: str | None = None,
+        default_camera_config: dict[str, Any] | None = None,
+    ) -> None:
+        task = ReachTask(
+            distance_threshold=distance_threshold,
+            reward_type=reward_type,
+            ctrl_cost_weight=ctrl_cost_weight,
+            init_qpos_noise=init_qpos_noise,
+            target_joint_fraction=target_joint_fraction,
+            min_height=min_height,
+            min_radius=min_radius,
+        )
+        super().__init__(
+            task,
+            control_mode=control_mode,
+            xml_file=xml_file,
+            ee_site=ee_site,
+            frame_skip=frame_skip,
+            kp=kp,
+            kd=kd,
+            ee_max_step=ee_max_step,
+            render_mode=render_mode,
+            width=width,
+            height=height,
+            camera_name=camera_name,
+            default_camera_config=default_camera_config,
+        )

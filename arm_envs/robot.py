@@ -1,0 +1,216 @@
+"""The arm as a kinematic and dynamic model: the one module that calls MuJoCo's kinematics/dynamics.
+
+`Arm` wraps an `mujoco.MjModel` with an `MjData` of its own, so that a controller can evaluate
+forward kinematics, Jacobians, the mass matrix or inverse dynamics at any configuration without
+touching the simulation it is controlling (the env's MjData).
+
+Conventions: joint vectors have one entry per degree of freedom (the model must have only hinge or
+slide joints, nq == nv); positions are in metres, angles in radians, torques in N m; the Jacobian
+is world-aligned at the end-effector site with rows [linear; angular] (MuJoCo's `mj_jacSite`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+ASSETS = Path(__file__).resolve().parent / "assets"
+IIWA14_XML = ASSETS / "iiwa14.xml"
+SCENE_XML = ASSETS / "scene.xml"
+
+#: The course's nullspace posture for the iiwa 14 (rad).
+COURSE_POSTURE = np.array([1.0, 1.0, -1.0, -1.0, 1.0, 1.0, 1.0])
+#: A ready posture: elbow and wrist bent, the flange in front of the base pointing down-forward.
+HOME_QPOS = np.array([0.0, np.pi / 4, 0.0, -np.pi / 2, 0.0, np.pi / 4, 0.0])
+
+
+def _site_names(model: mujoco.MjModel) -> list[str]:
+    return [model.site(i).name for i in range(model.nsite)]
+
+
+def as_joint_vector(value: object, n: int, name: str) -> np.ndarray:
+    """`value` as a finite float64 vector of length n, or a ValueError naming `name`."""
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise TypeError(f"{name} must be a sequence of {n} numbers, got {value!r}") from error
+    if array.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},), got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be finite, got {array.tolist()}")
+    return array
+
+
+class Arm:
+    """Kinematics and dynamics of a fixed-base arm, on its own `MjData`.
+
+    Args:
+        model: the MuJoCo model (only hinge/slide joints; every degree of freedom is an arm joint).
+        ee_site: the name of the end-effector site.
+    """
+
+    def __init__(self, model: mujoco.MjModel, ee_site: str = "ee") -> None:
+        if not isinstance(model, mujoco.MjModel):
+            raise TypeError(f"model must be a mujoco.MjModel, got {type(model).__name__}")
+        if model.nq != model.nv:
+            raise ValueError(
+                "Arm supports hinge and slide joints only (nq == nv); "
+                f"this model has nq={model.nq}, nv={model.nv}"
+            )
+        if model.nv == 0:
+            raise ValueError("model has no joints")
+        site_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, ee_site)
+        if site_id < 0:
+            raise ValueError(f"site {ee_site!r} not found; available: {_site_names(model)}")
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.ee_site = ee_site
+        self.site_id = int(site_id)
+        self.n = int(model.nv)
+        self.joint_names = [model.joint(i).name for i in range(model.njnt)]
+        self.joint_limits = np.array(model.jnt_range[:, :2], dtype=np.float64)
+        unlimited = ~model.jnt_limited.astype(bool)
+        self.joint_limits[unlimited] = (-np.inf, np.inf)
+        self.torque_limits = self._torque_limits(model)
+        self.velocity_limits = self._velocity_limits(model)
+        self.damping = np.array(model.dof_damping, dtype=np.float64)
+        self._jacp = np.zeros((3, self.n))
+        self._jacr = np.zeros((3, self.n))
+        self._mass = np.zeros((self.n, self.n))
+
+    @classmethod
+    def from_xml(cls, path: str | Path | None = None, ee_site: str = "ee") -> Arm:
+        """An Arm from an MJCF file; None loads the bundled KUKA LBR iiwa 14 R820."""
+        xml = IIWA14_XML if path is None else Path(path)
+        if not xml.is_file():
+            raise FileNotFoundError(f"MJCF file not found: {xml}")
+        try:
+            model = mujoco.MjModel.from_xml_path(str(xml))
+        except ValueError as error:
+            raise ValueError(f"could not load MJCF {xml}: {error}") from error
+        return cls(model, ee_site=ee_site)
+
+    @staticmethod
+    def _torque_limits(model: mujoco.MjModel) -> np.ndarray:
+        """Per-dof torque limits: the joint's actuator force range, else its actuator's ctrlrange."""
+        limits = np.full(model.nv, np.inf)
+        for j in range(model.njnt):
+            if model.jnt_actfrclimited[j]:
+                limits[model.jnt_dofadr[j]] = np.max(np.abs(model.jnt_actfrcrange[j]))
+        for a in range(model.nu):
+            dof = model.jnt_dofadr[model.actuator_trnid[a, 0]]
+            if not np.isfinite(limits[dof]) and model.actuator_ctrllimited[a]:
+                gear = abs(model.actuator_gear[a, 0])
+                limits[dof] = np.max(np.abs(model.actuator_ctrlrange[a])) * gear
+        return limits
+
+    @staticmethod
+    def _velocity_limits(model: mujoco.MjModel) -> np.ndarray:
+        numeric_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, "joint_velocity_limits")
+        if numeric_id < 0:
+            return np.full(model.nv, np.inf)
+        start = model.numeric_adr[numeric_id]
+        values = np.array(model.numeric_data[start : start + model.numeric_size[numeric_id]])
+        if values.shape != (model.nv,):
+            raise ValueError(
+                f"custom numeric 'joint_velocity_limits' must have {model.nv} values, "
+                f"got {values.size}"
+            )
+        return values
+
+    # ------------------------------------------------------------------ state
+    def _set_q(self, q: object, name: str = "q") -> None:
+        self.data.qpos[:] = as_joint_vector(q, self.n, name)
+
+    def _set_dq(self, dq: object, name: str = "dq") -> None:
+        self.data.qvel[:] = as_joint_vector(dq, self.n, name)
+
+    # ------------------------------------------------------------ kinematics
+    def fk(self, q: object) -> tuple[np.ndarray, np.ndarray]:
+        """End-effector site position (3,) and rotation matrix (3, 3) in the world frame."""
+        self._set_q(q)
+        mujoco.mj_kinematics(self.model, self.data)
+        return (
+            self.data.site_xpos[self.site_id].copy(),
+            self.data.site_xmat[self.site_id].reshape(3, 3).copy(),
+        )
+
+    def jacobian(self, q: object) -> np.ndarray:
+        """The 6 x n site Jacobian, world-aligned, rows [linear; angular]."""
+        self._set_q(q)
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+        mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.site_id)
+        return np.vstack((self._jacp, self._jacr))
+
+    def fk_jacobian(self, q: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position, rotation and Jacobian from one kinematics pass (what IK loops need)."""
+        self._set_q(q)
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+        mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.site_id)
+        return (
+            self.data.site_xpos[self.site_id].copy(),
+            self.data.site_xmat[self.site_id].reshape(3, 3).copy(),
+            np.vstack((self._jacp, self._jacr)),
+        )
+
+    # -------------------------------------------------------------- dynamics
+    def mass_matrix(self, q: object) -> np.ndarray:
+        """The joint-space inertia matrix M(q) (n x n, armature included)."""
+        self._set_q(q)
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+        mujoco.mj_crb(self.model, self.data)
+        mujoco.mj_fullM(self.model, self.data, self._mass)
+        return self._mass.copy()
+
+    def bias(self, q: object, dq: object) -> np.ndarray:
+        """Coriolis, centrifugal and gravity torques c(q, dq) + g(q) (RNEA with zero acceleration)."""
+        self._set_q(q)
+        self._set_dq(dq)
+        return self._rne()
+
+    def gravity(self, q: object) -> np.ndarray:
+        """Gravity torques g(q) = RNEA(q, 0, 0): the torque that holds the arm still at q."""
+        self._set_q(q)
+        self.data.qvel[:] = 0.0
+        return self._rne()
+
+    def _rne(self) -> np.ndarray:
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+        mujoco.mj_comVel(self.model, self.data)
+        out = np.zeros(self.n)
+        mujoco.mj_rne(self.model, self.data, 0, out)
+        return out
+
+    def inverse_dynamics(self, q: object, dq: object, ddq: object) -> np.ndarray:
+        """Joint torques that give acceleration ddq in free space.
+
+        tau = M(q) ddq + c(q, dq) + g(q) + D dq, where D is the model's joint damping (the drive
+        must overcome it) and M includes the armature. Contacts are not part of it.
+        """
+        ddq_vec = as_joint_vector(ddq, self.n, "ddq")
+        dq_vec = as_joint_vector(dq, self.n, "dq")
+        mass = self.mass_matrix(q)  # sets q and runs the position stages
+        self.data.qvel[:] = dq_vec
+        mujoco.mj_comVel(self.model, self.data)
+        bias = np.zeros(self.n)
+        mujoco.mj_rne(self.model, self.data, 0, bias)
+        return mass @ ddq_vec + bias + self.damping * dq_vec
+
+    # ------------------------------------------------------------- utilities
+    def clip_to_limits(self, q: np.ndarray) -> np.ndarray:
+        return np.minimum(np.maximum(q, self.joint_limits[:, 0]), self.joint_limits[:, 1])
+
+    def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> bool:
+        q = np.asarray(q)
+        return bool(
+            np.all(q >= self.joint_limits[:, 0] - tol) and np.all(q <= self.joint_limits[:, 1] + tol)
+        )
+
+    def __repr__(self) -> str:
+        return f"Arm(n={self.n}, ee_site={self.ee_site!r})"

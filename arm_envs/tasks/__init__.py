@@ -1,0 +1,1 @@
+"""Tasks: what an episode asks and how it is scored, separate from the simulation."""

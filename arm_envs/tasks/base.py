@@ -1,0 +1,82 @@
+"""What every task provides to `ArmEnv`, and the per-step state it is computed from.
+
+A task is pure of the env: it never touches `MjData`. The env hands it an `ArmState` (copies of
+the measured joint and end-effector state) and applies what the task asks for (the initial
+configuration, external forces, marker positions).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from arm_envs.robot import Arm
+
+
+@dataclass
+class ArmState:
+    """The measured state after an env step (all arrays are fresh copies).
+
+    ee_vel is the end-effector velocity averaged over the last control period (the displacement
+    divided by the period), which is what a controller running at the env's rate can see.
+    """
+
+    q: np.ndarray
+    dq: np.ndarray
+    ee_pos: np.ndarray
+    ee_vel: np.ndarray
+    time: float
+
+
+def check_option_keys(options: dict[str, Any] | None, valid: tuple[str, ...]) -> dict[str, Any]:
+    """`options` as a dict, or a ValueError naming the unknown keys and the valid ones."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
+    unknown = sorted(set(options) - set(valid))
+    if unknown:
+        raise ValueError(f"unknown reset option(s) {unknown}; valid: {list(valid)}")
+    return options
+
+
+class Task(Protocol):
+    """The interface `ArmEnv` relies on."""
+
+    observation_space: spaces.Space
+
+    def build(self, spec: mujoco.MjSpec) -> None:
+        """Add task-specific scene elements (tables, markers) before the model is compiled."""
+
+    def bind(self, model: mujoco.MjModel, arm: Arm, control_dt: float) -> None:
+        """Learn ids and sizes of the compiled model."""
+
+    def reset(
+        self, rng: np.random.Generator, arm: Arm, options: dict[str, Any] | None
+    ) -> np.ndarray:
+        """Start an episode: sample (or take from options) its goal; return the initial qpos."""
+
+    def before_step(self, state: ArmState, data: mujoco.MjData) -> None:
+        """Apply time-dependent inputs of the task (external forces, moving markers)."""
+
+    def observation(self, state: ArmState) -> Any:
+        """The observation for `state`."""
+
+    def reward(self, state: ArmState, action: np.ndarray) -> tuple[float, dict[str, float]]:
+        """The reward and its terms; the reward equals the weighted sum of the terms."""
+
+    def is_success(self, state: ArmState) -> bool:
+        """Whether the task is solved in `state`."""
+
+    def terminated(self, state: ArmState) -> bool:
+        """Whether the episode ends here (not counting the time limit)."""
+
+    def info(self, state: ArmState) -> dict[str, Any]:
+        """Task metrics for `info` (distances, tracking errors, forces)."""
+
+    def marker_position(self) -> np.ndarray | None:
+        """Where the visual target marker goes (None: hide it)."""

@@ -1,0 +1,195 @@
+"""Reach: move the end effector to a 3-D target (goal-conditioned, Fetch-style)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from arm_envs.robot import HOME_QPOS, Arm, as_joint_vector
+from arm_envs.tasks.base import ArmState, check_option_keys
+
+REWARD_TYPES = ("dense", "sparse")
+#: The iiwa's reach from the shoulder (joint 2 axis): 0.42 + 0.40 + 0.126 m.
+SHOULDER_HEIGHT = 0.36
+MAX_REACH = 0.946
+
+
+def as_position(value: object, name: str) -> np.ndarray:
+    """A finite 3-vector, or an error naming `name`."""
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise TypeError(f"{name} must be 3 numbers (x, y, z in metres), got {value!r}") from error
+    if array.shape != (3,):
+        raise ValueError(f"{name} must have shape (3,), got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be finite, got {array.tolist()}")
+    return array
+
+
+class ReachTask:
+    """Reach a target sampled from the reachable workspace above the floor.
+
+    Targets are forward kinematics of joint configurations drawn uniformly from
+    `target_joint_fraction` of each joint range, kept when the point is at least `min_height` above
+    the floor and `min_radius` from the base's vertical axis (so the arm never has to reach into
+    itself). The initial configuration is the home posture plus uniform noise of `init_qpos_noise`.
+    """
+
+    option_keys = ("target", "qpos")
+
+    def __init__(
+        self,
+        distance_threshold: float = 0.05,
+        reward_type: str = "dense",
+        ctrl_cost_weight: float = 0.0,
+        init_qpos_noise: float = 0.1,
+        target_joint_fraction: float = 0.9,
+        min_height: float = 0.1,
+        min_radius: float = 0.3,
+    ) -> None:
+        if reward_type not in REWARD_TYPES:
+            raise ValueError(f"unknown reward_type {reward_type!r}; valid: {list(REWARD_TYPES)}")
+        _positive("distance_threshold", distance_threshold)
+        _non_negative("ctrl_cost_weight", ctrl_cost_weight)
+        _non_negative("init_qpos_noise", init_qpos_noise)
+        _non_negative("min_height", min_height)
+        _non_negative("min_radius", min_radius)
+        if not (0.0 < target_joint_fraction <= 1.0):
+            raise ValueError(
+                f"target_joint_fraction must be in (0, 1], got {target_joint_fraction!r}"
+            )
+        self.distance_threshold = float(distance_threshold)
+        self.reward_type = reward_type
+        self.ctrl_cost_weight = float(ctrl_cost_weight)
+        self.init_qpos_noise = float(init_qpos_noise)
+        self.target_joint_fraction = float(target_joint_fraction)
+        self.min_height = float(min_height)
+        self.min_radius = float(min_radius)
+        self.target = np.zeros(3)
+        self.observation_space: spaces.Dict | None = None
+
+    # ----------------------------------------------------------------- set-up
+    def build(self, spec: mujoco.MjSpec) -> None:
+        """The scene's target marker is all reach needs."""
+
+    def bind(self, model: mujoco.MjModel, arm: Arm, control_dt: float) -> None:
+        n = arm.n
+        goal = spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float64)
+        self.observation_space = spaces.Dict(
+            {
+                # q (n), dq (n), ee position (3), ee velocity (3)
+                "observation": spaces.Box(-np.inf, np.inf, shape=(2 * n + 6,), dtype=np.float64),
+                "achieved_goal": goal,
+                "desired_goal": goal,
+            }
+        )
+
+    # ---------------------------------------------------------------- episode
+    def reset(self, rng: np.random.Generator, arm: Arm, options: dict[str, Any] | None) -> np.ndarray:
+        options = check_option_keys(options, self.option_keys)
+        if "qpos" in options:
+            qpos = as_joint_vector(options["qpos"], arm.n, "options['qpos']")
+            if not arm.within_limits(qpos):
+                raise ValueError(
+                    f"options['qpos'] must lie within the joint limits {arm.joint_limits.tolist()}, "
+                    f"got {qpos.tolist()}"
+                )
+        else:
+            noise = rng.uniform(-self.init_qpos_noise, self.init_qpos_noise, size=arm.n)
+            qpos = arm.clip_to_limits(HOME_QPOS[: arm.n] + noise)
+        if "target" in options:
+            self.target = self.validate_target(options["target"])
+        else:
+            self.target = self.sample_target(rng, arm)
+        return qpos
+
+    @staticmethod
+    def validate_target(value: object) -> np.ndarray:
+        target = as_position(value, "options['target']")
+        shoulder = np.array([0.0, 0.0, SHOULDER_HEIGHT])
+        distance = float(np.linalg.norm(target - shoulder))
+        if target[2] < 0.0 or distance > MAX_REACH:
+            raise ValueError(
+                f"options['target'] {target.tolist()} is out of reach: it must be above the floor "
+                f"(z >= 0) and within {MAX_REACH} m of the shoulder at {shoulder.tolist()} "
+                f"(it is {distance:.3f} m away)"
+            )
+        return target
+
+    def sample_target(self, rng: np.random.Generator, arm: Arm) -> np.ndarray:
+        low = arm.joint_limits[:, 0] * self.target_joint_fraction
+        high = arm.joint_limits[:, 1] * self.target_joint_fraction
+        for _ in range(10_000):
+            position, _ = arm.fk(rng.uniform(low, high))
+            if position[2] >= self.min_height and np.hypot(position[0], position[1]) >= self.min_radius:
+                return position
+        raise RuntimeError("could not sample a reachable target; loosen min_height / min_radius")
+
+    def before_step(self, state: ArmState, data: mujoco.MjData) -> None:
+        """Nothing moves during a reach episode."""
+
+    # ------------------------------------------------------------ observation
+    def observation(self, state: ArmState) -> dict[str, np.ndarray]:
+        return {
+            "observation": np.concatenate((state.q, state.dq, state.ee_pos, state.ee_vel)),
+            "achieved_goal": state.ee_pos.copy(),
+            "desired_goal": self.target.copy(),
+        }
+
+    def reward(self, state: ArmState, action: np.ndarray) -> tuple[float, dict[str, float]]:
+        distance = float(np.linalg.norm(state.ee_pos - self.target))
+        ctrl = -float(np.dot(action, action))
+        if self.reward_type == "dense":
+            terms = {"reward_distance": -distance, "reward_ctrl": ctrl}
+        else:
+            terms = {"reward_distance": -float(distance > self.distance_threshold), "reward_ctrl": ctrl}
+        return terms["reward_distance"] + self.ctrl_cost_weight * ctrl, terms
+
+    def compute_reward(
+        self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any
+    ) -> np.ndarray | float:
+        """The reward for (possibly batched) goals, as HER relabels them.
+
+        The control term comes from `info["reward_ctrl"]` (a dict, or an array of dicts for a
+        batch); it is only needed when ctrl_cost_weight is non-zero.
+        """
+        distance = np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1)
+        if self.reward_type == "dense":
+            reward = -distance
+        else:
+            reward = -(distance > self.distance_threshold).astype(np.float64)
+        if self.ctrl_cost_weight:
+            reward = reward + self.ctrl_cost_weight * _info_term(info, "reward_ctrl")
+        return reward
+
+    def is_success(self, state: ArmState) -> bool:
+        return bool(np.linalg.norm(state.ee_pos - self.target) < self.distance_threshold)
+
+    def terminated(self, state: ArmState) -> bool:
+        return False
+
+    def info(self, state: ArmState) -> dict[str, Any]:
+        return {"distance": float(np.linalg.norm(state.ee_pos - self.target))}
+
+    def marker_position(self) -> np.ndarray | None:
+        return self.target
+
+
+def _info_term(info: Any, key: str) -> np.ndarray | float:
+    if isinstance(info, dict):
+        return float(info[key])
+    return np.array([item[key] for item in info], dtype=np.float64)
+
+
+def _positive(name: str, value: object) -> None:
+    if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a positive number, got {value!r}")
+
+
+def _non_negative(name: str, value: object) -> None:
+    if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} must be a non-negative number, got {value!r}")
