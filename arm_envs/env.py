@@ -13,6 +13,8 @@ PD servos run inside MuJoCo at every 2 ms substep.
 
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +28,12 @@ from arm_envs.robot import SCENE_XML, Arm
 from arm_envs.tasks.base import ArmState, Task
 from arm_envs.tasks.reach import ReachTask
 
-DEFAULT_CAMERA_CONFIG = {"distance": 2.6, "azimuth": 140.0, "elevation": -22.0, "lookat": np.array([0.3, 0.0, 0.45])}
+DEFAULT_CAMERA_CONFIG = {
+    "distance": 2.2,
+    "azimuth": 140.0,
+    "elevation": -20.0,
+    "lookat": np.array([0.2, 0.0, 0.5]),
+}
 _DIVERGENCE_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADQVEL,
@@ -78,7 +85,7 @@ class ArmEnv(gym.Env):
         if not xml.is_file():
             raise FileNotFoundError(f"xml_file not found: {xml}")
 
-        self.task = task
+        self.task: Task = task
         self.frame_skip = int(frame_skip)
         self.control_mode = control_mode
         spec = mujoco.MjSpec.from_file(str(xml))
@@ -109,12 +116,17 @@ class ArmEnv(gym.Env):
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
         self._renderer = None
         self._render_kwargs = {
-            "default_cam_config": DEFAULT_CAMERA_CONFIG if default_camera_config is None else default_camera_config,
+            "default_cam_config": DEFAULT_CAMERA_CONFIG
+            if default_camera_config is None
+            else default_camera_config,
             "width": int(width),
             "height": int(height),
             "camera_name": camera_name,
         }
-        if camera_name is not None and mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, camera_name) < 0:
+        if (
+            camera_name is not None
+            and mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, camera_name) < 0
+        ):
             cameras = [self.model.camera(i).name for i in range(self.model.ncam)]
             raise ValueError(f"camera {camera_name!r} not found; available: {cameras}")
 
@@ -182,17 +194,15 @@ class ArmEnv(gym.Env):
             self.render()
         return observation, reward, self.task.terminated(state), False, info
 
-    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
-        """Vectorised reward of goal-conditioned tasks (for HER)."""
-        compute = getattr(self.task, "compute_reward", None)
-        if compute is None:
-            raise AttributeError(f"{type(self.task).__name__} is not goal-conditioned")
-        return compute(achieved_goal, desired_goal, info)
-
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to gym.make")
             return None
+        if self.render_mode == "human" and _no_display():
+            raise RuntimeError(
+                "render_mode='human' opens a window and needs a display (DISPLAY or "
+                "WAYLAND_DISPLAY is unset); use render_mode='rgb_array' or 'depth_array' offscreen"
+            )
         if self._renderer is None:
             from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
 
@@ -243,6 +253,12 @@ class ArmEnv(gym.Env):
         self._state = None  # step() now needs a reset
         info = {"diverged": True, "divergence": reason, "is_success": False}
         return self._last_observation, 0.0, False, True, info
+
+
+def _no_display() -> bool:
+    return sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    )
 
 
 def _count_dofs(spec: mujoco.MjSpec) -> int:
@@ -305,3 +321,7 @@ class ArmReachEnv(ArmEnv):
             camera_name=camera_name,
             default_camera_config=default_camera_config,
         )
+
+    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
+        """The reward for (batched) achieved and desired goals, as HER relabels them."""
+        return self.task.compute_reward(achieved_goal, desired_goal, info)

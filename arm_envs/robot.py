@@ -209,7 +209,8 @@ class Arm:
     def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> bool:
         q = np.asarray(q)
         return bool(
-            np.all(q >= self.joint_limits[:, 0] - tol) and np.all(q <= self.joint_limits[:, 1] + tol)
+            np.all(q >= self.joint_limits[:, 0] - tol)
+            and np.all(q <= self.joint_limits[:, 1] + tol)
         )
 
     def __repr__(self) -> str:

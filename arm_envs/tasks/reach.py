@@ -89,7 +89,9 @@ class ReachTask:
         )
 
     # ---------------------------------------------------------------- episode
-    def reset(self, rng: np.random.Generator, arm: Arm, options: dict[str, Any] | None) -> np.ndarray:
+    def reset(
+        self, rng: np.random.Generator, arm: Arm, options: dict[str, Any] | None
+    ) -> np.ndarray:
         options = check_option_keys(options, self.option_keys)
         if "qpos" in options:
             qpos = as_joint_vector(options["qpos"], arm.n, "options['qpos']")
@@ -125,7 +127,10 @@ class ReachTask:
         high = arm.joint_limits[:, 1] * self.target_joint_fraction
         for _ in range(10_000):
             position, _ = arm.fk(rng.uniform(low, high))
-            if position[2] >= self.min_height and np.hypot(position[0], position[1]) >= self.min_radius:
+            if (
+                position[2] >= self.min_height
+                and np.hypot(position[0], position[1]) >= self.min_radius
+            ):
                 return position
         raise RuntimeError("could not sample a reachable target; loosen min_height / min_radius")
 
@@ -146,7 +151,10 @@ class ReachTask:
         if self.reward_type == "dense":
             terms = {"reward_distance": -distance, "reward_ctrl": ctrl}
         else:
-            terms = {"reward_distance": -float(distance > self.distance_threshold), "reward_ctrl": ctrl}
+            terms = {
+                "reward_distance": -float(distance > self.distance_threshold),
+                "reward_ctrl": ctrl,
+            }
         return terms["reward_distance"] + self.ctrl_cost_weight * ctrl, terms
 
     def compute_reward(
