@@ -252,7 +252,13 @@ class ArmEnv(gym.Env):
         """End the episode as truncated; the last finite observation stands in for the broken one."""
         self._state = None  # step() now needs a reset
         info = {"diverged": True, "divergence": reason, "is_success": False}
-        return self._last_observation, 0.0, False, True, info
+        last = self._last_observation
+        observation = (
+            {key: value.copy() for key, value in last.items()}
+            if isinstance(last, dict)
+            else last.copy()
+        )
+        return observation, 0.0, False, True, info
 
 
 def _no_display() -> bool:

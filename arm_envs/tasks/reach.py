@@ -78,6 +78,13 @@ class ReachTask:
 
     def bind(self, model: mujoco.MjModel, arm: Arm, control_dt: float) -> None:
         n = arm.n
+        #: Where each quantity sits in observation["observation"].
+        self.observation_layout = {
+            "q": slice(0, n),
+            "dq": slice(n, 2 * n),
+            "ee_pos": slice(2 * n, 2 * n + 3),
+            "ee_vel": slice(2 * n + 3, 2 * n + 6),
+        }
         goal = spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float64)
         self.observation_space = spaces.Dict(
             {
