@@ -12,7 +12,7 @@ __version__ = "0.1.0"
 
 #: id -> (entry point, max_episode_steps)
 ENV_IDS: dict[str, tuple[str, int]] = {
-    "ArmReach-v0": ("arm_envs.env:ArmReachEnv", 100),
+    "ArmReach-v0": ("arm_envs.env:ArmReachEnv", 150),
 }
 
 

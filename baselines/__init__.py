@@ -1,0 +1,99 @@
+"""Policies that act in arm_envs: classical controllers (and, with the `rl` extra, SB3 agents).
+
+`make_policy(name, env, **gains)` builds any of them by name; gains come from the keyword
+arguments, else from configs/controllers.yaml.
+"""
+
+from __future__ import annotations
+
+import inspect
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+
+from baselines.classical import (
+    IKController,
+    ImpedanceController,
+    JointTrajectoryController,
+    OSCController,
+    ResolvedRateController,
+)
+from baselines.config import CONFIG_DIR, ConfigError, load_yaml
+from baselines.policy import ClassicalPolicy, Policy
+
+#: policy name -> (class, fixed arguments that define the variant)
+CLASSICAL_POLICIES: dict[str, tuple[type[ClassicalPolicy], dict[str, Any]]] = {
+    "ik": (IKController, {}),
+    "ik_nullspace": (IKController, {}),
+    "joint_trajectory": (JointTrajectoryController, {"feedforward": False}),
+    "computed_torque": (JointTrajectoryController, {"feedforward": True}),
+    "resolved_rate": (ResolvedRateController, {}),
+    "resolved_rate_nullspace": (ResolvedRateController, {}),
+    "impedance": (ImpedanceController, {}),
+    "osc": (OSCController, {}),
+}
+
+CONTROLLERS_YAML = CONFIG_DIR / "controllers.yaml"
+
+
+def policy_names() -> list[str]:
+    return list(CLASSICAL_POLICIES)
+
+
+def controller_gains(
+    name: str, env_id: str | None = None, path: str | Path = CONTROLLERS_YAML
+) -> dict[str, Any]:
+    """The configured gains of policy `name` (with the overrides for `env_id`), validated."""
+    config = load_yaml(path)
+    unknown = sorted(set(config) - set(CLASSICAL_POLICIES))
+    if unknown:
+        raise ConfigError(f"{path}: unknown policy name(s) {unknown}; valid: {policy_names()}")
+    entry = dict(config.get(name) or {})
+    overrides = entry.pop("env", {}) or {}
+    if not isinstance(overrides, dict):
+        raise ConfigError(f"{path}: {name}.env must map env ids to gains")
+    gains = {**entry, **(overrides.get(env_id) or {})}
+    _check_arguments(name, gains, source=f"{path}: {name}")
+    return gains
+
+
+def _check_arguments(name: str, gains: dict[str, Any], source: str) -> None:
+    cls, fixed = CLASSICAL_POLICIES[name]
+    valid = [p for p in inspect.signature(cls.__init__).parameters if p not in ("self", "env")]
+    valid = [p for p in valid if p not in fixed]
+    unknown = sorted(set(gains) - set(valid))
+    if unknown:
+        raise ConfigError(f"{source}: unknown gain(s) {unknown} for {name!r}; valid: {valid}")
+
+
+def make_policy(name: str, env: gym.Env, config: str | Path | None = None, **gains: Any) -> Policy:
+    """A policy by name, for `env` (its spaces, control mode and observation layout).
+
+    Classical names: see `policy_names()`. Gains from `gains`, falling back to `config`
+    (default configs/controllers.yaml).
+    """
+    if not isinstance(name, str):
+        raise TypeError(f"policy name must be a string, got {name!r}")
+    if name not in CLASSICAL_POLICIES:
+        raise ValueError(f"unknown policy {name!r}; valid: {policy_names()}")
+    env_id = env.spec.id if env.spec is not None else None
+    configured = controller_gains(name, env_id, CONTROLLERS_YAML if config is None else config)
+    _check_arguments(name, gains, source="make_policy")
+    cls, fixed = CLASSICAL_POLICIES[name]
+    return cls(env, **{**configured, **gains, **fixed})
+
+
+def load_policy(spec: str, env: gym.Env, **gains: Any) -> Policy:
+    """A classical policy by name, or a trained agent given as `ALGO:PATH` (e.g. ppo:data/x.zip)."""
+    if isinstance(spec, str) and ":" in spec:
+        from baselines.rl.agents import load_agent
+
+        algo, _, path = spec.partition(":")
+        if gains:
+            raise ValueError(f"gains apply to classical policies, not to the agent {spec!r}")
+        return load_agent(algo, path, env)
+    return make_policy(spec, env, **gains)
+
+
+__all__ = ["CLASSICAL_POLICIES", "load_policy", "Policy", "controller_gains", "make_policy", "policy_names"]

@@ -1,0 +1,107 @@
+"""What the classical controllers share: reading the observation, their own Arm, gains, outputs.
+
+A controller sees only the observation and a model of the arm: it builds its own `Arm` on the
+env's model (its own MjData), reads the env's *specification* once (control mode, control period,
+observation layout), and never touches the env's simulation while acting.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from arm_envs.robot import Arm
+from baselines.policy import ClassicalPolicy
+
+
+def as_gain(value: object, size: int, name: str) -> np.ndarray:
+    """A non-negative finite gain: a number (broadcast) or `size` numbers."""
+    try:
+        gain = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise TypeError(f"gain {name!r} must be a number or {size} numbers, got {value!r}") from error
+    if gain.ndim == 0:
+        gain = np.full(size, float(gain))
+    if gain.shape != (size,):
+        raise ValueError(f"gain {name!r} must be a number or {size} numbers, got shape {gain.shape}")
+    if not np.all(np.isfinite(gain)) or np.any(gain < 0):
+        raise ValueError(f"gain {name!r} must be finite and non-negative, got {gain.tolist()}")
+    return gain
+
+
+def as_positive(value: object, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
+        raise ValueError(f"{name!r} must be a positive number, got {value!r}")
+    return float(value)
+
+
+@dataclass
+class Measured:
+    """The arm's state as read from one observation."""
+
+    q: np.ndarray
+    dq: np.ndarray
+    ee_pos: np.ndarray
+    obs: Any
+
+
+class ArmController(ClassicalPolicy):
+    """Base of the classical controllers: observation access and mapping torques to actions.
+
+    Subclasses list the control modes they can drive in `control_modes`; the first is preferred.
+    """
+
+    control_modes: ClassVar[tuple[str, ...]] = ("torque",)
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        base = env.unwrapped
+        mode = getattr(base, "control_mode", None)
+        if mode not in self.control_modes:
+            raise ValueError(
+                f"{type(self).__name__} drives control_mode {list(self.control_modes)}, "
+                f"the env uses {mode!r}"
+            )
+        self.control_mode: str = mode
+        self.dt = float(base.dt)
+        self.arm = Arm(base.model, ee_site=base.arm.ee_site)
+        self.layout: dict[str, slice] = dict(base.task.observation_layout)
+        self.goal_conditioned = isinstance(env.observation_space, gym.spaces.Dict)
+        n = self.arm.n
+        self.n = n
+        self._torque_scale = 1.0 / self.arm.torque_limits
+        self._low = self.arm.joint_limits[:, 0]
+        self._high = self.arm.joint_limits[:, 1]
+
+    # -------------------------------------------------------------- reading
+    def vector(self, obs: Any) -> np.ndarray:
+        return obs["observation"] if self.goal_conditioned else obs
+
+    def read(self, obs: Any, name: str) -> np.ndarray:
+        if name == "target" and self.goal_conditioned:
+            return obs["desired_goal"]
+        if name not in self.layout:
+            raise KeyError(f"this env's observation has no {name!r}; it has {list(self.layout)}")
+        return self.vector(obs)[self.layout[name]]
+
+    def measure(self, obs: Any) -> Measured:
+        vector = self.vector(obs)
+        return Measured(
+            q=vector[self.layout["q"]],
+            dq=vector[self.layout["dq"]],
+            ee_pos=vector[self.layout["ee_pos"]],
+            obs=obs,
+        )
+
+    # ------------------------------------------------------------- outputs
+    def torque_action(self, tau: np.ndarray) -> np.ndarray:
+        """Joint torques (N m) as a torque-mode action (clipped to the limits by predict)."""
+        return tau * self._torque_scale
+
+    def position_action(self, q_target: np.ndarray) -> np.ndarray:
+        """A joint target as a joint_position-mode action."""
+        q_target = np.minimum(np.maximum(q_target, self._low), self._high)
+        return 2.0 * (q_target - self._low) / (self._high - self._low) - 1.0
