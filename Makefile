@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(PY) -m baselines.demo
+	$(PY) -m baselines.compare --out results
 
 test: $(STAMP)
 	$(PY) -m pytest -q

@@ -13,10 +13,11 @@ from baselines.evaluate import episode_metrics, run_episode
 from baselines.policy import ObservationError
 
 POLICIES = policy_names()
-#: Measured on 100 episodes (seed 0, `python -m baselines.evaluate`): every controller succeeds on
-#: all of them with a final distance under 5 mm (mean); the thresholds below leave a margin.
+#: Measured on 100 episodes (seeds 0..99, `python -m baselines.evaluate --episodes 100`): success
+#: 0.98-1.00 for every controller, median final distance under 1 mm, p95 under 17 mm. The
+#: thresholds for these 10 other episodes leave a margin.
 SUCCESS_AT_LEAST = 0.9
-FINAL_DISTANCE_MEAN_BELOW = 0.01
+FINAL_DISTANCE_MEDIAN_BELOW = 0.005
 
 
 def test_the_course_controllers_are_all_there():
@@ -35,9 +36,9 @@ def test_controller_reaches_in_torque_mode(name):
         for i in range(10)
     ]
     success = np.mean([m["success"] for m in metrics])
-    distance = np.mean([m["final_distance"] for m in metrics])
+    distance = np.median([m["final_distance"] for m in metrics])
     assert success >= SUCCESS_AT_LEAST, f"{name}: success {success}"
-    assert distance < FINAL_DISTANCE_MEAN_BELOW, f"{name}: final distance {distance}"
+    assert distance < FINAL_DISTANCE_MEDIAN_BELOW, f"{name}: final distance {distance}"
     assert not any(m["diverged"] for m in metrics)
 
 

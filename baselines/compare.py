@@ -1,0 +1,152 @@
+"""The comparison: every classical policy and every shipped agent on each env, the same episodes.
+
+    python -m baselines.compare [--config configs/compare.yaml] [--episodes N] [--out results/]
+
+For each entry of the config (an env id with env kwargs, a list of classical policies, and the
+shipped agents found under data/agents/), every policy meets the same seeds. Writes one Markdown
+table per entry and all results as JSON to OUT, a bar chart per entry (success, error, effort,
+compute time) and an example trajectory per policy, and prints the tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import arm_envs  # noqa: F401
+from baselines.config import CONFIG_DIR, ConfigError, load_yaml
+from baselines.evaluate import evaluate, format_table
+
+AGENTS_DIR = Path(__file__).resolve().parent.parent / "data" / "agents"
+COMPARE_YAML = CONFIG_DIR / "compare.yaml"
+ENTRY_KEYS = ("env", "env_kwargs", "policies", "episodes", "seed", "metrics")
+#: The columns of the tables (those an env reports), in this order.
+DEFAULT_METRICS = (
+    "success_rate", "final_distance_mean", "final_distance_p95", "time_to_success_mean",
+    "joint_error_rms_mean", "ee_error_rms_mean", "position_error_rms_mean",
+    "peak_contact_force_max", "torque_rms_nm_mean", "peak_joint_velocity_max", "predict_us_median",
+)
+
+
+def load_entries(path: str | Path) -> list[dict[str, Any]]:
+    config = load_yaml(path)
+    entries = config.get("comparisons")
+    if not isinstance(entries, list) or not entries:
+        raise ConfigError(f"{path}: needs a non-empty list under 'comparisons'")
+    unknown_top = sorted(set(config) - {"comparisons"})
+    if unknown_top:
+        raise ConfigError(f"{path}: unknown key(s) {unknown_top}; valid: ['comparisons']")
+    for i, entry in enumerate(entries):
+        if not isinstance(entry, dict):
+            raise ConfigError(f"{path}: comparisons[{i}] must be a mapping")
+        unknown = sorted(set(entry) - set(ENTRY_KEYS))
+        if unknown:
+            raise ConfigError(f"{path}: comparisons[{i}]: unknown key(s) {unknown}; valid: {list(ENTRY_KEYS)}")
+        if "env" not in entry:
+            raise ConfigError(f"{path}: comparisons[{i}] needs an 'env'")
+    return entries
+
+
+def shipped_agents(env_id: str) -> list[tuple[str, dict[str, Any]]]:
+    """(policy spec, env kwargs) of every agent in data/agents/ trained on `env_id`."""
+    found = []
+    for meta_path in sorted(AGENTS_DIR.glob("*/agent.json")):
+        meta = json.loads(meta_path.read_text())
+        if meta.get("env") != env_id:
+            continue
+        found.append((f"{meta['algo']}:{meta_path.parent}", dict(meta.get("env_kwargs") or {})))
+    return found
+
+
+def run_entry(entry: dict[str, Any], episodes: int | None, out: Path) -> tuple[str, list[dict]]:
+    env_id = entry["env"]
+    env_kwargs = dict(entry.get("env_kwargs") or {})
+    count = int(episodes or entry.get("episodes", 50))
+    seed = int(entry.get("seed", 0))
+    title = env_id + (f" {json.dumps(env_kwargs)}" if env_kwargs else "")
+    slug = env_id + "".join(f"_{v}" for v in env_kwargs.values() if isinstance(v, str))
+    results = []
+    jobs = [(name, env_kwargs) for name in entry.get("policies", [])]
+    for spec, agent_kwargs in shipped_agents(env_id):
+        # An agent acts in the control mode it was trained in; the task settings are the entry's.
+        jobs.append((spec, {**env_kwargs, **agent_kwargs}))
+    for spec, kwargs in jobs:
+        started = time.perf_counter()
+        plot_dir = out / "trajectories" / slug / spec.split(":")[0].replace("/", "_")
+        result = evaluate(env_id, spec, episodes=count, seed=seed, env_kwargs=kwargs,
+                          plot_dir=plot_dir)
+        result["wall_seconds"] = time.perf_counter() - started
+        if ":" in spec:  # a trained agent: name it by algorithm and control mode
+            result["policy"] = f"{spec.split(':')[0]} ({kwargs.get('control_mode', 'torque')})"
+        results.append(result)
+        print(f"  {result['policy']}: {result['wall_seconds']:.1f} s", file=sys.stderr)
+    columns = [m for m in entry.get("metrics", DEFAULT_METRICS)
+               if any(m in r["metrics"] for r in results)]
+    for result in results:
+        result["table_metrics"] = {m: result["metrics"].get(m, float("nan")) for m in columns}
+    table = format_table([{**r, "metrics": r["table_metrics"]} for r in results])
+    header = f"### {title}: {count} episodes, seeds {seed}..{seed + count - 1}"
+    _bar_chart(results, columns, out / f"{slug}.png", header)
+    return f"{header}\n\n{table}\n", results
+
+
+def _bar_chart(results: list[dict], columns: list[str], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [r["policy"] for r in results]
+    fig, axes = plt.subplots(1, len(columns), figsize=(2.6 * len(columns), 3.8), squeeze=False)
+    for ax, column in zip(axes[0], columns, strict=True):
+        values = [r["table_metrics"][column] for r in results]
+        ax.bar(range(len(names)), np.nan_to_num(values), color="tab:blue")
+        ax.set_xticks(range(len(names)), names, rotation=70, ha="right", fontsize=7)
+        ax.set_title(column, fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m baselines.compare",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("--config", default=str(COMPARE_YAML))
+    parser.add_argument("--episodes", type=int, default=None, help="override every entry's count")
+    parser.add_argument("--out", default="results")
+    args = parser.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    try:
+        entries = load_entries(args.config)
+        sections, everything = [], []
+        for entry in entries:
+            print(f"{entry['env']} {entry.get('env_kwargs') or ''}", file=sys.stderr)
+            section, results = run_entry(entry, args.episodes, out)
+            sections.append(section)
+            everything.extend(results)
+    except (ValueError, TypeError, FileNotFoundError, gym.error.Error) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    markdown = "\n".join(sections)
+    (out / "comparison.md").write_text(markdown)
+    (out / "comparison.json").write_text(json.dumps(everything, indent=2, default=float))
+    print(markdown)
+    print(f"wrote {out / 'comparison.md'}, {out / 'comparison.json'} and PNGs "
+          f"in {time.perf_counter() - started:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
