@@ -1,0 +1,106 @@
+"""env.step cost next to raw mj_step on the same model, in the same process.
+
+    python benchmarks/bench_env.py [--steps 20000] [--json FILE]
+
+For every registered env id and control mode: raw `mj_step(model, data, nstep=frame_skip)` per
+env step, `env.unwrapped.step` (the env itself), `gym.make(...)` with its default wrappers
+(TimeLimit, OrderEnforcing, PassiveEnvChecker), the Python overhead per step (unwrapped minus
+raw), and `reset` cost. Actions are pre-sampled so that sampling is not timed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+from arm_envs import ENV_IDS
+
+MODES = ("torque", "joint_position", "ee_delta")
+
+
+def _best_of(repeats: int, function) -> float:
+    return min(function() for _ in range(repeats))
+
+
+def bench(env_id: str, mode: str, steps: int) -> dict[str, float] | None:
+    try:
+        wrapped = gym.make(env_id, control_mode=mode)
+    except ValueError:
+        return None  # the env does not offer this mode
+    env = wrapped.unwrapped
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, size=(steps, *env.action_space.shape)).astype(np.float32)
+    episode = wrapped.spec.max_episode_steps
+
+    def raw() -> float:
+        data = mujoco.MjData(env.model)
+        data.qpos[:] = env.data.qpos
+        started = time.perf_counter()
+        for i in range(steps):
+            data.ctrl[:] = 0.0
+            mujoco.mj_step(env.model, data, nstep=env.frame_skip)
+            if i % episode == 0:
+                data.qpos[:] = env.data.qpos
+                data.qvel[:] = 0.0
+        return (time.perf_counter() - started) / steps
+
+    def stepping(target: gym.Env) -> float:
+        target.reset(seed=0)
+        started = time.perf_counter()
+        for i in range(steps):
+            _, _, terminated, truncated, _ = target.step(actions[i])
+            if terminated or truncated or (i + 1) % episode == 0:
+                target.reset()
+        return (time.perf_counter() - started) / steps
+
+    def resetting() -> float:
+        started = time.perf_counter()
+        for seed in range(200):
+            env.reset(seed=seed)
+        return (time.perf_counter() - started) / 200
+
+    raw_s = _best_of(3, raw)
+    env_s = _best_of(3, lambda: stepping(env))
+    wrapped_s = _best_of(3, lambda: stepping(wrapped))
+    return {
+        "raw_mj_step_us": raw_s * 1e6,
+        "env_step_us": env_s * 1e6,
+        "wrapped_step_us": wrapped_s * 1e6,
+        "overhead_us": (env_s - raw_s) * 1e6,
+        "env_steps_per_s": 1.0 / env_s,
+        "raw_steps_per_s": 1.0 / raw_s,
+        "reset_us": _best_of(3, resetting) * 1e6,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--steps", type=int, default=20000)
+    parser.add_argument("--json", default=None)
+    args = parser.parse_args()
+    rows = []
+    print("| env | mode | raw mj_step (us/step) | env.step (us) | wrapped step (us) | overhead (us) "
+          "| env steps/s | raw steps/s | reset (us) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for env_id in ENV_IDS:
+        for mode in MODES:
+            result = bench(env_id, mode, args.steps)
+            if result is None:
+                continue
+            rows.append({"env": env_id, "mode": mode, **result})
+            print(f"| {env_id} | {mode} | {result['raw_mj_step_us']:.1f} | {result['env_step_us']:.1f} "
+                  f"| {result['wrapped_step_us']:.1f} | {result['overhead_us']:.1f} "
+                  f"| {result['env_steps_per_s']:.0f} | {result['raw_steps_per_s']:.0f} "
+                  f"| {result['reset_us']:.0f} |", flush=True)
+    if args.json:
+        with open(args.json, "w") as stream:
+            json.dump(rows, stream, indent=2)
+
+
+if __name__ == "__main__":
+    main()
