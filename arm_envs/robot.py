@@ -11,6 +11,7 @@ is world-aligned at the end-effector site with rows [linear; angular] (MuJoCo's 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -32,6 +33,10 @@ def _site_names(model: mujoco.MjModel) -> list[str]:
 
 def as_joint_vector(value: object, n: int, name: str) -> np.ndarray:
     """`value` as a finite float64 vector of length n, or a ValueError naming `name`."""
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,):
+        if np.isfinite(value).all():  # the common case, checked cheaply (controllers' hot path)
+            return value.copy()
+        raise ValueError(f"{name} must be finite, got {value.tolist()}")
     try:
         array = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as error:
@@ -41,6 +46,18 @@ def as_joint_vector(value: object, n: int, name: str) -> np.ndarray:
     if not np.all(np.isfinite(array)):
         raise ValueError(f"{name} must be finite, got {array.tolist()}")
     return array
+
+
+@dataclass
+class ArmQuantities:
+    """What `Arm.evaluate` computed at one configuration (None where not requested)."""
+
+    position: np.ndarray
+    rotation: np.ndarray
+    jacobian: np.ndarray
+    mass: np.ndarray | None = None
+    gravity: np.ndarray | None = None
+    bias: np.ndarray | None = None
 
 
 class Arm:
@@ -156,6 +173,44 @@ class Arm:
             self.data.site_xmat[self.site_id].reshape(3, 3).copy(),
             np.vstack((self._jacp, self._jacr)),
         )
+
+    def evaluate(
+        self, q: object, dq: object = None, *, mass: bool = False, gravity: bool = False,
+        bias: bool = False,
+    ) -> ArmQuantities:
+        """Everything a controller needs at (q, dq) from one pass of MuJoCo's pipeline stages.
+
+        Always: the site position, rotation and Jacobian. On request: the mass matrix, gravity
+        g(q) and the bias c(q, dq) + g(q) (which needs dq). Equivalent to calling `fk`,
+        `jacobian`, `mass_matrix`, `gravity` and `bias` separately, at a fraction of the cost.
+        """
+        model, data = self.model, self.data
+        data.qpos[:] = as_joint_vector(q, self.n, "q")
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_jacSite(model, data, self._jacp, self._jacr, self.site_id)
+        result = ArmQuantities(
+            position=data.site_xpos[self.site_id].copy(),
+            rotation=data.site_xmat[self.site_id].reshape(3, 3).copy(),
+            jacobian=np.vstack((self._jacp, self._jacr)),
+        )
+        if mass:
+            mujoco.mj_crb(model, data)
+            mujoco.mj_fullM(model, data, self._mass)
+            result.mass = self._mass.copy()
+        if gravity:
+            data.qvel[:] = 0.0
+            mujoco.mj_comVel(model, data)
+            result.gravity = np.zeros(self.n)
+            mujoco.mj_rne(model, data, 0, result.gravity)
+        if bias:
+            if dq is None:
+                raise ValueError("bias=True needs dq")
+            data.qvel[:] = as_joint_vector(dq, self.n, "dq")
+            mujoco.mj_comVel(model, data)
+            result.bias = np.zeros(self.n)
+            mujoco.mj_rne(model, data, 0, result.bias)
+        return result
 
     # -------------------------------------------------------------- dynamics
     def mass_matrix(self, q: object) -> np.ndarray:

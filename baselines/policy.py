@@ -62,8 +62,8 @@ def _batch_size(observation: Any, space: spaces.Space) -> tuple[int, bool]:
         return sizes.pop()
     if not isinstance(space, spaces.Box):
         raise TypeError(f"unsupported observation space {space}")
-    array = np.asarray(observation)
-    if not np.issubdtype(array.dtype, np.number) or np.issubdtype(array.dtype, np.complexfloating):
+    array = observation if type(observation) is np.ndarray else np.asarray(observation)
+    if array.dtype.kind not in "fiu":  # float, signed or unsigned int
         raise ObservationError(f"observation must be real numbers, got dtype {array.dtype}")
     if array.shape == space.shape:
         return 1, False
@@ -144,9 +144,8 @@ class ClassicalPolicy(Policy):
     def _row(self, observation: Any, i: int, batched: bool) -> Any:
         if isinstance(observation, dict):
             return {
-                key: _finite(np.asarray(value, dtype=np.float64)[i] if batched else value, key)
-                for key, value in observation.items()
-                if key in self.observation_space.spaces
+                key: _finite(observation[key][i] if batched else observation[key], key)
+                for key in self.observation_space.spaces
             }
         array = np.asarray(observation, dtype=np.float64)
         return _finite(array[i] if batched else array, "observation")
@@ -154,6 +153,6 @@ class ClassicalPolicy(Policy):
 
 def _finite(value: Any, name: str) -> np.ndarray:
     array = np.asarray(value, dtype=np.float64)
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise ObservationError(f"{name} must be finite, got {array.tolist()}")
     return array

@@ -20,7 +20,8 @@ import numpy as np
 from arm_envs.ik import solve_ik
 from arm_envs.robot import COURSE_POSTURE
 from arm_envs.trajectories import PEAK_VELOCITY_FACTOR, MinJerk
-from baselines.classical.common import ArmController, as_gain, as_positive
+from arm_envs.robot import ArmQuantities
+from baselines.classical.common import ArmController, Measured, as_gain, as_positive
 
 #: Joint-space gains in acceleration units (1/s^2, 1/s): the PD acts through the mass matrix, so
 #: every joint responds like a critically damped unit mass at about 10 rad/s wherever the arm is.
@@ -69,26 +70,32 @@ class JointReferenceController(ArmController):
             raise TypeError(f"'feedforward' must be True or False, got {feedforward!r}")
         self.feedforward = feedforward
         self._velocity_limits = self.arm.velocity_limits
+        self._kp_over_kd = self.kp / self.kd
 
-    def reference(self, plan: JointPlan, q: np.ndarray, dq: np.ndarray, obs: Any) -> tuple[
+    def reference(self, plan: JointPlan, m: Measured, arm: ArmQuantities, obs: Any) -> tuple[
         np.ndarray, np.ndarray, np.ndarray
     ]:
+        """(q_ref, dq_ref, ddq_ref) for this step."""
         raise NotImplementedError
 
     def act_row(self, plan: JointPlan, obs: Any) -> np.ndarray:
         m = self.measure(obs)
-        q_ref, dq_ref, ddq_ref = self.reference(plan, m.q, m.dq, obs)
+        torque = self.control_mode == "torque"
+        # One pass of the arm model serves the reference and the control law.
+        arm = self.arm.evaluate(m.q, m.dq, mass=torque, gravity=torque and not self.feedforward,
+                                bias=torque and self.feedforward)
+        q_ref, dq_ref, ddq_ref = self.reference(plan, m, arm, obs)
         plan.steps += 1
         plan.reference = {"q": q_ref, "dq": dq_ref}
-        if self.control_mode == "joint_position":
+        if not torque:
             return self.position_action(q_ref)
         limit = self._velocity_limits
-        v_cmd = np.minimum(np.maximum(dq_ref + self.kp / self.kd * (q_ref - m.q), -limit), limit)
+        v_cmd = np.minimum(np.maximum(dq_ref + self._kp_over_kd * (q_ref - m.q), -limit), limit)
         accel = self.kd * (v_cmd - m.dq)
-        if self.feedforward:
-            tau = self.arm.inverse_dynamics(m.q, m.dq, ddq_ref + accel)
+        if self.feedforward:  # computed torque: M (ddq_ref + a) + c + g + D dq
+            tau = arm.mass @ (ddq_ref + accel) + arm.bias + self.arm.damping * m.dq
         else:
-            tau = self.arm.mass_matrix(m.q) @ accel + self.arm.gravity(m.q)
+            tau = arm.mass @ accel + arm.gravity
         return self.torque_action(tau)
 
 
@@ -112,7 +119,7 @@ class IKController(JointReferenceController):
         result = solve_ik(self.arm, self.read(obs, "target"), q0=q, posture=self.posture)
         return JointPlan(q_start=q.copy(), q_goal=result.q, ik_converged=result.converged)
 
-    def reference(self, plan, q, dq, obs):
+    def reference(self, plan, m, arm, obs):
         zero = np.zeros(self.n)
         return plan.q_goal, zero, zero
 
@@ -143,7 +150,7 @@ class JointTrajectoryController(JointReferenceController):
         return JointPlan(q_start=q.copy(), q_goal=result.q, ik_converged=result.converged,
                          trajectory=MinJerk(q, result.q, duration))
 
-    def reference(self, plan, q, dq, obs):
+    def reference(self, plan, m, arm, obs):
         if self.observed_reference:
             return self.read(obs, "q_ref"), self.read(obs, "dq_ref"), self.read(obs, "ddq_ref")
         return plan.trajectory(plan.steps * self.dt)
@@ -171,6 +178,8 @@ class ResolvedRateController(JointReferenceController):
         self.posture = None if posture is None else as_posture(posture, self.n)
         self.nullspace_gain = float(as_gain(nullspace_gain, 1, "nullspace_gain")[0])
         self.observed_reference = "x_ref" in self.layout
+        self._identity = np.eye(self.n)
+        self._damping_identity = self.damping**2 * np.eye(3)
 
     def reset_row(self, obs: Any) -> JointPlan:
         m = self.measure(obs)
@@ -184,21 +193,20 @@ class ResolvedRateController(JointReferenceController):
         return JointPlan(q_start=m.q.copy(), q_goal=m.q.copy(), q_integrated=m.q.copy(),
                          x_start=m.ee_pos.copy(), x_goal=goal, trajectory=trajectory)
 
-    def reference(self, plan, q, dq, obs):
+    def reference(self, plan, m, arm, obs):
         if self.observed_reference:
             x_des, xdot_des = self.read(obs, "x_ref"), self.read(obs, "dx_ref")
         else:
             x_des, xdot_des, _ = plan.trajectory(plan.steps * self.dt)
-        x, _, jac = self.arm.fk_jacobian(q)
-        jac = jac[:3]
+        jac = arm.jacobian[:3]
         jjt = jac @ jac.T
-        jjt[np.diag_indices(3)] += self.damping**2
+        jjt += self._damping_identity
         pinv = jac.T @ np.linalg.inv(jjt)
-        dq_des = pinv @ (xdot_des + self.p_gain * (x_des - x))
+        dq_des = pinv @ (xdot_des + self.p_gain * (x_des - arm.position))
         if self.posture is not None:
-            dq_des += (np.eye(self.n) - pinv @ jac) @ (self.nullspace_gain * (self.posture - q))
+            dq_des += (self._identity - pinv @ jac) @ (self.nullspace_gain * (self.posture - m.q))
         # Joint velocity limits bound what the drives can follow.
-        scale = np.max(np.abs(dq_des) / self.arm.velocity_limits)
+        scale = np.max(np.abs(dq_des) / self._velocity_limits)
         if scale > 1.0:
             dq_des = dq_des / scale
         plan.q_integrated = self.arm.clip_to_limits(plan.q_integrated + dq_des * self.dt)

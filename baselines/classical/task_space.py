@@ -75,22 +75,23 @@ class ImpedanceController(CartesianController):
         self.damping = as_gain(damping, 3, "damping")
         self.nullspace_damping = float(as_gain(nullspace_damping, 1, "nullspace_damping")[0])
         self.jacobian_damping = as_positive(jacobian_damping, "jacobian_damping")
+        self._identity = np.eye(self.n)
+        self._damping_identity = self.jacobian_damping**2 * np.eye(3)
 
     def act_row(self, plan: CartesianPlan, obs: Any) -> np.ndarray:
         m = self.measure(obs)
         p0, v0, _ = self.reference(plan, obs)
         plan.steps += 1
         plan.reference = {"x": p0, "dx": v0}
-        p, _, jac = self.arm.fk_jacobian(m.q)
-        jac = jac[:3]
-        v = jac @ m.dq
-        force = self.stiffness * (p0 - p) + self.damping * (v0 - v)
-        tau = jac.T @ force + self.arm.gravity(m.q)
+        arm = self.arm.evaluate(m.q, gravity=True)
+        jac = arm.jacobian[:3]
+        force = self.stiffness * (p0 - arm.position) + self.damping * (v0 - jac @ m.dq)
+        tau = jac.T @ force + arm.gravity
         if self.nullspace_damping:
             jjt = jac @ jac.T
-            jjt[np.diag_indices(3)] += self.jacobian_damping**2
+            jjt += self._damping_identity
             pinv = jac.T @ np.linalg.inv(jjt)
-            null = np.eye(self.n) - jac.T @ pinv.T
+            null = self._identity - jac.T @ pinv.T
             tau += null @ (-self.nullspace_damping * m.dq)
         return self.torque_action(tau)
 
@@ -120,13 +121,12 @@ class OSCController(CartesianController):
         x_ref, v_ref, a_ref = self.reference(plan, obs)
         plan.steps += 1
         plan.reference = {"x": x_ref, "dx": v_ref}
-        x, _, jac = self.arm.fk_jacobian(m.q)
-        jac = jac[:3]
-        mass = self.arm.mass_matrix(m.q)
+        arm = self.arm.evaluate(m.q, m.dq, mass=True, bias=True)
+        jac, mass = arm.jacobian[:3], arm.mass
         mass_inv_jt = np.linalg.solve(mass, jac.T)  # M^-1 J^T
         task_inertia = np.linalg.inv(jac @ mass_inv_jt)  # Lambda
-        accel = a_ref + self.kp * (x_ref - x) + self.kd * (v_ref - jac @ m.dq)
-        tau = jac.T @ (task_inertia @ accel) + self.arm.bias(m.q, m.dq)
+        accel = a_ref + self.kp * (x_ref - arm.position) + self.kd * (v_ref - jac @ m.dq)
+        tau = jac.T @ (task_inertia @ accel) + arm.bias
         posture = plan.q_start if self.posture is None else self.posture
         tau0 = mass @ (self.nullspace_kp * (posture - m.q) - self.nullspace_kd * m.dq)
         dyn_pinv = mass_inv_jt @ task_inertia  # the dynamically consistent inverse J-bar

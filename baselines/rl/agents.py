@@ -1,0 +1,339 @@
+"""Trained Stable-Baselines3 agents behind the shared `Policy` interface.
+
+`load_agent("ppo", "runs/ArmReach-v0_ppo_s0", env)` returns a `Policy` whose `predict` takes the
+env's raw observations: the VecNormalize statistics saved next to the model are applied inside the
+policy, so `baselines.evaluate`, `evaluate_policy` and plain `env.step` loops all feed it what the
+env produces, exactly as they feed the classical controllers.
+
+What a run directory holds (written by `baselines.rl.training`):
+
+    model.zip                 the final model (SB3 format, plus our run metadata in `arm_envs_run`)
+    vecnormalize.pkl          its observation-normalisation statistics (absent when not normalised)
+    checkpoints/latest.json   the newest complete checkpoint: rl_model_<N>_steps.zip and its
+                              rl_model_vecnormalize_<N>_steps.pkl (and, for SAC, the replay buffer)
+
+A PATH given to `load_agent` may be the directory (model.zip, else the latest checkpoint) or any
+model .zip; the statistics are found beside it by the same naming rules.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+import re
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.vec_env import VecNormalize
+
+from baselines.policy import Policy, _batch_size
+
+#: algorithm name (as in `--algo` and `ALGO:PATH`) -> SB3 class
+ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
+
+MODEL_FILE = "model.zip"
+VECNORMALIZE_FILE = "vecnormalize.pkl"
+CHECKPOINT_DIR = "checkpoints"
+LATEST_FILE = "latest.json"
+#: the attribute of the SB3 model (saved inside its zip) that records how it was trained
+RUN_INFO_ATTRIBUTE = "arm_envs_run"
+
+_CHECKPOINT_NAME = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps\.zip$")
+#: errors that a truncated, garbage or foreign file raises somewhere inside zipfile/pickle/torch
+_CORRUPT_FILE_ERRORS = (
+    zipfile.BadZipFile,
+    pickle.UnpicklingError,
+    EOFError,
+    KeyError,
+    ValueError,
+    RuntimeError,
+    TypeError,
+    AttributeError,
+    ImportError,
+    IndexError,
+    OSError,
+)
+
+
+class AgentLoadError(ValueError):
+    """A model or statistics file that is missing, unreadable, or does not fit the env."""
+
+
+def algo_class(algo: str) -> type[BaseAlgorithm]:
+    """The SB3 class of `algo`, or a ValueError listing the valid names."""
+    if not isinstance(algo, str) or algo.lower() not in ALGOS:
+        raise ValueError(f"unknown algo {algo!r}; valid: {sorted(ALGOS)}")
+    return ALGOS[algo.lower()]
+
+
+# ------------------------------------------------------------------ file layout
+def checkpoint_paths(directory: Path, steps: int, prefix: str = "rl_model") -> dict[str, Path]:
+    """The files of the checkpoint at `steps` (SB3 CheckpointCallback's naming)."""
+    return {
+        "model": directory / f"{prefix}_{steps}_steps.zip",
+        "vecnormalize": directory / f"{prefix}_vecnormalize_{steps}_steps.pkl",
+        "replay_buffer": directory / f"{prefix}_replay_buffer_{steps}_steps.pkl",
+    }
+
+
+def read_latest_checkpoint(run_dir: str | Path) -> dict[str, Any]:
+    """The record of the newest complete checkpoint in `run_dir`, with absolute file paths.
+
+    The record is written last and atomically (after every file it names), so it never names a
+    half-written file, whatever moment a run was killed at.
+    """
+    latest = Path(run_dir) / CHECKPOINT_DIR / LATEST_FILE
+    if not latest.is_file():
+        raise FileNotFoundError(f"no checkpoint to resume from: {latest} does not exist")
+    try:
+        record = json.loads(latest.read_text())
+        files = record["files"]
+        record["files"] = {key: latest.parent / name for key, name in files.items() if name}
+        record["num_timesteps"] = int(record["num_timesteps"])
+    except (ValueError, KeyError, TypeError, AttributeError) as error:
+        raise AgentLoadError(f"{latest}: not a valid checkpoint record ({error})") from error
+    for key, path in record["files"].items():
+        if not path.is_file():
+            raise FileNotFoundError(f"{latest} names a missing {key} file: {path}")
+    return record
+
+
+def resolve_agent_path(path: str | Path) -> tuple[Path, Path | None]:
+    """(model zip, its VecNormalize statistics or None) for a run directory or a model .zip."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"agent path not found: {path}")
+    if path.is_dir():
+        if (path / MODEL_FILE).is_file():
+            model = path / MODEL_FILE
+        elif (path / CHECKPOINT_DIR / LATEST_FILE).is_file():
+            model = read_latest_checkpoint(path)["files"]["model"]
+        else:
+            raise FileNotFoundError(
+                f"agent directory {path} holds neither {MODEL_FILE} nor "
+                f"{CHECKPOINT_DIR}/{LATEST_FILE}; pass a model .zip or a training run's --out"
+            )
+    else:
+        model = path
+    return model, _statistics_beside(model)
+
+
+def _statistics_beside(model: Path) -> Path | None:
+    match = _CHECKPOINT_NAME.match(model.name)
+    if match:
+        paths = checkpoint_paths(model.parent, int(match["steps"]), match["prefix"])
+        candidates = [paths["vecnormalize"]]
+    else:
+        candidates = [model.with_name(f"{model.stem}_{VECNORMALIZE_FILE}")]
+    candidates.append(model.parent / VECNORMALIZE_FILE)
+    return next((c for c in candidates if c.is_file()), None)
+
+
+def read_run_info(model_path: str | Path) -> dict[str, Any]:
+    """What a model zip says about itself without building it: our run metadata and its policy.
+
+    Returns {"run": arm_envs_run dict or {}, "policy_module": e.g. "stable_baselines3.sac.policies"}.
+    """
+    model_path = Path(model_path)
+    try:
+        with zipfile.ZipFile(model_path) as archive:
+            data = json.loads(archive.read("data"))
+    except FileNotFoundError:
+        raise
+    except _CORRUPT_FILE_ERRORS as error:
+        raise AgentLoadError(
+            f"{model_path}: not a Stable-Baselines3 model archive ({type(error).__name__}: {error})"
+        ) from error
+    policy = data.get("policy_class")
+    module = policy.get("__module__", "") if isinstance(policy, dict) else ""
+    run = data.get(RUN_INFO_ATTRIBUTE)
+    return {"run": run if isinstance(run, dict) else {}, "policy_module": module}
+
+
+def load_vecnormalize(path: str | Path) -> VecNormalize:
+    """Unpickle VecNormalize statistics (no env attached), or an AgentLoadError naming the file."""
+    path = Path(path)
+    try:
+        with path.open("rb") as stream:
+            statistics = pickle.load(stream)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"VecNormalize statistics not found: {path}") from None
+    except _CORRUPT_FILE_ERRORS as error:
+        raise AgentLoadError(
+            f"{path}: not readable VecNormalize statistics ({type(error).__name__}: {error})"
+        ) from error
+    if not isinstance(statistics, VecNormalize):
+        raise AgentLoadError(f"{path}: expected pickled VecNormalize statistics, got {type(statistics)}")
+    return statistics
+
+
+def load_model(
+    algo: str, model_path: str | Path, env: Any = None, **kwargs: Any
+) -> BaseAlgorithm:
+    """`ALGO.load` with the errors of a missing, corrupt or mismatched file made clear.
+
+    With `env=None` (inference) the replay buffer is built empty and tiny: a HER buffer needs an
+    env, and a full-size buffer is not needed to act.
+    """
+    cls = algo_class(algo)
+    model_path = Path(model_path)
+    if not model_path.is_file():
+        raise FileNotFoundError(f"model file not found: {model_path}")
+    info = read_run_info(model_path)
+    trained_algo = info["run"].get("algo") or _algo_of_module(info["policy_module"])
+    if trained_algo is not None and trained_algo != algo.lower():
+        raise AgentLoadError(
+            f"{model_path} holds a {trained_algo.upper()} model, not {algo.upper()}; "
+            f"use {trained_algo}:{model_path}"
+        )
+    custom_objects: dict[str, Any] = {}
+    if env is None:
+        # Schedules are closures pickled by the Python that trained them; inference needs none.
+        custom_objects = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
+        if issubclass(cls, SAC):
+            custom_objects.update(
+                {"replay_buffer_class": None, "replay_buffer_kwargs": {}, "buffer_size": 1}
+            )
+    try:
+        return cls.load(model_path, env=env, device="cpu", custom_objects=custom_objects, **kwargs)
+    except _CORRUPT_FILE_ERRORS as error:
+        if env is not None and "spaces do not match" in str(error).lower():
+            raise AgentLoadError(f"{model_path}: {error}") from error
+        raise AgentLoadError(
+            f"{model_path}: could not load a {algo.upper()} model ({type(error).__name__}: {error})"
+        ) from error
+
+
+def _algo_of_module(module: str) -> str | None:
+    for name, cls in ALGOS.items():
+        if module.startswith(cls.__module__.rsplit(".", 1)[0] + "."):
+            return name
+    return None
+
+
+# ------------------------------------------------------------------------ Policy
+class SB3Agent(Policy):
+    """A trained SB3 model (and its observation statistics) as a `Policy`.
+
+    `predict` normalises raw env observations with the training run's VecNormalize statistics
+    (frozen), then asks the model; batched and unbatched observations both work, as in SB3.
+    The agents are feed-forward, so `state` passes through and `episode_start` is accepted and
+    needs no action.
+    """
+
+    def __init__(
+        self,
+        model: BaseAlgorithm,
+        observation_space: spaces.Space,
+        action_space: spaces.Box,
+        vecnormalize: VecNormalize | None = None,
+        name: str = "agent",
+    ) -> None:
+        super().__init__(observation_space, action_space)
+        self.model = model
+        self.vecnormalize = vecnormalize
+        self.name = name
+        if vecnormalize is not None:
+            vecnormalize.training = False  # frozen: evaluation must not move the statistics
+
+    def normalize(self, observation: Any) -> Any:
+        """The observation as the network saw it during training."""
+        if self.vecnormalize is None:
+            return observation
+        if isinstance(observation, dict):
+            observation = {key: np.asarray(value) for key, value in observation.items()}
+        return self.vecnormalize.normalize_obs(observation)
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        rows, _ = _batch_size(observation, self.observation_space)
+        if episode_start is not None and np.asarray(episode_start).size != rows:
+            raise ValueError(
+                f"episode_start must have one entry per observation row ({rows}), "
+                f"got shape {np.shape(episode_start)}"
+            )
+        if isinstance(observation, dict):  # SB3 rejects keys its policy does not know
+            observation = {key: observation[key] for key in self.observation_space.spaces}
+        action, _ = self.model.predict(
+            self.normalize(observation), state=None, episode_start=episode_start,
+            deterministic=deterministic,
+        )
+        return action, state
+
+    def __repr__(self) -> str:
+        return f"SB3Agent({self.name})"
+
+
+def load_agent(algo: str, path: str | Path, env: gym.Env) -> SB3Agent:
+    """The trained agent at `path` (a run directory or a model .zip) as a Policy for `env`.
+
+    Raises FileNotFoundError for a missing path and AgentLoadError (a ValueError) for a corrupt
+    file, a model of another algorithm, or spaces that do not match `env` (each names the path).
+    """
+    model_path, statistics_path = resolve_agent_path(path)
+    model = load_model(algo, model_path)
+    run = getattr(model, RUN_INFO_ATTRIBUTE, None) or {}
+    if run.get("normalize") and statistics_path is None:
+        raise AgentLoadError(
+            f"{model_path} was trained with VecNormalize but its statistics are missing: "
+            f"expected {_statistics_beside_expected(model_path)}"
+        )
+    vecnormalize = load_vecnormalize(statistics_path) if statistics_path is not None else None
+    _check_spaces(model, env, model_path, run)
+    label = f"{algo.lower()}:{path}"
+    return SB3Agent(model, env.observation_space, env.action_space, vecnormalize, name=label)
+
+
+def _statistics_beside_expected(model: Path) -> Path:
+    match = _CHECKPOINT_NAME.match(model.name)
+    if match:
+        return checkpoint_paths(model.parent, int(match["steps"]), match["prefix"])["vecnormalize"]
+    return model.parent / VECNORMALIZE_FILE
+
+
+def _check_spaces(model: BaseAlgorithm, env: gym.Env, path: Path, run: dict[str, Any]) -> None:
+    trained = f" (trained on {run['env_id']} with env_kwargs {run.get('env_kwargs', {})})" if run else ""
+    for what, model_space, env_space in (
+        ("observation", model.observation_space, env.observation_space),
+        ("action", model.action_space, env.action_space),
+    ):
+        if not _same_shape(model_space, env_space):
+            raise AgentLoadError(
+                f"{path}: the model's {what} space {model_space} does not match the env's "
+                f"{env_space}{trained}"
+            )
+
+
+def _same_shape(a: spaces.Space, b: spaces.Space) -> bool:
+    if isinstance(a, spaces.Dict) or isinstance(b, spaces.Dict):
+        return (
+            isinstance(a, spaces.Dict)
+            and isinstance(b, spaces.Dict)
+            and set(a.spaces) == set(b.spaces)
+            and all(_same_shape(a[key], b[key]) for key in a.spaces)
+        )
+    return type(a) is type(b) and a.shape == b.shape
+
+
+__all__ = [
+    "ALGOS",
+    "AgentLoadError",
+    "SB3Agent",
+    "algo_class",
+    "load_agent",
+    "load_model",
+    "load_vecnormalize",
+    "read_latest_checkpoint",
+    "resolve_agent_path",
+]
