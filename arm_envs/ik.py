@@ -1,0 +1,551 @@
+"""Inverse kinematics: damped least squares with joint limits, a nullspace posture and restarts.
+
+The course's update, iterated from a start configuration until the end-effector error is within
+tolerance::
+
+    dq = J^T (J J^T + damping I)^-1 e                                  (damped least squares)
+    dq += (I - J^+ J) posture_gain (posture - q)                       (optional nullspace term)
+
+with `e` the position error (3-D) or the position and orientation error (6-D), the step length
+limited to `max_step` and every iterate clipped into the joint limits. When a solve stalls (a joint
+limit blocks it, or it sits in a local minimum) it restarts from seeded random configurations, so
+results are deterministic for a given `seed`, and a target solved by the first attempt is never
+affected by the restarts.
+
+Only `solve_ik` / `solve_ik_batch` validate their arguments; the inner loop calls MuJoCo directly
+on the arm's own `MjData` with preallocated buffers (it overwrites `arm.data`, never an env's).
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass
+from numbers import Integral, Real
+
+import mujoco
+import numpy as np
+
+from arm_envs.robot import HOME_QPOS, Arm
+
+__all__ = ["BatchIKResult", "IKResult", "solve_ik", "solve_ik_batch"]
+
+#: Rotation matrices must satisfy max|R^T R - I| <= this, and det(R) > 0.
+ORTHONORMAL_TOL = 1e-6
+#: A solve counts as stalled when its best error has not shrunk by this factor ...
+_STALL_FACTOR = 0.9
+#: ... within this many iterations; it then restarts instead of using up `max_iters`.
+_STALL_PATIENCE = 10
+#: Pivot floor of the Cholesky factor of J J^T (m^2) for the nullspace projector at singularities.
+_NULL_MINDIAG = 1e-12
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """The outcome of one IK solve.
+
+    Attributes:
+        q: the joint configuration (n,), always within `arm.joint_limits`. When the solve did not
+            converge it is the closest configuration found (see `solve_ik`).
+        converged: whether `error <= tol` (and `rotation_error <= rot_tol` for a full pose).
+        error: the position residual |target - fk(q).position| in metres.
+        iterations: DLS updates taken, summed over all attempts (0 if q0 already solves it).
+        rotation_error: the angle of the rotation from fk(q) to the target orientation in rad;
+            NaN when no orientation was requested (it was not measured, not zero).
+        restarts: random restarts used (0 when the first attempt from q0 succeeded).
+    """
+
+    q: np.ndarray
+    converged: bool
+    error: float
+    iterations: int
+    rotation_error: float = math.nan
+    restarts: int = 0
+
+
+@dataclass(frozen=True)
+class BatchIKResult:
+    """The outcomes of `solve_ik_batch`, one row per target (same meaning as `IKResult`)."""
+
+    q: np.ndarray  # (N, n)
+    converged: np.ndarray  # (N,) bool
+    error: np.ndarray  # (N,) metres
+    iterations: np.ndarray  # (N,) int
+    rotation_error: np.ndarray  # (N,) rad, NaN where no orientation was requested
+    restarts: np.ndarray  # (N,) int
+
+    def __len__(self) -> int:
+        return len(self.converged)
+
+    def __getitem__(self, i: int) -> IKResult:
+        return IKResult(
+            q=self.q[i].copy(),
+            converged=bool(self.converged[i]),
+            error=float(self.error[i]),
+            iterations=int(self.iterations[i]),
+            rotation_error=float(self.rotation_error[i]),
+            restarts=int(self.restarts[i]),
+        )
+
+    @property
+    def success_rate(self) -> float:
+        return float(np.mean(self.converged)) if len(self) else math.nan
+
+
+# ------------------------------------------------------------------------------ validation
+def _finite_array(value: object, shape: tuple[int, ...], name: str, form: str) -> np.ndarray:
+    """`value` as a finite float64 array of `shape` (-1: any length), else an error naming `name`.
+
+    The messages give the argument, the expected form and what was given.
+    """
+    try:
+        array = np.array(value, dtype=np.float64)  # a copy: the caller's array is never kept
+    except (TypeError, ValueError) as error:
+        raise TypeError(f"{name} must be {form}, got {value!r}") from error
+    matches = array.ndim == len(shape) and all(
+        s in (-1, a) for s, a in zip(shape, array.shape, strict=False)
+    )
+    if not matches:
+        dims = ", ".join("N" if s == -1 else str(s) for s in shape)
+        expected = f"({dims},)" if len(shape) == 1 else f"({dims})"
+        raise ValueError(f"{name} must be {form} with shape {expected}, got shape {array.shape}")
+    if not np.isfinite(array).all():
+        raise ValueError(f"{name} must be {form} with finite entries, got {array.tolist()}")
+    return array
+
+
+def _positive_float(value: object, name: str) -> float:
+    # `type(...) is` first: the numbers.Real ABC check costs ~0.4 us, and this runs per call.
+    if (
+        type(value) is float
+        or type(value) is int
+        or (isinstance(value, Real) and not isinstance(value, bool))
+    ):
+        number = float(value)  # type: ignore[arg-type]
+        if math.isfinite(number) and number > 0:
+            return number
+    raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+
+
+def _int_at_least(value: object, low: int, name: str) -> int:
+    if type(value) is int or (isinstance(value, Integral) and not isinstance(value, bool)):
+        number = int(value)  # type: ignore[arg-type]
+        if number >= low:
+            return number
+    raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+
+
+def _rotation(value: object, name: str) -> np.ndarray:
+    matrix = _finite_array(value, (3, 3), name, "a 3x3 rotation matrix")
+    deviation = float(np.max(np.abs(matrix.T @ matrix - np.eye(3))))
+    if deviation > ORTHONORMAL_TOL or np.linalg.det(matrix) <= 0:
+        raise ValueError(
+            f"{name} must be a rotation matrix (orthonormal, det +1): got max|R^T R - I| = "
+            f"{deviation:.3g}, det = {np.linalg.det(matrix):.6g}"
+        )
+    return matrix
+
+
+def _check_arm(arm: object) -> Arm:
+    if not isinstance(arm, Arm):
+        raise TypeError(f"arm must be an arm_envs.robot.Arm, got {type(arm).__name__}")
+    return arm
+
+
+@dataclass(slots=True)
+class _Params:
+    tol: float
+    rot_tol: float
+    max_iters: int
+    damping: float
+    max_step: float
+    posture_gain: float
+    restarts: int
+    seed: int
+
+
+def _params(
+    tol: object,
+    rot_tol: object,
+    max_iters: object,
+    damping: object,
+    max_step: object,
+    posture_gain: object,
+    restarts: object,
+    seed: object,
+) -> _Params:
+    if type(seed) is not int and (isinstance(seed, bool) or not isinstance(seed, Integral)):
+        raise ValueError(f"seed must be an integer, got {seed!r}")
+    return _Params(
+        tol=_positive_float(tol, "tol"),
+        rot_tol=_positive_float(rot_tol, "rot_tol"),
+        max_iters=_int_at_least(max_iters, 1, "max_iters"),
+        damping=_positive_float(damping, "damping"),
+        max_step=_positive_float(max_step, "max_step"),
+        posture_gain=_positive_float(posture_gain, "posture_gain"),
+        restarts=_int_at_least(restarts, 0, "restarts"),
+        seed=int(seed),
+    )
+
+
+# ------------------------------------------------------------------------------ the solver
+class _Solver:
+    """Preallocated buffers and the DLS loop for one arm; its inputs are already validated.
+
+    One per (arm, position-only / full pose) is cached: building the buffers costs about as much
+    as two iterations, and a solve takes only a handful of iterations.
+    """
+
+    def __init__(self, arm: Arm, pose: bool) -> None:
+        self.arm = arm
+        self.model, self.data, self.site = arm.model, arm.data, arm.site_id
+        n = arm.n
+        self.pose = pose
+        k = 6 if pose else 3
+        self.jac = np.zeros((k, n))  # rows [linear; angular], filled in place by mj_jacSite
+        self.jacp = self.jac[:3]  # row slices of a C-ordered array: contiguous, as MuJoCo needs
+        self.jacr = self.jac[3:] if pose else None
+        self.err = np.zeros(k)  # [position error; world-frame rotation error (axis * angle)]
+        self.err_pos = self.err[:3]
+        self.err_rot = self.err[3:]
+        self.eye = np.eye(k)
+        self.eps_eye = np.eye(k)
+        self.gram = np.zeros((k, k))  # J J^T + damping I, then its Cholesky factor
+        self.gram_null = np.zeros((k, k))  # J J^T, then its Cholesky factor (nullspace term)
+        self.x = np.zeros(k)
+        self.y = np.zeros(k)
+        self.jz = np.zeros(k)
+        self.dq = np.zeros(n)
+        self.z = np.zeros(n)
+        self.best_q = np.zeros(n)
+        self.q_free = np.zeros(n)  # the iterate plus the step, before clipping to the limits
+        # Joints held at a limit: side +1 at the upper, -1 at the lower limit, 0 when free.
+        self.side = np.zeros(n)
+        self.free = np.ones(n, dtype=bool)
+        self.grad = np.zeros(n)
+        self.posture_buf = np.zeros(n)
+        self.quat_site = np.zeros(4)
+        self.quat_target = np.zeros(4)
+        self.rot_local = np.zeros(3)
+        self.target = np.zeros(3)
+        self.params = _Params(1e-4, 1e-4, 100, 1e-4, 1.0, 0.5, 0, 0)
+        self.posture: np.ndarray | None = None
+
+    def configure(self, params: _Params, posture: np.ndarray | None) -> None:
+        self.params = params
+        np.multiply(self.eye, params.damping, out=self.eps_eye)
+        if posture is None:
+            self.posture = None
+        else:
+            self.posture_buf[:] = posture
+            self.posture = self.posture_buf
+        # Read the limits per call (they are a public attribute of the arm).
+        limits = self.arm.joint_limits
+        self.lo, self.hi = limits[:, 0], limits[:, 1]
+
+    def set_target(self, target: np.ndarray, orientation: np.ndarray | None) -> None:
+        self.target[:] = target
+        if orientation is not None:
+            mujoco.mju_mat2Quat(self.quat_target, orientation.reshape(9))
+
+    def solve(self, q0: np.ndarray) -> IKResult:
+        """Attempt from q0 (clipped into the limits), then seeded random restarts if it fails."""
+        p = self.params
+        q = np.minimum(np.maximum(q0, self.lo), self.hi)
+        best = self._attempt(q, p.max_iters)
+        iterations = best[3]
+        restarts = 0
+        if not best[4] and p.restarts:
+            # Created only now: most solves never need it, and it costs ~10 us.
+            rng = np.random.default_rng(p.seed)
+            # Restart samples: uniform within the limits; an unlimited joint samples [-pi, pi].
+            low = np.where(np.isfinite(self.lo), self.lo, -np.pi)
+            high = np.where(np.isfinite(self.hi), self.hi, np.pi)
+            for attempt in range(1, p.restarts + 1):
+                restarts = attempt
+                result = self._attempt(rng.uniform(low, high), p.max_iters)
+                iterations += result[3]
+                if result[4] or result[0] < best[0]:
+                    best = result
+                if result[4]:
+                    break
+        _, pos_err, rot_err, _, converged, q_best = best
+        return IKResult(
+            q=q_best,
+            converged=converged,
+            error=pos_err,
+            iterations=iterations,
+            rotation_error=rot_err if self.pose else math.nan,
+            restarts=restarts,
+        )
+
+    def _attempt(
+        self, q: np.ndarray, max_iters: int
+    ) -> tuple[float, float, float, int, bool, np.ndarray]:
+        """Iterate DLS from q (within the limits; updated in place).
+
+        Returns (metric, position error, rotation error, iterations, converged, q) of the best
+        iterate, where metric = max(error / tol, rotation_error / rot_tol) ranks iterates.
+        """
+        # Locals: an attribute look-up costs ~30 ns, an iteration ~5 us.
+        m, d, site = self.model, self.data, self.site
+        p = self.params
+        tol, rot_tol, max_step = p.tol, p.rot_tol, p.max_step
+        lo, hi = self.lo, self.hi
+        jac, jacp, jacr = self.jac, self.jacp, self.jacr
+        err, err_pos, err_rot = self.err, self.err_pos, self.err_rot
+        gram, gram_null, eps_eye = self.gram, self.gram_null, self.eps_eye
+        x, y, dq = self.x, self.y, self.dq
+        pose, posture, gain, z, jz = self.pose, self.posture, p.posture_gain, self.z, self.jz
+        target, quat_site, quat_target = self.target, self.quat_site, self.quat_target
+        rot_local = self.rot_local
+        qpos = d.qpos
+        xpos = d.site_xpos[site]
+        xmat = d.site_xmat[site]
+        best_q, q_free, side, free, grad = self.best_q, self.q_free, self.side, self.free, self.grad
+        side.fill(0.0)
+        locked = False  # whether some joint is held at a limit (side != 0)
+        best = best_pos = best_rot = math.inf
+        stall_ref, stall_since = math.inf, 0
+        k = 0
+        for k in range(max_iters + 1):  # k: the updates taken so far
+            qpos[:] = q
+            mujoco.mj_kinematics(m, d)
+            mujoco.mju_sub3(err_pos, target, xpos)
+            pos_err = mujoco.mju_norm3(err_pos)
+            if pose:
+                # World-frame rotation vector: R_site log(q_site^-1 q_target) = axis * angle.
+                mujoco.mju_mat2Quat(quat_site, xmat)
+                mujoco.mju_subQuat(rot_local, quat_target, quat_site)
+                mujoco.mju_mulMatVec3(err_rot, xmat, rot_local)
+                rot_err = mujoco.mju_norm3(err_rot)
+                metric = max(pos_err / tol, rot_err / rot_tol)
+            else:
+                rot_err = 0.0
+                metric = pos_err / tol
+            if metric < best:
+                best, best_pos, best_rot = metric, pos_err, rot_err
+                best_q[:] = q
+            if metric <= 1.0:
+                return best, best_pos, best_rot, k, True, best_q.copy()
+            if k == max_iters:
+                break
+            # Stalled (blocked by a limit, or in a local minimum): stop early so that the caller
+            # restarts, rather than spend the remaining iterations here.
+            if best < stall_ref * _STALL_FACTOR:
+                stall_ref, stall_since = best, k
+            elif k - stall_since >= _STALL_PATIENCE:
+                if posture is None:
+                    break
+                # The posture is the secondary objective: where its pull holds the task back
+                # (typically by pressing a joint into its limit), drop it and finish the task
+                # from this posture-shaped configuration.
+                posture = None
+                stall_ref, stall_since = best, k
+
+            mujoco.mj_comPos(m, d)  # cdof and subtree_com, which mj_jacSite needs
+            mujoco.mj_jacSite(m, d, jacp, jacr, site)
+            if locked:
+                # Joints held at a limit stay out of the solve while the error gradient J^T e
+                # still pushes them outwards; the rest then take a full step, instead of a step
+                # that clipping cuts short on every iteration (slow, and it stalls).
+                np.dot(jac.T, err, out=grad)
+                grad *= side  # > 0 where a held joint is still pushed outwards
+                np.less_equal(grad, 0.0, out=free)
+                np.copyto(side, 0.0, where=free)  # release the others
+                locked = not free.all()
+                if locked:
+                    jac *= free
+            # J J^T + damping I is a small (3x3 or 6x6) SPD system, solved by Cholesky: the same
+            # solve as np.linalg.solve(gram, err), but ~0.5 us instead of ~3.5 us of numpy
+            # overhead per call, which would be half of an iteration.
+            np.dot(jac, jac.T, out=gram)
+            if posture is not None:
+                gram_null[:] = gram
+            gram += eps_eye
+            mujoco.mju_cholFactor(gram, mujoco.mjMINVAL)
+            mujoco.mju_cholSolve(x, gram, err)
+            np.dot(jac.T, x, out=dq)  # dq = J^T (J J^T + damping I)^-1 e
+            if posture is not None:
+                # dq += (I - J^+ J) z with z = gain (posture - q). J^+ = J^T (J J^T)^-1 is the
+                # undamped pseudo-inverse: with the damped one the projection leaks
+                # damping (J J^T)^-1 J z into the task and the error stalls near 1e-2 m.
+                np.subtract(posture, q, out=z)
+                z *= gain
+                if locked:
+                    z *= free
+                np.dot(jac, z, out=jz)
+                mujoco.mju_cholFactor(gram_null, _NULL_MINDIAG)
+                mujoco.mju_cholSolve(y, gram_null, jz)
+                dq += z
+                dq -= np.dot(jac.T, y, out=z)
+            # Limit the joint step (Euclidean norm, rad): the linearisation holds only locally,
+            # and near a singularity the DLS step can be large.
+            step = mujoco.mju_norm(dq)
+            if step > max_step:
+                dq *= max_step / step
+            np.add(q, dq, out=q_free)
+            np.minimum(q_free, hi, out=q)
+            np.maximum(q, lo, out=q)
+            np.subtract(q_free, q, out=z)  # nonzero where the step was clipped
+            if mujoco.mju_norm(z) > 0.0:
+                # Hold the clipped joints at their limits from the next iteration on.
+                side += np.sign(z)
+                locked = True
+        return best, best_pos, best_rot, k, False, best_q.copy()
+
+
+_SOLVERS: weakref.WeakKeyDictionary[Arm, dict[bool, _Solver]] = weakref.WeakKeyDictionary()
+
+
+def _solver(arm: Arm, pose: bool, params: _Params, posture: np.ndarray | None) -> _Solver:
+    """The cached solver of `arm` for position-only or full-pose IK, set up for this call."""
+    solvers = _SOLVERS.get(arm)
+    if solvers is None:
+        solvers = _SOLVERS[arm] = {}
+    solver = solvers.get(pose)
+    if solver is None or solver.data is not arm.data or solver.model is not arm.model:
+        solver = solvers[pose] = _Solver(arm, pose)
+    solver.configure(params, posture)
+    return solver
+
+
+# ------------------------------------------------------------------------------ public API
+def solve_ik(
+    arm: Arm,
+    target: object,
+    q0: object = None,
+    posture: object = None,
+    *,
+    orientation: object = None,
+    tol: float = 1e-4,
+    rot_tol: float = 1e-4,
+    max_iters: int = 100,
+    damping: float = 1e-4,
+    max_step: float = 1.5,
+    posture_gain: float = 0.5,
+    restarts: int = 20,
+    seed: int = 0,
+) -> IKResult:
+    """Joint angles that put the end-effector site at `target` (and optionally `orientation`).
+
+    Damped least squares, dq = J^T (J J^T + damping I)^-1 e, with the joint step limited to
+    `max_step` (Euclidean norm, rad) and every iterate clipped into `arm.joint_limits`; a joint
+    that a step clips is held at its limit (left out of the next solve) for as long as the error
+    keeps pushing it outwards. If the attempt from `q0` has not converged after `max_iters`
+    updates, or stalls earlier (no 10 % progress in 10 updates), the solve restarts from up to
+    `restarts` configurations drawn uniformly within the limits by `np.random.default_rng(seed)`.
+    The same call therefore always returns the same answer, and a target that the attempt from
+    `q0` solves is not affected by restarts.
+
+    Args:
+        arm: the arm model. Its own MjData is used as scratch space (never an env's).
+        target: the end-effector site position (3,) in the world frame, metres.
+        q0: the start configuration (n,); None means `HOME_QPOS` (zeros for an arm with another
+            number of joints). It is clipped into the joint limits.
+        posture: None for plain DLS; else a configuration (n,), e.g. `COURSE_POSTURE`, that the
+            nullspace term (I - J^+ J) posture_gain (posture - q) pulls towards without moving the
+            end-effector (J^+ = J^T (J J^T)^-1, the pseudo-inverse). The posture is secondary:
+            where its pull stalls the task (a joint pressed into a limit), it is dropped for the
+            rest of that attempt.
+        orientation: None for position only; else the site's target rotation matrix (3, 3) in the
+            world frame. The error is then 6-D: position and the world-frame rotation vector
+            (axis * angle, from MuJoCo's quaternion difference).
+        tol: the position tolerance, metres.
+        rot_tol: the rotation tolerance, rad (only with `orientation`).
+        max_iters: DLS updates per attempt.
+        damping: the DLS damping, m^2 (rad^2 for the rotation rows).
+        max_step: the largest joint step per update (Euclidean norm over joints), rad.
+        posture_gain: the nullspace gain per update (only with `posture`).
+        restarts: random restarts after a failed attempt from q0 (0: none).
+        seed: seeds the restart configurations.
+
+    Returns:
+        An `IKResult`. When no attempt converges (an unreachable target, for example) it holds
+        the closest configuration found, ranked by max(error / tol, rotation_error / rot_tol),
+        with converged=False and its true residual; unreachable targets never raise.
+
+    Raises:
+        TypeError, ValueError: a wrongly shaped or non-finite target, q0, posture or orientation
+            (or an orientation that is not a rotation), or a non-positive or non-finite tol,
+            rot_tol, damping, max_step, posture_gain, or a bad max_iters, restarts or seed. The
+            message names the argument, the expected form and what was given.
+    """
+    arm = _check_arm(arm)
+    params = _params(tol, rot_tol, max_iters, damping, max_step, posture_gain, restarts, seed)
+    target_vec = _finite_array(target, (3,), "target", "a position (x, y, z) in metres")
+    start = _default_start(arm) if q0 is None else _joint_vector(arm, q0, "q0")
+    posture_vec = None if posture is None else _joint_vector(arm, posture, "posture")
+    rotation = None if orientation is None else _rotation(orientation, "orientation")
+    solver = _solver(arm, rotation is not None, params, posture_vec)
+    solver.set_target(target_vec, rotation)
+    return solver.solve(start)
+
+
+def solve_ik_batch(
+    arm: Arm,
+    targets: object,
+    q0: object = None,
+    posture: object = None,
+    *,
+    orientations: object = None,
+    tol: float = 1e-4,
+    rot_tol: float = 1e-4,
+    max_iters: int = 100,
+    damping: float = 1e-4,
+    max_step: float = 1.5,
+    posture_gain: float = 0.5,
+    restarts: int = 20,
+    seed: int = 0,
+) -> BatchIKResult:
+    """`solve_ik` for each row of `targets` (N, 3): row i equals `solve_ik(arm, targets[i], ...)`.
+
+    q0 is None (`HOME_QPOS`), one configuration (n,) for every row, or one per row (N, n);
+    `orientations` is None or one rotation matrix per row (N, 3, 3); `posture` and the options
+    are shared and mean what they mean for `solve_ik`. Every row restarts from the same `seed`,
+    so each equals its single solve exactly. Arguments are validated once and the solver's
+    buffers are reused, which saves the per-call overhead of `solve_ik` (~10 us a row).
+    """
+    arm = _check_arm(arm)
+    params = _params(tol, rot_tol, max_iters, damping, max_step, posture_gain, restarts, seed)
+    targets_arr = _finite_array(targets, (-1, 3), "targets", "positions in metres")
+    count, n = len(targets_arr), arm.n
+    if q0 is None:
+        starts = np.broadcast_to(_default_start(arm), (count, n))
+    elif np.ndim(q0) == 1:
+        starts = np.broadcast_to(_joint_vector(arm, q0, "q0"), (count, n))
+    else:
+        starts = _finite_array(q0, (count, n), "q0", f"joint angles, (n,) or (N, n) with n={n}")
+    posture_vec = None if posture is None else _joint_vector(arm, posture, "posture")
+    rotations = None
+    if orientations is not None:
+        rotations = _finite_array(orientations, (count, 3, 3), "orientations", "rotation matrices")
+        for i, rotation in enumerate(rotations):
+            _rotation(rotation, f"orientations[{i}]")
+
+    solver = _solver(arm, rotations is not None, params, posture_vec)
+    q_out = np.zeros((count, n))
+    converged = np.zeros(count, dtype=bool)
+    error = np.zeros(count)
+    iterations = np.zeros(count, dtype=np.int64)
+    rotation_error = np.full(count, math.nan)
+    restarts_out = np.zeros(count, dtype=np.int64)
+    for i in range(count):
+        solver.set_target(targets_arr[i], None if rotations is None else rotations[i])
+        result = solver.solve(starts[i])
+        q_out[i] = result.q
+        converged[i] = result.converged
+        error[i] = result.error
+        iterations[i] = result.iterations
+        rotation_error[i] = result.rotation_error
+        restarts_out[i] = result.restarts
+    return BatchIKResult(q_out, converged, error, iterations, rotation_error, restarts_out)
+
+
+def _default_start(arm: Arm) -> np.ndarray:
+    # HOME_QPOS is the iiwa's; an arm with another number of joints starts at zero.
+    return HOME_QPOS.copy() if arm.n == len(HOME_QPOS) else np.zeros(arm.n)
+
+
+def _joint_vector(arm: Arm, value: object, name: str) -> np.ndarray:
+    return _finite_array(value, (arm.n,), name, f"joint angles ({arm.n} values, rad)")

@@ -1,0 +1,329 @@
+"""IK speed and success on random reachable targets, with mink + daqp side by side.
+
+    python benchmarks/bench_ik.py [--n 1000] [--seed 0] [--repeat 3] [--json FILE] [--no-mink]
+
+Targets are the forward kinematics of `n` joint configurations drawn uniformly within the limits
+(so every target is reachable); every solve starts from `HOME_QPOS`. Rows:
+
+- position IK: `solve_ik(arm, p)`, tol 1e-4 m (and with restarts=0: the first attempt alone);
+- nullspace IK: `solve_ik(arm, p, posture=COURSE_POSTURE)`, tol 1e-4 m (and the mean distance
+  of the solutions to the posture, next to the plain solutions');
+- full-pose IK: `solve_ik(arm, p, orientation=R, tol=1e-5)`, rot_tol 1e-4 rad (also restarts=0);
+- batched position IK: `solve_ik_batch(arm, targets)`, one call; its times are the call's total
+  divided by n (the same for median and p95, since one call is one measurement);
+- mink (if installed): `mink.FrameTask` on the same site (orientation_cost 0 for position IK),
+  `mink.solve_ik(configuration, [task], 1.0, "daqp", damping=1e-3)` with its default joint-limit
+  constraint (mink's examples' damping), integrated until the same tolerance is met (at most
+  `--mink-iters` updates; mink has no restarts), from the same start, on the same targets.
+
+Success and the error are measured the same way for every method: |p - fk(q).position| and the
+angle of R^T fk(q).rotation. Times are per solve; each solve is timed `--repeat` times and its
+fastest time kept, which removes the noise of other processes without hiding slow targets.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from arm_envs.ik import solve_ik, solve_ik_batch
+from arm_envs.robot import COURSE_POSTURE, HOME_QPOS, Arm
+
+POSITION_TOL = 1e-4
+POSE_POSITION_TOL = 1e-5
+ROTATION_TOL = 1e-4
+
+
+def random_poses(arm: Arm, count: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(configurations, positions, rotations) for `count` uniform random configurations."""
+    rng = np.random.default_rng(seed)
+    configs = rng.uniform(arm.joint_limits[:, 0], arm.joint_limits[:, 1], size=(count, arm.n))
+    positions = np.empty((count, 3))
+    rotations = np.empty((count, 3, 3))
+    for i, q in enumerate(configs):
+        positions[i], rotations[i] = arm.fk(q)
+    return configs, positions, rotations
+
+
+def rotation_angle(a: np.ndarray, b: np.ndarray) -> float:
+    """The angle (rad) of the rotation between rotation matrices a and b."""
+    cos = (np.trace(a.T @ b) - 1.0) / 2.0
+    # arccos loses precision near 0; the norm of the skew part is exact there.
+    skew = a.T @ b - b.T @ a
+    sin = np.linalg.norm([skew[2, 1], skew[0, 2], skew[1, 0]]) / 2.0
+    return float(math.atan2(sin, cos))
+
+
+def residuals(
+    arm: Arm, qs: np.ndarray, positions: np.ndarray, rotations: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Position and rotation residuals of each solution, recomputed from FK (not trusted)."""
+    pos = np.empty(len(qs))
+    rot = np.full(len(qs), math.nan)
+    for i, q in enumerate(qs):
+        p, r = arm.fk(q)
+        pos[i] = np.linalg.norm(p - positions[i])
+        if rotations is not None:
+            rot[i] = rotation_angle(r, rotations[i])
+    return pos, rot
+
+
+def time_each(count: int, repeat: int, solve: Callable[[int], tuple[np.ndarray, int]]):
+    """Call solve(i) for every i, `repeat` times; per-target fastest time, q and iterations."""
+    best = np.full(count, math.inf)
+    qs: list[np.ndarray] = [np.empty(0)] * count
+    iterations = np.zeros(count, dtype=np.int64)
+    for _ in range(repeat):
+        for i in range(count):
+            started = time.perf_counter()
+            q, its = solve(i)
+            elapsed = time.perf_counter() - started
+            if elapsed < best[i]:
+                best[i] = elapsed
+            qs[i], iterations[i] = q, its
+    return best, np.array(qs), iterations
+
+
+def summarise(
+    name: str,
+    arm: Arm,
+    seconds: np.ndarray,
+    qs: np.ndarray,
+    iterations: np.ndarray,
+    positions: np.ndarray,
+    rotations: np.ndarray | None,
+    tol: float,
+) -> dict[str, Any]:
+    pos, rot = residuals(arm, qs, positions, rotations)
+    success = pos <= tol
+    if rotations is not None:
+        success &= rot <= ROTATION_TOL
+    return {
+        "method": name,
+        "n": len(qs),
+        "success": float(success.mean()),
+        # 1e-9 rad of slack: mink's QP limits leave ~1e-14 rad of round-off (ours are clipped).
+        "within_limits": bool(all(arm.within_limits(q, tol=1e-9) for q in qs)),
+        "max_limit_violation": float(
+            max(
+                0.0,
+                np.max(qs - arm.joint_limits[:, 1]),
+                np.max(arm.joint_limits[:, 0] - qs),
+            )
+        ),
+        "median_ms": float(np.median(seconds) * 1e3),
+        "p95_ms": float(np.percentile(seconds, 95) * 1e3),
+        "median_iterations": float(np.median(iterations)),
+        "max_position_error": float(pos.max()),
+    }
+
+
+# ------------------------------------------------------------------------------------- ours
+def bench_ours(arm: Arm, positions, rotations, repeat: int) -> tuple[list[dict], dict]:
+    n = len(positions)
+    rows = []
+    extras: dict[str, float] = {}
+
+    def position(i: int) -> tuple[np.ndarray, int]:
+        result = solve_ik(arm, positions[i])
+        return result.q, result.iterations
+
+    seconds, plain_q, its = time_each(n, repeat, position)
+    rows.append(summarise("position IK", arm, seconds, plain_q, its, positions, None, 1e-4))
+
+    def position_first(i: int) -> tuple[np.ndarray, int]:
+        result = solve_ik(arm, positions[i], restarts=0)
+        return result.q, result.iterations
+
+    seconds, qs, its = time_each(n, repeat, position_first)
+    rows.append(summarise("position IK, restarts=0", arm, seconds, qs, its, positions, None, 1e-4))
+
+    def nullspace(i: int) -> tuple[np.ndarray, int]:
+        result = solve_ik(arm, positions[i], posture=COURSE_POSTURE)
+        return result.q, result.iterations
+
+    seconds, null_q, its = time_each(n, repeat, nullspace)
+    rows.append(summarise("nullspace IK", arm, seconds, null_q, its, positions, None, 1e-4))
+    extras["posture_distance_plain"] = float(
+        np.linalg.norm(plain_q - COURSE_POSTURE, axis=1).mean()
+    )
+    extras["posture_distance_nullspace"] = float(
+        np.linalg.norm(null_q - COURSE_POSTURE, axis=1).mean()
+    )
+
+    def pose(i: int) -> tuple[np.ndarray, int]:
+        result = solve_ik(arm, positions[i], orientation=rotations[i], tol=POSE_POSITION_TOL)
+        return result.q, result.iterations
+
+    seconds, pose_q, its = time_each(n, repeat, pose)
+    rows.append(summarise("full-pose IK", arm, seconds, pose_q, its, positions, rotations, 1e-5))
+
+    def pose_first(i: int) -> tuple[np.ndarray, int]:
+        result = solve_ik(
+            arm, positions[i], orientation=rotations[i], tol=POSE_POSITION_TOL, restarts=0
+        )
+        return result.q, result.iterations
+
+    seconds, qs, its = time_each(n, repeat, pose_first)
+    rows.append(
+        summarise("full-pose IK, restarts=0", arm, seconds, qs, its, positions, rotations, 1e-5)
+    )
+
+    batch_seconds = math.inf
+    for _ in range(repeat):
+        started = time.perf_counter()
+        batch = solve_ik_batch(arm, positions)
+        batch_seconds = min(batch_seconds, time.perf_counter() - started)
+    per_solve = np.full(n, batch_seconds / n)
+    rows.append(
+        summarise(
+            "batched position IK", arm, per_solve, batch.q, batch.iterations, positions, None, 1e-4
+        )
+    )
+    extras["batch_equals_single"] = bool(np.array_equal(batch.q, plain_q))
+    return rows, extras
+
+
+# ------------------------------------------------------------------------------------- mink
+def bench_mink(arm: Arm, positions, rotations, repeat: int, max_iters: int) -> list[dict] | str:
+    """mink + daqp on the same targets; a string saying why when it cannot run."""
+    try:
+        import mink
+    except ImportError as error:  # mink is optional ([bench] extra)
+        return f"mink not installed ({error})"
+    import qpsolvers
+
+    if "daqp" not in qpsolvers.available_solvers:
+        return f"daqp not available to qpsolvers (available: {qpsolvers.available_solvers})"
+
+    model = arm.model
+    configuration = mink.Configuration(model)
+    limits = [mink.ConfigurationLimit(model)]
+    site = arm.site_id
+    n = len(positions)
+    rows = []
+
+    def make_solve(with_orientation: bool, tol: float) -> Callable[[int], tuple[np.ndarray, int]]:
+        task = mink.FrameTask(
+            frame_name=arm.ee_site,
+            frame_type="site",
+            position_cost=1.0,
+            orientation_cost=1.0 if with_orientation else 0.0,
+        )
+        quat_target, quat_site, rot_vec = np.zeros(4), np.zeros(4), np.zeros(3)
+
+        def solve(i: int) -> tuple[np.ndarray, int]:
+            if with_orientation:
+                target = mink.SE3.from_rotation_and_translation(
+                    mink.SO3.from_matrix(rotations[i]), positions[i]
+                )
+                mujoco.mju_mat2Quat(quat_target, rotations[i].reshape(9))
+            else:  # orientation_cost 0: the target rotation is ignored
+                target = mink.SE3.from_translation(positions[i])
+            task.set_target(target)
+            configuration.update(HOME_QPOS)
+            data = configuration.data
+            for k in range(max_iters + 1):
+                # The same convergence test as ours: Euclidean position error, rotation angle.
+                pos_err = np.linalg.norm(positions[i] - data.site_xpos[site])
+                done = pos_err <= tol
+                if done and with_orientation:
+                    mujoco.mju_mat2Quat(quat_site, data.site_xmat[site])
+                    mujoco.mju_subQuat(rot_vec, quat_target, quat_site)
+                    done = np.linalg.norm(rot_vec) <= ROTATION_TOL
+                if done or k == max_iters:
+                    return data.qpos.copy(), k
+                velocity = mink.solve_ik(
+                    configuration, [task], 1.0, "daqp", damping=1e-3, limits=limits
+                )
+                configuration.integrate_inplace(velocity, 1.0)
+            raise AssertionError("unreachable")
+
+        return solve
+
+    seconds, qs, its = time_each(n, repeat, make_solve(False, POSITION_TOL))
+    rows.append(summarise("mink position IK", arm, seconds, qs, its, positions, None, 1e-4))
+    seconds, qs, its = time_each(n, repeat, make_solve(True, POSE_POSITION_TOL))
+    rows.append(summarise("mink full-pose IK", arm, seconds, qs, its, positions, rotations, 1e-5))
+    return rows
+
+
+# ------------------------------------------------------------------------------------- report
+def table(rows: list[dict], ratios: dict[str, float]) -> str:
+    lines = [
+        "| method | success | all within limits | median ms | p95 ms | median iters "
+        "| mink median / ours |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        ratio = ratios.get(row["method"])
+        lines.append(
+            f"| {row['method']} | {100 * row['success']:.1f} % | "
+            f"{'yes' if row['within_limits'] else 'NO'} | {row['median_ms']:.3f} | "
+            f"{row['p95_ms']:.3f} | {row['median_iterations']:.0f} | "
+            f"{'' if ratio is None else f'{ratio:.1f}x'} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--n", type=int, default=1000, help="number of random targets")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the random targets")
+    parser.add_argument("--repeat", type=int, default=3, help="timings per solve (fastest kept)")
+    parser.add_argument("--json", type=str, default=None, help="also write the results here")
+    parser.add_argument("--no-mink", action="store_true", help="skip the mink comparison")
+    parser.add_argument("--mink-iters", type=int, default=100, help="mink updates per solve")
+    args = parser.parse_args(argv)
+    if args.n < 1 or args.repeat < 1:
+        parser.error("--n and --repeat must be >= 1")
+
+    arm = Arm.from_xml()
+    _, positions, rotations = random_poses(arm, args.n, args.seed)
+    rows, extras = bench_ours(arm, positions, rotations, args.repeat)
+    mink_rows = "skipped (--no-mink)" if args.no_mink else None
+    if mink_rows is None:
+        mink_rows = bench_mink(arm, positions, rotations, args.repeat, args.mink_iters)
+    ratios: dict[str, float] = {}
+    if isinstance(mink_rows, list):
+        by_name = {row["method"]: row for row in rows}
+        for mink_row, ours in (
+            (mink_rows[0], "position IK"),
+            (mink_rows[1], "full-pose IK"),
+        ):
+            ratios[ours] = mink_row["median_ms"] / by_name[ours]["median_ms"]
+        rows += mink_rows
+
+    print(
+        f"IK on {args.n} random reachable targets (seed {args.seed}) from HOME_QPOS; "
+        f"position tol {POSITION_TOL:g} m, full pose {POSE_POSITION_TOL:g} m / "
+        f"{ROTATION_TOL:g} rad; fastest of {args.repeat} timings per solve.\n"
+    )
+    print(table(rows, ratios))
+    print()
+    print(
+        f"Mean distance to COURSE_POSTURE: plain {extras['posture_distance_plain']:.3f} rad, "
+        f"nullspace {extras['posture_distance_nullspace']:.3f} rad. "
+        f"Batch equals single solves: {extras['batch_equals_single']}. "
+        "Batched times are the call's total / n."
+    )
+    if isinstance(mink_rows, str):
+        print(f"mink: {mink_rows}")
+    results = {"args": vars(args), "rows": rows, "ratios": ratios, **extras}
+    if isinstance(mink_rows, str):
+        results["mink"] = mink_rows
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as handle:
+            json.dump(results, handle, indent=2)
+    return results
+
+
+if __name__ == "__main__":
+    main()
