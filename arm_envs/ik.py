@@ -6,14 +6,25 @@ tolerance::
     dq = J^T (J J^T + damping I)^-1 e                                  (damped least squares)
     dq += (I - J^+ J) posture_gain (posture - q)                       (optional nullspace term)
 
-with `e` the position error (3-D) or the position and orientation error (6-D), the step length
-limited to `max_step` and every iterate clipped into the joint limits. When a solve stalls (a joint
-limit blocks it, or it sits in a local minimum) it restarts from seeded random configurations, so
-results are deterministic for a given `seed`, and a target solved by the first attempt is never
-affected by the restarts.
+with `e` the position error (3-D) or the position and orientation error (6-D, the rotation as a
+world-frame rotation vector), J^+ = J^T (J J^T)^-1, and the joint step limited to `max_step`.
+
+Joint limits: every iterate is clipped into `arm.joint_limits`, and a joint that a step clipped
+is held at its limit (its Jacobian column left out of the solve) while the error still pushes it
+outwards, so that the other joints take the full step instead of one that clipping cuts short
+on every iteration. When an attempt stalls anyway (a local minimum, or a solution branch that
+the limits rule out), the solve restarts from seeded random configurations: results are
+deterministic for a given `seed`, and a target solved by the first attempt is never affected by
+the restarts. Collisions (the floor, the arm's own links) are not modelled.
 
 Only `solve_ik` / `solve_ik_batch` validate their arguments; the inner loop calls MuJoCo directly
-on the arm's own `MjData` with preallocated buffers (it overwrites `arm.data`, never an env's).
+on the arm's own `MjData` with preallocated buffers (it overwrites `arm.data`, never an env's),
+and solves the small SPD system by Cholesky (MuJoCo's mju_cholFactor / mju_cholSolve), which is
+np.linalg.solve's answer at about a fifth of its per-call cost.
+
+Measured on 1000 random reachable targets from HOME_QPOS (benchmarks/bench_ik.py, 2 cores):
+position IK to 1e-4 m 100 % in ~0.07 ms median (6 updates), full pose to 1e-5 m / 1e-4 rad 100 %
+in ~0.15 ms median (9 updates); mink + daqp takes 3-5x as long.
 """
 
 from __future__ import annotations
@@ -197,7 +208,7 @@ class _Solver:
     """
 
     def __init__(self, arm: Arm, pose: bool) -> None:
-        self.arm = arm
+        # No reference to `arm` itself: the cache's weak key would never be released.
         self.model, self.data, self.site = arm.model, arm.data, arm.site_id
         n = arm.n
         self.pose = pose
@@ -231,7 +242,7 @@ class _Solver:
         self.params = _Params(1e-4, 1e-4, 100, 1e-4, 1.0, 0.5, 0, 0)
         self.posture: np.ndarray | None = None
 
-    def configure(self, params: _Params, posture: np.ndarray | None) -> None:
+    def configure(self, arm: Arm, params: _Params, posture: np.ndarray | None) -> None:
         self.params = params
         np.multiply(self.eye, params.damping, out=self.eps_eye)
         if posture is None:
@@ -240,7 +251,7 @@ class _Solver:
             self.posture_buf[:] = posture
             self.posture = self.posture_buf
         # Read the limits per call (they are a public attribute of the arm).
-        limits = self.arm.joint_limits
+        limits = arm.joint_limits
         self.lo, self.hi = limits[:, 0], limits[:, 1]
 
     def set_target(self, target: np.ndarray, orientation: np.ndarray | None) -> None:
@@ -287,7 +298,7 @@ class _Solver:
         Returns (metric, position error, rotation error, iterations, converged, q) of the best
         iterate, where metric = max(error / tol, rotation_error / rot_tol) ranks iterates.
         """
-        # Locals: an attribute look-up costs ~30 ns, an iteration ~5 us.
+        # Locals: an attribute look-up costs ~30 ns, an iteration ~8 us.
         m, d, site = self.model, self.data, self.site
         p = self.params
         tol, rot_tol, max_step = p.tol, p.rot_tol, p.max_step
@@ -406,7 +417,7 @@ def _solver(arm: Arm, pose: bool, params: _Params, posture: np.ndarray | None) -
     solver = solvers.get(pose)
     if solver is None or solver.data is not arm.data or solver.model is not arm.model:
         solver = solvers[pose] = _Solver(arm, pose)
-    solver.configure(params, posture)
+    solver.configure(arm, params, posture)
     return solver
 
 

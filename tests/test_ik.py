@@ -7,7 +7,9 @@ Thresholds are set below what was measured (seeds 0 and 1, 300 targets each: 100
 
 from __future__ import annotations
 
+import gc
 import math
+import weakref
 
 import numpy as np
 import pytest
@@ -345,3 +347,13 @@ def test_batch_with_starts_posture_and_orientations_equals_single(arm, poses):
 def test_empty_batch(arm):
     batch = solve_ik_batch(arm, np.zeros((0, 3)))
     assert len(batch) == 0 and batch.q.shape == (0, 7)
+
+
+def test_cached_solver_does_not_keep_the_arm_alive():
+    temporary = Arm.from_xml()
+    solve_ik(temporary, [0.5, 0.1, 0.6])
+    solve_ik(temporary, [0.5, 0.1, 0.6], orientation=np.eye(3))
+    ref = weakref.ref(temporary)
+    del temporary
+    gc.collect()
+    assert ref() is None
