@@ -24,7 +24,7 @@ np.linalg.solve's answer at about a fifth of its per-call cost.
 
 Measured on 1000 random reachable targets from HOME_QPOS (benchmarks/bench_ik.py, 2 cores):
 position IK to 1e-4 m 100 % in ~0.07 ms median (6 updates), full pose to 1e-5 m / 1e-4 rad 100 %
-in ~0.15 ms median (9 updates); mink + daqp takes 3-5x as long.
+in ~0.14 ms median (8 updates); mink + daqp takes ~4x as long and fails more often.
 """
 
 from __future__ import annotations
@@ -432,7 +432,7 @@ def solve_ik(
     tol: float = 1e-4,
     rot_tol: float = 1e-4,
     max_iters: int = 100,
-    damping: float = 1e-4,
+    damping: float = 1e-6,
     max_step: float = 1.5,
     posture_gain: float = 0.5,
     restarts: int = 20,
@@ -465,7 +465,9 @@ def solve_ik(
         tol: the position tolerance, metres.
         rot_tol: the rotation tolerance, rad (only with `orientation`).
         max_iters: DLS updates per attempt.
-        damping: the DLS damping, m^2 (rad^2 for the rotation rows).
+        damping: the DLS damping, m^2 (rad^2 for the rotation rows). Small, so that solves near
+            a singularity (a straight elbow) still converge fast: with 1e-4 such full-pose
+            solves crawl, and 0.1 % of random poses failed; with 1e-6, none in 5000.
         max_step: the largest joint step per update (Euclidean norm over joints), rad.
         posture_gain: the nullspace gain per update (only with `posture`).
         restarts: random restarts after a failed attempt from q0 (0: none).
@@ -503,7 +505,7 @@ def solve_ik_batch(
     tol: float = 1e-4,
     rot_tol: float = 1e-4,
     max_iters: int = 100,
-    damping: float = 1e-4,
+    damping: float = 1e-6,
     max_step: float = 1.5,
     posture_gain: float = 0.5,
     restarts: int = 20,
