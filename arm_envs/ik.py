@@ -379,8 +379,9 @@ class _Solver:
             np.dot(jac.T, x, out=dq)  # dq = J^T (J J^T + damping I)^-1 e
             if posture is not None:
                 # dq += (I - J^+ J) z with z = gain (posture - q). J^+ = J^T (J J^T)^-1 is the
-                # undamped pseudo-inverse: with the damped one the projection leaks
-                # damping (J J^T)^-1 J z into the task and the error stalls near 1e-2 m.
+                # undamped pseudo-inverse: the damped one leaks damping (J J^T)^-1 J z into the
+                # task on every update, and the error stalls where that balances the correction
+                # (about 1e-2 m at damping 1e-4).
                 np.subtract(posture, q, out=z)
                 z *= gain
                 if locked:

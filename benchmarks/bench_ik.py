@@ -77,6 +77,8 @@ def residuals(
 
 def time_each(count: int, repeat: int, solve: Callable[[int], tuple[np.ndarray, int]]):
     """Call solve(i) for every i, `repeat` times; per-target fastest time, q and iterations."""
+    for i in range(min(count, 20)):  # warm up (first-call allocations, caches), untimed
+        solve(i)
     best = np.full(count, math.inf)
     qs: list[np.ndarray] = [np.empty(0)] * count
     iterations = np.zeros(count, dtype=np.int64)
@@ -176,6 +178,7 @@ def bench_ours(arm: Arm, positions, rotations, repeat: int) -> tuple[list[dict],
         summarise("full-pose IK, restarts=0", arm, seconds, qs, its, positions, rotations, 1e-5)
     )
 
+    solve_ik_batch(arm, positions[:20])  # warm up, untimed
     batch_seconds = math.inf
     for _ in range(repeat):
         started = time.perf_counter()
@@ -196,12 +199,12 @@ def bench_mink(arm: Arm, positions, rotations, repeat: int, max_iters: int) -> l
     """mink + daqp on the same targets; a string saying why when it cannot run."""
     try:
         import mink
-    except ImportError as error:  # mink is optional ([bench] extra)
-        return f"mink not installed ({error})"
-    import qpsolvers
+        import qpsolvers
+    except ImportError as error:  # mink is optional (the [bench] extra)
+        return f"skipped: mink is not installed ({error})"
 
     if "daqp" not in qpsolvers.available_solvers:
-        return f"daqp not available to qpsolvers (available: {qpsolvers.available_solvers})"
+        return f"skipped: daqp is not available to qpsolvers ({qpsolvers.available_solvers})"
 
     model = arm.model
     configuration = mink.Configuration(model)
