@@ -13,6 +13,8 @@ __version__ = "0.1.0"
 #: id -> (entry point, max_episode_steps)
 ENV_IDS: dict[str, tuple[str, int]] = {
     "ArmReach-v0": ("arm_envs.env:ArmReachEnv", 150),
+    # duration 2.0 s + hold 0.5 s at 50 Hz; the task truncates at its own duration + hold
+    "ArmTrack-v0": ("arm_envs.env:ArmTrackEnv", 125),
 }
 
 

@@ -27,6 +27,8 @@ from arm_envs.control import ControlMode, make_control
 from arm_envs.robot import SCENE_XML, Arm
 from arm_envs.tasks.base import ArmState, Task
 from arm_envs.tasks.reach import ReachTask
+from arm_envs.tasks.track import CONTROL_MODES as TRACK_CONTROL_MODES
+from arm_envs.tasks.track import TrackTask
 
 DEFAULT_CAMERA_CONFIG = {
     "distance": 2.2,
@@ -111,6 +113,11 @@ class ArmEnv(gym.Env):
         marker_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "target")
         self._marker_mocap = int(self.model.body_mocapid[marker_body]) if marker_body >= 0 else -1
         self._state: ArmState | None = None
+        # Optional task hooks (see arm_envs.tasks.base), looked up once so that tasks without
+        # them (reach) pay one `is None` test per step.
+        self._task_measure = getattr(task, "measure", None)
+        self._task_truncated = getattr(task, "truncated", None)
+        self._moving_marker = bool(getattr(task, "moving_marker", False))
 
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
@@ -154,6 +161,8 @@ class ArmEnv(gym.Env):
             ee_vel=np.zeros(3),
             time=float(self.data.time),
         )
+        if self._task_measure is not None:
+            self._task_measure(self._state, self.data)
         self._last_observation = self.task.observation(self._state)
         info = {**self.task.info(self._state), "is_success": self.task.is_success(self._state)}
         if self.render_mode == "human":
@@ -167,6 +176,8 @@ class ArmEnv(gym.Env):
         previous = self._state
         self.control.apply(action, previous.q)
         self.task.before_step(previous, self.data)
+        if self._moving_marker:
+            self._place_marker()
         mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
         # mj_step leaves the kinematics one substep behind qpos; bring the site up to date.
         mujoco.mj_kinematics(self.model, self.data)
@@ -184,6 +195,8 @@ class ArmEnv(gym.Env):
             time=float(self.data.time),
         )
         self._state = state
+        if self._task_measure is not None:
+            self._task_measure(state, self.data)
         observation = self.task.observation(state)
         self._last_observation = observation
         reward, terms = self.task.reward(state, action)
@@ -192,7 +205,8 @@ class ArmEnv(gym.Env):
         info["is_success"] = self.task.is_success(state)
         if self.render_mode == "human":
             self.render()
-        return observation, reward, self.task.terminated(state), False, info
+        truncated = self._task_truncated is not None and self._task_truncated(state)
+        return observation, reward, self.task.terminated(state), truncated, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -331,3 +345,109 @@ class ArmReachEnv(ArmEnv):
     def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
         """The reward for (batched) achieved and desired goals, as HER relabels them."""
         return self.task.compute_reward(achieved_goal, desired_goal, info)
+
+
+class ArmTrackEnv(ArmEnv):
+    """`ArmTrack-v0`: follow a minimum-jerk reference in joint space or task space.
+
+    `reference="joint"`: a quintic between two sampled configurations; the observation carries
+    the reference q_ref, dq_ref, ddq_ref (what computed-torque control needs). `reference="task"`:
+    a minimum-jerk straight line of the end effector; the observation carries ee_pos_ref,
+    ee_vel_ref, ee_acc_ref. Observation: a flat float64 Box [q, dq, ee_pos, ee_vel, three
+    reference parts, phase = t / duration clipped to [0, 1]]: 42 numbers (joint) or 30 (task);
+    `observation_layout` maps each name to its slice.
+
+    Reward: `tracking_weight` * -(tracking error: joint error norm in rad, or ee error in m)
+    + `effort_weight` * -(sum of squared torques / torque limits); terms in `info` with
+    `joint_error` (joint reference only), `ee_error`, `tracking_rms`, `phase`. `is_success`: the
+    RMS tracking error so far is under `success_joint_rms` (rad) or `success_ee_rms` (m).
+
+    Episode: the motion takes `duration` s, then the goal is held `hold` s; the task truncates
+    at duration + hold (125 steps by default, the registered max_episode_steps). For an episode
+    longer than 2.5 s pass `max_episode_steps=-1` (or the new length) to `gym.make` as well.
+    Control modes: torque and joint_position; ee_delta too for the task reference.
+    Reset options: `reference` ({"start_qpos", "goal_qpos"} or {"start_qpos", "goal_pos"}, any
+    subset; the rest is sampled) and `qpos` (start somewhere else than the reference's start).
+    """
+
+    def __init__(
+        self,
+        control_mode: str = "torque",
+        reference: str = "joint",
+        duration: float = 2.0,
+        hold: float = 0.5,
+        joint_fraction: float = 0.7,
+        max_joint_delta: float = 1.0,
+        speed_fraction: float = 0.8,
+        torque_fraction: float = 0.8,
+        min_height: float = 0.1,
+        min_radius: float = 0.3,
+        min_distance: float = 0.15,
+        max_distance: float = 0.5,
+        max_ee_speed: float = 1.0,
+        tracking_weight: float = 1.0,
+        effort_weight: float = 0.05,
+        success_joint_rms: float = 0.05,
+        success_ee_rms: float = 0.02,
+        xml_file: str | Path | None = None,
+        ee_site: str = "ee",
+        frame_skip: int = 10,
+        kp: object = None,
+        kd: object = None,
+        ee_max_step: float = 0.02,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 480,
+        camera_name: str | None = None,
+        default_camera_config: dict[str, Any] | None = None,
+    ) -> None:
+        task = TrackTask(
+            reference=reference,
+            duration=duration,
+            hold=hold,
+            joint_fraction=joint_fraction,
+            max_joint_delta=max_joint_delta,
+            speed_fraction=speed_fraction,
+            torque_fraction=torque_fraction,
+            min_height=min_height,
+            min_radius=min_radius,
+            min_distance=min_distance,
+            max_distance=max_distance,
+            max_ee_speed=max_ee_speed,
+            tracking_weight=tracking_weight,
+            effort_weight=effort_weight,
+            success_joint_rms=success_joint_rms,
+            success_ee_rms=success_ee_rms,
+        )
+        valid = TRACK_CONTROL_MODES[reference]
+        if control_mode not in valid:
+            raise ValueError(
+                f"control_mode {control_mode!r} is not available for ArmTrack-v0 with "
+                f"reference={reference!r}; valid: {list(valid)}"
+            )
+        super().__init__(
+            task,
+            control_mode=control_mode,
+            xml_file=xml_file,
+            ee_site=ee_site,
+            frame_skip=frame_skip,
+            kp=kp,
+            kd=kd,
+            ee_max_step=ee_max_step,
+            render_mode=render_mode,
+            width=width,
+            height=height,
+            camera_name=camera_name,
+            default_camera_config=default_camera_config,
+        )
+
+    @property
+    def observation_layout(self) -> dict[str, slice]:
+        """Name -> slice of the flat observation (q, dq, ee_pos, ee_vel, references, phase)."""
+        return dict(self.task.observation_layout)
+
+    @property
+    def episode_steps(self) -> int:
+        """Env steps per episode: (duration + hold) / dt."""
+        return self.task.episode_steps
+

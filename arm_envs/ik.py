@@ -47,6 +47,9 @@ ORTHONORMAL_TOL = 1e-6
 _STALL_FACTOR = 0.9
 #: ... within this many iterations; it then restarts instead of using up `max_iters`.
 _STALL_PATIENCE = 10
+#: Position errors longer than this (m) enter the step scaled down to it (the arm reaches ~1 m),
+#: which keeps the linear algebra finite for absurdly far targets.
+_FAR = 1e3
 #: Pivot floor of the Cholesky factor of J J^T (m^2) for the nullspace projector at singularities.
 _NULL_MINDIAG = 1e-12
 
@@ -104,6 +107,12 @@ class BatchIKResult:
 
 
 # ------------------------------------------------------------------------------ validation
+def _show(value: object, limit: int = 120) -> str:
+    """repr(value), shortened for error messages (a 10**400 or a huge array stays readable)."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[: limit - 20]}...{text[-15:]}"
+
+
 def _finite_array(value: object, shape: tuple[int, ...], name: str, form: str) -> np.ndarray:
     """`value` as a finite float64 array of `shape` (-1: any length), else an error naming `name`.
 
@@ -111,8 +120,12 @@ def _finite_array(value: object, shape: tuple[int, ...], name: str, form: str) -
     """
     try:
         array = np.array(value, dtype=np.float64)  # a copy: the caller's array is never kept
+    except OverflowError as error:  # a Python int beyond float64, e.g. 10**400
+        raise ValueError(
+            f"{name} must be {form} with finite entries, got {_show(value)}"
+        ) from error
     except (TypeError, ValueError) as error:
-        raise TypeError(f"{name} must be {form}, got {value!r}") from error
+        raise TypeError(f"{name} must be {form}, got {_show(value)}") from error
     matches = array.ndim == len(shape) and all(
         s in (-1, a) for s, a in zip(shape, array.shape, strict=False)
     )
@@ -121,7 +134,7 @@ def _finite_array(value: object, shape: tuple[int, ...], name: str, form: str) -
         expected = f"({dims},)" if len(shape) == 1 else f"({dims})"
         raise ValueError(f"{name} must be {form} with shape {expected}, got shape {array.shape}")
     if not np.isfinite(array).all():
-        raise ValueError(f"{name} must be {form} with finite entries, got {array.tolist()}")
+        raise ValueError(f"{name} must be {form} with finite entries, got {_show(array.tolist())}")
     return array
 
 
@@ -132,10 +145,13 @@ def _positive_float(value: object, name: str) -> float:
         or type(value) is int
         or (isinstance(value, Real) and not isinstance(value, bool))
     ):
-        number = float(value)  # type: ignore[arg-type]
+        try:
+            number = float(value)  # type: ignore[arg-type]
+        except OverflowError:  # a Python int beyond float64
+            number = math.inf
         if math.isfinite(number) and number > 0:
             return number
-    raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    raise ValueError(f"{name} must be a positive finite number, got {_show(value)}")
 
 
 def _int_at_least(value: object, low: int, name: str) -> int:
@@ -143,11 +159,17 @@ def _int_at_least(value: object, low: int, name: str) -> int:
         number = int(value)  # type: ignore[arg-type]
         if number >= low:
             return number
-    raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    raise ValueError(f"{name} must be an integer >= {low}, got {_show(value)}")
 
 
 def _rotation(value: object, name: str) -> np.ndarray:
     matrix = _finite_array(value, (3, 3), name, "a 3x3 rotation matrix")
+    largest = float(np.abs(matrix).max())
+    if largest > 1.0 + ORTHONORMAL_TOL:  # (checked first: R^T R could overflow)
+        raise ValueError(
+            f"{name} must be a rotation matrix (orthonormal, det +1), whose entries lie in "
+            f"[-1, 1]: got an entry of magnitude {largest:.6g}"
+        )
     deviation = float(np.max(np.abs(matrix.T @ matrix - np.eye(3))))
     if deviation > ORTHONORMAL_TOL or np.linalg.det(matrix) <= 0:
         raise ValueError(
@@ -185,8 +207,10 @@ def _params(
     restarts: object,
     seed: object,
 ) -> _Params:
-    if type(seed) is not int and (isinstance(seed, bool) or not isinstance(seed, Integral)):
-        raise ValueError(f"seed must be an integer, got {seed!r}")
+    if (
+        type(seed) is not int and (isinstance(seed, bool) or not isinstance(seed, Integral))
+    ) or seed < 0:  # type: ignore[operator]
+        raise ValueError(f"seed must be a non-negative integer, got {_show(seed)}")
     return _Params(
         tol=_positive_float(tol, "tol"),
         rot_tol=_positive_float(rot_tol, "rot_tol"),
@@ -248,7 +272,9 @@ class _Solver:
         if posture is None:
             self.posture = None
         else:
-            self.posture_buf[:] = posture
+            # A posture outside the limits only pulls joints into them: use the nearest inside.
+            limits = arm.joint_limits
+            np.clip(posture, limits[:, 0], limits[:, 1], out=self.posture_buf)
             self.posture = self.posture_buf
         # Read the limits per call (they are a public attribute of the arm).
         limits = arm.joint_limits
@@ -324,6 +350,11 @@ class _Solver:
             mujoco.mj_kinematics(m, d)
             mujoco.mju_sub3(err_pos, target, xpos)
             pos_err = mujoco.mju_norm3(err_pos)
+            if pos_err > _FAR:
+                # Absurdly far (|target| up to 1e308): the exact, overflow-free distance for the
+                # report, and an error of the same direction but _FAR long for the step.
+                pos_err = math.hypot(*err_pos)
+                err_pos *= _FAR / pos_err
             if pose:
                 # World-frame rotation vector: R_site log(q_site^-1 q_target) = axis * angle.
                 mujoco.mju_mat2Quat(quat_site, xmat)
@@ -334,7 +365,7 @@ class _Solver:
             else:
                 rot_err = 0.0
                 metric = pos_err / tol
-            if metric < best:
+            if metric < best or k == 0:  # (k == 0: the metric may be inf for huge errors)
                 best, best_pos, best_rot = metric, pos_err, rot_err
                 best_q[:] = q
             if metric <= 1.0:
@@ -394,7 +425,9 @@ class _Solver:
             # Limit the joint step (Euclidean norm, rad): the linearisation holds only locally,
             # and near a singularity the DLS step can be large.
             step = mujoco.mju_norm(dq)
-            if step > max_step:
+            if not step <= max_step:  # (also true for NaN)
+                if not math.isfinite(step):
+                    break  # overflow with an absurdly small damping: keep the best iterate
                 dq *= max_step / step
             np.add(q, dq, out=q_free)
             np.minimum(q_free, hi, out=q)

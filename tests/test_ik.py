@@ -209,6 +209,44 @@ def test_unreachable_residual_is_about_the_distance_beyond_reach(arm):
     assert beyond - 1e-9 <= result.error <= beyond + 0.02  # measured 2.063 against 2.054
 
 
+@pytest.mark.parametrize("scale", [1e5, 1e200, 1e308])
+def test_absurdly_far_target_gives_a_finite_true_residual(arm, scale):
+    target = np.array([scale, -scale, 0.5 * scale])
+    solve_ik(Arm.from_xml(), [0.4, 0.2, 0.5])  # other history on another arm
+    result = solve_ik(arm, target)
+    assert not result.converged and arm.within_limits(result.q, tol=0.0)
+    position = arm.fk(result.q)[0]
+    assert result.error == pytest.approx(math.hypot(*(target - position)), rel=1e-12)
+    # independent of what this arm's solver did before
+    solve_ik(arm, [0.4, -0.3, 0.6], orientation=np.eye(3))
+    np.testing.assert_array_equal(solve_ik(arm, target).q, result.q)
+
+
+def test_extreme_options_still_return_a_valid_answer(arm, poses):
+    target = poses[0][5]
+    for options in (
+        {"damping": 1e-300},
+        {"damping": 1e-300, "max_step": 1e300},
+        {"tol": 1e-300, "restarts": 1},
+        {"damping": 1e3},
+        {"max_iters": 1, "restarts": 0},
+    ):
+        result = solve_ik(arm, target, **options)
+        assert arm.within_limits(result.q, tol=0.0), options
+        assert np.isfinite(result.q).all() and math.isfinite(result.error), options
+        assert result.error == pytest.approx(
+            np.linalg.norm(arm.fk(result.q)[0] - target), abs=1e-15
+        )
+
+
+def test_posture_outside_the_limits_is_clipped(arm, poses):
+    target = poses[0][2]
+    outside = solve_ik(arm, target, posture=np.full(7, 1e300))
+    inside = solve_ik(arm, target, posture=arm.joint_limits[:, 1])
+    np.testing.assert_array_equal(outside.q, inside.q)
+    assert outside.converged
+
+
 # ------------------------------------------------------------------------ bad input
 @pytest.mark.parametrize(
     ("kwargs", "error", "match"),
@@ -242,13 +280,24 @@ def test_unreachable_residual_is_about_the_distance_beyond_reach(arm):
         ({"max_iters": 10.5}, ValueError, r"max_iters must be .*10.5"),
         ({"max_iters": math.inf}, ValueError, r"max_iters must be"),
         ({"restarts": -1}, ValueError, r"restarts must be an integer >= 0"),
-        ({"seed": 0.5}, ValueError, r"seed must be an integer"),
+        ({"seed": 0.5}, ValueError, r"seed must be a non-negative integer, got 0.5"),
+        ({"seed": -1}, ValueError, r"seed must be a non-negative integer, got -1"),
+        ({"target": [10**400, 0, 0]}, ValueError, r"target .*finite entries, got \[1000"),
+        ({"tol": 10**400}, ValueError, r"tol must be a positive finite number, got 1000"),
+        ({"q0": [[1, 2]] * 7}, ValueError, r"q0 .*\(7, 2\)"),
+        ({"q0": ["a"] * 7}, TypeError, r"q0 must be joint angles"),
     ],
 )
 def test_bad_input_raises_naming_the_argument(arm, kwargs, error, match):
     call = {"target": [0.5, 0.1, 0.6], **kwargs}
     with pytest.raises(error, match=match):
         solve_ik(arm, **call)
+
+
+def test_error_messages_stay_short(arm):
+    with pytest.raises(ValueError) as raised:
+        solve_ik(arm, [0.5, 0.1, 0.6], q0=[10**400] * 7)
+    assert len(str(raised.value)) < 250
 
 
 def test_arm_must_be_an_arm():

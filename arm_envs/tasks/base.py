@@ -45,7 +45,18 @@ def check_option_keys(options: dict[str, Any] | None, valid: tuple[str, ...]) ->
 
 
 class Task(Protocol):
-    """The interface `ArmEnv` relies on."""
+    """The interface `ArmEnv` relies on.
+
+    Optional hooks, looked up once by `ArmEnv` (a task without them pays nothing per step):
+
+    - `measure(state, data) -> None`: called after every reset and every step, before
+      `observation`/`reward`/`info`, with the env's `MjData` to read what `ArmState` does not
+      carry (contact forces via `mj_contactForce`, actuator torques). It must not write `data`.
+    - `truncated(state) -> bool`: ends the episode as truncated (a task-defined length, such as
+      a reference's duration); Gymnasium's TimeLimit still applies on top.
+    - `moving_marker: bool` (attribute): when true, the env re-places the target marker at
+      `marker_position()` before every step, not only at reset.
+    """
 
     observation_space: spaces.Space
 

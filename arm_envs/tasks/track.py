@@ -1,0 +1,456 @@
+"""Track: follow a time-parameterised minimum-jerk reference, in joint space or task space.
+
+Each episode samples a point-to-point motion and starts the arm at rest at its start:
+
+- `reference="joint"`: the quintic from a start to a goal configuration (all 7 joints), the
+  reference a computed-torque controller follows (it gets q_ref, dq_ref and ddq_ref);
+- `reference="task"`: the minimum-jerk straight line of the end effector between two reachable
+  points; the arm starts in the configuration whose forward kinematics gives the start point.
+
+The motion takes `duration` seconds and the goal is then held for `hold` seconds, after which the
+task truncates the episode (so a changed duration changes the episode length).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from arm_envs.robot import Arm, as_joint_vector
+from arm_envs.tasks.base import ArmState, check_option_keys
+from arm_envs.tasks.reach import MAX_REACH, SHOULDER_HEIGHT, as_position
+from arm_envs.trajectories import PEAK_VELOCITY_FACTOR, MinJerk
+
+REFERENCE_TYPES = ("joint", "task")
+#: The control modes each reference makes sense with: a joint reference needs all joints
+#: commanded, which `ee_delta` (3-D end-effector steps) cannot do.
+CONTROL_MODES = {
+    "joint": ("torque", "joint_position"),
+    "task": ("torque", "joint_position", "ee_delta"),
+}
+REFERENCE_KEYS = {"joint": ("start_qpos", "goal_qpos"), "task": ("start_qpos", "goal_pos")}
+#: Points of the path checked against the floor and the torque limits when sampling.
+_PATH_CHECKS = 9
+_MAX_TRIES = 10_000
+
+
+# ---------------------------------------------------------------- shared validation helpers
+def _is_number(value: object) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+
+
+def positive_float(name: str, value: object) -> float:
+    """`value` as a positive finite float, or an error naming `name`."""
+    if not (_is_number(value) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a positive number, got {value!r}")
+    return float(value)
+
+
+def non_negative_float(name: str, value: object) -> float:
+    """`value` as a non-negative finite float, or an error naming `name`."""
+    if not (_is_number(value) and math.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} must be a non-negative number, got {value!r}")
+    return float(value)
+
+
+def unit_fraction(name: str, value: object) -> float:
+    """`value` in (0, 1], or an error naming `name`."""
+    if not (_is_number(value) and 0.0 < value <= 1.0):
+        raise ValueError(f"{name} must be a number in (0, 1], got {value!r}")
+    return float(value)
+
+
+def make_layout(parts: list[tuple[str, int]]) -> dict[str, slice]:
+    """name -> slice of a flat observation made by concatenating `parts` in order."""
+    layout: dict[str, slice] = {}
+    start = 0
+    for name, size in parts:
+        layout[name] = slice(start, start + size)
+        start += size
+    return layout
+
+
+def arm_link_bodies(model: mujoco.MjModel, arm: Arm) -> np.ndarray:
+    """Ids of the arm's moving bodies (the subtree of the end-effector's root, base excluded)."""
+    root = int(model.body_rootid[model.site_bodyid[arm.site_id]])
+    ids = [b for b in range(model.nbody) if model.body_rootid[b] == root and b != root]
+    return np.array(ids, dtype=np.int64)
+
+
+def validate_reachable(value: object, name: str, min_height: float = 0.0) -> np.ndarray:
+    """A 3-D point above `min_height` and within the arm's reach of the shoulder, or an error."""
+    point = as_position(value, name)
+    shoulder = np.array([0.0, 0.0, SHOULDER_HEIGHT])
+    distance = float(np.linalg.norm(point - shoulder))
+    if point[2] < min_height or distance > MAX_REACH:
+        raise ValueError(
+            f"{name} {point.tolist()} is out of reach: it must be at least {min_height} m above "
+            f"the floor and within {MAX_REACH} m of the shoulder at {shoulder.tolist()} "
+            f"(it is {distance:.3f} m away)"
+        )
+    return point
+
+
+def validate_qpos(value: object, arm: Arm, name: str) -> np.ndarray:
+    """A joint vector within the joint limits, or an error naming `name`."""
+    qpos = as_joint_vector(value, arm.n, name)
+    if not arm.within_limits(qpos):
+        raise ValueError(
+            f"{name} must lie within the joint limits {arm.joint_limits.tolist()}, "
+            f"got {qpos.tolist()}"
+        )
+    return qpos
+
+
+def segment_axis_distance(start: np.ndarray, goal: np.ndarray) -> float:
+    """The smallest horizontal distance of the segment [start, goal] from the base's z axis."""
+    a, b = start[:2], goal[:2]
+    d = b - a
+    length2 = float(d @ d)
+    s = 0.0 if length2 == 0.0 else min(max(-float(a @ d) / length2, 0.0), 1.0)
+    return float(np.linalg.norm(a + s * d))
+
+
+class TrackTask:
+    """Follow a minimum-jerk reference (joint or task space) for `duration` s, then hold `hold` s.
+
+    Sampling (all from the env's seeded generator):
+
+    - joint: the start configuration is uniform within `joint_fraction` of each joint range; the
+      goal is the start plus a uniform offset of at most `max_joint_delta` rad per joint, also
+      capped so that the quintic's peak speed (15/8 |delta| / T) stays under `speed_fraction` of
+      the joint's velocity limit, clipped to the same range. A pair is kept when, at 9 points
+      along the motion, every link of the arm and the end effector are at least `min_height`
+      above the floor and the inverse-dynamics torque stays under `torque_fraction` of the torque
+      limits (so the reference is feasible for the motors).
+    - task: start and goal points are forward kinematics of configurations drawn as above; the
+      pair is kept when both are `min_height` above the floor (the line then is too), every link
+      of the start configuration is above it, the line keeps `min_radius` from the base's
+      vertical axis, its length is within [min_distance, max_distance] m and its peak speed
+      (15/8 L / T) is at most `max_ee_speed` m/s.
+
+    Reward: `tracking_weight * reward_tracking + effort_weight * reward_effort`, where
+    reward_tracking is minus the tracking error of the reference type (the joint error norm in
+    rad, or the end-effector error in m) and reward_effort is minus the sum of squared joint
+    torques normalised by the torque limits (the actuators' output, in every control mode).
+
+    Success (`is_success`): the RMS of the tracking error over the episode so far (the reset
+    state included) is under `success_joint_rms` rad (joint reference) or `success_ee_rms` m
+    (task reference).
+    """
+
+    option_keys = ("reference", "qpos")
+    #: ArmEnv moves the target marker along the reference every step.
+    moving_marker = True
+
+    def __init__(
+        self,
+        reference: str = "joint",
+        duration: float = 2.0,
+        hold: float = 0.5,
+        joint_fraction: float = 0.7,
+        max_joint_delta: float = 1.0,
+        speed_fraction: float = 0.8,
+        torque_fraction: float = 0.8,
+        min_height: float = 0.1,
+        min_radius: float = 0.3,
+        min_distance: float = 0.15,
+        max_distance: float = 0.5,
+        max_ee_speed: float = 1.0,
+        tracking_weight: float = 1.0,
+        effort_weight: float = 0.05,
+        success_joint_rms: float = 0.05,
+        success_ee_rms: float = 0.02,
+    ) -> None:
+        if reference not in REFERENCE_TYPES:
+            raise ValueError(f"unknown reference {reference!r}; valid: {list(REFERENCE_TYPES)}")
+        self.reference = reference
+        self.duration = positive_float("duration", duration)
+        self.hold = non_negative_float("hold", hold)
+        self.joint_fraction = unit_fraction("joint_fraction", joint_fraction)
+        self.max_joint_delta = positive_float("max_joint_delta", max_joint_delta)
+        self.speed_fraction = unit_fraction("speed_fraction", speed_fraction)
+        self.torque_fraction = unit_fraction("torque_fraction", torque_fraction)
+        self.min_height = non_negative_float("min_height", min_height)
+        self.min_radius = non_negative_float("min_radius", min_radius)
+        self.min_distance = non_negative_float("min_distance", min_distance)
+        self.max_distance = positive_float("max_distance", max_distance)
+        if self.min_distance > self.max_distance:
+            raise ValueError(
+                f"min_distance ({min_distance!r}) must not exceed max_distance ({max_distance!r})"
+            )
+        self.max_ee_speed = positive_float("max_ee_speed", max_ee_speed)
+        self.tracking_weight = non_negative_float("tracking_weight", tracking_weight)
+        self.effort_weight = non_negative_float("effort_weight", effort_weight)
+        self.success_joint_rms = positive_float("success_joint_rms", success_joint_rms)
+        self.success_ee_rms = positive_float("success_ee_rms", success_ee_rms)
+        self.observation_space: spaces.Box | None = None
+        self.observation_layout: dict[str, slice] = {}
+        self.motion: MinJerk | None = None
+        self._arm: Arm | None = None
+        self._dt = 0.02
+        self.episode_steps = 0
+        self._reset_statistics()
+
+    # ----------------------------------------------------------------- set-up
+    def build(self, spec: mujoco.MjSpec) -> None:
+        """The scene's target marker shows the end-effector reference; nothing to add."""
+
+    def bind(self, model: mujoco.MjModel, arm: Arm, control_dt: float) -> None:
+        n = arm.n
+        ref = n if self.reference == "joint" else 3
+        names = (
+            ("q_ref", "dq_ref", "ddq_ref")
+            if self.reference == "joint"
+            else (
+                "ee_pos_ref",
+                "ee_vel_ref",
+                "ee_acc_ref",
+            )
+        )
+        self.observation_layout = make_layout(
+            [("q", n), ("dq", n), ("ee_pos", 3), ("ee_vel", 3)]
+            + [(name, ref) for name in names]
+            + [("phase", 1)]
+        )
+        size = self.observation_layout["phase"].stop
+        low = np.full(size, -np.inf)
+        high = np.full(size, np.inf)
+        low[self.observation_layout["phase"]] = 0.0
+        high[self.observation_layout["phase"]] = 1.0
+        self.observation_space = spaces.Box(low, high, dtype=np.float64)
+        self._arm = arm
+        self._links = arm_link_bodies(model, arm)
+        self._dt = float(control_dt)
+        self.episode_steps = max(1, round((self.duration + self.hold) / self._dt))
+        # Joint-space caps for sampling: the quintic's peak speed under the velocity limits.
+        self._low = arm.joint_limits[:, 0] * self.joint_fraction
+        self._high = arm.joint_limits[:, 1] * self.joint_fraction
+        speed_cap = self.speed_fraction * arm.velocity_limits * self.duration / PEAK_VELOCITY_FACTOR
+        self._max_delta = np.minimum(self.max_joint_delta, speed_cap)
+
+    def _reset_statistics(self) -> None:
+        self._squared_error_sum = 0.0
+        self._samples = 0
+        self._effort = 0.0
+        self._cache_time = math.nan
+        self._errors_state: ArmState | None = None
+        self._marker_time = 0.0
+
+    # ---------------------------------------------------------------- episode
+    def reset(
+        self, rng: np.random.Generator, arm: Arm, options: dict[str, Any] | None
+    ) -> np.ndarray:
+        options = check_option_keys(options, self.option_keys)
+        given = self._reference_option(options.get("reference"), arm)
+        if self.reference == "joint":
+            start, goal = self._sample_joint(rng, arm, given)
+            self.motion = MinJerk(start, goal, self.duration)
+            self.start_qpos = start
+        else:
+            start_qpos, start_pos, goal_pos = self._sample_task(rng, arm, given)
+            self.motion = MinJerk(start_pos, goal_pos, self.duration)
+            self.start_qpos = start_qpos
+        self._reset_statistics()
+        if "qpos" in options:
+            return validate_qpos(options["qpos"], arm, "options['qpos']")
+        return self.start_qpos.copy()
+
+    def _reference_option(self, value: object, arm: Arm) -> dict[str, np.ndarray]:
+        if value is None:
+            return {}
+        valid = REFERENCE_KEYS[self.reference]
+        if not isinstance(value, dict):
+            raise TypeError(
+                f"options['reference'] must be a dict with keys from {list(valid)}, "
+                f"got {type(value).__name__}"
+            )
+        unknown = sorted(set(value) - set(valid))
+        if unknown:
+            raise ValueError(
+                f"unknown options['reference'] key(s) {unknown} for reference={self.reference!r}; "
+                f"valid: {list(valid)}"
+            )
+        given: dict[str, np.ndarray] = {}
+        for key, item in value.items():
+            name = f"options['reference'][{key!r}]"
+            if key == "goal_pos":
+                given[key] = validate_reachable(item, name)
+            else:
+                given[key] = validate_qpos(item, arm, name)
+        return given
+
+    def _links_above(self, arm: Arm, q: np.ndarray) -> tuple[bool, np.ndarray]:
+        """Whether every link and the ee are min_height above the floor at q; also the ee."""
+        position, _ = arm.fk(q)
+        above = position[2] >= self.min_height and bool(
+            np.all(arm.data.xpos[self._links, 2] >= self.min_height)
+        )
+        return above, position
+
+    def _feasible_joint_motion(self, arm: Arm, start: np.ndarray, goal: np.ndarray) -> bool:
+        motion = MinJerk(start, goal, self.duration)
+        torque_cap = self.torque_fraction * arm.torque_limits
+        for time in np.linspace(0.0, self.duration, _PATH_CHECKS):
+            q, dq, ddq = motion(float(time))
+            if not self._links_above(arm, q)[0]:
+                return False
+            if np.any(np.abs(arm.inverse_dynamics(q, dq, ddq)) > torque_cap):
+                return False
+        return True
+
+    def _sample_joint(
+        self, rng: np.random.Generator, arm: Arm, given: dict[str, np.ndarray]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        if "start_qpos" in given and "goal_qpos" in given:
+            return given["start_qpos"], given["goal_qpos"]
+        for _ in range(_MAX_TRIES):
+            if "start_qpos" in given or "goal_qpos" in given:
+                anchor = given.get("start_qpos", given.get("goal_qpos"))
+            else:
+                anchor = rng.uniform(self._low, self._high)
+                if not self._links_above(arm, anchor)[0]:
+                    continue
+            offset = rng.uniform(-self._max_delta, self._max_delta)
+            other = np.clip(anchor + offset, self._low, self._high)
+            start, goal = (other, anchor) if "goal_qpos" in given else (anchor, other)
+            if self._feasible_joint_motion(arm, start, goal):
+                return start, goal
+        raise RuntimeError(
+            "could not sample a feasible joint reference; loosen min_height, torque_fraction or "
+            "the given options['reference']"
+        )
+
+    def _sample_task(
+        self, rng: np.random.Generator, arm: Arm, given: dict[str, np.ndarray]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        start_qpos = given.get("start_qpos")
+        start_pos = None
+        if start_qpos is not None:
+            start_pos, _ = arm.fk(start_qpos)
+        if start_qpos is not None and "goal_pos" in given:
+            return start_qpos, start_pos, given["goal_pos"]
+        for _ in range(_MAX_TRIES):
+            if start_qpos is None:
+                candidate = rng.uniform(self._low, self._high)
+                above, candidate_pos = self._links_above(arm, candidate)
+                if not above:
+                    continue
+            else:
+                candidate, candidate_pos = start_qpos, start_pos
+            if "goal_pos" in given:
+                goal_pos = given["goal_pos"]
+            else:
+                goal_pos, _ = arm.fk(rng.uniform(self._low, self._high))
+            if self._acceptable_line(candidate_pos, goal_pos):
+                return candidate, candidate_pos, goal_pos
+        raise RuntimeError(
+            "could not sample a task-space reference; loosen min_height, min_radius, the "
+            "distance range or the given options['reference']"
+        )
+
+    def _acceptable_line(self, start: np.ndarray, goal: np.ndarray) -> bool:
+        length = float(np.linalg.norm(goal - start))
+        return (
+            start[2] >= self.min_height
+            and goal[2] >= self.min_height
+            and self.min_distance <= length <= self.max_distance
+            and PEAK_VELOCITY_FACTOR * length / self.duration <= self.max_ee_speed
+            and segment_axis_distance(start, goal) >= self.min_radius
+        )
+
+    # --------------------------------------------------------------- per step
+    def _reference(self, time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(pos, vel, acc, ee position) of the reference at `time`, cached for one time."""
+        if time != self._cache_time:
+            pos, vel, acc = self.motion(time)
+            ee = self._arm.fk(pos)[0] if self.reference == "joint" else pos
+            self._cache = (pos, vel, acc, ee)
+            self._cache_time = time
+        return self._cache
+
+    def _errors(self, state: ArmState) -> tuple[float, float]:
+        """(joint error in rad, or nan for a task reference; ee error in m), cached per state."""
+        if state is not self._errors_state:
+            pos, _, _, ee = self._reference(state.time)
+            offset = state.ee_pos - ee
+            ee_error = math.sqrt(float(offset @ offset))
+            joint_error = math.nan
+            if self.reference == "joint":
+                offset = state.q - pos
+                joint_error = math.sqrt(float(offset @ offset))
+            self._errors_state = state
+            self._errors_value = (joint_error, ee_error)
+        return self._errors_value
+
+    def _tracking_error(self, state: ArmState) -> float:
+        joint_error, ee_error = self._errors(state)
+        return joint_error if self.reference == "joint" else ee_error
+
+    def measure(self, state: ArmState, data: mujoco.MjData) -> None:
+        """Accumulate the tracking error and read the joint torques the actuators produced."""
+        error = self._tracking_error(state)
+        self._squared_error_sum += error * error
+        self._samples += 1
+        torque = data.qfrc_actuator / self._arm.torque_limits
+        self._effort = float(torque @ torque)
+
+    def before_step(self, state: ArmState, data: mujoco.MjData) -> None:
+        """Only the marker moves: ask for the reference at the end of this step."""
+        self._marker_time = state.time + self._dt
+
+    def phase(self, time: float) -> float:
+        return min(max(time / self.duration, 0.0), 1.0)
+
+    def observation(self, state: ArmState) -> np.ndarray:
+        pos, vel, acc, _ = self._reference(state.time)
+        return np.concatenate(
+            (state.q, state.dq, state.ee_pos, state.ee_vel, pos, vel, acc, [self.phase(state.time)])
+        )
+
+    def reward(self, state: ArmState, action: np.ndarray) -> tuple[float, dict[str, float]]:
+        terms = {"reward_tracking": -self._tracking_error(state), "reward_effort": -self._effort}
+        reward = (
+            self.tracking_weight * terms["reward_tracking"]
+            + self.effort_weight * terms["reward_effort"]
+        )
+        return reward, terms
+
+    def tracking_rms(self, state: ArmState) -> float:
+        """RMS tracking error over the episode so far (the current error before any sample)."""
+        if self._samples == 0:
+            return self._tracking_error(state)
+        return math.sqrt(self._squared_error_sum / self._samples)
+
+    def is_success(self, state: ArmState) -> bool:
+        threshold = self.success_joint_rms if self.reference == "joint" else self.success_ee_rms
+        return bool(self.tracking_rms(state) < threshold)
+
+    def terminated(self, state: ArmState) -> bool:
+        return False
+
+    def truncated(self, state: ArmState) -> bool:
+        """The episode ends `hold` seconds after the motion."""
+        return round(state.time / self._dt) >= self.episode_steps
+
+    def info(self, state: ArmState) -> dict[str, Any]:
+        joint_error, ee_error = self._errors(state)
+        info: dict[str, Any] = {
+            "ee_error": ee_error,
+            "tracking_rms": self.tracking_rms(state),
+            "phase": self.phase(state.time),
+        }
+        if self.reference == "joint":
+            info["joint_error"] = joint_error
+        return info
+
+    def marker_position(self) -> np.ndarray | None:
+        if self.motion is None:
+            return None
+        return self._reference(self._marker_time)[3]
