@@ -9,8 +9,8 @@ Targets are the forward kinematics of `n` joint configurations drawn uniformly w
 - nullspace IK: `solve_ik(arm, p, posture=COURSE_POSTURE)`, tol 1e-4 m (and the mean distance
   of the solutions to the posture, next to the plain solutions');
 - full-pose IK: `solve_ik(arm, p, orientation=R, tol=1e-5)`, rot_tol 1e-4 rad (also restarts=0);
-- batched position IK: `solve_ik_batch(arm, targets)`, one call; its times are the call's total
-  divided by n (the same for median and p95, since one call is one measurement);
+- batched position IK: `solve_ik_batch(arm, targets)`, one call; only its mean time per solve
+  (the call's total / n) is measured, so compare it with the mean column of position IK;
 - mink (if installed): `mink.FrameTask` on the same site (orientation_cost 0 for position IK),
   `mink.solve_ik(configuration, [task], 1.0, "daqp", damping=1e-3)` with its default joint-limit
   constraint (mink's examples' damping), integrated until the same tolerance is met (at most
@@ -122,6 +122,7 @@ def summarise(
         ),
         "median_ms": float(np.median(seconds) * 1e3),
         "p95_ms": float(np.percentile(seconds, 95) * 1e3),
+        "mean_ms": float(np.mean(seconds) * 1e3),
         "median_iterations": float(np.median(iterations)),
         "max_position_error": float(pos.max()),
     }
@@ -185,11 +186,11 @@ def bench_ours(arm: Arm, positions, rotations, repeat: int) -> tuple[list[dict],
         batch = solve_ik_batch(arm, positions)
         batch_seconds = min(batch_seconds, time.perf_counter() - started)
     per_solve = np.full(n, batch_seconds / n)
-    rows.append(
-        summarise(
-            "batched position IK", arm, per_solve, batch.q, batch.iterations, positions, None, 1e-4
-        )
+    row = summarise(
+        "batched position IK", arm, per_solve, batch.q, batch.iterations, positions, None, 1e-4
     )
+    row["median_ms"] = row["p95_ms"] = None  # one call: only its mean per solve is measured
+    rows.append(row)
     extras["batch_equals_single"] = bool(np.array_equal(batch.q, plain_q))
     return rows, extras
 
@@ -261,16 +262,20 @@ def bench_mink(arm: Arm, positions, rotations, repeat: int, max_iters: int) -> l
 # ------------------------------------------------------------------------------------- report
 def table(rows: list[dict], ratios: dict[str, float]) -> str:
     lines = [
-        "| method | success | all within limits | median ms | p95 ms | median iters "
+        "| method | success | all within limits | median ms | p95 ms | mean ms | median iters "
         "| mink median / ours |",
-        "|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|",
     ]
+
+    def ms(value: float | None) -> str:
+        return "-" if value is None else f"{value:.3f}"
+
     for row in rows:
         ratio = ratios.get(row["method"])
         lines.append(
             f"| {row['method']} | {100 * row['success']:.1f} % | "
-            f"{'yes' if row['within_limits'] else 'NO'} | {row['median_ms']:.3f} | "
-            f"{row['p95_ms']:.3f} | {row['median_iterations']:.0f} | "
+            f"{'yes' if row['within_limits'] else 'NO'} | {ms(row['median_ms'])} | "
+            f"{ms(row['p95_ms'])} | {ms(row['mean_ms'])} | {row['median_iterations']:.0f} | "
             f"{'' if ratio is None else f'{ratio:.1f}x'} |"
         )
     return "\n".join(lines)
@@ -315,7 +320,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         f"Mean distance to COURSE_POSTURE: plain {extras['posture_distance_plain']:.3f} rad, "
         f"nullspace {extras['posture_distance_nullspace']:.3f} rad. "
         f"Batch equals single solves: {extras['batch_equals_single']}. "
-        "Batched times are the call's total / n."
+        "The batch is one call: its time is the call's total / n (a mean, with restarts)."
     )
     if isinstance(mink_rows, str):
         print(f"mink: {mink_rows}")
