@@ -492,7 +492,7 @@ def solve_ik(
             nullspace term (I - J^+ J) posture_gain (posture - q) pulls towards without moving the
             end-effector (J^+ = J^T (J J^T)^-1, the pseudo-inverse). The posture is secondary:
             where its pull stalls the task (a joint pressed into a limit), it is dropped for the
-            rest of that attempt.
+            rest of that attempt. A posture outside the limits is clipped into them.
         orientation: None for position only; else the site's target rotation matrix (3, 3) in the
             world frame. The error is then 6-D: position and the world-frame rotation vector
             (axis * angle, from MuJoCo's quaternion difference).
@@ -505,12 +505,16 @@ def solve_ik(
         max_step: the largest joint step per update (Euclidean norm over joints), rad.
         posture_gain: the nullspace gain per update (only with `posture`).
         restarts: random restarts after a failed attempt from q0 (0: none).
-        seed: seeds the restart configurations.
+        seed: seeds the restart configurations (a non-negative integer).
 
     Returns:
         An `IKResult`. When no attempt converges (an unreachable target, for example) it holds
         the closest configuration found, ranked by max(error / tol, rotation_error / rot_tol),
-        with converged=False and its true residual; unreachable targets never raise.
+        with converged=False and its true residual; unreachable targets never raise, however
+        far (up to float64's range: the residual is computed without overflow).
+
+    Not thread-safe for one `arm` (its MjData and the cached buffers are shared); use one Arm
+    per thread.
 
     Raises:
         TypeError, ValueError: a wrongly shaped or non-finite target, q0, posture or orientation
