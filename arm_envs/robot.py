@@ -23,7 +23,8 @@ SCENE_XML = ASSETS / "scene.xml"
 
 #: The course's nullspace posture for the iiwa 14 (rad).
 COURSE_POSTURE = np.array([1.0, 1.0, -1.0, -1.0, 1.0, 1.0, 1.0])
-#: A ready posture: elbow and wrist bent, the flange in front of the base pointing down-forward.
+#: A ready posture: elbow and wrist bent, the flange 0.58 m in front of the base, 0.25 m up,
+#: pointing straight down.
 HOME_QPOS = np.array([0.0, np.pi / 4, 0.0, -np.pi / 2, 0.0, np.pi / 4, 0.0])
 
 
@@ -32,13 +33,19 @@ def _site_names(model: mujoco.MjModel) -> list[str]:
 
 
 def as_joint_vector(value: object, n: int, name: str) -> np.ndarray:
-    """`value` as a finite float64 vector of length n, or a ValueError naming `name`."""
+    """`value` as a finite float64 vector of length n (a fresh copy).
+
+    Raises TypeError for non-numeric input and ValueError for a wrong shape or non-finite
+    (or float64-overflowing) values, naming `name`.
+    """
     if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,):
         if np.isfinite(value).all():  # the common case, checked cheaply (controllers' hot path)
             return value.copy()
         raise ValueError(f"{name} must be finite, got {value.tolist()}")
     try:
-        array = np.asarray(value, dtype=np.float64)
+        array = np.array(value, dtype=np.float64)
+    except OverflowError as error:
+        raise ValueError(f"{name} must be finite float64 values, got {value!r}") from error
     except (TypeError, ValueError) as error:
         raise TypeError(f"{name} must be a sequence of {n} numbers, got {value!r}") from error
     if array.shape != (n,):
@@ -117,6 +124,8 @@ class Arm:
             if model.jnt_actfrclimited[j]:
                 limits[model.jnt_dofadr[j]] = np.max(np.abs(model.jnt_actfrcrange[j]))
         for a in range(model.nu):
+            if model.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT:
+                continue  # tendon/site actuators do not map onto one joint
             dof = model.jnt_dofadr[model.actuator_trnid[a, 0]]
             if not np.isfinite(limits[dof]) and model.actuator_ctrllimited[a]:
                 gear = abs(model.actuator_gear[a, 0])
@@ -163,7 +172,7 @@ class Arm:
         return np.vstack((self._jacp, self._jacr))
 
     def fk_jacobian(self, q: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Position, rotation and Jacobian from one kinematics pass (what IK loops need)."""
+        """Position, rotation and Jacobian from one kinematics pass (validates q; see `evaluate`)."""
         self._set_q(q)
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
@@ -259,6 +268,7 @@ class Arm:
 
     # ------------------------------------------------------------- utilities
     def clip_to_limits(self, q: np.ndarray) -> np.ndarray:
+        """q clipped into the joint limits (no validation: callers pass finite (n,) arrays)."""
         return np.minimum(np.maximum(q, self.joint_limits[:, 0]), self.joint_limits[:, 1])
 
     def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> bool:
