@@ -1,4 +1,4 @@
-"""Train a Stable-Baselines3 agent on an arm_envs env (hyperparameters from configs/, RL Zoo format).
+"""Train a Stable-Baselines3 agent on an arm_envs env (hyperparameters: configs/, RL Zoo format).
 
     python -m baselines.train --algo ppo --env ArmReach-v0 [--config FILE] [--timesteps N] \
         [--seed S] [--n-envs K] [--out DIR] [--resume] [--eval-freq N] [--checkpoint-freq N] \
@@ -34,22 +34,60 @@ def build_parser() -> argparse.ArgumentParser:
         "--config", default=None, help="hyperparameter file (default configs/<algo>.yml)"
     )
     parser.add_argument(
-        "--timesteps", type=int, default=None,
+        "--timesteps",
+        type=int,
+        default=None,
         help="the run's total env steps (default: the config's n_timesteps); with --resume, "
         "training continues up to this total",
     )
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--n-envs", type=int, default=None, help="vectorised envs (default: config)")
-    parser.add_argument("--out", default=None, help="run directory (default runs/<env>_<algo>_s<seed>)")
-    parser.add_argument("--resume", action="store_true", help="continue the run in --out from its newest checkpoint")
-    parser.add_argument("--eval-freq", type=int, default=None, help="env steps between evaluations (default: total/20)")
-    parser.add_argument("--eval-episodes", type=int, default=50, help="episodes per evaluation (default 50)")
-    parser.add_argument("--checkpoint-freq", type=int, default=None, help="env steps between checkpoints (default: total/10)")
-    parser.add_argument("--env-kwargs", default=None, help="JSON object of env kwargs, over the config's env_kwargs")
-    parser.add_argument("--vec-env", default="dummy", choices=["dummy", "subproc"], help="DummyVecEnv (default) or SubprocVecEnv")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1: small nets gain nothing from more)")
+    parser.add_argument(
+        "--n-envs", type=int, default=None, help="vectorised envs (default: config)"
+    )
+    parser.add_argument(
+        "--out", default=None, help="run directory (default runs/<env>_<algo>_s<seed>)"
+    )
+    parser.add_argument(
+        "--resume", action="store_true", help="continue the run in --out from its newest checkpoint"
+    )
+    parser.add_argument(
+        "--eval-freq",
+        type=int,
+        default=None,
+        help="env steps between evaluations (default: total/20)",
+    )
+    parser.add_argument(
+        "--eval-episodes", type=int, default=None, help="episodes per evaluation (default 50)"
+    )
+    parser.add_argument(
+        "--checkpoint-freq",
+        type=int,
+        default=None,
+        help="env steps between checkpoints (default: total/10)",
+    )
+    parser.add_argument(
+        "--env-kwargs", default=None, help="JSON object of env kwargs, over the config's env_kwargs"
+    )
+    parser.add_argument(
+        "--vec-env",
+        default="dummy",
+        choices=["dummy", "subproc"],
+        help="DummyVecEnv (default) or SubprocVecEnv",
+    )
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch threads (default 1: small nets gain nothing from more)",
+    )
     parser.add_argument("--no-progress-bar", action="store_true", help="no tqdm/rich progress bar")
-    parser.add_argument("-v", "--verbose", type=int, default=1, help="0 quiet, 1 evaluations and checkpoints, 2 also SB3's tables")
+    parser.add_argument(
+        "-v",
+        "--verbose",
+        type=int,
+        default=1,
+        help="0 quiet, 1 evaluations and checkpoints, 2 also SB3's tables",
+    )
     return parser
 
 
@@ -84,15 +122,23 @@ def main(argv: list[str] | None = None) -> int:
         )
     except KeyboardInterrupt:
         return 130
-    except (ConfigError, AgentLoadError, ValueError, TypeError, FileNotFoundError, FileExistsError,
-            gym.error.Error) as error:
+    except (
+        ConfigError,
+        AgentLoadError,
+        ValueError,
+        TypeError,
+        FileNotFoundError,
+        FileExistsError,
+        gym.error.Error,
+    ) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     final = result.final or {}
     print(
         f"{result.run_dir}: {result.num_timesteps} steps; final success rate "
         f"{final.get('success_rate', float('nan')):.1%}; evaluate with "
-        f"python -m baselines.evaluate --env {args.env} --policy {args.algo.lower()}:{result.run_dir}"
+        f"python -m baselines.evaluate --env {args.env} "
+        f"--policy {args.algo.lower()}:{result.run_dir}"
     )
     return 0
 

@@ -1,4 +1,4 @@
-"""Stable-Baselines3 agents on arm_envs: training (`training.train`) and loading (`agents.load_agent`).
+"""Stable-Baselines3 agents on arm_envs: training (`training.train`), loading (`load_agent`).
 
 Needs the `rl` extra (stable-baselines3, torch, tensorboard, tqdm, rich). The classical half of
 `baselines` imports nothing from here, so it works without torch.

@@ -138,7 +138,8 @@ def _statistics_beside(model: Path) -> Path | None:
 def read_run_info(model_path: str | Path) -> dict[str, Any]:
     """What a model zip says about itself without building it: our run metadata and its policy.
 
-    Returns {"run": arm_envs_run dict or {}, "policy_module": e.g. "stable_baselines3.sac.policies"}.
+    Returns {"run": the arm_envs_run dict or {}, "policy_module": "stable_baselines3.sac.policies"
+    or the like}.
     """
     model_path = Path(model_path)
     try:
@@ -169,13 +170,13 @@ def load_vecnormalize(path: str | Path) -> VecNormalize:
             f"{path}: not readable VecNormalize statistics ({type(error).__name__}: {error})"
         ) from error
     if not isinstance(statistics, VecNormalize):
-        raise AgentLoadError(f"{path}: expected pickled VecNormalize statistics, got {type(statistics)}")
+        raise AgentLoadError(
+            f"{path}: expected pickled VecNormalize statistics, got {type(statistics)}"
+        )
     return statistics
 
 
-def load_model(
-    algo: str, model_path: str | Path, env: Any = None, **kwargs: Any
-) -> BaseAlgorithm:
+def load_model(algo: str, model_path: str | Path, env: Any = None, **kwargs: Any) -> BaseAlgorithm:
     """`ALGO.load` with the errors of a missing, corrupt or mismatched file made clear.
 
     With `env=None` (inference) the replay buffer is built empty and tiny: a HER buffer needs an
@@ -195,7 +196,11 @@ def load_model(
     custom_objects: dict[str, Any] = {}
     if env is None:
         # Schedules are closures pickled by the Python that trained them; inference needs none.
-        custom_objects = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
+        custom_objects = {
+            "learning_rate": 0.0,
+            "lr_schedule": lambda _: 0.0,
+            "clip_range": lambda _: 0.0,
+        }
         if issubclass(cls, SAC):
             custom_objects.update(
                 {"replay_buffer_class": None, "replay_buffer_kwargs": {}, "buffer_size": 1}
@@ -266,7 +271,9 @@ class SB3Agent(Policy):
         if isinstance(observation, dict):  # SB3 rejects keys its policy does not know
             observation = {key: observation[key] for key in self.observation_space.spaces}
         action, _ = self.model.predict(
-            self.normalize(observation), state=None, episode_start=episode_start,
+            self.normalize(observation),
+            state=None,
+            episode_start=episode_start,
             deterministic=deterministic,
         )
         return action, state
@@ -303,7 +310,9 @@ def _statistics_beside_expected(model: Path) -> Path:
 
 
 def _check_spaces(model: BaseAlgorithm, env: gym.Env, path: Path, run: dict[str, Any]) -> None:
-    trained = f" (trained on {run['env_id']} with env_kwargs {run.get('env_kwargs', {})})" if run else ""
+    trained = (
+        f" (trained on {run['env_id']} with env_kwargs {run.get('env_kwargs', {})})" if run else ""
+    )
     for what, model_space, env_space in (
         ("observation", model.observation_space, env.observation_space),
         ("action", model.action_space, env.action_space),

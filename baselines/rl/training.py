@@ -26,6 +26,7 @@ import math
 import os
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -162,7 +163,7 @@ def _as_mapping(value: Any, where: str) -> dict[str, Any]:
     if isinstance(value, str):
         value = parse_zoo_value(value, where)
     if not isinstance(value, dict):
-        raise ConfigError(f"{where}: expected a mapping or a \"dict(...)\" string, got {value!r}")
+        raise ConfigError(f'{where}: expected a mapping or a "dict(...)" string, got {value!r}')
     return dict(value)
 
 
@@ -231,12 +232,15 @@ def parse_entry(algo: str, env_id: str, entry: dict[str, Any], source: str) -> R
     valid = algo_parameters(algo)
     for key in entry:
         if key in UNSUPPORTED_ZOO_KEYS:
-            raise ConfigError(f"{where}: key {key!r} is an RL Zoo option baselines.train does not support")
+            raise ConfigError(
+                f"{where}: key {key!r} is an RL Zoo option baselines.train does not support"
+            )
         if key in RESERVED_KEYS:
             raise ConfigError(f"{where}: key {key!r} is set by the command line, not the config")
         if key not in ZOO_KEYS and key not in valid:
             raise ConfigError(
-                f"{where}: unknown key {key!r} for {algo.upper()}; valid: {sorted([*ZOO_KEYS, *valid])}"
+                f"{where}: unknown key {key!r} for {algo.upper()}; "
+                f"valid: {sorted([*ZOO_KEYS, *valid])}"
             )
     config = RunConfig(algo=algo.lower(), env_id=env_id, source=source, raw=dict(entry))
     kwargs = {key: value for key, value in entry.items() if key not in ZOO_KEYS}
@@ -249,7 +253,8 @@ def parse_entry(algo: str, env_id: str, entry: dict[str, Any], source: str) -> R
     policy = entry.get("policy", "MultiInputPolicy")
     if policy not in cls.policy_aliases:
         raise ConfigError(
-            f"{where}: unknown policy {policy!r} for {algo.upper()}; valid: {sorted(cls.policy_aliases)}"
+            f"{where}: unknown policy {policy!r} for {algo.upper()}; "
+            f"valid: {sorted(cls.policy_aliases)}"
         )
     config.policy = policy
 
@@ -259,7 +264,8 @@ def parse_entry(algo: str, env_id: str, entry: dict[str, Any], source: str) -> R
     else:
         config.normalize = _as_mapping(normalize, f"{where}: normalize")
         valid_norm = [
-            p for p in inspect.signature(VecNormalize.__init__).parameters
+            p
+            for p in inspect.signature(VecNormalize.__init__).parameters
             if p not in ("self", "venv", "training")
         ]
         unknown = sorted(set(config.normalize) - set(valid_norm))
@@ -294,9 +300,13 @@ def parse_entry(algo: str, env_id: str, entry: dict[str, Any], source: str) -> R
         noise_type = str(entry["noise_type"]).strip()
         if noise_type not in ("normal", "ornstein-uhlenbeck"):
             raise ConfigError(
-                f"{where}: unknown noise_type {noise_type!r}; valid: ['normal', 'ornstein-uhlenbeck']"
+                f"{where}: unknown noise_type {noise_type!r}; "
+                "valid: ['normal', 'ornstein-uhlenbeck']"
             )
-        config.noise = (noise_type, _positive_float(entry.get("noise_std", 0.1), f"{where}: noise_std"))
+        config.noise = (
+            noise_type,
+            _positive_float(entry.get("noise_std", 0.1), f"{where}: noise_std"),
+        )
     for key in SCHEDULE_KEYS:
         if isinstance(kwargs.get(key), str):
             kwargs[key] = _schedule(kwargs[key], f"{where}: {key}")
@@ -304,7 +314,9 @@ def parse_entry(algo: str, env_id: str, entry: dict[str, Any], source: str) -> R
         kwargs["train_freq"] = tuple(kwargs["train_freq"])
     for key in ("buffer_size", "batch_size", "n_steps", "n_epochs", "learning_starts"):
         if key in kwargs:
-            kwargs[key] = _positive_int(kwargs[key], f"{where}: {key}", allow_zero=key == "learning_starts")
+            kwargs[key] = _positive_int(
+                kwargs[key], f"{where}: {key}", allow_zero=key == "learning_starts"
+            )
     config.algo_kwargs = kwargs
     return config
 
@@ -316,7 +328,9 @@ def _schedule(value: str, where: str) -> LinearSchedule:
     except ValueError:
         start = math.nan
     if kind != "lin" or not math.isfinite(start):
-        raise ConfigError(f"{where}: a schedule must look like 'lin_0.001' (linear to 0), got {value!r}")
+        raise ConfigError(
+            f"{where}: a schedule must look like 'lin_0.001' (linear to 0), got {value!r}"
+        )
     return LinearSchedule(start=start, end=0.0, end_fraction=1.0)
 
 
@@ -331,7 +345,9 @@ def _wrappers(value: Any, where: str) -> list[tuple[Callable[..., gym.Env], dict
             name, kwargs = next(iter(item.items()))
             kwargs = _as_mapping(kwargs or {}, f"{where}: {name}")
         else:
-            raise ConfigError(f"{where}: expected 'module.Class' or {{'module.Class': {{...}}}}, got {item!r}")
+            raise ConfigError(
+                f"{where}: expected 'module.Class' or {{'module.Class': {{...}}}}, got {item!r}"
+            )
         module_name, _, class_name = str(name).rpartition(".")
         try:
             wrapper = getattr(importlib.import_module(module_name), class_name)
@@ -348,7 +364,10 @@ def _positive_int(value: Any, where: str, allow_zero: bool = False) -> int:
     if isinstance(value, float) and value.is_integer():
         number = int(value)
     if isinstance(number, bool) or not isinstance(number, int) or number < (0 if allow_zero else 1):
-        raise ConfigError(f"{where} must be a {'non-negative' if allow_zero else 'positive'} integer, got {value!r}")
+        raise ConfigError(
+            f"{where} must be a {'non-negative' if allow_zero else 'positive'} integer, "
+            f"got {value!r}"
+        )
     return number
 
 
@@ -440,11 +459,13 @@ class LearningCurveCallback(EvalCallback):
         super().__init__(
             eval_env,
             n_eval_episodes=n_eval_episodes,
-            eval_freq=eval_freq,
+            eval_freq=1,  # our _on_step decides when; EvalCallback's evaluates on every call
             deterministic=True,
             verbose=max(verbose - 1, 0),  # SB3's own eval lines only at -v 2
         )
         self.report = verbose
+        self.eval_every = int(eval_freq)
+        self._last_bucket = -1
         self.run_dir = run_dir
         self.clock = clock
         self.eval_seed = eval_seed
@@ -457,11 +478,20 @@ class LearningCurveCallback(EvalCallback):
             for key, value in locals_["info"].items():
                 if key in _SKIPPED_INFO_KEYS or key.startswith("reward_"):
                     continue
-                if isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool):
+                if isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(
+                    value, bool
+                ):
                     self._finals.setdefault(key, []).append(float(value))
 
+    def _init_callback(self) -> None:
+        super()._init_callback()
+        if self._last_bucket < 0:
+            self._last_bucket = self.model.num_timesteps // max(self.eval_every, 1)
+
     def _on_step(self) -> bool:
-        if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+        # On multiples of eval_every env steps (not calls), so a resumed run keeps the grid.
+        if self.eval_every > 0 and self.num_timesteps // self.eval_every > self._last_bucket:
+            self._last_bucket = self.num_timesteps // self.eval_every
             return self.evaluate_now()
         return True
 
@@ -472,11 +502,7 @@ class LearningCurveCallback(EvalCallback):
         started = time.perf_counter()
         self.eval_env.seed(self.eval_seed)
         self._finals = {}
-        eval_freq, self.eval_freq = self.eval_freq, 1  # EvalCallback evaluates when n_calls % freq == 0
-        try:
-            continue_training = super()._on_step()
-        finally:
-            self.eval_freq = eval_freq
+        continue_training = super()._on_step()
         self.clock.eval_seconds += time.perf_counter() - started
         successes = self._is_success_buffer
         row: dict[str, float] = {
@@ -524,12 +550,24 @@ class AtomicCheckpointCallback(BaseCallback):
     def _init_callback(self) -> None:
         self.directory.mkdir(parents=True, exist_ok=True)
         if self.last_saved < 0:
-            self.last_saved = self.num_timesteps
+            self.last_saved = self.model.num_timesteps
 
     def _on_step(self) -> bool:
-        if self.save_freq > 0 and self.num_timesteps - self.last_saved >= self.save_freq:
-            self.save()
+        if not isinstance(self.model, OffPolicyAlgorithm):
+            self._maybe_save()
         return True
+
+    def _on_rollout_end(self) -> None:
+        # Off-policy algorithms store a step's transition after the step's callbacks ran, so the
+        # replay buffer matches num_timesteps only at the end of each (train_freq) rollout.
+        if isinstance(self.model, OffPolicyAlgorithm):
+            self._maybe_save()
+
+    def _maybe_save(self) -> None:
+        # On multiples of save_freq env steps, so a resumed run keeps the same grid.
+        steps = self.model.num_timesteps
+        if self.save_freq > 0 and steps // self.save_freq > self.last_saved // self.save_freq:
+            self.save()
 
     def save(self) -> dict[str, Any]:
         """Write a checkpoint of the current state; return its latest.json record."""
@@ -560,7 +598,8 @@ class AtomicCheckpointCallback(BaseCallback):
 
     def _prune(self, newest: int) -> None:
         steps = sorted(
-            int(path.name.split("_")[-2]) for path in self.directory.glob("rl_model_*_steps.zip")
+            int(path.name.split("_")[-2])
+            for path in self.directory.glob("rl_model_*_steps.zip")
             if path.name.split("_")[-2].isdigit()
         )
         for old in steps:
@@ -604,7 +643,9 @@ def read_curve(path: str | Path) -> list[dict[str, float]]:
         ]
 
 
-def first_reaching(rows: Sequence[dict[str, float]], threshold: float = 0.95) -> dict[str, float] | None:
+def first_reaching(
+    rows: Sequence[dict[str, float]], threshold: float = 0.95
+) -> dict[str, float] | None:
     """The first evaluation whose success rate reaches `threshold` (None if none does)."""
     return next((row for row in rows if row.get("success_rate", 0.0) >= threshold), None)
 
@@ -627,8 +668,9 @@ def plot_learning_curve(
         (axes[1], minutes, "wall-clock time (min, training + evaluation)"),
     ):
         axis.plot(x, success, marker="o", markersize=3)
-        axis.axhline(threshold * 100.0, color="grey", linestyle="--", linewidth=1,
-                     label=f"{threshold:.0%}")
+        axis.axhline(
+            threshold * 100.0, color="grey", linestyle="--", linewidth=1, label=f"{threshold:.0%}"
+        )
         axis.set_xlabel(label)
         axis.set_ylim(-2, 102)
         axis.grid(alpha=0.3)
@@ -659,7 +701,7 @@ def make_env_factory(
 
 
 def check_goal_env(env: gym.Env, env_id: str) -> None:
-    """HER needs a goal-conditioned env: Dict obs (observation/achieved/desired) + compute_reward."""
+    """HER needs a goal-conditioned env: a Dict observation with goals, and compute_reward."""
     space = env.observation_space
     if not (isinstance(space, gym.spaces.Dict) and all(key in space.spaces for key in GOAL_KEYS)):
         raise ValueError(
@@ -668,7 +710,9 @@ def check_goal_env(env: gym.Env, env_id: str) -> None:
             f"entry without HerReplayBuffer"
         )
     if not callable(getattr(env.unwrapped, "compute_reward", None)):
-        raise ValueError(f"SAC+HER needs {env_id} to define compute_reward(achieved, desired, info)")
+        raise ValueError(
+            f"SAC+HER needs {env_id} to define compute_reward(achieved, desired, info)"
+        )
 
 
 def build_vec_env(
@@ -721,7 +765,7 @@ def train(
     eval_freq: int | None = None,
     checkpoint_freq: int | None = None,
     env_kwargs: dict[str, Any] | None = None,
-    eval_episodes: int = 50,
+    eval_episodes: int | None = None,
     vec_env: str = "dummy",
     progress_bar: bool = True,
     threads: int | None = 1,
@@ -732,15 +776,14 @@ def train(
 
     `timesteps` is the run's total length in env steps (default: the config's n_timesteps); a
     resumed run trains what is left of it. `eval_freq` and `checkpoint_freq` are in env steps
-    (summed over the vectorised envs); defaults: 20 evaluations and 10 checkpoints per run.
-    On resume, the hyperparameters, env kwargs, n_envs and seed come from the run's run.json.
+    (summed over the vectorised envs); defaults: 20 evaluations of 50 episodes and 10 checkpoints
+    per run. On resume, the hyperparameters, env kwargs, n_envs and seed come from the run's
+    run.json, and so do the evaluation and checkpoint settings unless given.
     """
     algo = algo.lower() if isinstance(algo, str) else algo
     algo_class(algo)
     if vec_env not in VEC_ENVS:
         raise ValueError(f"unknown vec_env {vec_env!r}; valid: {sorted(VEC_ENVS)}")
-    if not (isinstance(eval_episodes, int) and eval_episodes > 0):
-        raise ValueError(f"eval_episodes must be a positive int, got {eval_episodes!r}")
     gym.spec(env_id)  # an unknown id fails here, before anything is written
     if threads:
         th.set_num_threads(int(threads))
@@ -749,19 +792,29 @@ def train(
     checkpoint: dict[str, Any] | None = None
     if resume and config is not None:
         raise ValueError(
-            f"--resume continues {run_dir} with the hyperparameters in its {RUN_JSON}; drop --config"
+            f"--resume continues {run_dir} with the hyperparameters in its {RUN_JSON}; "
+            "drop --config"
         )
     if resume:
         checkpoint = read_latest_checkpoint(run_dir)
         saved = _read_run_json(run_dir)
         _check_resume_matches(saved, algo, env_id, env_kwargs, n_envs, run_dir)
-        run_config = parse_entry(algo, saved["env_id"], saved["hyperparams"], str(run_dir / RUN_JSON))
+        run_config = parse_entry(
+            algo, saved["env_id"], saved["hyperparams"], str(run_dir / RUN_JSON)
+        )
         env_kwargs = dict(saved["env_kwargs"])
         n_envs = int(saved["n_envs"])
         seed = int(saved["seed"])
         total = int(timesteps if timesteps is not None else saved["total_timesteps"])
+        eval_freq = saved.get("eval_freq") if eval_freq is None else eval_freq
+        checkpoint_freq = (
+            saved.get("checkpoint_freq") if checkpoint_freq is None else checkpoint_freq
+        )
+        eval_episodes = saved.get("eval_episodes") if eval_episodes is None else eval_episodes
     else:
-        existing = [p for p in (run_dir / MODEL_FILE, run_dir / CHECKPOINT_DIR / LATEST_FILE) if p.exists()]
+        existing = [
+            p for p in (run_dir / MODEL_FILE, run_dir / CHECKPOINT_DIR / LATEST_FILE) if p.exists()
+        ]
         if existing:
             raise FileExistsError(
                 f"{run_dir} already holds a run ({existing[0]}); pass --resume to continue it, "
@@ -775,8 +828,16 @@ def train(
         raise ValueError(f"n_envs must be a positive int, got {n_envs!r}")
     if total < 1:
         raise ValueError(f"timesteps must be a positive int, got {total!r}")
-    eval_freq = max(total // 20, 1) if eval_freq is None else int(eval_freq)
-    checkpoint_freq = max(total // 10, 1) if checkpoint_freq is None else int(checkpoint_freq)
+    eval_freq = max(total // 20, 1) if eval_freq is None else eval_freq
+    checkpoint_freq = max(total // 10, 1) if checkpoint_freq is None else checkpoint_freq
+    eval_episodes = 50 if eval_episodes is None else eval_episodes
+    for name, value in (
+        ("eval_freq", eval_freq),
+        ("checkpoint_freq", checkpoint_freq),
+        ("eval_episodes", eval_episodes),
+    ):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"{name} must be a positive int, got {value!r}")
 
     # A probe env: the goal check and a clear error for bad env kwargs, before any file is made.
     probe = make_env_factory(env_id, run_config.env_wrappers)(**env_kwargs)
@@ -811,16 +872,26 @@ def train(
         "n_envs": n_envs,
         "config": run_config.source,
     }
+    schedule = {
+        "eval_freq": eval_freq,
+        "eval_episodes": eval_episodes,
+        "checkpoint_freq": checkpoint_freq,
+    }
     if checkpoint:
         model = load_model(
-            algo, checkpoint["files"]["model"], env=train_env, tensorboard_log=str(run_dir / TB_DIR),
+            algo,
+            checkpoint["files"]["model"],
+            env=train_env,
+            tensorboard_log=str(run_dir / TB_DIR),
             verbose=max(verbose - 1, 0),
         )
         model.set_random_seed(seed + done)
         buffer = checkpoint["files"].get("replay_buffer")
         if isinstance(model, OffPolicyAlgorithm) and buffer is not None:
             try:
-                model.load_replay_buffer(buffer)
+                with warnings.catch_warnings():  # the envs restart: cutting the episode is right
+                    warnings.filterwarnings("ignore", "The last trajectory in the replay buffer")
+                    model.load_replay_buffer(buffer, truncate_last_traj=True)
             except (OSError, EOFError, ValueError, TypeError, AttributeError, KeyError) as error:
                 raise AgentLoadError(f"{buffer}: not a readable replay buffer ({error})") from error
         clock = RunClock(checkpoint.get("wall_clock_s", 0.0), checkpoint.get("eval_s", 0.0))
@@ -829,12 +900,18 @@ def train(
         model = _new_model(run_config, train_env, seed, max(verbose - 1, 0), run_dir)
         clock = RunClock()
         rows = []
-        _write_run_json(run_dir, run_config, run_info, total, vec_env, command)
+        _write_run_json(run_dir, run_config, {**run_info, **schedule}, total, vec_env, command)
     setattr(model, RUN_INFO_ATTRIBUTE, run_info)
 
     curve = LearningCurveCallback(
-        eval_env, run_dir, clock, EVAL_SEED, eval_episodes,
-        eval_freq=max(eval_freq // n_envs, 1), rows=rows, verbose=verbose,
+        eval_env,
+        run_dir,
+        clock,
+        EVAL_SEED,
+        eval_episodes,
+        eval_freq=eval_freq,
+        rows=rows,
+        verbose=verbose,
     )
     checkpoints = AtomicCheckpointCallback(run_dir, checkpoint_freq, clock, verbose=verbose)
     checkpoints.model = model
@@ -870,11 +947,19 @@ def train(
     _save_final(model, run_dir)
     title = f"{algo.upper()} on {env_id} {env_kwargs or ''}"
     plot_learning_curve(curve.rows, run_dir / CURVE_PNG, title=title)
-    _update_run_json(run_dir, curve.rows, int(model.num_timesteps))
-    return TrainResult(model, run_dir, int(model.num_timesteps), curve.rows, resumed_from=done if checkpoint else None)
+    _update_run_json(run_dir, curve.rows, int(model.num_timesteps), total)
+    return TrainResult(
+        model,
+        run_dir,
+        int(model.num_timesteps),
+        curve.rows,
+        resumed_from=done if checkpoint else None,
+    )
 
 
-def _new_model(config: RunConfig, env: VecEnv, seed: int, verbose: int, run_dir: Path) -> BaseAlgorithm:
+def _new_model(
+    config: RunConfig, env: VecEnv, seed: int, verbose: int, run_dir: Path
+) -> BaseAlgorithm:
     kwargs = dict(config.algo_kwargs)
     if config.noise is not None:
         noise_type, std = config.noise
@@ -883,8 +968,13 @@ def _new_model(config: RunConfig, env: VecEnv, seed: int, verbose: int, run_dir:
         kwargs["action_noise"] = noise_cls(mean=np.zeros(n), sigma=std * np.ones(n))
     try:
         return algo_class(config.algo)(
-            config.policy, env, seed=seed, verbose=verbose, device="cpu",
-            tensorboard_log=str(run_dir / TB_DIR), **kwargs,
+            config.policy,
+            env,
+            seed=seed,
+            verbose=verbose,
+            device="cpu",
+            tensorboard_log=str(run_dir / TB_DIR),
+            **kwargs,
         )
     except (TypeError, ValueError, AssertionError) as error:
         raise ConfigError(f"{config.source}: {config.env_id}: {error}") from error
@@ -893,7 +983,15 @@ def _new_model(config: RunConfig, env: VecEnv, seed: int, verbose: int, run_dir:
 def _load_vecnormalize(path: Path, venv: VecEnv) -> VecNormalize:
     try:
         stats = VecNormalize.load(str(path), venv)
-    except (OSError, EOFError, ValueError, TypeError, AttributeError, KeyError, ImportError) as error:
+    except (
+        OSError,
+        EOFError,
+        ValueError,
+        TypeError,
+        AttributeError,
+        KeyError,
+        ImportError,
+    ) as error:
         raise AgentLoadError(f"{path}: not readable VecNormalize statistics ({error})") from error
     stats.training = True
     return stats
@@ -920,7 +1018,12 @@ def _versions() -> dict[str, str]:
 
 
 def _write_run_json(
-    run_dir: Path, config: RunConfig, info: dict[str, Any], total: int, vec_env: str, command: str | None
+    run_dir: Path,
+    config: RunConfig,
+    info: dict[str, Any],
+    total: int,
+    vec_env: str,
+    command: str | None,
 ) -> None:
     record = {
         **info,
@@ -943,10 +1046,11 @@ def _read_run_json(run_dir: Path) -> dict[str, Any]:
         raise AgentLoadError(f"{path}: not valid JSON ({error})") from error
 
 
-def _update_run_json(run_dir: Path, rows: list[dict[str, float]], steps: int) -> None:
+def _update_run_json(run_dir: Path, rows: list[dict[str, float]], steps: int, total: int) -> None:
     record = _read_run_json(run_dir)
     reached = first_reaching(rows)
     record["num_timesteps"] = steps
+    record["total_timesteps"] = total
     record["final_eval"] = rows[-1] if rows else None
     record["first_95"] = reached
     atomic_write_text(run_dir / RUN_JSON, json.dumps(record, indent=2, default=str))
