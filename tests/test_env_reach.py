@@ -26,7 +26,7 @@ def rollout(env: gym.Env, seed: int, steps: int = 30) -> list:
 
 def test_registered_ids_and_module_prefix():
     env = gym.make("arm_envs:ArmReach-v0")
-    assert env.spec.max_episode_steps == 100
+    assert env.spec.max_episode_steps == 150
     assert env.unwrapped.dt == pytest.approx(0.02)
     assert env.unwrapped.metadata["render_fps"] == 50
 
