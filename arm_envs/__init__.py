@@ -15,6 +15,8 @@ ENV_IDS: dict[str, tuple[str, int]] = {
     "ArmReach-v0": ("arm_envs.env:ArmReachEnv", 150),
     # duration 2.0 s + hold 0.5 s at 50 Hz; the task truncates at its own duration + hold
     "ArmTrack-v0": ("arm_envs.env:ArmTrackEnv", 125),
+    # five reference segments (4.4 s) + hold 0.6 s at 50 Hz; the task truncates there too
+    "ArmImpedance-v0": ("arm_envs.env:ArmImpedanceEnv", 250),
 }
 
 

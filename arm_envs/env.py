@@ -26,6 +26,7 @@ from gymnasium import spaces
 from arm_envs.control import ControlMode, make_control
 from arm_envs.robot import SCENE_XML, Arm
 from arm_envs.tasks.base import ArmState, Task
+from arm_envs.tasks.impedance import ImpedanceTask
 from arm_envs.tasks.reach import ReachTask
 from arm_envs.tasks.track import CONTROL_MODES as TRACK_CONTROL_MODES
 from arm_envs.tasks.track import TrackTask
@@ -451,3 +452,108 @@ class ArmTrackEnv(ArmEnv):
         """Env steps per episode: (duration + hold) / dt."""
         return self.task.episode_steps
 
+
+class ArmImpedanceEnv(ArmEnv):
+    """`ArmImpedance-v0`: follow an end-effector reference under force pulses and surface contact.
+
+    The reference p0(t) (minimum-jerk segments: a free move, an approach to 3 cm outside the
+    surface, a slow press to `penetration` m inside it, a slide along it, a retreat, a hold) is
+    followed while force pulses on the flange body push the arm during free motion; `surface`
+    ("table", "wall" or None) is a box added to the scene (its contact: `surface_friction`,
+    `surface_timeconst`; see `arm_envs.tasks.impedance`). Observation: a flat float64 Box
+    [q, dq, ee_pos, ee_vel, ee_pos_ref, ee_vel_ref, phase] (27 numbers); `observation_layout`
+    maps names to slices.
+
+    Reward: `position_weight` * -(position error in free motion, tangential error near the
+    surface, m) + `force_weight` * -(contact force above `force_limit`, N) + `effort_weight` *
+    -(sum of squared torques / torque limits); terms in `info` with `position_error`,
+    `contact_force` (arm-surface, via mj_contactForce), `max_contact_force`, `external_force`
+    (the pulse, N), `free_motion`, `pulses_recovered`, `pulses_checked`, `phase`. `is_success`
+    (so far): the contact force never exceeded `force_limit` and the arm was back within
+    `return_tolerance` m of p0 `recovery_time` s after every pulse.
+
+    Episode: sum(segment_durations) + hold = 5.0 s, 250 steps by default (the registered
+    max_episode_steps); the task truncates there, so for longer references also pass
+    `max_episode_steps` to `gym.make`. Control modes: torque, joint_position, ee_delta.
+    Reset options: `reference` ({"start_qpos", "free_move", "slide"}, any subset), `disturbance`
+    (True: random pulses, False: none, or a list of {"time", "duration", "force"}), `qpos`.
+    """
+
+    def __init__(
+        self,
+        control_mode: str = "torque",
+        surface: str | None = "table",
+        penetration: float = 0.03,
+        free_distance: float = 0.15,
+        slide_distance: float = 0.1,
+        segment_durations: tuple[float, ...] = (1.0, 0.8, 0.8, 1.0, 0.8),
+        hold: float = 0.6,
+        init_qpos_noise: float = 0.1,
+        num_pulses: int = 2,
+        pulse_force: tuple[float, float] = (20.0, 60.0),
+        pulse_duration: tuple[float, float] = (0.1, 0.3),
+        recovery_time: float = 0.5,
+        return_tolerance: float = 0.03,
+        force_limit: float = 30.0,
+        surface_friction: float = 0.1,
+        surface_timeconst: float = 0.05,
+        position_weight: float = 1.0,
+        force_weight: float = 0.02,
+        effort_weight: float = 0.05,
+        xml_file: str | Path | None = None,
+        ee_site: str = "ee",
+        frame_skip: int = 10,
+        kp: object = None,
+        kd: object = None,
+        ee_max_step: float = 0.02,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 480,
+        camera_name: str | None = None,
+        default_camera_config: dict[str, Any] | None = None,
+    ) -> None:
+        task = ImpedanceTask(
+            surface=surface,
+            penetration=penetration,
+            free_distance=free_distance,
+            slide_distance=slide_distance,
+            segment_durations=segment_durations,
+            hold=hold,
+            init_qpos_noise=init_qpos_noise,
+            num_pulses=num_pulses,
+            pulse_force=pulse_force,
+            pulse_duration=pulse_duration,
+            recovery_time=recovery_time,
+            return_tolerance=return_tolerance,
+            force_limit=force_limit,
+            surface_friction=surface_friction,
+            surface_timeconst=surface_timeconst,
+            position_weight=position_weight,
+            force_weight=force_weight,
+            effort_weight=effort_weight,
+        )
+        super().__init__(
+            task,
+            control_mode=control_mode,
+            xml_file=xml_file,
+            ee_site=ee_site,
+            frame_skip=frame_skip,
+            kp=kp,
+            kd=kd,
+            ee_max_step=ee_max_step,
+            render_mode=render_mode,
+            width=width,
+            height=height,
+            camera_name=camera_name,
+            default_camera_config=default_camera_config,
+        )
+
+    @property
+    def observation_layout(self) -> dict[str, slice]:
+        """Name -> slice of the flat observation (q, dq, ee_pos, ee_vel, references, phase)."""
+        return dict(self.task.observation_layout)
+
+    @property
+    def episode_steps(self) -> int:
+        """Env steps per episode: (sum(segment_durations) + hold) / dt."""
+        return self.task.episode_steps

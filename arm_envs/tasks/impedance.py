@@ -1,0 +1,608 @@
+"""Impedance: follow a Cartesian reference while being pushed, and press into a rigid surface.
+
+The end effector follows a reference p0(t) made of minimum-jerk segments (each comes to rest at
+its waypoint):
+
+    start --free move--> w1 (`STANDOFF` m outside the surface)
+          --approach--> w2 (`CLEARANCE` m outside) --press--> w3 (`penetration` m inside)
+          --slide along the surface--> w4 --retreat--> w5 (back to `STANDOFF`), then hold.
+
+The slow press after the approach makes contact at a low speed, so that the contact force is
+the controller's stiffness at work rather than an impact.
+
+The surface (`surface="table"` or `"wall"`, added to the scene with MjSpec) stops the arm, so
+tracking p0 exactly is impossible in the middle of the episode; how hard the arm presses then
+depends on its stiffness: a stiff position controller exceeds `force_limit`, an impedance
+controller with a moderate stiffness does not. During the free parts the env pushes the flange
+body with short force pulses (`data.xfrc_applied`), and the arm should come back to p0 once a
+pulse ends. `surface=None` keeps the table's reference without a table (free motion only).
+
+Contact model: MuJoCo contacts are soft; with the default 20 ms constraint time constant the
+arm's 7-13 kg effective mass at the flange turns a touch-down at 0.1 m/s into a 70-90 N impact
+and sliding with the arm's friction (0.8) wedges the flange's rim into the surface (normal forces
+several times the commanded one), whatever the controller. The surface therefore has its own
+contact parameters, which take precedence over the arm's: `surface_timeconst` = 0.05 s (a
+stiff, padded surface: about 2 mm of penetration at 20 N) and `surface_friction` = 0.1 (smooth).
+With these, a Cartesian impedance of 400 N/m stays near 25 N on the table while a 4000 N/m one
+exceeds 150 N.
+
+Everything is measured at the env's rate (the last physics substep of each step): the contact
+force between the arm and the surface through `mujoco.mj_contactForce`, the external force from
+`data.xfrc_applied`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from arm_envs.robot import Arm
+from arm_envs.tasks.base import ArmState, check_option_keys
+from arm_envs.tasks.reach import MAX_REACH, SHOULDER_HEIGHT, as_position
+from arm_envs.tasks.track import (
+    make_layout,
+    non_negative_float,
+    positive_float,
+    validate_qpos,
+)
+from arm_envs.trajectories import MinJerkPath
+
+SURFACES = ("table", "wall", None)
+REFERENCE_KEYS = ("start_qpos", "free_move", "slide")
+PULSE_KEYS = ("time", "duration", "force")
+#: The reference counts as free motion while it is at least this far outside the surface: the
+#: flange (radius 4.5 cm) cannot touch the surface then, whatever its orientation.
+FREE_MARGIN = 0.06
+#: Waypoints keep this margin from the edges of the surface's face.
+EDGE_MARGIN = 0.05
+#: The approach ends this far outside the surface, where the press begins.
+CLEARANCE = 0.03
+#: The free move ends (and the retreat returns) this far outside the surface.
+STANDOFF = 0.15
+SEGMENTS = ("free move", "approach", "press", "slide", "retreat")
+_MAX_TRIES = 10_000
+
+
+@dataclass(frozen=True)
+class Surface:
+    """A box whose face the reference presses into, and the start posture that faces it.
+
+    `normal` points from the free side into the surface; `point` lies on the face; the face is
+    the rectangle point + a u + b v with |a| <= extent[0], |b| <= extent[1].
+    """
+
+    name: str
+    box_pos: tuple[float, float, float]
+    box_half_size: tuple[float, float, float]
+    point: np.ndarray
+    normal: np.ndarray
+    tangents: np.ndarray  # (2, 3)
+    extent: np.ndarray  # (2,)
+    posture: np.ndarray  # (7,) the nominal start: flange towards the surface
+
+
+#: A table in front of the robot, top 0.25 m above the floor; start with the flange pointing down.
+TABLE = Surface(
+    name="table",
+    box_pos=(0.6, 0.0, 0.125),
+    box_half_size=(0.25, 0.4, 0.125),
+    point=np.array([0.6, 0.0, 0.25]),
+    normal=np.array([0.0, 0.0, -1.0]),
+    tangents=np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
+    extent=np.array([0.25, 0.4]),
+    posture=np.array([0.0, 0.5, 0.0, -1.5, 0.0, 1.14, 0.0]),
+)
+#: A wall facing the robot, 0.75 m in front of the base; start with the flange pointing at it.
+WALL = Surface(
+    name="wall",
+    box_pos=(0.775, 0.0, 0.5),
+    box_half_size=(0.025, 0.5, 0.5),
+    point=np.array([0.75, 0.0, 0.5]),
+    normal=np.array([1.0, 0.0, 0.0]),
+    tangents=np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+    extent=np.array([0.5, 0.5]),
+    posture=np.array([0.0, 0.2, 0.0, -1.8, 0.0, -0.4, 0.0]),
+)
+_SURFACE_GEOM = "impedance_surface"
+
+
+@dataclass(eq=False)
+class Pulse:
+    """An external force (N, world frame) on the flange body during env steps [start, stop).
+
+    `check` is the step at which the arm must be back within the return tolerance.
+    """
+
+    start: int
+    stop: int
+    force: np.ndarray
+    check: int
+
+
+def _as_range(name: str, value: object, positive: bool) -> tuple[float, float]:
+    try:
+        low, high = (float(v) for v in value)  # type: ignore[union-attr]
+    except (TypeError, ValueError) as error:
+        raise TypeError(f"{name} must be a (low, high) pair of numbers, got {value!r}") from error
+    bound_ok = low > 0 if positive else low >= 0
+    if not (math.isfinite(low) and math.isfinite(high) and bound_ok and low <= high):
+        sign = "positive" if positive else "non-negative"
+        raise ValueError(
+            f"{name} must be a {sign} (low, high) pair with low <= high, got {value!r}"
+        )
+    return low, high
+
+
+class ImpedanceTask:
+    """Track p0(t) under force pulses; press into a surface without exceeding a force limit.
+
+    Sampling: the start configuration is the surface's nominal posture plus uniform noise of
+    `init_qpos_noise` rad, kept when the arm touches nothing, its end effector is 0.1-0.3 m
+    outside the surface and all waypoints lie over the surface's face (`EDGE_MARGIN` from its
+    edges), at least 0.1 m above the floor, within reach and 0.3 m from the base's axis. The free
+    move goes `free_distance` m along the surface (and to `STANDOFF` m from it), the slide
+    `slide_distance` m, each in a uniformly random direction in the surface's plane.
+
+    Pulses: `num_pulses` forces of uniform random direction, magnitude in `pulse_force` N and
+    duration in `pulse_duration` s (rounded to env steps), each placed at random where the pulse
+    and the following `recovery_time` s lie in free motion (the reference `FREE_MARGIN` m outside
+    the surface) and do not overlap another pulse's window; a pulse that finds no room is left
+    out (`len(task.pulses)` tells). The force acts at the centre of mass of the end-effector's
+    body (link7, the flange).
+
+    Reward: position_weight * reward_position + force_weight * reward_force + effort_weight *
+    reward_effort, with reward_position = -|ee - p0| in free motion and minus its component
+    along the surface (the tangential error) while the reference is in or near the surface,
+    reward_force = -max(0, contact force - force_limit) (N), reward_effort = -sum of squared
+    joint torques normalised by the torque limits.
+
+    Surface: `surface_friction` (sliding friction coefficient) and `surface_timeconst` (the
+    contact's solref time constant, s; MuJoCo's default is 0.02, keep it >= 2 timesteps).
+
+    Success (`is_success`, so far): the contact force has stayed at or under `force_limit`, and
+    `recovery_time` s after each pulse that has ended the position error was within
+    `return_tolerance` m.
+    """
+
+    option_keys = ("reference", "disturbance", "qpos")
+    #: ArmEnv moves the target marker along p0 every step.
+    moving_marker = True
+
+    def __init__(
+        self,
+        surface: str | None = "table",
+        penetration: float = 0.03,
+        free_distance: float = 0.15,
+        slide_distance: float = 0.1,
+        segment_durations: tuple[float, ...] = (1.0, 0.8, 0.8, 1.0, 0.8),
+        hold: float = 0.6,
+        init_qpos_noise: float = 0.1,
+        num_pulses: int = 2,
+        pulse_force: tuple[float, float] = (20.0, 60.0),
+        pulse_duration: tuple[float, float] = (0.1, 0.3),
+        recovery_time: float = 0.5,
+        return_tolerance: float = 0.03,
+        force_limit: float = 30.0,
+        surface_friction: float = 0.1,
+        surface_timeconst: float = 0.05,
+        position_weight: float = 1.0,
+        force_weight: float = 0.02,
+        effort_weight: float = 0.05,
+    ) -> None:
+        if surface not in SURFACES:
+            raise ValueError(f"unknown surface {surface!r}; valid: {list(SURFACES)}")
+        self.surface_name = surface
+        self.surface = WALL if surface == "wall" else TABLE
+        self.penetration = non_negative_float("penetration", penetration)
+        self.free_distance = non_negative_float("free_distance", free_distance)
+        self.slide_distance = non_negative_float("slide_distance", slide_distance)
+        try:
+            durations = tuple(float(v) for v in segment_durations)
+        except (TypeError, ValueError) as error:
+            raise TypeError(
+                f"segment_durations must be {len(SEGMENTS)} numbers (s), got {segment_durations!r}"
+            ) from error
+        if len(durations) != len(SEGMENTS):
+            raise ValueError(
+                f"segment_durations must have {len(SEGMENTS)} entries {list(SEGMENTS)}, "
+                f"got {len(durations)}"
+            )
+        for index, value in enumerate(durations):
+            positive_float(f"segment_durations[{index}]", value)
+        self.segment_durations = durations
+        self.hold = non_negative_float("hold", hold)
+        self.init_qpos_noise = non_negative_float("init_qpos_noise", init_qpos_noise)
+        if not (isinstance(num_pulses, (int, np.integer)) and not isinstance(num_pulses, bool)):
+            raise TypeError(f"num_pulses must be an int, got {num_pulses!r}")
+        if num_pulses < 0:
+            raise ValueError(f"num_pulses must be non-negative, got {num_pulses!r}")
+        self.num_pulses = int(num_pulses)
+        self.pulse_force = _as_range("pulse_force", pulse_force, positive=False)
+        self.pulse_duration = _as_range("pulse_duration", pulse_duration, positive=True)
+        self.recovery_time = non_negative_float("recovery_time", recovery_time)
+        self.return_tolerance = positive_float("return_tolerance", return_tolerance)
+        self.force_limit = positive_float("force_limit", force_limit)
+        self.surface_friction = non_negative_float("surface_friction", surface_friction)
+        self.surface_timeconst = positive_float("surface_timeconst", surface_timeconst)
+        self.position_weight = non_negative_float("position_weight", position_weight)
+        self.force_weight = non_negative_float("force_weight", force_weight)
+        self.effort_weight = non_negative_float("effort_weight", effort_weight)
+        self.duration = float(sum(durations))
+        self.observation_space: spaces.Box | None = None
+        self.observation_layout: dict[str, slice] = {}
+        self.path: MinJerkPath | None = None
+        self.pulses: list[Pulse] = []
+        self._surface_geom = -1
+        self._dt = 0.02
+        self.episode_steps = 0
+        self._reset_statistics()
+
+    # ----------------------------------------------------------------- set-up
+    def build(self, spec: mujoco.MjSpec) -> None:
+        """Add the surface as a static box of the scene's collision class."""
+        if self.surface_name is None:
+            return
+        surface = self.surface
+        scene_class = spec.find_default("scene")
+        extra = {} if scene_class is None else {"default": scene_class}
+        spec.worldbody.add_geom(
+            name=_SURFACE_GEOM,
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=list(surface.box_half_size),
+            pos=list(surface.box_pos),
+            rgba=[0.55, 0.42, 0.3, 1.0],
+            # Scene geoms collide with the arm's (contype 2 / conaffinity 1), never each other.
+            contype=1,
+            conaffinity=2,
+            condim=3,
+            # The surface's friction and softness take precedence over the arm's (priority).
+            friction=[self.surface_friction, 0.005, 0.0001],
+            solref=[self.surface_timeconst, 1.0],
+            priority=1,
+            **extra,
+        )
+
+    def bind(self, model: mujoco.MjModel, arm: Arm, control_dt: float) -> None:
+        self.observation_layout = make_layout(
+            [
+                ("q", arm.n),
+                ("dq", arm.n),
+                ("ee_pos", 3),
+                ("ee_vel", 3),
+                ("ee_pos_ref", 3),
+                ("ee_vel_ref", 3),
+                ("phase", 1),
+            ]
+        )
+        size = self.observation_layout["phase"].stop
+        low = np.full(size, -np.inf)
+        high = np.full(size, np.inf)
+        low[-1], high[-1] = 0.0, 1.0
+        self.observation_space = spaces.Box(low, high, dtype=np.float64)
+        self._model = model
+        self._arm = arm
+        self._dt = float(control_dt)
+        self.episode_steps = max(1, round((self.duration + self.hold) / self._dt))
+        self._flange = int(model.site_bodyid[arm.site_id])
+        root = int(model.body_rootid[self._flange])
+        self._arm_geom = model.body_rootid[model.geom_bodyid] == root
+        self._surface_geom = (
+            -1
+            if self.surface_name is None
+            else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, _SURFACE_GEOM)
+        )
+        self._scratch = mujoco.MjData(model)
+        self._contact = np.zeros(6)
+        if arm.n != self.surface.posture.size:
+            raise ValueError(
+                f"ImpedanceTask's start postures are for a 7-joint arm; this one has {arm.n}"
+            )
+
+    def _reset_statistics(self) -> None:
+        self._effort = 0.0
+        self._contact_force = 0.0
+        self._max_contact_force = 0.0
+        self._external_force = 0.0
+        self._recovered: list[bool] = []
+        self._marker_time = 0.0
+        self._cache_time = math.nan
+        self._metrics_state: ArmState | None = None
+
+    # ---------------------------------------------------------------- episode
+    def reset(
+        self, rng: np.random.Generator, arm: Arm, options: dict[str, Any] | None
+    ) -> np.ndarray:
+        options = check_option_keys(options, self.option_keys)
+        given = self._reference_option(options.get("reference"), arm)
+        start_qpos, waypoints = self._sample_reference(rng, arm, given)
+        self.start_qpos = start_qpos
+        self.path = MinJerkPath(waypoints, self.segment_durations)
+        self._free = self._free_mask()
+        disturbance = options.get("disturbance", True)
+        if disturbance is True:
+            self.pulses = self._sample_pulses(rng)
+        elif disturbance is False:
+            self.pulses = []
+        else:
+            self.pulses = self._given_pulses(disturbance)
+        self._schedule = np.zeros((self.episode_steps + 1, 3))
+        for pulse in self.pulses:
+            self._schedule[pulse.start : pulse.stop] += pulse.force
+        self._reset_statistics()
+        if "qpos" in options:
+            return validate_qpos(options["qpos"], arm, "options['qpos']")
+        return start_qpos.copy()
+
+    def _reference_option(self, value: object, arm: Arm) -> dict[str, np.ndarray]:
+        if value is None:
+            return {}
+        if not isinstance(value, dict):
+            raise TypeError(
+                f"options['reference'] must be a dict with keys from {list(REFERENCE_KEYS)}, "
+                f"got {type(value).__name__}"
+            )
+        unknown = sorted(set(value) - set(REFERENCE_KEYS))
+        if unknown:
+            raise ValueError(
+                f"unknown options['reference'] key(s) {unknown}; valid: {list(REFERENCE_KEYS)}"
+            )
+        given: dict[str, np.ndarray] = {}
+        for key, item in value.items():
+            name = f"options['reference'][{key!r}]"
+            if key == "start_qpos":
+                given[key] = validate_qpos(item, arm, name)
+            else:  # a displacement in the surface's plane (the normal component is dropped)
+                vector = as_position(item, name)
+                given[key] = vector - (vector @ self.surface.normal) * self.surface.normal
+        return given
+
+    def _tangent(self, rng: np.random.Generator, length: float) -> np.ndarray:
+        angle = rng.uniform(0.0, 2.0 * np.pi)
+        return length * (
+            np.cos(angle) * self.surface.tangents[0] + np.sin(angle) * self.surface.tangents[1]
+        )
+
+    def waypoints_from(
+        self, start: np.ndarray, free_move: np.ndarray, slide: np.ndarray
+    ) -> np.ndarray:
+        """The six waypoints of the reference from its start point and two tangent moves."""
+        normal = self.surface.normal
+        moved = start + free_move
+        depth = float((moved - self.surface.point) @ normal)  # negative: outside
+        w1 = moved + (-STANDOFF - depth) * normal
+        w2 = w1 + (STANDOFF - CLEARANCE) * normal
+        w3 = w1 + (STANDOFF + self.penetration) * normal
+        w4 = w3 + slide
+        w5 = w4 - (STANDOFF + self.penetration) * normal
+        return np.array([start, w1, w2, w3, w4, w5])
+
+    def _acceptable(self, waypoints: np.ndarray) -> bool:
+        surface = self.surface
+        depth = float((waypoints[0] - surface.point) @ surface.normal)
+        if not (-0.3 <= depth <= -0.1):
+            return False
+        offsets = (waypoints - surface.point) @ surface.tangents.T
+        if np.any(np.abs(offsets) > surface.extent - EDGE_MARGIN):
+            return False
+        shoulder = np.array([0.0, 0.0, SHOULDER_HEIGHT])
+        return bool(
+            np.all(waypoints[:, 2] >= 0.1)
+            and np.all(np.linalg.norm(waypoints - shoulder, axis=1) <= MAX_REACH - 0.05)
+            and np.all(np.hypot(waypoints[:, 0], waypoints[:, 1]) >= 0.3)
+        )
+
+    def _touches_nothing(self, q: np.ndarray) -> bool:
+        self._scratch.qpos[:] = q
+        mujoco.mj_fwdPosition(self._model, self._scratch)
+        return self._scratch.ncon == 0
+
+    def _sample_reference(
+        self, rng: np.random.Generator, arm: Arm, given: dict[str, np.ndarray]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        for _ in range(_MAX_TRIES):
+            if "start_qpos" in given:
+                start_qpos = given["start_qpos"]
+            else:
+                noise = rng.uniform(-self.init_qpos_noise, self.init_qpos_noise, size=arm.n)
+                start_qpos = arm.clip_to_limits(self.surface.posture + noise)
+            free_move = given.get("free_move")
+            if free_move is None:
+                free_move = self._tangent(rng, self.free_distance)
+            slide = given.get("slide")
+            if slide is None:
+                slide = self._tangent(rng, self.slide_distance)
+            waypoints = self.waypoints_from(arm.fk(start_qpos)[0], free_move, slide)
+            if len(given) == len(REFERENCE_KEYS):
+                return start_qpos, waypoints  # fully specified: the user's choice
+            if self._acceptable(waypoints) and self._touches_nothing(start_qpos):
+                return start_qpos, waypoints
+        raise RuntimeError(
+            "could not sample an impedance reference; loosen init_qpos_noise, free_distance, "
+            "slide_distance or the given options['reference']"
+        )
+
+    def _depth(self, points: np.ndarray) -> np.ndarray:
+        """Signed distance of points into the surface's plane (negative: outside)."""
+        return (points - self.surface.point) @ self.surface.normal
+
+    def _free_mask(self) -> np.ndarray:
+        """Per env step: whether the reference is in free motion (always, without a surface)."""
+        times = np.arange(self.episode_steps + 1) * self._dt
+        if self.surface_name is None:
+            return np.ones(times.size, dtype=bool)
+        positions = self.path.sample(times)[0]
+        return self._depth(positions) < -FREE_MARGIN
+
+    def _sample_pulses(self, rng: np.random.Generator) -> list[Pulse]:
+        recovery = round(self.recovery_time / self._dt)
+        busy = ~self._free
+        pulses: list[Pulse] = []
+        for _ in range(self.num_pulses):
+            length = max(1, round(rng.uniform(*self.pulse_duration) / self._dt))
+            window = length + recovery + 1  # pulse steps, recovery steps, the check step
+            if window > busy.size:
+                break
+            blocked = np.convolve(busy.astype(np.int64), np.ones(window, dtype=np.int64), "valid")
+            starts = np.flatnonzero(blocked == 0)
+            direction = rng.normal(size=3)
+            direction /= np.linalg.norm(direction)
+            magnitude = rng.uniform(*self.pulse_force)
+            if starts.size == 0:
+                continue
+            start = int(rng.choice(starts))
+            busy[start : start + window] = True
+            pulses.append(
+                Pulse(start, start + length, magnitude * direction, start + length + recovery)
+            )
+        return sorted(pulses, key=lambda pulse: pulse.start)
+
+    def _given_pulses(self, value: object) -> list[Pulse]:
+        if not isinstance(value, (list, tuple)):
+            raise TypeError(
+                "options['disturbance'] must be True (random pulses), False (none) or a list of "
+                f"dicts with keys {list(PULSE_KEYS)}, got {value!r}"
+            )
+        recovery = round(self.recovery_time / self._dt)
+        pulses = []
+        for index, item in enumerate(value):
+            name = f"options['disturbance'][{index}]"
+            if not isinstance(item, dict) or set(item) != set(PULSE_KEYS):
+                raise ValueError(
+                    f"{name} must be a dict with keys {list(PULSE_KEYS)}, got {item!r}"
+                )
+            start = round(non_negative_float(f"{name}['time']", item["time"]) / self._dt)
+            length = max(
+                1, round(positive_float(f"{name}['duration']", item["duration"]) / self._dt)
+            )
+            force = as_position(item["force"], f"{name}['force']")
+            pulses.append(Pulse(start, start + length, force, start + length + recovery))
+        return sorted(pulses, key=lambda pulse: pulse.start)
+
+    # --------------------------------------------------------------- per step
+    def _step_index(self, time: float) -> int:
+        return round(time / self._dt)
+
+    def _reference(self, time: float) -> tuple[np.ndarray, np.ndarray]:
+        if time != self._cache_time:
+            pos, vel, _ = self.path(time)
+            self._cache = (pos, vel)
+            self._cache_time = time
+        return self._cache
+
+    def _is_free(self, time: float) -> bool:
+        k = self._step_index(time)
+        return bool(self._free[min(k, self._free.size - 1)])
+
+    def before_step(self, state: ArmState, data: mujoco.MjData) -> None:
+        """Apply this step's pulse force to the flange body; move the marker with p0."""
+        k = self._step_index(state.time)
+        force = self._schedule[k] if k < self._schedule.shape[0] else 0.0
+        data.xfrc_applied[self._flange, :3] = force
+        self._marker_time = state.time + self._dt
+
+    def measure(self, state: ArmState, data: mujoco.MjData) -> None:
+        """Contact force arm-surface (mj_contactForce), external force, torques, pulse checks."""
+        self._contact_force = self._measure_contact(data)
+        self._max_contact_force = max(self._max_contact_force, self._contact_force)
+        external = data.xfrc_applied[self._flange, :3]
+        self._external_force = math.sqrt(float(external @ external))
+        torque = data.qfrc_actuator / self._arm.torque_limits
+        self._effort = float(torque @ torque)
+        k = self._step_index(state.time)
+        for pulse in self.pulses:
+            if pulse.check == k:
+                self._recovered.append(self._position_error(state) <= self.return_tolerance)
+
+    def _measure_contact(self, data: mujoco.MjData) -> float:
+        """The norm of the total force between the arm's geoms and the surface (N)."""
+        if self._surface_geom < 0 or data.ncon == 0:
+            return 0.0
+        contacts = data.contact
+        geoms = contacts.geom
+        total = np.zeros(3)
+        for i in range(data.ncon):
+            g1, g2 = int(geoms[i, 0]), int(geoms[i, 1])
+            if contacts.efc_address[i] < 0:
+                continue
+            if (g1 == self._surface_geom and self._arm_geom[g2]) or (
+                g2 == self._surface_geom and self._arm_geom[g1]
+            ):
+                mujoco.mj_contactForce(self._model, data, i, self._contact)
+                # The first three entries are in the contact frame (rows: normal, tangents).
+                total += contacts.frame[i].reshape(3, 3).T @ self._contact[:3]
+        return math.sqrt(float(total @ total))
+
+    def _position_error(self, state: ArmState) -> float:
+        offset = state.ee_pos - self._reference(state.time)[0]
+        return math.sqrt(float(offset @ offset))
+
+    def _metrics(self, state: ArmState) -> tuple[float, float, bool]:
+        """(position error, the error the reward uses, free motion), cached per state."""
+        if state is not self._metrics_state:
+            offset = state.ee_pos - self._reference(state.time)[0]
+            error = math.sqrt(float(offset @ offset))
+            free = self._is_free(state.time)
+            if free:
+                scored = error
+            else:  # in or near the surface: only the error along it counts
+                tangential = offset - (offset @ self.surface.normal) * self.surface.normal
+                scored = math.sqrt(float(tangential @ tangential))
+            self._metrics_state = state
+            self._metrics_value = (error, scored, free)
+        return self._metrics_value
+
+    def phase(self, time: float) -> float:
+        return min(max(time / self.duration, 0.0), 1.0)
+
+    def observation(self, state: ArmState) -> np.ndarray:
+        pos, vel = self._reference(state.time)
+        return np.concatenate(
+            (state.q, state.dq, state.ee_pos, state.ee_vel, pos, vel, [self.phase(state.time)])
+        )
+
+    def reward(self, state: ArmState, action: np.ndarray) -> tuple[float, dict[str, float]]:
+        _, scored, _ = self._metrics(state)
+        terms = {
+            "reward_position": -scored,
+            "reward_force": -max(0.0, self._contact_force - self.force_limit),
+            "reward_effort": -self._effort,
+        }
+        reward = (
+            self.position_weight * terms["reward_position"]
+            + self.force_weight * terms["reward_force"]
+            + self.effort_weight * terms["reward_effort"]
+        )
+        return reward, terms
+
+    def is_success(self, state: ArmState) -> bool:
+        return bool(self._max_contact_force <= self.force_limit and all(self._recovered))
+
+    def terminated(self, state: ArmState) -> bool:
+        return False
+
+    def truncated(self, state: ArmState) -> bool:
+        """The episode ends `hold` seconds after the reference's last segment."""
+        return self._step_index(state.time) >= self.episode_steps
+
+    def info(self, state: ArmState) -> dict[str, Any]:
+        error, _, free = self._metrics(state)
+        return {
+            "position_error": error,
+            "contact_force": self._contact_force,
+            "max_contact_force": self._max_contact_force,
+            "external_force": self._external_force,
+            "free_motion": free,
+            "pulses_recovered": int(sum(self._recovered)),
+            "pulses_checked": len(self._recovered),
+            "phase": self.phase(state.time),
+        }
+
+    def marker_position(self) -> np.ndarray | None:
+        if self.path is None:
+            return None
+        return self._reference(self._marker_time)[0]

@@ -1,0 +1,372 @@
+"""ArmImpedance-v0: checkers, surfaces, force pulses, measured contact force, success, options."""
+
+import copy
+import warnings
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import arm_envs  # noqa: F401  (registers the ids)
+from arm_envs.env import ArmImpedanceEnv
+from arm_envs.tasks.impedance import CLEARANCE, FREE_MARGIN, STANDOFF
+
+MODES = ["torque", "joint_position", "ee_delta"]
+START = np.array([0.05, 0.5, 0.0, -1.5, 0.0, 1.14, 0.0])
+
+
+def make(**kwargs) -> gym.Env:
+    return gym.make("ArmImpedance-v0", **kwargs)
+
+
+def impedance(env: gym.Env, obs: np.ndarray, stiffness: float, damping: float) -> np.ndarray:
+    """Cartesian impedance with gravity compensation, tau = J^T (K e + D de) + g - d dq."""
+    layout = env.unwrapped.observation_layout
+    arm = env.unwrapped.arm
+    q, dq = obs[layout["q"]], obs[layout["dq"]]
+    position, _, jacobian = arm.fk_jacobian(q)
+    jacobian = jacobian[:3]
+    force = stiffness * (obs[layout["ee_pos_ref"]] - position)
+    force += damping * (obs[layout["ee_vel_ref"]] - jacobian @ dq)
+    torque = jacobian.T @ force + arm.gravity(q) - 2.0 * dq
+    return np.clip(torque / arm.torque_limits, -1.0, 1.0)
+
+
+def run_episode(env: gym.Env, seed: int, stiffness: float, damping: float, options=None) -> dict:
+    obs, info = env.reset(seed=seed, options=options)
+    while True:
+        obs, _, terminated, truncated, info = env.step(impedance(env, obs, stiffness, damping))
+        if terminated or truncated:
+            return info
+
+
+# ---------------------------------------------------------------- checkers
+# Every control mode on the table; the other scenes in torque mode.
+CHECK_CASES = [("table", mode) for mode in MODES] + [("wall", "torque"), (None, "torque")]
+
+
+@pytest.mark.parametrize(("surface", "mode"), CHECK_CASES)
+def test_checkers(surface, mode):
+    env = make(surface=surface, control_mode=mode)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        # As in Gymnasium's own MuJoCo tests: unbounded observation Boxes are expected.
+        warnings.filterwarnings("ignore", message=".*Box observation space (maximum|minimum).*")
+        check_env(env.unwrapped, skip_render_check=True)
+        sb3_check_env(env.unwrapped, warn=True)
+
+
+def test_observation_layout():
+    env = make()
+    layout = env.unwrapped.observation_layout
+    assert list(layout) == ["q", "dq", "ee_pos", "ee_vel", "ee_pos_ref", "ee_vel_ref", "phase"]
+    assert env.observation_space.shape == (27,) and env.observation_space.dtype == np.float64
+    obs, _ = env.reset(seed=0)
+    path = env.unwrapped.task.path
+    np.testing.assert_allclose(obs[layout["ee_pos"]], path.waypoints[0], atol=1e-12)
+    np.testing.assert_array_equal(obs[layout["ee_pos_ref"]], path.waypoints[0])
+    for _ in range(70):
+        obs, *_ = env.step(np.zeros(7))
+    pos, vel, _ = path(env.unwrapped.data.time)
+    np.testing.assert_array_equal(obs[layout["ee_pos_ref"]], pos)
+    np.testing.assert_array_equal(obs[layout["ee_vel_ref"]], vel)
+    assert obs[layout["phase"]][0] == pytest.approx(70 * 0.02 / path.duration)
+
+
+# ---------------------------------------------------------------- the scene
+@pytest.mark.parametrize(("surface", "axis"), [("table", 2), ("wall", 0)])
+def test_surface_collides_with_the_arm_and_the_reference_enters_it(surface, axis):
+    env = make(surface=surface)
+    model = env.unwrapped.model
+    geom = model.geom("impedance_surface")
+    assert (geom.contype[0], geom.conaffinity[0]) == (1, 2)  # the scene's collision class
+    env.reset(seed=1)
+    task = env.unwrapped.task
+    points = task.path.waypoints
+    normal = task.surface.normal
+    depth = (points - task.surface.point) @ normal
+    np.testing.assert_allclose(depth[1:], [-STANDOFF, -CLEARANCE, 0.03, 0.03, -STANDOFF])
+    assert -0.3 <= depth[0] <= -0.1 and abs(normal[axis]) == 1.0
+
+
+def test_no_surface_no_geom():
+    env = make(surface=None)
+    assert mujoco.mj_name2id(env.unwrapped.model, mujoco.mjtObj.mjOBJ_GEOM, "impedance_surface") < 0
+    env.reset(seed=0)
+    for _ in range(10):
+        _, _, _, _, info = env.step(np.zeros(7))
+    assert info["contact_force"] == 0.0 and info["free_motion"]
+
+
+# ---------------------------------------------------------------- pulses
+def test_pulse_force_is_applied_to_the_flange_body():
+    env = make()
+    flange = env.unwrapped.model.body("link7").id
+    pulse = {"time": 0.1, "duration": 0.1, "force": [0.0, 30.0, -10.0]}
+    obs, info = env.reset(seed=0, options={"disturbance": [pulse]})
+    assert info["external_force"] == 0.0
+    seen = []
+    for k in range(12):
+        _, _, _, _, info = env.step(impedance(env, obs, 400.0, 60.0))
+        applied = env.unwrapped.data.xfrc_applied[flange]
+        seen.append(info["external_force"])
+        if 5 <= k < 10:  # steps that start at t = 0.10 ... 0.18 s
+            np.testing.assert_array_equal(applied, [0.0, 30.0, -10.0, 0.0, 0.0, 0.0])
+        else:
+            assert not applied.any()
+    np.testing.assert_allclose(seen, [0] * 5 + [np.hypot(30.0, 10.0)] * 5 + [0] * 2)
+    # only the flange body is pushed
+    others = np.delete(env.unwrapped.data.xfrc_applied, flange, axis=0)
+    assert not others.any()
+
+
+def test_sampled_pulses_are_in_free_motion_and_within_ranges():
+    env = make(pulse_force=(20.0, 60.0), pulse_duration=(0.1, 0.3))
+    for seed in range(10):
+        env.reset(seed=seed)
+        task = env.unwrapped.task
+        assert len(task.pulses) == 2
+        windows = []
+        for pulse in task.pulses:
+            assert 20.0 <= np.linalg.norm(pulse.force) <= 60.0
+            assert 5 <= pulse.stop - pulse.start <= 15  # 0.1-0.3 s at 50 Hz
+            assert pulse.check == pulse.stop + 25  # recovery_time 0.5 s
+            times = np.arange(pulse.start, pulse.check + 1) * 0.02
+            depth = (task.path.sample(times)[0] - task.surface.point) @ task.surface.normal
+            assert np.all(depth < -FREE_MARGIN)
+            windows.append((pulse.start, pulse.check))
+        first, second = sorted(windows)
+        assert first[1] < second[0]
+
+
+def test_no_disturbance():
+    env = make()
+    env.reset(seed=0, options={"disturbance": False})
+    assert env.unwrapped.task.pulses == []
+    for _ in range(100):
+        _, _, _, _, info = env.step(np.zeros(7))
+        assert info["external_force"] == 0.0
+        assert not env.unwrapped.data.xfrc_applied.any()
+
+
+# -------------------------------------------------------- contact force
+def test_contact_force_is_measured_when_pushed_into_the_table():
+    """A joint PD (gravity from env.unwrapped.arm) towards a pose 10 cm inside the table."""
+    env = make(num_pulses=0)
+    obs, info = env.reset(seed=0)
+    assert info["contact_force"] == 0.0
+    unwrapped = env.unwrapped
+    arm, layout = unwrapped.arm, unwrapped.observation_layout
+    goal = obs[layout["q"]].copy()
+    target = obs[layout["ee_pos"]].copy()
+    target[2] = 0.15  # the table top is at 0.25 m
+    for _ in range(50):  # damped least squares on the arm's own model
+        position, _, jacobian = arm.fk_jacobian(goal)
+        jacobian = jacobian[:3]
+        step = jacobian.T @ np.linalg.solve(
+            jacobian @ jacobian.T + 1e-4 * np.eye(3), target - position
+        )
+        goal = arm.clip_to_limits(goal + step)
+    for _ in range(150):
+        q, dq = obs[layout["q"]], obs[layout["dq"]]
+        torque = 100.0 * (goal - q) - 20.0 * dq + arm.gravity(q)
+        obs, _, _, _, info = env.step(np.clip(torque / arm.torque_limits, -1, 1))
+    assert info["contact_force"] > info["max_contact_force"] / 10 > 0.0
+    assert obs[layout["ee_pos"]][2] > 0.24  # the table stops the arm
+    # the same force from MuJoCo's own bookkeeping: the external forces on the arm's bodies
+    data = copy.copy(unwrapped.data)
+    mujoco.mj_rnePostConstraint(unwrapped.model, data)
+    bodies = np.flatnonzero(unwrapped.model.body_rootid == unwrapped.model.body("base").id)
+    total = data.cfrc_ext[bodies, 3:].sum(axis=0)
+    assert np.linalg.norm(total) == pytest.approx(info["contact_force"], rel=1e-9)
+    # far beyond the 30 N limit: penalised and not a success
+    assert info["max_contact_force"] > 30.0 and not info["is_success"]
+    assert info["reward_force"] == pytest.approx(30.0 - info["contact_force"])
+
+
+def test_floor_contacts_are_not_surface_contacts():
+    env = make(surface=None, num_pulses=0)
+    env.reset(seed=0)
+    for _ in range(100):  # no torque: the arm falls onto the floor
+        _, _, _, _, info = env.step(np.zeros(7))
+    assert env.unwrapped.data.ncon > 0 and info["contact_force"] == 0.0
+
+
+def test_compliant_controller_passes_and_a_stiff_one_exceeds_the_limit():
+    env = make()
+    soft = run_episode(env, seed=2, stiffness=400.0, damping=60.0)
+    stiff = run_episode(env, seed=2, stiffness=4000.0, damping=200.0)
+    assert 5.0 < soft["max_contact_force"] < 30.0 and soft["is_success"]
+    assert stiff["max_contact_force"] > 100.0 and not stiff["is_success"]
+    assert soft["pulses_checked"] == soft["pulses_recovered"] == 2
+
+
+def test_pulse_recovery_decides_success():
+    env = make(surface=None)
+    pulse = [{"time": 0.2, "duration": 0.2, "force": [0.0, 60.0, 0.0]}]
+    stiff = run_episode(env, 0, 4000.0, 200.0, options={"disturbance": pulse})
+    assert stiff["is_success"] and stiff["pulses_checked"] == stiff["pulses_recovered"] == 1
+    # far too soft to come back within 3 cm in 0.5 s
+    limp = run_episode(env, 0, 30.0, 10.0, options={"disturbance": pulse})
+    assert limp["pulses_checked"] == 1 and limp["pulses_recovered"] == 0
+    assert not limp["is_success"]
+
+
+def test_reward_is_the_weighted_sum_of_its_terms():
+    env = make(position_weight=2.0, force_weight=0.1, effort_weight=0.5)
+    obs, _ = env.reset(seed=0)
+    for _ in range(120):
+        obs, reward, _, _, info = env.step(impedance(env, obs, 400.0, 60.0))
+        expected = (
+            2.0 * info["reward_position"] + 0.1 * info["reward_force"] + 0.5 * info["reward_effort"]
+        )
+        assert reward == pytest.approx(expected, rel=1e-12, abs=1e-15)
+        if info["free_motion"]:
+            assert info["reward_position"] == -info["position_error"]
+        else:
+            assert -info["reward_position"] <= info["position_error"]
+
+
+# ------------------------------------------------------ episode length
+def test_registered_length_and_task_truncation():
+    env = make()
+    assert env.spec.max_episode_steps == 250 and env.unwrapped.episode_steps == 250
+    env.reset(seed=0)
+    flags = [env.step(np.zeros(7))[3] for _ in range(250)]
+    assert flags[-1] and not any(flags[:-1])
+    env = make(segment_durations=(0.5, 0.5, 0.5, 0.5, 0.5), hold=0.0, num_pulses=0)
+    env.reset(seed=0)
+    flags = [env.step(np.zeros(7))[3] for _ in range(125)]
+    assert flags[-1] and not any(flags[:-1])
+
+
+# -------------------------------------------------------- determinism
+@pytest.mark.parametrize("mode", ["torque", "ee_delta"])
+def test_same_seed_same_episode(mode):
+    def trace(seed):
+        env = make(control_mode=mode)
+        env.action_space.seed(seed)
+        out = [env.reset(seed=seed)]
+        out += [env.step(env.action_space.sample()) for _ in range(40)]
+        return out, env.unwrapped.task.pulses
+
+    (first, pulses_a), (second, pulses_b) = trace(5), trace(5)
+    assert len(pulses_a) == 2
+    for a, b in zip(pulses_a, pulses_b, strict=True):
+        assert (a.start, a.stop, a.check) == (b.start, b.stop, b.check)
+        np.testing.assert_array_equal(a.force, b.force)
+    np.testing.assert_array_equal(first[0][0], second[0][0])
+    for a, b in zip(first[1:], second[1:], strict=True):
+        np.testing.assert_array_equal(a[0], b[0])
+        assert a[1:4] == b[1:4] and a[4] == b[4]
+    other, _ = trace(6)
+    assert not np.array_equal(other[0][0], first[0][0])
+
+
+# ------------------------------------------------------- reset options
+def test_reset_options_honoured():
+    env = make()
+    layout = env.unwrapped.observation_layout
+    free_move, slide = [0.05, 0.1, 0.0], [-0.08, 0.0, 0.0]
+    obs, _ = env.reset(
+        seed=0, options={"reference": {"start_qpos": START, "free_move": free_move, "slide": slide}}
+    )
+    np.testing.assert_array_equal(obs[layout["q"]], START)
+    points = env.unwrapped.task.path.waypoints
+    np.testing.assert_allclose(points[1, :2] - points[0, :2], free_move[:2], atol=1e-15)
+    np.testing.assert_allclose(points[4] - points[3], slide, atol=1e-15)
+    qpos = START + 0.02
+    obs, info = env.reset(seed=0, options={"reference": {"start_qpos": START}, "qpos": qpos})
+    np.testing.assert_array_equal(obs[layout["q"]], qpos)
+    assert info["position_error"] > 0.01
+
+
+@pytest.mark.parametrize(
+    ("options", "error", "message"),
+    [
+        ({"pulses": []}, ValueError, r"unknown reset option.*valid: \['reference', 'disturbance'"),
+        ({"reference": {"goal_pos": [0.5, 0, 0.3]}}, ValueError, "valid: .'start_qpos'"),
+        ({"reference": "table"}, TypeError, "options\\['reference'\\] must be a dict"),
+        ({"reference": {"start_qpos": np.full(7, 3.1)}}, ValueError, "joint limits"),
+        ({"reference": {"slide": [0.1, 0.0]}}, ValueError, r"shape \(3,\)"),
+        ({"disturbance": 2}, TypeError, "must be True .*, False .* or a list"),
+        ({"disturbance": [{"time": 0.1, "force": [1, 0, 0]}]}, ValueError, "must be a dict with"),
+        (
+            {"disturbance": [{"time": -1, "duration": 0.1, "force": [1, 0, 0]}]},
+            ValueError,
+            r"options\['disturbance'\]\[0\]\['time'\] must be a non-negative",
+        ),
+        (
+            {"disturbance": [{"time": 0.1, "duration": 0.1, "force": [np.inf, 0, 0]}]},
+            ValueError,
+            "force'\\] must be finite",
+        ),
+        ({"qpos": np.zeros(6)}, ValueError, r"options\['qpos'\] must have shape \(7,\)"),
+    ],
+)
+def test_bad_reset_options(options, error, message):
+    env = make()
+    with pytest.raises(error, match=message):
+        env.reset(seed=0, options=options)
+
+
+# ---------------------------------------------------------- bad kwargs
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        (
+            {"surface": "floor"},
+            ValueError,
+            r"unknown surface 'floor'; valid: \['table', 'wall', None",
+        ),
+        ({"penetration": -0.01}, ValueError, "penetration must be a non-negative number"),
+        ({"pulse_force": (60.0, 20.0)}, ValueError, "pulse_force must be a non-negative .* low <="),
+        ({"pulse_duration": (0.0, 0.1)}, ValueError, "pulse_duration must be a positive"),
+        ({"pulse_force": 30.0}, TypeError, r"pulse_force must be a \(low, high\) pair"),
+        ({"num_pulses": -1}, ValueError, "num_pulses must be non-negative"),
+        ({"num_pulses": 1.5}, TypeError, "num_pulses must be an int"),
+        ({"segment_durations": (1.0, 1.0)}, ValueError, "segment_durations must have 5 entries"),
+        ({"segment_durations": (1, 1, 0, 1, 1)}, ValueError, r"segment_durations\[2\] must be"),
+        ({"force_limit": 0.0}, ValueError, "force_limit must be a positive number"),
+        ({"return_tolerance": -1.0}, ValueError, "return_tolerance must be a positive"),
+        ({"surface_timeconst": 0.0}, ValueError, "surface_timeconst must be a positive"),
+        ({"control_mode": "force"}, ValueError, r"unknown control_mode 'force'; valid:"),
+    ],
+)
+def test_bad_kwargs(kwargs, error, message):
+    with pytest.raises(error, match=message):
+        make(**kwargs)
+
+
+def test_unknown_kwarg_is_a_type_error():
+    with pytest.raises(TypeError, match="pulse_forces"):
+        ArmImpedanceEnv(pulse_forces=(10.0, 20.0))
+
+
+# ------------------------------------------------ divergence, rendering
+def test_divergence_truncates_and_reset_is_clean():
+    env = make()
+    env.reset(seed=0)
+    env.unwrapped.data.qvel[:] = 1e12
+    obs, reward, terminated, truncated, info = env.step(np.zeros(7))
+    assert truncated and not terminated and info["diverged"]
+    assert np.all(np.isfinite(obs)) and reward == 0.0
+    obs, info = env.reset(seed=0)
+    assert info["max_contact_force"] == 0.0 and not env.unwrapped.data.xfrc_applied.any()
+    _, _, _, truncated, info = env.step(np.zeros(7))
+    assert not truncated and "diverged" not in info
+
+
+def test_rgb_frames_render_and_show_the_surface():
+    frames = {}
+    for surface in ("table", None):
+        env = make(surface=surface, render_mode="rgb_array", width=160, height=120)
+        env.reset(seed=0)
+        frames[surface] = env.render()
+        env.close()
+    frame = frames["table"]
+    assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8 and frame.std() > 10
+    assert np.abs(frame.astype(int) - frames[None].astype(int)).mean() > 1.0
