@@ -37,6 +37,13 @@ DEFAULT_CAMERA_CONFIG = {
     "elevation": -20.0,
     "lookat": np.array([0.2, 0.0, 0.5]),
 }
+#: A side view for the impedance env's wall, which hides the arm from the default camera.
+WALL_CAMERA_CONFIG = {
+    "distance": 2.2,
+    "azimuth": 90.0,
+    "elevation": -20.0,
+    "lookat": np.array([0.4, 0.0, 0.5]),
+}
 _DIVERGENCE_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADQVEL,
@@ -532,6 +539,8 @@ class ArmImpedanceEnv(ArmEnv):
             force_weight=force_weight,
             effort_weight=effort_weight,
         )
+        if default_camera_config is None and surface == "wall":
+            default_camera_config = WALL_CAMERA_CONFIG  # the default view looks through the wall
         super().__init__(
             task,
             control_mode=control_mode,

@@ -362,11 +362,13 @@ def test_divergence_truncates_and_reset_is_clean():
 
 def test_rgb_frames_render_and_show_the_surface():
     frames = {}
-    for surface in ("table", None):
+    for surface in ("table", "wall", None):
         env = make(surface=surface, render_mode="rgb_array", width=160, height=120)
         env.reset(seed=0)
         frames[surface] = env.render()
         env.close()
-    frame = frames["table"]
-    assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8 and frame.std() > 10
-    assert np.abs(frame.astype(int) - frames[None].astype(int)).mean() > 1.0
+    for frame in frames.values():
+        assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8 and frame.std() > 10
+    assert np.abs(frames["table"].astype(int) - frames[None].astype(int)).mean() > 1.0
+    # the wall gets a side view, since the default camera would look at the arm through it
+    assert make(surface="wall").unwrapped._render_kwargs["default_cam_config"]["azimuth"] == 90.0
