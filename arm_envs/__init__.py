@@ -10,20 +10,29 @@ from gymnasium.envs.registration import register, registry
 
 __version__ = "0.1.0"
 
-#: id -> (entry point, max_episode_steps)
-ENV_IDS: dict[str, tuple[str, int]] = {
-    "ArmReach-v0": ("arm_envs.env:ArmReachEnv", 150),
+#: id -> (entry point, vector entry point, max_episode_steps)
+ENV_IDS: dict[str, tuple[str, str, int]] = {
+    "ArmReach-v0": ("arm_envs.env:ArmReachEnv", "arm_envs.vector:make_reach_vector", 150),
     # duration 2.0 s + hold 0.5 s at 50 Hz; the task truncates at its own duration + hold
-    "ArmTrack-v0": ("arm_envs.env:ArmTrackEnv", 125),
+    "ArmTrack-v0": ("arm_envs.env:ArmTrackEnv", "arm_envs.vector:make_track_vector", 125),
     # five reference segments (4.4 s) + hold 0.6 s at 50 Hz; the task truncates there too
-    "ArmImpedance-v0": ("arm_envs.env:ArmImpedanceEnv", 250),
+    "ArmImpedance-v0": (
+        "arm_envs.env:ArmImpedanceEnv",
+        "arm_envs.vector:make_impedance_vector",
+        250,
+    ),
 }
 
 
 def _register_all() -> None:
-    for env_id, (entry_point, max_episode_steps) in ENV_IDS.items():
+    for env_id, (entry_point, vector_entry_point, max_episode_steps) in ENV_IDS.items():
         if env_id not in registry:
-            register(id=env_id, entry_point=entry_point, max_episode_steps=max_episode_steps)
+            register(
+                id=env_id,
+                entry_point=entry_point,
+                vector_entry_point=vector_entry_point,
+                max_episode_steps=max_episode_steps,
+            )
 
 
 _register_all()

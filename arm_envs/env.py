@@ -87,6 +87,19 @@ class ArmEnv(gym.Env):
     ) -> None:
         if not (isinstance(frame_skip, (int, np.integer)) and frame_skip >= 1):
             raise ValueError(f"frame_skip must be a positive int, got {frame_skip!r}")
+        for name, value in (("width", width), ("height", height)):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not (
+                1 <= value <= 8192
+            ):
+                raise ValueError(f"{name} must be an int in [1, 8192] pixels, got {value!r}")
+        for name, value in (("ee_site", ee_site), ("camera_name", camera_name)):
+            if value is not None and not isinstance(value, str):
+                raise TypeError(f"{name} must be a string, got {type(value).__name__}")
+        if default_camera_config is not None and not isinstance(default_camera_config, dict):
+            raise TypeError(
+                "default_camera_config must be a dict (distance, azimuth, elevation, lookat), "
+                f"got {type(default_camera_config).__name__}"
+            )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"unknown render_mode {render_mode!r}; valid: {self.metadata['render_modes']} or None"
@@ -105,6 +118,8 @@ class ArmEnv(gym.Env):
         task.build(spec)
         self.control.configure(spec)
         self.model = spec.compile()
+        self._dt = float(self.model.opt.timestep) * self.frame_skip
+        self._inverse_dt = 1.0 / self._dt
         self.data = mujoco.MjData(self.model)
         self.arm = Arm(self.model, ee_site=ee_site)
         if self.model.nu != self.arm.n:
@@ -149,7 +164,7 @@ class ArmEnv(gym.Env):
     @property
     def dt(self) -> float:
         """Seconds per env step."""
-        return float(self.model.opt.timestep) * self.frame_skip
+        return self._dt
 
     # ------------------------------------------------------------------- API
     def reset(
@@ -178,6 +193,14 @@ class ArmEnv(gym.Env):
         return self._last_observation, info
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        action = self._apply_action(action)
+        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
+        return self._finish_step(action)
+
+    # The two halves of `step`, around the physics; `ArmVectorEnv` runs the physics of many envs
+    # between them.
+    def _apply_action(self, action: Any) -> np.ndarray:
+        """Validate `action` and set the controls (and task inputs) for the next env step."""
         if self._state is None:
             raise gym.error.ResetNeeded("call reset() before step()")
         action = self._validate_action(action)
@@ -186,35 +209,38 @@ class ArmEnv(gym.Env):
         self.task.before_step(previous, self.data)
         if self._moving_marker:
             self._place_marker()
-        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
+        return action
+
+    def _finish_step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        """Measure the state after the physics and score it."""
+        data = self.data
         # mj_step leaves the kinematics one substep behind qpos; bring the site up to date.
-        mujoco.mj_kinematics(self.model, self.data)
-
-        divergence = self._divergence()
-        if divergence is not None:
-            return self._diverged(divergence)
-
-        ee_pos = self.data.site_xpos[self._site_id].copy()
+        mujoco.mj_kinematics(self.model, data)
+        warnings = data.warning
+        if any(warnings[kind].number for kind in _DIVERGENCE_WARNINGS):
+            return self._diverged(self._divergence_reason())
+        previous = self._state
+        ee_pos = data.site_xpos[self._site_id].copy()
         state = ArmState(
-            q=self.data.qpos.copy(),
-            dq=self.data.qvel.copy(),
+            q=data.qpos.copy(),
+            dq=data.qvel.copy(),
             ee_pos=ee_pos,
-            ee_vel=(ee_pos - previous.ee_pos) / self.dt,
-            time=float(self.data.time),
+            ee_vel=(ee_pos - previous.ee_pos) * self._inverse_dt,
+            time=data.time,
         )
         self._state = state
+        task = self.task
         if self._task_measure is not None:
-            self._task_measure(state, self.data)
-        observation = self.task.observation(state)
+            self._task_measure(state, data)
+        observation = task.observation(state)
         self._last_observation = observation
-        reward, terms = self.task.reward(state, action)
-        info = self.task.info(state)
-        info.update(terms)
-        info["is_success"] = self.task.is_success(state)
+        reward, info = task.reward(state, action)
+        info.update(task.info(state))
+        info["is_success"] = task.is_success(state)
         if self.render_mode == "human":
             self.render()
         truncated = self._task_truncated is not None and self._task_truncated(state)
-        return observation, reward, self.task.terminated(state), truncated, info
+        return observation, reward, task.terminated(state), truncated, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -261,14 +287,12 @@ class ArmEnv(gym.Env):
             position = np.array([0.0, 0.0, -10.0])  # out of sight, under the floor
         self.data.mocap_pos[self._marker_mocap] = position
 
-    def _divergence(self) -> str | None:
-        warnings = self.data.warning
-        for kind in _DIVERGENCE_WARNINGS:
-            if warnings[kind].number:
-                return f"MuJoCo warning {kind.name} at t={self.data.time:.3f} s"
-        if not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()):
-            return "non-finite joint state"
-        return None
+    def _divergence_reason(self) -> str:
+        """Which MuJoCo instability warning fired. MuJoCo checks qpos, qvel and qacc for NaN and
+        values beyond mjMAXVAL at every step and resets the data when it finds one, so these
+        warnings catch every non-finite state too."""
+        fired = [kind.name for kind in _DIVERGENCE_WARNINGS if self.data.warning[kind].number]
+        return f"MuJoCo warning {', '.join(fired)} by t={self.data.time:.3f} s"
 
     def _diverged(self, reason: str) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         """End the episode as truncated; the last finite observation stands in for the broken one."""
@@ -300,7 +324,7 @@ class ArmReachEnv(ArmEnv):
     `achieved_goal` (the ee position) and `desired_goal` (the target). Reward: dense -distance (m),
     or sparse -1 until within `distance_threshold`, 0 after; minus `ctrl_cost_weight` * |a|^2.
     `info["is_success"]` is 1 within `distance_threshold`. Episodes never terminate; they are
-    truncated after 100 steps (2 s). Reset options: `target` (3,) and `qpos` (7,).
+    truncated after 150 steps (3 s). Reset options: `target` (3,) and `qpos` (7,).
     """
 
     def __init__(

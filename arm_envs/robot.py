@@ -85,6 +85,8 @@ class Arm:
             )
         if model.nv == 0:
             raise ValueError("model has no joints")
+        if not isinstance(ee_site, str):
+            raise TypeError(f"ee_site must be a site name (str), got {type(ee_site).__name__}")
         site_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, ee_site)
         if site_id < 0:
             raise ValueError(f"site {ee_site!r} not found; available: {_site_names(model)}")

@@ -71,6 +71,8 @@ class ReachTask:
         self.min_radius = float(min_radius)
         self.target = np.zeros(3)
         self.observation_space: spaces.Dict | None = None
+        self._distance_state: ArmState | None = None
+        self._distance = 0.0
 
     # ----------------------------------------------------------------- set-up
     def build(self, spec: mujoco.MjSpec) -> None:
@@ -114,6 +116,7 @@ class ReachTask:
             self.target = self.validate_target(options["target"])
         else:
             self.target = self.sample_target(rng, arm)
+        self._distance_state = None
         return qpos
 
     @staticmethod
@@ -152,17 +155,26 @@ class ReachTask:
             "desired_goal": self.target.copy(),
         }
 
+    def distance(self, state: ArmState) -> float:
+        """|ee - target| for `state`, computed once per state (reward, info and success share it).
+
+        The same reduction as `compute_reward`, so the step reward and HER's recomputed one are
+        bit-identical (SB3's env checker compares them exactly).
+        """
+        if state is not self._distance_state:
+            self._distance_state = state
+            self._distance = float(goal_distance(state.ee_pos, self.target))
+        return self._distance
+
     def reward(self, state: ArmState, action: np.ndarray) -> tuple[float, dict[str, float]]:
-        distance = float(np.linalg.norm(state.ee_pos - self.target))
+        distance = self.distance(state)
         ctrl = -float(np.dot(action, action))
         if self.reward_type == "dense":
-            terms = {"reward_distance": -distance, "reward_ctrl": ctrl}
+            distance_term = -distance
         else:
-            terms = {
-                "reward_distance": -float(distance > self.distance_threshold),
-                "reward_ctrl": ctrl,
-            }
-        return terms["reward_distance"] + self.ctrl_cost_weight * ctrl, terms
+            distance_term = -float(distance > self.distance_threshold)
+        terms = {"reward_distance": distance_term, "reward_ctrl": ctrl}
+        return distance_term + self.ctrl_cost_weight * ctrl, terms
 
     def compute_reward(
         self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any
@@ -172,7 +184,7 @@ class ReachTask:
         The control term comes from `info["reward_ctrl"]` (a dict, or an array of dicts for a
         batch); it is only needed when ctrl_cost_weight is non-zero.
         """
-        distance = np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1)
+        distance = goal_distance(np.asarray(achieved_goal), np.asarray(desired_goal))
         if self.reward_type == "dense":
             reward = -distance
         else:
@@ -182,16 +194,21 @@ class ReachTask:
         return reward
 
     def is_success(self, state: ArmState) -> bool:
-        return bool(np.linalg.norm(state.ee_pos - self.target) < self.distance_threshold)
+        return self.distance(state) < self.distance_threshold
 
     def terminated(self, state: ArmState) -> bool:
         return False
 
     def info(self, state: ArmState) -> dict[str, Any]:
-        return {"distance": float(np.linalg.norm(state.ee_pos - self.target))}
+        return {"distance": self.distance(state)}
 
     def marker_position(self) -> np.ndarray | None:
         return self.target
+
+
+def goal_distance(achieved: np.ndarray, desired: np.ndarray) -> np.ndarray:
+    """Euclidean distance over the last axis (one reduction for single and batched goals)."""
+    return np.sqrt(np.sum(np.square(achieved - desired), axis=-1))
 
 
 def _info_term(info: Any, key: str) -> np.ndarray | float:

@@ -1,0 +1,196 @@
+"""A native vector env: N arms stepped in one process, batched observations and rewards.
+
+`gym.make_vec("ArmReach-v0", num_envs=N, vectorization_mode="vector_entry_point")` builds an
+`ArmVectorEnv`. Each sub-env is a full `ArmEnv` (its own model and MjData, its own random
+generator), so sub-env i reset with seed s + i plays exactly the episode a single env reset with
+seed s + i plays, bit for bit. What the vector env saves is everything around the physics:
+one validation of the (N, ...) action batch, no wrapper stack, no inter-process round trips, and
+observations written straight into preallocated batch arrays.
+
+Autoreset follows Gymnasium's default NEXT_STEP mode: after a sub-env terminates or truncates,
+the next `step` resets it (its action is ignored) and returns the first observation of the new
+episode with reward 0 and terminated = truncated = False.
+
+The time limit is the registered `max_episode_steps`, applied per sub-env (truncated = True).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from arm_envs.env import ArmEnv, ArmImpedanceEnv, ArmReachEnv, ArmTrackEnv
+
+
+class ArmVectorEnv(VectorEnv):
+    """`num_envs` copies of one `ArmEnv` class, stepped in one process."""
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"]}
+
+    def __init__(
+        self,
+        env_class: type[ArmEnv],
+        num_envs: int,
+        max_episode_steps: int | None = None,
+        **env_kwargs: Any,
+    ) -> None:
+        if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
+            raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
+        if max_episode_steps is not None and not (
+            isinstance(max_episode_steps, (int, np.integer)) and max_episode_steps >= 1
+        ):
+            raise ValueError(f"max_episode_steps must be a positive int, got {max_episode_steps!r}")
+        render_mode = env_kwargs.get("render_mode")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"ArmVectorEnv renders 'rgb_array' only, got render_mode={render_mode!r}")
+        self.envs: list[ArmEnv] = [env_class(**env_kwargs) for _ in range(int(num_envs))]
+        first = self.envs[0]
+        self.num_envs = int(num_envs)
+        self.max_episode_steps = max_episode_steps
+        self.render_mode = render_mode
+        self.single_observation_space = first.observation_space
+        self.single_action_space = first.action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.metadata = {**self.metadata, "render_fps": first.metadata["render_fps"]}
+        self._action_shape = (self.num_envs, *self.single_action_space.shape)
+        self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
+        self._needs_reset = np.zeros(self.num_envs, dtype=bool)
+        self._dict_obs = isinstance(self.single_observation_space, gym.spaces.Dict)
+        self._observations = self._empty_observations()
+
+    # ------------------------------------------------------------------ API
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        """Reset every sub-env; an int seed s seeds sub-env i with s + i (as SyncVectorEnv)."""
+        if seed is None or isinstance(seed, (int, np.integer)):
+            seeds = [None if seed is None else int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed must be an int or {self.num_envs} seeds, got {len(seeds)}")
+        mask = None if options is None else options.get("reset_mask")
+        if mask is not None:
+            options = {k: v for k, v in options.items() if k != "reset_mask"} or None
+            mask = np.asarray(mask, dtype=bool)
+            if mask.shape != (self.num_envs,):
+                raise ValueError(f"options['reset_mask'] must have shape ({self.num_envs},)")
+        infos: dict[str, Any] = {}
+        for i, env in enumerate(self.envs):
+            if mask is not None and not mask[i]:
+                continue
+            obs, info = env.reset(seed=seeds[i], options=options)
+            self._write(i, obs)
+            self._elapsed[i] = 0
+            self._needs_reset[i] = False
+            infos = self._add_info(infos, info, i)
+        return self._copy_observations(), infos
+
+    def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        actions = self._validate(actions)
+        rewards = np.zeros(self.num_envs)
+        terminated = np.zeros(self.num_envs, dtype=bool)
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        infos: dict[str, Any] = {}
+        stepping = []
+        for i, env in enumerate(self.envs):
+            if self._needs_reset[i]:
+                obs, info = env.reset()
+                self._write(i, obs)
+                self._elapsed[i] = 0
+                infos = self._add_info(infos, info, i)
+            else:
+                env._apply_action(actions[i])
+                stepping.append(i)
+        for i in stepping:  # the physics: MuJoCo only, no Python in between
+            env = self.envs[i]
+            mujoco.mj_step(env.model, env.data, nstep=env.frame_skip)
+        for i in stepping:
+            obs, reward, term, trunc, info = self.envs[i]._finish_step(actions[i])
+            self._write(i, obs)
+            self._elapsed[i] += 1
+            rewards[i] = reward
+            terminated[i] = term
+            truncated[i] = trunc or (
+                self.max_episode_steps is not None and self._elapsed[i] >= self.max_episode_steps
+            )
+            infos = self._add_info(infos, info, i)
+        self._needs_reset = terminated | truncated
+        return self._copy_observations(), rewards, terminated, truncated, infos
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without render_mode='rgb_array'")
+            return None
+        return tuple(env.render() for env in self.envs)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        for env in self.envs:
+            env.close()
+
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        """Call a method (or read an attribute) of every sub-env."""
+        results = []
+        for env in self.envs:
+            attribute = getattr(env, name)
+            results.append(attribute(*args, **kwargs) if callable(attribute) else attribute)
+        return tuple(results)
+
+    def get_attr(self, name: str) -> tuple[Any, ...]:
+        return tuple(getattr(env, name) for env in self.envs)
+
+    # -------------------------------------------------------------- helpers
+    def _validate(self, actions: Any) -> np.ndarray:
+        try:
+            array = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError) as error:
+            raise TypeError(f"actions must be numeric with shape {self._action_shape}") from error
+        if array.shape != self._action_shape:
+            raise ValueError(f"actions must have shape {self._action_shape}, got {array.shape}")
+        if not np.isfinite(array).all():
+            bad = np.flatnonzero(~np.isfinite(array).reshape(self.num_envs, -1).all(axis=1))
+            raise ValueError(f"actions must be finite; rows {bad.tolist()} are not")
+        return array
+
+    def _empty_observations(self) -> Any:
+        space = self.single_observation_space
+        if self._dict_obs:
+            return {
+                key: np.zeros((self.num_envs, *sub.shape), dtype=sub.dtype)
+                for key, sub in space.spaces.items()
+            }
+        return np.zeros((self.num_envs, *space.shape), dtype=space.dtype)
+
+    def _write(self, i: int, obs: Any) -> None:
+        if self._dict_obs:
+            for key, value in obs.items():
+                self._observations[key][i] = value
+        else:
+            self._observations[i] = obs
+
+    def _copy_observations(self) -> Any:
+        # Fresh arrays every call: users keep what they are given.
+        if self._dict_obs:
+            return {key: value.copy() for key, value in self._observations.items()}
+        return self._observations.copy()
+
+
+def _entry(env_class: type[ArmEnv]):
+    def make(num_envs: int = 1, max_episode_steps: int | None = None, **kwargs: Any) -> ArmVectorEnv:
+        return ArmVectorEnv(env_class, num_envs=num_envs, max_episode_steps=max_episode_steps,
+                            **kwargs)
+
+    make.__name__ = f"make_{env_class.__name__}_vector"
+    make.__doc__ = f"The vector entry point of {env_class.__name__}."
+    return make
+
+
+make_reach_vector = _entry(ArmReachEnv)
+make_track_vector = _entry(ArmTrackEnv)
+make_impedance_vector = _entry(ArmImpedanceEnv)

@@ -1,0 +1,118 @@
+"""The native vector env: Gymnasium's vector checks, autoreset, seeding, and N single envs."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import data_equivalence
+
+import arm_envs  # noqa: F401
+from arm_envs import ENV_IDS
+from arm_envs.vector import ArmVectorEnv
+
+
+def make_vec(env_id: str, n: int, **kwargs) -> ArmVectorEnv:
+    return gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+
+
+@pytest.mark.parametrize("env_id", list(ENV_IDS))
+def test_spaces_and_shapes(env_id):
+    vec = make_vec(env_id, 3)
+    single = gym.make(env_id)
+    assert vec.single_observation_space == single.observation_space
+    assert vec.single_action_space == single.action_space
+    obs, info = vec.reset(seed=0)
+    assert vec.observation_space.contains(obs)
+    obs, rewards, terminated, truncated, info = vec.step(vec.action_space.sample())
+    assert vec.observation_space.contains(obs)
+    assert rewards.shape == terminated.shape == truncated.shape == (3,)
+    assert rewards.dtype == np.float64 and terminated.dtype == bool
+
+
+@pytest.mark.parametrize("env_id", list(ENV_IDS))
+def test_matches_single_envs_step_for_step(env_id):
+    """Sub-env i with seed s + i plays the episode of a single env reset with s + i, through
+    autoresets, bit for bit."""
+    n = 3
+    vec = make_vec(env_id, n)
+    singles = [gym.make(env_id) for _ in range(n)]
+    horizon = gym.spec(env_id).max_episode_steps + 5  # crosses one autoreset
+    rng = np.random.default_rng(0)
+    vec_obs, _ = vec.reset(seed=42)
+    single_obs = [env.reset(seed=42 + i)[0] for i, env in enumerate(singles)]
+    autoreset = np.zeros(n, dtype=bool)
+    for _ in range(horizon):
+        for i in range(n):
+            expected = single_obs[i]
+            got = {k: v[i] for k, v in vec_obs.items()} if isinstance(vec_obs, dict) else vec_obs[i]
+            assert data_equivalence(got, expected, exact=True)
+        actions = rng.uniform(-1, 1, size=(n, *vec.single_action_space.shape))
+        vec_obs, rewards, terminated, truncated, _ = vec.step(actions)
+        for i, env in enumerate(singles):
+            if autoreset[i]:
+                single_obs[i], _ = env.reset()
+                assert rewards[i] == 0.0 and not terminated[i] and not truncated[i]
+                continue
+            single_obs[i], reward, term, trunc, _ = env.step(actions[i])
+            assert rewards[i] == reward and terminated[i] == term and truncated[i] == trunc
+        autoreset = terminated | truncated
+
+
+def test_autoreset_next_step_mode():
+    vec = make_vec("ArmReach-v0", 2, max_episode_steps=3)
+    assert vec.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+    vec.reset(seed=0)
+    zeros = np.zeros((2, 7))
+    for _ in range(2):
+        _, _, _, truncated, _ = vec.step(zeros)
+        assert not truncated.any()
+    obs, _, _, truncated, _ = vec.step(zeros)
+    assert truncated.all()
+    obs, rewards, terminated, truncated, info = vec.step(zeros)  # the reset step
+    np.testing.assert_array_equal(rewards, 0.0)
+    assert not truncated.any() and not terminated.any()
+    np.testing.assert_array_equal(obs["observation"][:, 7:14], 0.0)  # at rest again
+
+
+def test_infos_are_batched_with_masks():
+    vec = make_vec("ArmReach-v0", 2)
+    vec.reset(seed=0)
+    _, _, _, _, info = vec.step(np.zeros((2, 7)))
+    assert info["distance"].shape == (2,) and info["_distance"].all()
+    assert info["is_success"].dtype == bool
+
+
+def test_seeding_and_fresh_observations():
+    a = make_vec("ArmReach-v0", 2)
+    b = make_vec("ArmReach-v0", 2)
+    obs_a, _ = a.reset(seed=5)
+    obs_b, _ = b.reset(seed=5)
+    assert data_equivalence(obs_a, obs_b, exact=True)
+    assert not np.array_equal(obs_a["desired_goal"][0], obs_a["desired_goal"][1])
+    kept = {k: v.copy() for k, v in obs_a.items()}
+    a.step(np.zeros((2, 7)))
+    assert data_equivalence(obs_a, kept, exact=True)
+
+
+@pytest.mark.parametrize(
+    ("actions", "message"),
+    [
+        (np.zeros((3, 7)), r"actions must have shape \(2, 7\), got \(3, 7\)"),
+        (np.array([[0.0] * 7, [np.nan] * 7]), r"actions must be finite; rows \[1\]"),
+    ],
+)
+def test_bad_actions(actions, message):
+    vec = make_vec("ArmReach-v0", 2)
+    vec.reset(seed=0)
+    with pytest.raises(ValueError, match=message):
+        vec.step(actions)
+
+
+def test_bad_num_envs():
+    with pytest.raises(ValueError, match="num_envs must be a positive int"):
+        make_vec("ArmReach-v0", 0)
+
+
+def test_env_kwargs_reach_every_sub_env():
+    vec = make_vec("ArmReach-v0", 2, control_mode="ee_delta")
+    assert vec.single_action_space.shape == (3,)
+    assert all(env.control_mode == "ee_delta" for env in vec.envs)
