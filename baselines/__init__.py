@@ -18,6 +18,7 @@ from baselines.classical import (
     JointTrajectoryController,
     OSCController,
     ResolvedRateController,
+    StiffJointController,
 )
 from baselines.config import CONFIG_DIR, ConfigError, load_yaml
 from baselines.policy import ClassicalPolicy, Policy
@@ -32,6 +33,7 @@ CLASSICAL_POLICIES: dict[str, tuple[type[ClassicalPolicy], dict[str, Any]]] = {
     "resolved_rate_nullspace": (ResolvedRateController, {}),
     "impedance": (ImpedanceController, {}),
     "osc": (OSCController, {}),
+    "stiff_joint": (StiffJointController, {}),
 }
 
 CONTROLLERS_YAML = CONFIG_DIR / "controllers.yaml"

@@ -31,7 +31,8 @@ ENTRY_KEYS = ("env", "env_kwargs", "policies", "episodes", "seed", "metrics")
 DEFAULT_METRICS = (
     "success_rate", "final_distance_mean", "final_distance_p95", "time_to_success_mean",
     "joint_error_rms_mean", "ee_error_rms_mean", "position_error_rms_mean",
-    "peak_contact_force_max", "torque_rms_nm_mean", "peak_joint_velocity_max", "predict_us_median",
+    "joint_error_peak_max", "ee_error_peak_max", "peak_contact_force_max", "settle_time_mean",
+    "torque_rms_nm_mean", "peak_joint_velocity_max", "predict_us_median",
 )
 
 

@@ -102,7 +102,7 @@ def desired_reference(policy: Policy, obs: Any, layout: dict[str, slice]) -> dic
     """The reference to plot against: the policy's own (if it exposes one), else the env's."""
     desired: dict[str, np.ndarray] = {}
     vector = obs["observation"] if isinstance(obs, dict) else obs
-    for key, name in (("q", "q_ref"), ("dq", "dq_ref"), ("x", "x_ref"), ("dx", "dx_ref")):
+    for key, name in (("q", "q_ref"), ("dq", "dq_ref"), ("x", "ee_pos_ref"), ("dx", "ee_vel_ref")):
         if name in layout:
             desired[key] = vector[layout[name]].copy()
     if isinstance(obs, dict) and "desired_goal" in obs:
@@ -114,7 +114,9 @@ def desired_reference(policy: Policy, obs: Any, layout: dict[str, slice]) -> dic
     return desired
 
 
-def episode_metrics(trace: EpisodeTrace, dt: float, torque_limits: np.ndarray) -> dict[str, float]:
+def episode_metrics(
+    trace: EpisodeTrace, dt: float, torque_limits: np.ndarray, tolerance: float = 0.03
+) -> dict[str, float]:
     infos = trace.infos
     final = infos[-1]
     tau = np.array(trace.tau)
@@ -140,9 +142,25 @@ def episode_metrics(trace: EpisodeTrace, dt: float, torque_limits: np.ndarray) -
             metrics[f"{key}_peak"] = float(np.max(values))
     if "contact_force" in final:
         metrics["peak_contact_force"] = float(max(info.get("contact_force", 0.0) for info in infos))
-    if "settle_time" in final:
-        metrics["settle_time"] = float(final["settle_time"])
+    if "external_force" in final and "position_error" in final:
+        settle = settle_times(infos, dt, tolerance)
+        metrics["settle_time"] = float(np.mean(settle)) if settle else float("nan")
+        metrics["pulses_recovered"] = float(final.get("pulses_recovered", 0))
     return metrics
+
+
+def settle_times(infos: list[dict[str, Any]], dt: float, tolerance: float) -> list[float]:
+    """Seconds from the end of each external force pulse until the position error is first
+    back within `tolerance` (the rest of the episode if it never is). Pulses come only in free
+    motion, so contact with the surface later on does not count against the recovery."""
+    force = np.array([info.get("external_force", 0.0) for info in infos]) > 0.0
+    error = np.array([info["position_error"] for info in infos])
+    ends = np.flatnonzero(force[:-1] & ~force[1:]) + 1  # first step without the force
+    times = []
+    for end in ends:
+        inside = np.flatnonzero(error[end:] <= tolerance)
+        times.append(float(inside[0] * dt) if inside.size else float((len(error) - end) * dt))
+    return times
 
 
 def summarise(per_episode: list[dict[str, float]]) -> dict[str, float]:
@@ -199,7 +217,8 @@ def evaluate(
         trace = run_episode(env, policy, seed=seed + i, record=(i == 0))
         if i == 0:
             first_trace = trace
-        per_episode.append(episode_metrics(trace, base.dt, base.arm.torque_limits))
+        tolerance = float(getattr(base.task, "return_tolerance", 0.03))
+        per_episode.append(episode_metrics(trace, base.dt, base.arm.torque_limits, tolerance))
     env.close()
     result = {
         "env": env_id,

@@ -4,6 +4,7 @@ from baselines.classical.joint_space import (
     IKController,
     JointTrajectoryController,
     ResolvedRateController,
+    StiffJointController,
 )
 from baselines.classical.task_space import ImpedanceController, OSCController
 
@@ -13,4 +14,5 @@ __all__ = [
     "JointTrajectoryController",
     "OSCController",
     "ResolvedRateController",
+    "StiffJointController",
 ]

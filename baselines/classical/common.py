@@ -76,6 +76,16 @@ class ArmController(ClassicalPolicy):
         self._low = self.arm.joint_limits[:, 0]
         self._high = self.arm.joint_limits[:, 1]
 
+    def require_goal_or(self, *fields: str) -> None:
+        """Fail at construction (not mid-episode) if the env offers neither a goal nor `fields`."""
+        if self.goal_conditioned or any(field in self.layout for field in fields):
+            return
+        wanted = " or ".join([*fields, "a goal-conditioned target"])
+        raise ValueError(
+            f"{type(self).__name__} needs {wanted} in the observation; this env's observation "
+            f"has {list(self.layout)}"
+        )
+
     # -------------------------------------------------------------- reading
     def vector(self, obs: Any) -> np.ndarray:
         return obs["observation"] if self.goal_conditioned else obs

@@ -113,6 +113,7 @@ class IKController(JointReferenceController):
                  posture: object = None) -> None:
         super().__init__(env, kp=kp, kd=kd)
         self.posture = None if posture is None else as_posture(posture, self.n)
+        self.require_goal_or()
 
     def reset_row(self, obs: Any) -> JointPlan:
         q = self.measure(obs).q
@@ -138,6 +139,7 @@ class JointTrajectoryController(JointReferenceController):
         self.max_duration = as_positive(max_duration, "max_duration")
         self.posture = None if posture is None else as_posture(posture, self.n)
         self.observed_reference = "q_ref" in self.layout
+        self.require_goal_or("q_ref")
 
     def reset_row(self, obs: Any) -> JointPlan:
         q = self.measure(obs).q
@@ -177,7 +179,8 @@ class ResolvedRateController(JointReferenceController):
         self.damping = as_positive(damping, "damping")
         self.posture = None if posture is None else as_posture(posture, self.n)
         self.nullspace_gain = float(as_gain(nullspace_gain, 1, "nullspace_gain")[0])
-        self.observed_reference = "x_ref" in self.layout
+        self.observed_reference = "ee_pos_ref" in self.layout
+        self.require_goal_or("ee_pos_ref")
         self._identity = np.eye(self.n)
         self._damping_identity = self.damping**2 * np.eye(3)
 
@@ -195,7 +198,7 @@ class ResolvedRateController(JointReferenceController):
 
     def reference(self, plan, m, arm, obs):
         if self.observed_reference:
-            x_des, xdot_des = self.read(obs, "x_ref"), self.read(obs, "dx_ref")
+            x_des, xdot_des = self.read(obs, "ee_pos_ref"), self.read(obs, "ee_vel_ref")
         else:
             x_des, xdot_des, _ = plan.trajectory(plan.steps * self.dt)
         jac = arm.jacobian[:3]
@@ -222,3 +225,25 @@ def as_posture(value: object, n: int) -> np.ndarray:
     if posture.shape != (n,) or not np.all(np.isfinite(posture)):
         raise ValueError(f"'posture' must be {n} finite joint angles (rad), got {value!r}")
     return posture
+
+
+class StiffJointController(JointReferenceController):
+    """`stiff_joint`: stiff joint-space position control, the contrast that shows why impedance
+    matters. Every step it solves IK for the end-effector reference (warm-started from the last
+    solution) and holds that configuration with high-gain PD + gravity compensation: rigid in
+    every direction, it pushes into a surface as hard as the drives allow instead of yielding."""
+
+    def __init__(self, env: gym.Env, kp: object = 900.0, kd: object = 60.0) -> None:
+        super().__init__(env, kp=kp, kd=kd)
+        self.require_goal_or("ee_pos_ref")
+        self._zero = np.zeros(self.n)
+
+    def reset_row(self, obs: Any) -> JointPlan:
+        q = self.measure(obs).q
+        return JointPlan(q_start=q.copy(), q_goal=q.copy())
+
+    def reference(self, plan, m, arm, obs):
+        name = "ee_pos_ref" if "ee_pos_ref" in self.layout else "target"
+        result = solve_ik(self.arm, self.read(obs, name), q0=plan.q_goal, restarts=0)
+        plan.q_goal = result.q
+        return result.q, self._zero, self._zero

@@ -38,7 +38,8 @@ class CartesianController(ArmController):
         self.duration = as_positive(duration, "duration")
         self.max_duration = as_positive(max_duration, "max_duration")
         self.max_speed = as_positive(max_speed, "max_speed")
-        self.observed_reference = "x_ref" in self.layout
+        self.observed_reference = "ee_pos_ref" in self.layout
+        self.require_goal_or("ee_pos_ref")
 
     def reset_row(self, obs: Any) -> CartesianPlan:
         m = self.measure(obs)
@@ -54,8 +55,8 @@ class CartesianController(ArmController):
 
     def reference(self, plan: CartesianPlan, obs: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self.observed_reference:
-            acc = self.read(obs, "ddx_ref") if "ddx_ref" in self.layout else np.zeros(3)
-            return self.read(obs, "x_ref"), self.read(obs, "dx_ref"), acc
+            acc = self.read(obs, "ee_acc_ref") if "ee_acc_ref" in self.layout else np.zeros(3)
+            return self.read(obs, "ee_pos_ref"), self.read(obs, "ee_vel_ref"), acc
         return plan.trajectory(plan.steps * self.dt)
 
 
