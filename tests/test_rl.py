@@ -23,7 +23,13 @@ import arm_envs  # noqa: F401
 from baselines import load_policy
 from baselines.config import ConfigError
 from baselines.evaluate import evaluate
-from baselines.rl.agents import AgentLoadError, SB3Agent, load_agent
+from baselines.rl.agents import (
+    AgentLoadError,
+    GoalErrorExtractor,
+    GoalErrorPolicy,
+    SB3Agent,
+    load_agent,
+)
 from baselines.rl.training import (
     atomic_write,
     load_config_file,
@@ -144,9 +150,14 @@ def test_sac_her_resume_continues_from_the_last_checkpoint(sac_runs: dict) -> No
     assert not (checkpoints / "rl_model_replay_buffer_300_steps.pkl").exists()  # newest only
 
 
-def test_ppo_resume_continues_the_step_count(ppo_run: Path, tmp_path: Path) -> None:
+GOAL_ERROR_YML = PPO_YML.replace(
+    "policy: MultiInputPolicy", "policy: baselines.rl.agents.GoalErrorPolicy"
+).replace("normalize: true", "normalize: \"dict(norm_obs_keys=['observation'])\"")
+
+
+def test_ppo_resume_continues_the_step_count(tmp_path: Path) -> None:
     out = tmp_path / "run"
-    config = _write(tmp_path / "ppo.yml", PPO_YML)
+    config = _write(tmp_path / "ppo.yml", GOAL_ERROR_YML)  # the shipped config's policy
     before = train(
         "ppo",
         "ArmReach-v0",
@@ -162,7 +173,25 @@ def test_ppo_resume_continues_the_step_count(ppo_run: Path, tmp_path: Path) -> N
     assert after.num_timesteps == 1024 > before.num_timesteps
     assert [row["steps"] for row in after.curve] == [512, 1024]
     # the statistics continued too: they have seen more than the first run's steps
-    assert after.model.get_vec_normalize_env().obs_rms["observation"].count > 1024
+    statistics = after.model.get_vec_normalize_env()
+    assert statistics.obs_rms["observation"].count > 1024
+    assert statistics.norm_obs_keys == ["observation"]  # goals stay in metres
+    agent = load_agent("ppo", out, gym.make("ArmReach-v0", **EE_DELTA))
+    assert isinstance(agent.model.policy, GoalErrorPolicy)
+    assert agent.predict(gym.make("ArmReach-v0", **EE_DELTA).reset(seed=0)[0])[0].shape == (3,)
+
+
+def test_goal_error_extractor_appends_the_scaled_goal_error() -> None:
+    env = gym.make("ArmReach-v0", **EE_DELTA)
+    extractor = GoalErrorExtractor(env.observation_space, error_scale=10.0)
+    obs, _ = env.reset(seed=0)
+    batch = {key: torch.as_tensor(value[None], dtype=torch.float32) for key, value in obs.items()}
+    features = extractor(batch)
+    assert features.shape == (1, extractor.features_dim) and extractor.features_dim == 26 + 3
+    expected = 10.0 * (obs["desired_goal"] - obs["achieved_goal"])
+    np.testing.assert_allclose(features[0, -3:].numpy(), expected, rtol=1e-5, atol=1e-6)
+    with pytest.raises(ValueError, match="achieved_goal and desired_goal"):
+        GoalErrorExtractor(gym.spaces.Box(-1, 1, (4,)))
 
 
 def test_a_second_run_into_the_same_directory_needs_resume(ppo_run: Path) -> None:
@@ -339,6 +368,15 @@ def test_zoo_strings_are_parsed_without_eval() -> None:
     ):
         with pytest.raises(ConfigError, match="where"):
             parse_zoo_value(text, "where")
+
+
+def test_policy_by_dotted_path_must_be_a_policy_class(tmp_path: Path) -> None:
+    path = _write(tmp_path / "ppo.yml", PPO_YML.replace("MultiInputPolicy", "os.path.join"))
+    with pytest.raises(ConfigError, match=r"'os.path.join' is not a .*BasePolicy subclass"):
+        load_config_file("ppo", path)
+    path = _write(tmp_path / "ppo.yml", PPO_YML.replace("MultiInputPolicy", "MlpPolicyy"))
+    with pytest.raises(ConfigError, match="unknown policy 'MlpPolicyy'"):
+        load_config_file("ppo", path)
 
 
 def test_unknown_algo_lists_the_valid_ones(capsys: pytest.CaptureFixture[str]) -> None:

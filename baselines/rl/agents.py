@@ -27,9 +27,12 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import torch as th
 from gymnasium import spaces
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.policies import MultiInputActorCriticPolicy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import VecNormalize
 
 from baselines.policy import Policy, _batch_size
@@ -222,6 +225,54 @@ def _algo_of_module(module: str) -> str | None:
     return None
 
 
+# ------------------------------------------------------- networks for goal-conditioned envs
+class GoalErrorExtractor(BaseFeaturesExtractor):
+    """Flattens a goal-conditioned Dict observation and appends the goal error, desired - achieved.
+
+    Why: an MLP given the two goals separately must learn to subtract them to centimetre
+    precision over the whole workspace, which PPO on ArmReach-v0 does not manage in 300k steps
+    (it stalls at 10-20 cm); handed the difference, it reaches the 5 cm threshold. The error is
+    computed from the goals as the network receives them, so normalise only `observation` with
+    VecNormalize (norm_obs_keys: ['observation']) and keep the goals in metres; `error_scale`
+    (1/m) brings a 5 cm error to order one. Hindsight relabelling stays consistent, since the
+    error is recomputed from whatever desired goal the batch holds.
+    """
+
+    def __init__(self, observation_space: spaces.Dict, error_scale: float = 10.0) -> None:
+        spaces_ = getattr(observation_space, "spaces", {})
+        if not (
+            isinstance(observation_space, spaces.Dict)
+            and "achieved_goal" in spaces_
+            and "desired_goal" in spaces_
+        ):
+            raise ValueError(
+                f"GoalErrorExtractor needs a Dict observation with achieved_goal and desired_goal, "
+                f"got {observation_space}"
+            )
+        self.keys = sorted(observation_space.spaces)
+        goal_dim = int(np.prod(observation_space["desired_goal"].shape))
+        flat = sum(int(np.prod(observation_space[key].shape)) for key in self.keys)
+        super().__init__(observation_space, features_dim=flat + goal_dim)
+        self.error_scale = float(error_scale)
+
+    def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:
+        parts = [th.flatten(observations[key], start_dim=1) for key in self.keys]
+        error = observations["desired_goal"] - observations["achieved_goal"]
+        return th.cat([*parts, th.flatten(error, start_dim=1) * self.error_scale], dim=1)
+
+
+class GoalErrorPolicy(MultiInputActorCriticPolicy):
+    """PPO/A2C's MultiInputPolicy with `GoalErrorExtractor`.
+
+    A policy class, not a policy_kwargs entry, so that a config names it by its dotted path
+    (`policy: baselines.rl.agents.GoalErrorPolicy`), which RL Zoo also understands.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("features_extractor_class", GoalErrorExtractor)
+        super().__init__(*args, **kwargs)
+
+
 # ------------------------------------------------------------------------ Policy
 class SB3Agent(Policy):
     """A trained SB3 model (and its observation statistics) as a `Policy`.
@@ -338,6 +389,8 @@ def _same_shape(a: spaces.Space, b: spaces.Space) -> bool:
 __all__ = [
     "ALGOS",
     "AgentLoadError",
+    "GoalErrorExtractor",
+    "GoalErrorPolicy",
     "SB3Agent",
     "algo_class",
     "load_agent",

@@ -42,6 +42,7 @@ from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
@@ -177,7 +178,7 @@ class RunConfig:
     raw: dict[str, Any]
     n_envs: int = 1
     n_timesteps: int = 100_000
-    policy: str = "MultiInputPolicy"
+    policy: str | type = "MultiInputPolicy"
     normalize: dict[str, Any] | None = None
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     env_wrappers: list[tuple[Callable[..., gym.Env], dict[str, Any]]] = field(default_factory=list)
@@ -251,12 +252,15 @@ def parse_entry(algo: str, env_id: str, entry: dict[str, Any], source: str) -> R
     config.n_timesteps = _positive_int(entry["n_timesteps"], f"{where}: n_timesteps")
 
     policy = entry.get("policy", "MultiInputPolicy")
-    if policy not in cls.policy_aliases:
+    if isinstance(policy, str) and "." in policy:  # a policy class by dotted path, as in the zoo
+        config.policy = _import_class(policy, BasePolicy, f"{where}: policy")
+    elif policy in cls.policy_aliases:
+        config.policy = policy
+    else:
         raise ConfigError(
             f"{where}: unknown policy {policy!r} for {algo.upper()}; "
-            f"valid: {sorted(cls.policy_aliases)}"
+            f"valid: {sorted(cls.policy_aliases)} or a dotted path to a policy class"
         )
-    config.policy = policy
 
     normalize = entry.get("normalize", False)
     if isinstance(normalize, bool):
@@ -348,15 +352,20 @@ def _wrappers(value: Any, where: str) -> list[tuple[Callable[..., gym.Env], dict
             raise ConfigError(
                 f"{where}: expected 'module.Class' or {{'module.Class': {{...}}}}, got {item!r}"
             )
-        module_name, _, class_name = str(name).rpartition(".")
-        try:
-            wrapper = getattr(importlib.import_module(module_name), class_name)
-        except (ImportError, AttributeError, ValueError) as error:
-            raise ConfigError(f"{where}: cannot import {name!r}: {error}") from error
-        if not (isinstance(wrapper, type) and issubclass(wrapper, gym.Wrapper)):
-            raise ConfigError(f"{where}: {name!r} is not a gymnasium.Wrapper subclass")
-        wrappers.append((wrapper, kwargs))
+        wrappers.append((_import_class(str(name), gym.Wrapper, where), kwargs))
     return wrappers
+
+
+def _import_class(name: str, base: type, where: str) -> Any:
+    """The class at dotted path `name` (importlib, no eval), which must subclass `base`."""
+    module_name, _, class_name = name.rpartition(".")
+    try:
+        found = getattr(importlib.import_module(module_name), class_name)
+    except (ImportError, AttributeError, ValueError) as error:
+        raise ConfigError(f"{where}: cannot import {name!r}: {error}") from error
+    if not (isinstance(found, type) and issubclass(found, base)):
+        raise ConfigError(f"{where}: {name!r} is not a {base.__module__}.{base.__name__} subclass")
+    return found
 
 
 def _positive_int(value: Any, where: str, allow_zero: bool = False) -> int:
