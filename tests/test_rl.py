@@ -194,6 +194,27 @@ def test_goal_error_extractor_appends_the_scaled_goal_error() -> None:
         GoalErrorExtractor(gym.spaces.Box(-1, 1, (4,)))
 
 
+def test_interrupted_run_leaves_a_checkpoint_to_resume_from(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from baselines.rl import training
+
+    def ctrl_c(self: training.LearningCurveCallback) -> bool:
+        raise KeyboardInterrupt
+
+    config = _write(tmp_path / "ppo.yml", PPO_YML)
+    out = tmp_path / "run"
+    with monkeypatch.context() as patch:
+        patch.setattr(training.LearningCurveCallback, "evaluate_now", ctrl_c)
+        with pytest.raises(KeyboardInterrupt):
+            train("ppo", "ArmReach-v0", config=config, out=out, eval_freq=300, **QUIET)
+    latest = json.loads((out / "checkpoints" / "latest.json").read_text())
+    assert latest["num_timesteps"] == 300  # saved where Ctrl-C struck, not at a checkpoint step
+    resumed = train("ppo", "ArmReach-v0", out=out, resume=True, timesteps=512, **QUIET)
+    assert resumed.resumed_from == 300
+    assert resumed.num_timesteps >= 512  # PPO finishes its last rollout (256 steps here)
+
+
 def test_a_second_run_into_the_same_directory_needs_resume(ppo_run: Path) -> None:
     with pytest.raises(FileExistsError, match="--resume"):
         train("ppo", "ArmReach-v0", out=ppo_run, timesteps=256, **QUIET)
