@@ -659,6 +659,12 @@ def first_reaching(
     return next((row for row in rows if row.get("success_rate", 0.0) >= threshold), None)
 
 
+def run_title(algo: str, env_id: str, env_kwargs: dict[str, Any], her: bool = False) -> str:
+    """E.g. "SAC+HER on ArmReach-v0 (control_mode=ee_delta)"."""
+    kwargs = ", ".join(f"{key}={value}" for key, value in env_kwargs.items())
+    return f"{algo.upper()}{'+HER' if her else ''} on {env_id}" + (f" ({kwargs})" if kwargs else "")
+
+
 def plot_learning_curve(
     rows: Sequence[dict[str, float]], path: str | Path, title: str = "", threshold: float = 0.95
 ) -> Path:
@@ -954,7 +960,7 @@ def train(
     if checkpoints.last_saved != model.num_timesteps:
         checkpoints.save()
     _save_final(model, run_dir)
-    title = f"{algo.upper()} on {env_id} {env_kwargs or ''}"
+    title = run_title(algo, env_id, env_kwargs, run_config.uses_her)
     plot_learning_curve(curve.rows, run_dir / CURVE_PNG, title=title)
     _update_run_json(run_dir, curve.rows, int(model.num_timesteps), total)
     return TrainResult(
