@@ -417,3 +417,26 @@ def test_env_without_config_entry_is_a_clear_error(tmp_path: Path) -> None:
     path = _write(tmp_path / "ppo.yml", PPO_YML)
     with pytest.raises(ConfigError, match=r"no PPO hyperparameters for 'Pendulum-v1'.*ArmReach-v0"):
         train("ppo", "Pendulum-v1", config=path, out=tmp_path / "run", **QUIET)
+
+
+# -------------------------------------------------------------------------- shipped agents
+AGENTS = Path(__file__).resolve().parent.parent / "data" / "agents"
+
+
+@pytest.mark.parametrize("name", ["ArmReach-v0_ppo", "ArmReach-v0_sac"])
+def test_shipped_agent_loads_and_reaches(name: str) -> None:
+    path = AGENTS / name
+    if not (path / "model.zip").is_file():
+        pytest.skip(f"{path} not shipped")
+    run = json.loads((path / "run.json").read_text())
+    env = gym.make(run["env_id"], **run["env_kwargs"])
+    agent = load_agent(run["algo"], path, env)
+    obs, _ = env.reset(seed=0)
+    for _ in range(env.spec.max_episode_steps):
+        obs, _, terminated, truncated, info = env.step(agent.predict(obs)[0])
+        if terminated or truncated:
+            break
+    assert info["is_success"], (
+        f"{name} no longer reaches the seed-0 target (final distance {info['distance']:.3f} m): "
+        "did the env change? Retrain with the command in its README.md"
+    )
