@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 from pathlib import Path
 
 import gymnasium as gym
@@ -240,6 +241,16 @@ def test_resume_from_a_corrupt_checkpoint_names_the_file(ppo_run: Path, tmp_path
     )
     with pytest.raises(AgentLoadError, match=str(model)):
         train("ppo", "ArmReach-v0", out=out, resume=True, **QUIET)
+
+
+def test_resume_from_a_corrupt_replay_buffer_names_the_file(sac_runs: dict, tmp_path: Path) -> None:
+    out = tmp_path / "copy"
+    shutil.copytree(sac_runs["out"], out)
+    latest = json.loads((out / "checkpoints" / "latest.json").read_text())
+    buffer = out / "checkpoints" / latest["files"]["replay_buffer"]
+    buffer.write_bytes(b"\x80\x04" + os.urandom(100))
+    with pytest.raises(AgentLoadError, match=str(buffer)):
+        train("sac", "ArmReach-v0", out=out, resume=True, timesteps=900, **QUIET)
 
 
 def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path: Path) -> None:

@@ -49,7 +49,7 @@ RUN_INFO_ATTRIBUTE = "arm_envs_run"
 
 _CHECKPOINT_NAME = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps\.zip$")
 #: errors that a truncated, garbage or foreign file raises somewhere inside zipfile/pickle/torch
-_CORRUPT_FILE_ERRORS = (
+CORRUPT_FILE_ERRORS = (
     zipfile.BadZipFile,
     pickle.UnpicklingError,
     EOFError,
@@ -150,7 +150,7 @@ def read_run_info(model_path: str | Path) -> dict[str, Any]:
             data = json.loads(archive.read("data"))
     except FileNotFoundError:
         raise
-    except _CORRUPT_FILE_ERRORS as error:
+    except CORRUPT_FILE_ERRORS as error:
         raise AgentLoadError(
             f"{model_path}: not a Stable-Baselines3 model archive ({type(error).__name__}: {error})"
         ) from error
@@ -168,7 +168,7 @@ def load_vecnormalize(path: str | Path) -> VecNormalize:
             statistics = pickle.load(stream)
     except FileNotFoundError:
         raise FileNotFoundError(f"VecNormalize statistics not found: {path}") from None
-    except _CORRUPT_FILE_ERRORS as error:
+    except CORRUPT_FILE_ERRORS as error:
         raise AgentLoadError(
             f"{path}: not readable VecNormalize statistics ({type(error).__name__}: {error})"
         ) from error
@@ -210,7 +210,7 @@ def load_model(algo: str, model_path: str | Path, env: Any = None, **kwargs: Any
             )
     try:
         return cls.load(model_path, env=env, device="cpu", custom_objects=custom_objects, **kwargs)
-    except _CORRUPT_FILE_ERRORS as error:
+    except CORRUPT_FILE_ERRORS as error:
         if env is not None and "spaces do not match" in str(error).lower():
             raise AgentLoadError(f"{model_path}: {error}") from error
         raise AgentLoadError(

@@ -50,6 +50,7 @@ import arm_envs  # noqa: F401  (registers the env ids)
 from baselines.config import CONFIG_DIR, ConfigError, load_yaml
 from baselines.rl.agents import (
     CHECKPOINT_DIR,
+    CORRUPT_FILE_ERRORS,
     LATEST_FILE,
     MODEL_FILE,
     RUN_INFO_ATTRIBUTE,
@@ -907,8 +908,10 @@ def train(
                 with warnings.catch_warnings():  # the envs restart: cutting the episode is right
                     warnings.filterwarnings("ignore", "The last trajectory in the replay buffer")
                     model.load_replay_buffer(buffer, truncate_last_traj=True)
-            except (OSError, EOFError, ValueError, TypeError, AttributeError, KeyError) as error:
-                raise AgentLoadError(f"{buffer}: not a readable replay buffer ({error})") from error
+            except CORRUPT_FILE_ERRORS as error:
+                raise AgentLoadError(
+                    f"{buffer}: not a readable replay buffer ({error!r})"
+                ) from error
         clock = RunClock(checkpoint.get("wall_clock_s", 0.0), checkpoint.get("eval_s", 0.0))
         rows = [row for row in read_curve(run_dir / CURVE_CSV) if row["steps"] <= done]
     else:
@@ -998,15 +1001,7 @@ def _new_model(
 def _load_vecnormalize(path: Path, venv: VecEnv) -> VecNormalize:
     try:
         stats = VecNormalize.load(str(path), venv)
-    except (
-        OSError,
-        EOFError,
-        ValueError,
-        TypeError,
-        AttributeError,
-        KeyError,
-        ImportError,
-    ) as error:
+    except CORRUPT_FILE_ERRORS as error:
         raise AgentLoadError(f"{path}: not readable VecNormalize statistics ({error})") from error
     stats.training = True
     return stats
