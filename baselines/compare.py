@@ -58,9 +58,9 @@ def load_entries(path: str | Path) -> list[dict[str, Any]]:
 def shipped_agents(env_id: str) -> list[tuple[str, dict[str, Any]]]:
     """(policy spec, env kwargs) of every agent in data/agents/ trained on `env_id`."""
     found = []
-    for meta_path in sorted(AGENTS_DIR.glob("*/agent.json")):
+    for meta_path in sorted(AGENTS_DIR.glob("*/run.json")):
         meta = json.loads(meta_path.read_text())
-        if meta.get("env") != env_id:
+        if meta.get("env_id") != env_id:
             continue
         found.append((f"{meta['algo']}:{meta_path.parent}", dict(meta.get("env_kwargs") or {})))
     return found
