@@ -54,6 +54,20 @@ def parse_json_arg(text: str | None, name: str) -> dict[str, Any]:
     return value
 
 
+def trained_env_kwargs(path: str) -> dict[str, Any]:
+    """The env kwargs recorded in a training run's run.json (beside the model or in the run
+    directory); empty if there is none."""
+    location = Path(path)
+    for candidate in (location / "run.json", location.parent / "run.json",
+                      location.parent.parent / "run.json"):
+        if candidate.is_file():
+            try:
+                return dict(json.loads(candidate.read_text()).get("env_kwargs") or {})
+            except (json.JSONDecodeError, AttributeError, TypeError):
+                return {}
+    return {}
+
+
 def run_episode(env: gym.Env, policy: Policy, seed: int, record: bool = True) -> EpisodeTrace:
     """One episode of `policy` on `env` from reset(seed=seed)."""
     base = env.unwrapped
@@ -208,6 +222,8 @@ def evaluate(
     if not (isinstance(episodes, int) and episodes > 0):
         raise ValueError(f"episodes must be a positive int, got {episodes!r}")
     env_kwargs = dict(env_kwargs or {})
+    if ":" in policy_spec:  # a trained agent acts in the env settings it was trained with
+        env_kwargs = {**trained_env_kwargs(policy_spec.partition(":")[2]), **env_kwargs}
     env = gym.make(env_id, **env_kwargs)
     policy = load_policy(policy_spec, env, **(gains or {}))
     base = env.unwrapped
