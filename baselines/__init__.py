@@ -83,7 +83,14 @@ def make_policy(name: str, env: gym.Env, config: str | Path | None = None, **gai
     configured = controller_gains(name, env_id, CONTROLLERS_YAML if config is None else config)
     _check_arguments(name, gains, source="make_policy")
     cls, fixed = CLASSICAL_POLICIES[name]
-    return cls(env, **{**configured, **gains, **fixed})
+    try:
+        return cls(env, **{**configured, **gains, **fixed})
+    except (ValueError, TypeError) as error:
+        from_file = [key for key in configured if key not in gains and f"'{key}'" in str(error)]
+        if from_file:  # a bad value in the YAML: say which file and key
+            source = CONTROLLERS_YAML if config is None else config
+            raise ConfigError(f"{source}: {name}.{from_file[0]}: {error}") from error
+        raise
 
 
 def load_policy(spec: str, env: gym.Env, **gains: Any) -> Policy:

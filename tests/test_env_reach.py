@@ -279,3 +279,26 @@ def test_bad_reset_options(options, message):
 def test_step_before_reset():
     with pytest.raises(gym.error.ResetNeeded):
         make().unwrapped.step(np.zeros(7))
+
+
+def test_absurd_servo_gains_diverge_and_are_caught(tmp_path):
+    """A model without torque limits, a long step and absurd PD gains blow up on purpose: the
+    episode ends as truncated with the reason, observations stay finite, reset is clean."""
+    import re
+
+    from arm_envs.robot import ASSETS
+
+    arm_xml = re.sub(r' actuatorfrcrange="[^"]*"', "", (ASSETS / "iiwa14.xml").read_text())
+    (tmp_path / "iiwa14.xml").write_text(arm_xml.replace('timestep="0.002"', 'timestep="0.01"'))
+    (tmp_path / "scene.xml").write_text((ASSETS / "scene.xml").read_text())
+    env = make(xml_file=str(tmp_path / "scene.xml"), control_mode="joint_position", kp=1e7, kd=0.0)
+    env.reset(seed=0)
+    for _ in range(20):
+        obs, reward, terminated, truncated, info = env.step(np.ones(7))
+        if truncated:
+            break
+    assert truncated and info["diverged"] and "BADQACC" in info["divergence"]
+    assert np.all(np.isfinite(obs["observation"])) and np.isfinite(reward)
+    obs, info = env.reset(seed=1)
+    np.testing.assert_array_equal(obs["observation"][7:14], 0.0)
+    assert np.all(np.isfinite(obs["observation"]))

@@ -181,3 +181,13 @@ def test_bad_observation(observation, message):
     policy = make_policy("ik", gym.make("ArmReach-v0"))
     with pytest.raises(ObservationError, match=message):
         policy.predict(observation)
+
+
+def test_bad_value_in_config_names_file_and_key(tmp_path):
+    bad = tmp_path / "gains.yaml"
+    bad.write_text("impedance:\n  stiffness: [1, 2]\n")
+    with pytest.raises(ConfigError, match=r"gains.yaml: impedance.stiffness: gain 'stiffness'"):
+        make_policy("impedance", gym.make("ArmReach-v0"), config=bad)
+    bad.write_text("impedance:\n  duration: fast\n")
+    with pytest.raises(ConfigError, match=r"impedance.duration: 'duration' must be a positive"):
+        make_policy("impedance", gym.make("ArmReach-v0"), config=bad)
