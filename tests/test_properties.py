@@ -113,8 +113,8 @@ KNOWN_ISSUES: dict[str, str] = {
         "ArmImpedance)"
     ),
     "options-mixed-keys": (
-        "reset options whose keys mix types ({0: 1, 'qpos': ...}) raise TypeError \"'<' not "
-        "supported between instances of 'int' and 'str'\" from sorted() in check_option_keys"
+        "reset options with unknown keys of mixed types ({0: 1, 'x': 2}) raise TypeError \"'<' "
+        "not supported between instances of 'int' and 'str'\" from sorted() in check_option_keys"
     ),
     "gain-unclear-error": (
         "make_policy(name, env, posture=<strings, dict, ragged list>) fails inside numpy "
@@ -162,7 +162,12 @@ KNOWN_ISSUES: dict[str, str] = {
     ),
 }
 #: Issues still open: remove a name when its bug is fixed.
-OPEN_ISSUES: set[str] = set(KNOWN_ISSUES)
+OPEN_ISSUES: set[str] = set(KNOWN_ISSUES) - {
+    # fixed since they were found (the tests are strict about them again)
+    "ee-site-none-segfault",
+    "ik-huge-target",
+    "policy-env-mismatch",
+}
 
 # ----------------------------------------------------------------------------- counting
 COUNTS: Counter[tuple[str, str]] = Counter()
@@ -893,7 +898,7 @@ def test_solve_ik_any_arguments(
     assert result.q.shape == (ARM.n,) and np.all(np.isfinite(result.q)), result
     assert ARM.within_limits(result.q), result
     position, _ = CHECK_ARM.fk(result.q)
-    residual = float(np.linalg.norm(np.asarray(target, np.float64) - position))
+    residual = math.hypot(*(np.asarray(target, np.float64) - position))  # no overflow at 1e300
     assert math.isfinite(result.error) and result.error >= 0
     assert math.isclose(result.error, residual, rel_tol=1e-9, abs_tol=1e-12), (result, residual)
     tol = float(options.get("tol", 1e-4))
