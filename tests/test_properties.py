@@ -121,6 +121,15 @@ KNOWN_ISSUES: dict[str, str] = {
         "(as_posture's np.asarray: 'could not convert string to float', 'float() argument "
         "must be ... not dict') without naming posture"
     ),
+    "tiny-duration-zero-division": (
+        "ArmTrack-v0(duration=1e-308) passes validation, then reset raises ZeroDivisionError "
+        "in MinJerk.__call__ (trajectories.py: / self.duration**2 underflows to 0)"
+    ),
+    "gain-nan-action": (
+        "finite gains that make the control law overflow give NaN actions: joint_trajectory "
+        "(and computed_torque) with kd=5e-324 (kp/kd = inf, inf * 0 = NaN), osc with "
+        "posture=[1e308]*7"
+    ),
     "policy-env-mismatch": (
         "make_policy accepts envs whose observation lacks what the controller reads: e.g. ik on "
         "ArmTrack-v0, impedance/osc on ArmImpedance-v0 (layout names ee_pos_ref, not x_ref); "
@@ -264,6 +273,12 @@ def names_input(error: BaseException, names: tuple[str, ...], values: tuple[Any,
     for value in values:
         text = repr(value).lower()
         if isinstance(value, str) and len(value) >= 2 and len(text) < 60 and text in message:
+            return True
+    # "site '' not found" for ee_site='', "camera 'x' not found" for camera_name='x'
+    for name, value in zip(names, values, strict=False):
+        if isinstance(value, str) and any(
+            f"{part} {value!r}".lower() in message for part in name.split("_") if len(part) > 2
+        ):
             return True
     return False
 
@@ -800,6 +815,8 @@ def test_env_kwargs(env_id: str, data: st.DataObject) -> None:
     def known(error: BaseException) -> str | None:
         if isinstance(error, RuntimeError) and "could not sample" in str(error):
             return "runtime-error-infeasible-sampling"
+        if isinstance(error, ZeroDivisionError):
+            return "tiny-duration-zero-division"
         if any(text in str(error) for text in KWARG_UNCLEAR) or isinstance(error, AttributeError):
             return "kwarg-unclear-error"
         return None
@@ -816,7 +833,12 @@ def test_env_kwargs(env_id: str, data: st.DataObject) -> None:
     check_observation(env.observation_space, started.value[0], f"kwargs {kwargs!r}")
     env.action_space.seed(0)
     for _ in range(5):
-        if check_step(env, env.step(env.action_space.sample()), f"kwargs {kwargs!r}"):
+        stepped = attempt(
+            "env kwargs (step)", lambda: env.step(env.action_space.sample()), names, known=known
+        )
+        if stepped.error is not None:
+            break
+        if check_step(env, stepped.value, f"kwargs {kwargs!r}"):
             record("env kwargs", "divergence")
             break
     env.close()
@@ -1272,4 +1294,6 @@ def test_make_policy_any_gains(name: str, data: st.DataObject) -> None:
         policy = outcome.value
         for _ in range(3):
             action, _ = policy.predict(observation)
+            if not np.all(np.isfinite(action)) and known_issue("gain-nan-action", "predict(gains)"):
+                break
             check_action(policy, observation, action, f"{name} with gains {gains!r}")
