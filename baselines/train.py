@@ -2,12 +2,14 @@
 
     python -m baselines.train --algo ppo --env ArmReach-v0 [--config FILE] [--timesteps N] \
         [--seed S] [--n-envs K] [--out DIR] [--resume] [--eval-freq N] [--checkpoint-freq N] \
-        [--env-kwargs JSON]
+        [--env-kwargs JSON] [--export]
 
 OUT (default runs/<env>_<algo>_s<seed>) receives model.zip + vecnormalize.pkl (the trained agent:
 `python -m baselines.evaluate --policy ppo:OUT`), learning_curve.csv/.png (success rate and final
 task metrics against env steps and wall-clock seconds), run.json (settings, versions, command),
-checkpoints/ (atomic; `--resume` continues from the newest) and tb/ (TensorBoard).
+checkpoints/ (atomic; `--resume` continues from the newest) and tb/ (TensorBoard). With
+--export, also actor.json + actor.npz: the policy in a weights-only format that loads without
+unpickling (baselines.rl.export), which `--policy ALGO:OUT` then prefers.
 """
 
 from __future__ import annotations
@@ -82,6 +84,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--no-progress-bar", action="store_true", help="no tqdm/rich progress bar")
     parser.add_argument(
+        "--export",
+        action="store_true",
+        help="also write actor.json + actor.npz (weights only, safe to share) beside model.zip",
+    )
+    parser.add_argument(
         "-v",
         "--verbose",
         type=int,
@@ -119,6 +126,7 @@ def main(argv: list[str] | None = None) -> int:
             threads=args.threads,
             verbose=args.verbose,
             command=command,
+            export=args.export,
         )
     except KeyboardInterrupt:
         return 130

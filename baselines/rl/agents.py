@@ -14,10 +14,15 @@ What a run directory holds (written by `baselines.rl.training`):
 
 A PATH given to `load_agent` may be the directory (model.zip, else the latest checkpoint) or any
 model .zip; the statistics are found beside it by the same naming rules.
+
+Both SB3 files are pickles: loading one runs whatever code its author put in it. A directory that
+also holds an exported actor (actor.json + actor.npz, `baselines.rl.export`) is loaded from that
+instead, without unpickling anything; `exported:PATH` insists on it.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import pickle
 import re
@@ -36,6 +41,13 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import VecNormalize
 
 from baselines.policy import Policy, _batch_size
+from baselines.rl.export import (
+    EXPORTED_ALGO,
+    AgentLoadError,
+    ExportedPolicy,
+    find_exported,
+    load_exported,
+)
 
 #: algorithm name (as in `--algo` and `ALGO:PATH`) -> SB3 class
 ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
@@ -62,10 +74,6 @@ CORRUPT_FILE_ERRORS = (
     IndexError,
     OSError,
 )
-
-
-class AgentLoadError(ValueError):
-    """A model or statistics file that is missing, unreadable, or does not fit the env."""
 
 
 def algo_class(algo: str) -> type[BaseAlgorithm]:
@@ -333,12 +341,49 @@ class SB3Agent(Policy):
         return f"SB3Agent({self.name})"
 
 
-def load_agent(algo: str, path: str | Path, env: gym.Env) -> SB3Agent:
-    """The trained agent at `path` (a run directory or a model .zip) as a Policy for `env`.
+def load_agent(algo: str, path: str | Path, env: gym.Env) -> Policy:
+    """The trained agent at `path` as a Policy for `env`.
+
+    `path` may be a run directory, a model .zip or an exported actor.json. A directory holding an
+    actor.json is loaded from it (no pickle), else from its SB3 files; a model .zip is always
+    loaded with SB3. `algo` "exported" accepts the exported format only, of either algorithm.
 
     Raises FileNotFoundError for a missing path and AgentLoadError (a ValueError) for a corrupt
     file, a model of another algorithm, or spaces that do not match `env` (each names the path).
     """
+    exported_only = isinstance(algo, str) and algo.lower() == EXPORTED_ALGO
+    if not exported_only:
+        algo_class(algo)
+    actor = find_exported(path)
+    if actor is None:
+        if exported_only:
+            if not Path(path).exists():
+                raise FileNotFoundError(f"agent path not found: {path}")
+            raise AgentLoadError(
+                f"{path} holds no exported actor (actor.json); export it with "
+                f"python -m baselines.rl.export SB3_PATH {path}, or load the SB3 files with "
+                "ppo:PATH / sac:PATH if you trust them"
+            )
+        model, vecnormalize, model_path, _ = load_sb3(algo, path)
+        _check_spaces(model, env, model_path, getattr(model, RUN_INFO_ATTRIBUTE, None) or {})
+        label = f"{algo.lower()}:{path}"
+        return SB3Agent(model, env.observation_space, env.action_space, vecnormalize, name=label)
+    policy = load_exported(actor, env)
+    if not exported_only and policy.algo != algo.lower():
+        raise AgentLoadError(
+            f"{actor} holds a {policy.algo.upper()} actor, not {algo.upper()}; "
+            f"use {policy.algo}:{path}"
+        )
+    if Path(path).is_dir():
+        _check_exported_matches_model(actor, Path(path) / MODEL_FILE, policy)
+    return policy
+
+
+def load_sb3(
+    algo: str, path: str | Path
+) -> tuple[BaseAlgorithm, VecNormalize | None, Path, Path | None]:
+    """(model, its frozen statistics or None, model path, statistics path) of the SB3 files at
+    `path` (a run directory or a model .zip). Unpickles them: for files you trust."""
     model_path, statistics_path = resolve_agent_path(path)
     model = load_model(algo, model_path)
     run = getattr(model, RUN_INFO_ATTRIBUTE, None) or {}
@@ -348,9 +393,34 @@ def load_agent(algo: str, path: str | Path, env: gym.Env) -> SB3Agent:
             f"expected {_statistics_beside_expected(model_path)}"
         )
     vecnormalize = load_vecnormalize(statistics_path) if statistics_path is not None else None
-    _check_spaces(model, env, model_path, run)
-    label = f"{algo.lower()}:{path}"
-    return SB3Agent(model, env.observation_space, env.action_space, vecnormalize, name=label)
+    if vecnormalize is not None:
+        vecnormalize.training = False
+    return model, vecnormalize, model_path, statistics_path
+
+
+def trained_algo(model_path: str | Path) -> str | None:
+    """The algorithm a model zip was trained with, read from its JSON part (no unpickling)."""
+    info = read_run_info(model_path)
+    return info["run"].get("algo") or _algo_of_module(info["policy_module"])
+
+
+def _check_exported_matches_model(actor: Path, model_path: Path, policy: ExportedPolicy) -> None:
+    """A directory's actor.json must come from its model.zip, or loading the directory is
+    ambiguous (say, a run resumed after the export)."""
+    if not model_path.is_file():
+        return
+    exported_from = policy.spec["source"].get("model_sha256")
+    if exported_from is None:
+        return
+    digest = hashlib.sha256(model_path.read_bytes()).hexdigest()
+    if digest != exported_from:
+        directory = model_path.parent
+        raise AgentLoadError(
+            f"{actor} was exported from another model than {model_path} (SHA-256 "
+            f"{exported_from[:12]}... vs {digest[:12]}...): re-export with python -m "
+            f"baselines.rl.export {directory} {directory}, or name the file you mean: "
+            f"{policy.algo}:{actor} or {policy.algo}:{model_path}"
+        )
 
 
 def _statistics_beside_expected(model: Path) -> Path:
@@ -389,13 +459,17 @@ def _same_shape(a: spaces.Space, b: spaces.Space) -> bool:
 __all__ = [
     "ALGOS",
     "AgentLoadError",
+    "ExportedPolicy",
     "GoalErrorExtractor",
     "GoalErrorPolicy",
     "SB3Agent",
     "algo_class",
     "load_agent",
+    "load_exported",
     "load_model",
+    "load_sb3",
     "load_vecnormalize",
     "read_latest_checkpoint",
     "resolve_agent_path",
+    "trained_algo",
 ]

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ast
 import csv
+import hashlib
 import importlib
 import inspect
 import io
@@ -61,6 +62,7 @@ from baselines.rl.agents import (
     load_model,
     read_latest_checkpoint,
 )
+from baselines.rl.export import ACTOR_JSON, ExportReport, export_sb3
 
 CURVE_CSV = "learning_curve.csv"
 CURVE_PNG = "learning_curve.png"
@@ -787,6 +789,7 @@ def train(
     threads: int | None = 1,
     verbose: int = 1,
     command: str | None = None,
+    export: bool = False,
 ) -> TrainResult:
     """Train (or, with `resume`, continue) an agent; see the module docstring.
 
@@ -795,6 +798,10 @@ def train(
     (summed over the vectorised envs); defaults: 20 evaluations of 50 episodes and 10 checkpoints
     per run. On resume, the hyperparameters, env kwargs, n_envs and seed come from the run's
     run.json, and so do the evaluation and checkpoint settings unless given.
+
+    `export`: also write the weights-only actor.json + actor.npz (baselines.rl.export) beside
+    model.zip; a run directory that already holds them is re-exported at the end of every run,
+    so that they never describe an older model than model.zip.
     """
     algo = algo.lower() if isinstance(algo, str) else algo
     algo_class(algo)
@@ -963,6 +970,10 @@ def train(
     if checkpoints.last_saved != model.num_timesteps:
         checkpoints.save()
     _save_final(model, run_dir)
+    if export or (run_dir / ACTOR_JSON).exists():
+        report = export_trained(model, run_dir)
+        if verbose:
+            print(report)
     title = run_title(algo, env_id, env_kwargs, run_config.uses_her)
     plot_learning_curve(curve.rows, run_dir / CURVE_PNG, title=title)
     _update_run_json(run_dir, curve.rows, int(model.num_timesteps), total)
@@ -996,6 +1007,21 @@ def _new_model(
         )
     except (TypeError, ValueError, AssertionError) as error:
         raise ConfigError(f"{config.source}: {config.env_id}: {error}") from error
+
+
+def export_trained(model: BaseAlgorithm, run_dir: Path) -> ExportReport:
+    """Export the run's final model (just saved as model.zip) to actor.json + actor.npz."""
+    run = getattr(model, RUN_INFO_ATTRIBUTE, None) or {}
+    model_path = run_dir / MODEL_FILE
+    source = {
+        "model_file": MODEL_FILE,
+        "model_sha256": hashlib.sha256(model_path.read_bytes()).hexdigest(),
+        "num_timesteps": int(model.num_timesteps),
+        "env_id": run.get("env_id"),
+        "env_kwargs": run.get("env_kwargs"),
+        "versions": {key: _versions()[key] for key in ("stable_baselines3", "torch")},
+    }
+    return export_sb3(model, model.get_vec_normalize_env(), run_dir, source=source)
 
 
 def _load_vecnormalize(path: Path, venv: VecEnv) -> VecNormalize:
