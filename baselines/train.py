@@ -2,7 +2,7 @@
 
     python -m baselines.train --algo ppo --env ArmReach-v0 [--config FILE] [--timesteps N] \
         [--seed S] [--n-envs K] [--out DIR] [--resume] [--eval-freq N] [--checkpoint-freq N] \
-        [--env-kwargs JSON] [--export]
+        [--env-kwargs JSON] [--export] [--progress-file FILE]
 
 OUT (default runs/<env>_<algo>_s<seed>) receives model.zip + vecnormalize.pkl (the trained agent:
 `python -m baselines.evaluate --policy ppo:OUT`), learning_curve.csv/.png (success rate and final
@@ -89,6 +89,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="also write actor.json + actor.npz (weights only, safe to share) beside model.zip",
     )
     parser.add_argument(
+        "--progress-file",
+        default=None,
+        help="a file kept holding the current step count (rewritten every env step)",
+    )
+    parser.add_argument(
         "-v",
         "--verbose",
         type=int,
@@ -126,6 +131,7 @@ def main(argv: list[str] | None = None) -> int:
             threads=args.threads,
             verbose=args.verbose,
             command=command,
+            progress_file=args.progress_file,
             export=args.export,
         )
     except KeyboardInterrupt:

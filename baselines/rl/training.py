@@ -547,6 +547,13 @@ class AtomicCheckpointCallback(BaseCallback):
     `latest.json` is replaced only after all of them are on disk, so resuming never meets a
     half-written checkpoint. The `keep` newest models are kept, and only the newest replay buffer
     (the big file).
+
+    Checkpoints are taken at the start of a rollout, the first one at or after each multiple of
+    `save_freq`: there the previous rollout has been collected *and* trained on (PPO's update,
+    SAC's gradient steps), and a replay buffer holds exactly num_timesteps transitions. A
+    checkpoint at the last step of a PPO rollout would count that rollout's steps while holding
+    weights that never learnt from them. So a run killed at any moment resumes having lost at
+    most `save_freq` steps rounded up to whole rollouts (n_steps * n_envs for PPO).
     """
 
     def __init__(
@@ -565,15 +572,10 @@ class AtomicCheckpointCallback(BaseCallback):
             self.last_saved = self.model.num_timesteps
 
     def _on_step(self) -> bool:
-        if not isinstance(self.model, OffPolicyAlgorithm):
-            self._maybe_save()
         return True
 
-    def _on_rollout_end(self) -> None:
-        # Off-policy algorithms store a step's transition after the step's callbacks ran, so the
-        # replay buffer matches num_timesteps only at the end of each (train_freq) rollout.
-        if isinstance(self.model, OffPolicyAlgorithm):
-            self._maybe_save()
+    def _on_rollout_start(self) -> None:
+        self._maybe_save()
 
     def _maybe_save(self) -> None:
         # On multiples of save_freq env steps, so a resumed run keeps the same grid.
@@ -621,6 +623,73 @@ class AtomicCheckpointCallback(BaseCallback):
             if old in steps[: -self.keep]:
                 paths["model"].unlink(missing_ok=True)
                 paths["vecnormalize"].unlink(missing_ok=True)
+
+
+class ProgressFileCallback(BaseCallback):
+    """Keeps `path` holding the run's current num_timesteps (one small pwrite per env step).
+
+    For watchdogs and the kill/resume test: what a run had reached when it died, to compare with
+    the checkpoint it resumes from. The write goes to the page cache (no fsync), so it survives
+    the process being killed, and costs about a microsecond.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        super().__init__(0)
+        self.path = Path(path)
+        self._fd: int | None = None
+
+    def _write(self) -> None:
+        if self._fd is not None:
+            os.pwrite(self._fd, f"{int(self.model.num_timesteps):>20}\n".encode(), 0)
+
+    def _on_training_start(self) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT, 0o644)
+        self._write()
+
+    def _on_step(self) -> bool:
+        self._write()
+        return True
+
+    def _on_training_end(self) -> None:
+        self._write()
+        self.close()
+
+    def close(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+
+def read_progress_file(path: str | Path) -> int:
+    """The step count a ProgressFileCallback last wrote to `path`."""
+    return int(Path(path).read_text().strip())
+
+
+def remove_stale_temporaries(run_dir: Path) -> list[Path]:
+    """Delete the temporary files (.NAME.PID.tmp) that killed runs left in `run_dir`.
+
+    Only those of processes that no longer exist: the temporary of a live writer is its business.
+    """
+    removed = []
+    for directory in (run_dir, run_dir / CHECKPOINT_DIR):
+        for path in directory.glob(".*.tmp"):
+            pid = path.name.rsplit(".", 2)[-2]
+            if not pid.isdigit() or int(pid) == os.getpid() or _alive(int(pid)):
+                continue
+            path.unlink(missing_ok=True)
+            removed.append(path)
+    return removed
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
 
 
 # ========================================================================= the curve
@@ -789,6 +858,7 @@ def train(
     threads: int | None = 1,
     verbose: int = 1,
     command: str | None = None,
+    progress_file: str | Path | None = None,
     export: bool = False,
 ) -> TrainResult:
     """Train (or, with `resume`, continue) an agent; see the module docstring.
@@ -799,6 +869,7 @@ def train(
     per run. On resume, the hyperparameters, env kwargs, n_envs and seed come from the run's
     run.json, and so do the evaluation and checkpoint settings unless given.
 
+    `progress_file`: a file kept holding the current step count (see ProgressFileCallback).
     `export`: also write the weights-only actor.json + actor.npz (baselines.rl.export) beside
     model.zip; a run directory that already holds them is re-exported at the end of every run,
     so that they never describe an older model than model.zip.
@@ -820,6 +891,7 @@ def train(
         )
     if resume:
         checkpoint = read_latest_checkpoint(run_dir)
+        remove_stale_temporaries(run_dir)
         saved = _read_run_json(run_dir)
         _check_resume_matches(saved, algo, env_id, env_kwargs, n_envs, run_dir)
         run_config = parse_entry(
@@ -921,6 +993,8 @@ def train(
                 ) from error
         clock = RunClock(checkpoint.get("wall_clock_s", 0.0), checkpoint.get("eval_s", 0.0))
         rows = [row for row in read_curve(run_dir / CURVE_CSV) if row["steps"] <= done]
+        if verbose:
+            print(f"resuming {run_dir} from the checkpoint at {done} steps", flush=True)
     else:
         model = _new_model(run_config, train_env, seed, max(verbose - 1, 0), run_dir)
         clock = RunClock()
@@ -941,12 +1015,16 @@ def train(
     checkpoints = AtomicCheckpointCallback(run_dir, checkpoint_freq, clock, verbose=verbose)
     checkpoints.model = model
     checkpoints.last_saved = done
+    callbacks: list[BaseCallback] = [curve, checkpoints]
+    progress = ProgressFileCallback(progress_file) if progress_file is not None else None
+    if progress is not None:
+        callbacks.insert(0, progress)
     remaining = total - done
     if remaining > 0:
         try:
             model.learn(
                 total_timesteps=remaining,
-                callback=[curve, checkpoints],
+                callback=callbacks,
                 reset_num_timesteps=checkpoint is None,
                 tb_log_name="run",
                 progress_bar=progress_bar,
@@ -961,6 +1039,8 @@ def train(
             raise
         finally:
             train_env.close()
+            if progress is not None:
+                progress.close()
         curve.evaluate_now()  # the run's last point, unless an evaluation just happened
     else:
         train_env.close()
@@ -1117,6 +1197,7 @@ __all__ = [
     "ALLOWED_NAMES",
     "AtomicCheckpointCallback",
     "LearningCurveCallback",
+    "ProgressFileCallback",
     "RunClock",
     "RunConfig",
     "TrainResult",
@@ -1128,6 +1209,8 @@ __all__ = [
     "parse_zoo_value",
     "plot_learning_curve",
     "read_curve",
+    "read_progress_file",
+    "remove_stale_temporaries",
     "train",
     "write_curve",
 ]
