@@ -201,3 +201,30 @@ def test_kills_during_checkpoint_writes_leave_a_complete_latest_checkpoint(tmp_p
     print(f"\n{len(kills)} kills, {len(landed)} during a checkpoint write:")
     for kill in kills:
         print(f"  {kill}")
+
+
+def test_a_ppo_checkpoint_holds_the_weights_trained_on_every_step_it_counts(
+    tmp_path: Path,
+) -> None:
+    """The checkpoint at the end of a run (taken at the last rollout's end, before PPO's update,
+    until this was fixed) must equal the final model: resuming from it loses no update."""
+    from baselines.rl.training import train
+
+    config = tmp_path / "ppo.yml"
+    config.write_text(CONFIG)
+    out = tmp_path / "run"
+    quiet = {"progress_bar": False, "verbose": 0, "eval_episodes": 1, "eval_freq": 4 * ROLLOUT}
+    train(
+        "ppo",
+        "ArmReach-v0",
+        config=config,
+        out=out,
+        timesteps=4 * ROLLOUT,
+        checkpoint_freq=2 * ROLLOUT,
+        **quiet,
+    )
+    record = read_latest_checkpoint(out)
+    assert record["num_timesteps"] == 4 * ROLLOUT
+    checkpoint = load_model("ppo", record["files"]["model"]).policy.state_dict()
+    final = load_model("ppo", out / "model.zip").policy.state_dict()
+    assert all(torch.equal(checkpoint[name], final[name]) for name in final)
