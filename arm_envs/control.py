@@ -32,7 +32,11 @@ DEFAULT_KD = np.array([80.0, 80.0, 40.0, 40.0, 15.0, 8.0, 4.0])
 
 
 def _as_gain(value: object, n: int, name: str) -> np.ndarray:
-    gain = np.asarray(value, dtype=np.float64)
+    """A fresh float64 gain vector (never the caller's or the module's array)."""
+    try:
+        gain = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError) as error:
+        raise TypeError(f"{name} must be a number or {n} numbers, got {value!r}") from error
     if gain.ndim == 0:
         gain = np.full(n, float(gain))
     if gain.shape != (n,):
@@ -56,13 +60,15 @@ class TorqueControl:
 
     def bind(self, arm: Arm, data: mujoco.MjData) -> None:
         self._scale = arm.torque_limits.copy()
-        self._ctrl = data.ctrl
+        # Keep the MjData, not a view of data.ctrl: a pickled (or deep-copied) env must write
+        # into its own copy's controls.
+        self._data = data
 
     def reset(self, q: np.ndarray) -> None:
         """Stateless."""
 
     def apply(self, action: np.ndarray, q: np.ndarray) -> None:
-        self._ctrl[:] = np.minimum(np.maximum(action, -1.0), 1.0) * self._scale
+        self._data.ctrl[:] = np.minimum(np.maximum(action, -1.0), 1.0) * self._scale
 
 
 class _ServoControl:
@@ -86,7 +92,7 @@ class _ServoControl:
 
     def bind(self, arm: Arm, data: mujoco.MjData) -> None:
         self.arm = arm
-        self._ctrl = data.ctrl
+        self._data = data  # not a view of data.ctrl, so that pickled envs stay wired
         self._low = arm.joint_limits[:, 0].copy()
         self._high = arm.joint_limits[:, 1].copy()
 
@@ -105,7 +111,7 @@ class JointPositionControl(_ServoControl):
 
     def apply(self, action: np.ndarray, q: np.ndarray) -> None:
         unit = np.minimum(np.maximum(action, -1.0), 1.0)
-        self._ctrl[:] = self._low + 0.5 * (unit + 1.0) * (self._high - self._low)
+        self._data.ctrl[:] = self._low + 0.5 * (unit + 1.0) * (self._high - self._low)
 
     def action_for(self, q_target: np.ndarray) -> np.ndarray:
         """The action that asks for joint target q_target (inverse of `apply`)."""
@@ -154,7 +160,7 @@ class EEDeltaControl(_ServoControl):
         step = jac.T @ np.linalg.solve(jjt, dx)
         target = self.arm.clip_to_limits(self.q_target + step)
         self.q_target = np.minimum(np.maximum(target, q - self.max_lag), q + self.max_lag)
-        self._ctrl[:] = self.q_target
+        self._data.ctrl[:] = self.q_target
 
 
 ControlMode = TorqueControl | JointPositionControl | EEDeltaControl

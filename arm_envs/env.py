@@ -85,8 +85,10 @@ class ArmEnv(gym.Env):
         camera_name: str | None = None,
         default_camera_config: dict[str, Any] | None = None,
     ) -> None:
-        if not (isinstance(frame_skip, (int, np.integer)) and frame_skip >= 1):
-            raise ValueError(f"frame_skip must be a positive int, got {frame_skip!r}")
+        if not (isinstance(frame_skip, (int, np.integer)) and 1 <= frame_skip <= 10_000):
+            raise ValueError(f"frame_skip must be an int in [1, 10000], got {frame_skip!r}")
+        if xml_file is not None and not isinstance(xml_file, (str, Path)):
+            raise TypeError(f"xml_file must be a path (str or Path), got {type(xml_file).__name__}")
         for name, value in (("width", width), ("height", height)):
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not (
                 1 <= value <= 8192
@@ -95,11 +97,17 @@ class ArmEnv(gym.Env):
         for name, value in (("ee_site", ee_site), ("camera_name", camera_name)):
             if value is not None and not isinstance(value, str):
                 raise TypeError(f"{name} must be a string, got {type(value).__name__}")
-        if default_camera_config is not None and not isinstance(default_camera_config, dict):
-            raise TypeError(
-                "default_camera_config must be a dict (distance, azimuth, elevation, lookat), "
-                f"got {type(default_camera_config).__name__}"
-            )
+        if default_camera_config is not None:
+            if not isinstance(default_camera_config, dict):
+                raise TypeError(
+                    "default_camera_config must be a dict (distance, azimuth, elevation, lookat), "
+                    f"got {type(default_camera_config).__name__}"
+                )
+            # Gymnasium's renderer sets each key as an attribute of mujoco.MjvCamera.
+            valid = sorted(k for k in dir(mujoco.MjvCamera) if not k.startswith("_"))
+            unknown = sorted(str(k) for k in default_camera_config if k not in valid)
+            if unknown:
+                raise ValueError(f"unknown default_camera_config key(s) {unknown}; valid: {valid}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"unknown render_mode {render_mode!r}; valid: {self.metadata['render_modes']} or None"
@@ -264,9 +272,15 @@ class ArmEnv(gym.Env):
 
     # --------------------------------------------------------------- helpers
     def _validate_action(self, action: Any) -> np.ndarray:
+        """A finite float64 action of the right shape, clipped to [-1, 1] (so the effort terms
+        of the reward see what was applied), or a clear error."""
+        if type(action) is not np.ndarray or action.dtype.kind not in "fiu":
+            raw = _as_real_array(action, "action")
+        else:
+            raw = action
         try:
-            array = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as error:
+            array = raw.astype(np.float64, copy=False)
+        except (TypeError, ValueError, OverflowError) as error:
             raise TypeError(
                 f"action must be numeric with shape {self._action_shape}, got {action!r}"
             ) from error
@@ -277,7 +291,7 @@ class ArmEnv(gym.Env):
             )
         if not np.isfinite(array).all():
             raise ValueError(f"action must be finite, got {array.tolist()}")
-        return array
+        return np.minimum(np.maximum(array, -1.0), 1.0)
 
     def _place_marker(self) -> None:
         if self._marker_mocap < 0:
@@ -305,6 +319,24 @@ class ArmEnv(gym.Env):
             else last.copy()
         )
         return observation, 0.0, False, True, info
+
+
+def _as_real_array(value: Any, name: str) -> np.ndarray:
+    """`value` as an array of real numbers (ints or floats), or a TypeError/ValueError naming
+    `name`: strings, bools, complex numbers, objects and ragged nesting are refused rather than
+    silently converted."""
+    try:
+        array = np.asarray(value)
+    except (ValueError, OverflowError) as error:
+        raise ValueError(f"{name} must be a regular array of numbers, got {value!r}") from error
+    if array.dtype.kind == "O":  # python ints beyond int64, or mixed objects
+        try:
+            array = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError, OverflowError) as error:
+            raise TypeError(f"{name} must be real numbers, got {value!r}") from error
+    if array.dtype.kind not in "fiu":
+        raise TypeError(f"{name} must be real numbers, got dtype {array.dtype} ({value!r})")
+    return array
 
 
 def _no_display() -> bool:

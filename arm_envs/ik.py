@@ -533,6 +533,14 @@ def solve_ik(
     return solver.solve(start)
 
 
+def _ndim(value: object) -> int:
+    """np.ndim, with ragged nesting reported as "not one vector" (the shape check then names it)."""
+    try:
+        return np.ndim(value)
+    except ValueError:
+        return -1
+
+
 def solve_ik_batch(
     arm: Arm,
     targets: object,
@@ -563,7 +571,7 @@ def solve_ik_batch(
     count, n = len(targets_arr), arm.n
     if q0 is None:
         starts = np.broadcast_to(_default_start(arm), (count, n))
-    elif np.ndim(q0) == 1:
+    elif _ndim(q0) == 1:
         starts = np.broadcast_to(_joint_vector(arm, q0, "q0"), (count, n))
     else:
         starts = _finite_array(q0, (count, n), "q0", f"joint angles, (n,) or (N, n) with n={n}")

@@ -54,9 +54,16 @@ def _as_point(value: object, name: str) -> np.ndarray:
 def _as_duration(value: object, name: str = "duration") -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise TypeError(f"{name} must be a positive number of seconds, got {value!r}")
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a positive, finite number of seconds, got {value!r}")
+    if not (math.isfinite(value) and MIN_DURATION <= value):
+        raise ValueError(
+            f"{name} must be a positive, finite number of seconds (>= {MIN_DURATION:g}), "
+            f"got {value!r}"
+        )
     return float(value)
+
+
+#: Shorter motions are meaningless at any physics step, and 1 / T^2 must stay finite.
+MIN_DURATION = 1e-6
 
 
 def _as_times(value: object) -> np.ndarray:

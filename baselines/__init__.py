@@ -51,10 +51,15 @@ def controller_gains(
     unknown = sorted(set(config) - set(CLASSICAL_POLICIES))
     if unknown:
         raise ConfigError(f"{path}: unknown policy name(s) {unknown}; valid: {policy_names()}")
-    entry = dict(config.get(name) or {})
+    entry = config.get(name) or {}
+    if not isinstance(entry, dict):
+        raise ConfigError(f"{path}: {name} must map gain names to values, got {entry!r}")
+    entry = dict(entry)
     overrides = entry.pop("env", {}) or {}
-    if not isinstance(overrides, dict):
-        raise ConfigError(f"{path}: {name}.env must map env ids to gains")
+    if not isinstance(overrides, dict) or not all(
+        isinstance(v, dict) or v is None for v in overrides.values()
+    ):
+        raise ConfigError(f"{path}: {name}.env must map env ids to mappings of gains")
     gains = {**entry, **(overrides.get(env_id) or {})}
     _check_arguments(name, gains, source=f"{path}: {name}")
     return gains

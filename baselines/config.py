@@ -20,10 +20,13 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     if not path.is_file():
         raise ConfigError(f"config file not found: {path}")
     try:
-        with path.open() as stream:
+        with path.open(encoding="utf-8") as stream:
             content = yaml.safe_load(stream)
-    except yaml.YAMLError as error:
+    except (yaml.YAMLError, UnicodeDecodeError) as error:
         raise ConfigError(f"{path}: not valid YAML: {error}") from error
+    except (ValueError, TypeError, IndexError, RecursionError) as error:
+        # PyYAML's constructors raise these for values such as `!!float abc` or 2020-13-45
+        raise ConfigError(f"{path}: not valid YAML: {type(error).__name__}: {error}") from error
     if content is None:
         return {}
     if not isinstance(content, dict):

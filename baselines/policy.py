@@ -62,7 +62,10 @@ def _batch_size(observation: Any, space: spaces.Space) -> tuple[int, bool]:
         return sizes.pop()
     if not isinstance(space, spaces.Box):
         raise TypeError(f"unsupported observation space {space}")
-    array = observation if type(observation) is np.ndarray else np.asarray(observation)
+    try:
+        array = observation if type(observation) is np.ndarray else np.asarray(observation)
+    except (ValueError, OverflowError) as error:  # ragged nesting, ints beyond int64
+        raise ObservationError(f"observation must be a regular numeric array: {error}") from error
     if array.dtype.kind not in "fiu":  # float, signed or unsigned int
         raise ObservationError(f"observation must be real numbers, got dtype {array.dtype}")
     if array.shape == space.shape:
@@ -132,6 +135,13 @@ class ClassicalPolicy(Policy):
                 self._rows[i] = self.reset_row(obs)
                 self._goals[i] = None if goal is None else goal.copy()
             action = self.act_row(self._rows[i], obs)
+            if not np.isfinite(action).all():
+                self._rows[i] = None  # the next call plans afresh rather than carrying NaN on
+                raise ObservationError(
+                    f"{type(self).__name__} cannot act on observation row {i}: it gives a "
+                    f"non-finite action (largest |entry| {_largest(obs):.3g}, beyond what the "
+                    "arm can physically reach)"
+                )
             actions[i] = np.clip(action, self.action_space.low, self.action_space.high)
         return (actions if batched else actions[0]), state
 
@@ -149,6 +159,11 @@ class ClassicalPolicy(Policy):
             }
         array = np.asarray(observation, dtype=np.float64)
         return _finite(array[i] if batched else array, "observation")
+
+
+def _largest(obs: Any) -> float:
+    values = obs.values() if isinstance(obs, dict) else [obs]
+    return float(max(np.max(np.abs(v)) for v in values))
 
 
 def _finite(value: Any, name: str) -> np.ndarray:

@@ -213,7 +213,9 @@ def test_divergence_truncates_and_reset_is_clean():
         (np.array([0, 0, 0, np.inf, 0, 0, 0]), ValueError, "action must be finite"),
         (np.zeros(6), ValueError, r"action must have shape \(7,\).*got shape \(6,\)"),
         (np.zeros((1, 7)), ValueError, r"got shape \(1, 7\)"),
-        ("push", TypeError, "action must be numeric"),
+        ("push", TypeError, "action must be real numbers"),
+        (np.array([1j] * 7), TypeError, "action must be real numbers"),
+        ([10**400] * 7, TypeError, "action must be real numbers"),
     ],
 )
 def test_bad_action(action, error, message):
@@ -236,7 +238,9 @@ def test_out_of_range_action_is_clipped():
         ({"control_mode": "velocity"}, r"unknown control_mode 'velocity'; valid: \['torque'"),
         ({"reward_type": "shaped"}, r"unknown reward_type 'shaped'; valid: \['dense', 'sparse'\]"),
         ({"distance_threshold": -1.0}, "distance_threshold must be a positive number"),
-        ({"frame_skip": 0}, "frame_skip must be a positive int"),
+        ({"frame_skip": 0}, r"frame_skip must be an int in \[1, 10000\]"),
+        ({"frame_skip": 2**40}, r"frame_skip must be an int in \[1, 10000\]"),
+        ({"default_camera_config": {"zoom": 2}}, r"unknown default_camera_config key\(s\) \[.zoom.\]"),
         ({"render_mode": "ascii"}, "unknown render_mode 'ascii'"),
         ({"control_mode": "joint_position", "kp": [1, 2]}, r"kp must be a number or 7 numbers"),
         ({"control_mode": "joint_position", "kd": -1.0}, "kd must be finite and non-negative"),

@@ -137,9 +137,11 @@ def test_unknown_policy_lists_the_valid_ones():
 @pytest.mark.parametrize(
     ("gains", "error", "message"),
     [
-        ({"kp": -1.0}, ValueError, "gain 'kp' must be finite and non-negative"),
+        ({"kp": -1.0}, ValueError, "gain 'kp' must be finite, non-negative and at most 1e\\+09"),
+        ({"kd": 5e-324}, ValueError, "gain 'kd' must be at least 1e-6"),
+        ({"posture": ["ab"] * 7}, TypeError, "'posture' must be 'course' or 7 joint angles"),
         ({"kp": [1.0, 2.0]}, ValueError, r"gain 'kp' must be a number or 7 numbers, got shape \(2,\)"),
-        ({"kd": 0.0}, ValueError, "gain 'kd' must be positive"),
+        ({"kd": 0.0}, ValueError, "gain 'kd' must be at least"),
         ({"kp": "stiff"}, TypeError, "gain 'kp' must be a number or 7 numbers"),
         ({"duration": -2.0}, ValueError, "'duration' must be a positive number"),
         ({"stifness": 1.0}, ConfigError, r"unknown gain\(s\) \['stifness'\]"),

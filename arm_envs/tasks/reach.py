@@ -20,7 +20,9 @@ MAX_REACH = 0.946
 def as_position(value: object, name: str) -> np.ndarray:
     """A finite 3-vector, or an error naming `name`."""
     try:
-        array = np.asarray(value, dtype=np.float64)
+        array = np.array(value, dtype=np.float64)  # a copy: the caller may reuse its array
+    except OverflowError as error:
+        raise ValueError(f"{name} must be finite float64 values, got {value!r}") from error
     except (TypeError, ValueError) as error:
         raise TypeError(f"{name} must be 3 numbers (x, y, z in metres), got {value!r}") from error
     if array.shape != (3,):
@@ -58,7 +60,11 @@ class ReachTask:
         _non_negative("init_qpos_noise", init_qpos_noise)
         _non_negative("min_height", min_height)
         _non_negative("min_radius", min_radius)
-        if not (0.0 < target_joint_fraction <= 1.0):
+        if not (
+            isinstance(target_joint_fraction, (int, float))
+            and not isinstance(target_joint_fraction, bool)
+            and 0.0 < target_joint_fraction <= 1.0
+        ):
             raise ValueError(
                 f"target_joint_fraction must be in (0, 1], got {target_joint_fraction!r}"
             )
@@ -142,7 +148,11 @@ class ReachTask:
                 and np.hypot(position[0], position[1]) >= self.min_radius
             ):
                 return position
-        raise RuntimeError("could not sample a reachable target; loosen min_height / min_radius")
+        raise ValueError(
+            f"no reachable target satisfies min_height={self.min_height} and "
+            f"min_radius={self.min_radius} (10000 samples of target_joint_fraction="
+            f"{self.target_joint_fraction} of the joint ranges); loosen them"
+        )
 
     def before_step(self, state: ArmState, data: mujoco.MjData) -> None:
         """Nothing moves during a reach episode."""

@@ -20,16 +20,23 @@ from baselines.policy import ClassicalPolicy
 def as_gain(value: object, size: int, name: str) -> np.ndarray:
     """A non-negative finite gain: a number (broadcast) or `size` numbers."""
     try:
-        gain = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as error:
+        gain = np.array(value, dtype=np.float64)  # a copy: never the caller's array
+    except (TypeError, ValueError, OverflowError) as error:
         raise TypeError(f"gain {name!r} must be a number or {size} numbers, got {value!r}") from error
     if gain.ndim == 0:
         gain = np.full(size, float(gain))
     if gain.shape != (size,):
         raise ValueError(f"gain {name!r} must be a number or {size} numbers, got shape {gain.shape}")
-    if not np.all(np.isfinite(gain)) or np.any(gain < 0):
-        raise ValueError(f"gain {name!r} must be finite and non-negative, got {gain.tolist()}")
+    if not np.all(np.isfinite(gain)) or np.any(gain < 0) or np.any(gain > MAX_GAIN):
+        raise ValueError(
+            f"gain {name!r} must be finite, non-negative and at most {MAX_GAIN:g}, "
+            f"got {gain.tolist()}"
+        )
     return gain
+
+
+#: Far beyond any useful gain, small enough that products with physical quantities stay finite.
+MAX_GAIN = 1e9
 
 
 def as_positive(value: object, name: str) -> float:

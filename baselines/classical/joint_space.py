@@ -64,8 +64,10 @@ class JointReferenceController(ArmController):
         super().__init__(env)
         self.kp = as_gain(kp, self.n, "kp")
         self.kd = as_gain(kd, self.n, "kd")
-        if np.any(self.kd == 0):
-            raise ValueError(f"gain 'kd' must be positive for every joint, got {self.kd.tolist()}")
+        if np.any(self.kd < 1e-6):
+            raise ValueError(
+                f"gain 'kd' must be at least 1e-6 for every joint, got {self.kd.tolist()}"
+            )
         if not isinstance(feedforward, bool):
             raise TypeError(f"'feedforward' must be True or False, got {feedforward!r}")
         self.feedforward = feedforward
@@ -221,9 +223,14 @@ def as_posture(value: object, n: int) -> np.ndarray:
         if value != "course":
             raise ValueError(f"'posture' must be 'course' or {n} joint angles, got {value!r}")
         return COURSE_POSTURE[:n].copy()
-    posture = np.asarray(value, dtype=np.float64)
+    try:
+        posture = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError) as error:
+        raise TypeError(f"'posture' must be 'course' or {n} joint angles (rad), got {value!r}") from error
     if posture.shape != (n,) or not np.all(np.isfinite(posture)):
         raise ValueError(f"'posture' must be {n} finite joint angles (rad), got {value!r}")
+    if np.any(np.abs(posture) > 2 * np.pi):
+        raise ValueError(f"'posture' must be joint angles within +-2 pi rad, got {posture.tolist()}")
     return posture
 
 

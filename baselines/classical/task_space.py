@@ -116,6 +116,7 @@ class OSCController(CartesianController):
         self.nullspace_kp = float(as_gain(nullspace_kp, 1, "nullspace_kp")[0])
         self.nullspace_kd = float(as_gain(nullspace_kd, 1, "nullspace_kd")[0])
         self.posture = None if posture is None else as_posture(posture, self.n)
+        self._singularity_damping = 1e-4 * np.eye(3)
 
     def act_row(self, plan: CartesianPlan, obs: Any) -> np.ndarray:
         m = self.measure(obs)
@@ -125,7 +126,8 @@ class OSCController(CartesianController):
         arm = self.arm.evaluate(m.q, m.dq, mass=True, bias=True)
         jac, mass = arm.jacobian[:3], arm.mass
         mass_inv_jt = np.linalg.solve(mass, jac.T)  # M^-1 J^T
-        task_inertia = np.linalg.inv(jac @ mass_inv_jt)  # Lambda
+        # Lambda, damped: J M^-1 J^T is singular where the arm is stretched (q = 0, straight up)
+        task_inertia = np.linalg.inv(jac @ mass_inv_jt + self._singularity_damping)
         accel = a_ref + self.kp * (x_ref - arm.position) + self.kd * (v_ref - jac @ m.dq)
         tau = jac.T @ (task_inertia @ accel) + arm.bias
         posture = plan.q_start if self.posture is None else self.posture
