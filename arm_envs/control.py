@@ -174,6 +174,8 @@ def make_control(
     ee_max_step: float = 0.02,
 ) -> ControlMode:
     """The control mode named `control_mode`, or a ValueError listing the valid ones."""
+    if not isinstance(control_mode, str) or control_mode not in CONTROL_MODES:
+        raise ValueError(f"unknown control_mode {control_mode!r}; valid: {list(CONTROL_MODES)}")
     if control_mode == "torque":
         if kp is not None or kd is not None:
             raise ValueError("kp and kd apply to the position modes, not control_mode='torque'")
@@ -181,5 +183,9 @@ def make_control(
     if control_mode == "joint_position":
         return JointPositionControl(arm_dofs, kp=kp, kd=kd)
     if control_mode == "ee_delta":
+        if isinstance(ee_max_step, bool) or not isinstance(ee_max_step, (int, float)) or not (
+            0.0 < ee_max_step <= 1.0
+        ):
+            raise ValueError(f"ee_max_step must be a number in (0, 1] m, got {ee_max_step!r}")
         return EEDeltaControl(arm_dofs, kp=kp, kd=kd, max_step=ee_max_step)
     raise ValueError(f"unknown control_mode {control_mode!r}; valid: {list(CONTROL_MODES)}")

@@ -108,7 +108,9 @@ class ArmEnv(gym.Env):
             unknown = sorted(str(k) for k in default_camera_config if k not in valid)
             if unknown:
                 raise ValueError(f"unknown default_camera_config key(s) {unknown}; valid: {valid}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+        if render_mode is not None and (
+            not isinstance(render_mode, str) or render_mode not in self.metadata["render_modes"]
+        ):
             raise ValueError(
                 f"unknown render_mode {render_mode!r}; valid: {self.metadata['render_modes']} or None"
             )
@@ -484,7 +486,7 @@ class ArmTrackEnv(ArmEnv):
             success_ee_rms=success_ee_rms,
         )
         valid = TRACK_CONTROL_MODES[reference]
-        if control_mode not in valid:
+        if not isinstance(control_mode, str) or control_mode not in valid:
             raise ValueError(
                 f"control_mode {control_mode!r} is not available for ArmTrack-v0 with "
                 f"reference={reference!r}; valid: {list(valid)}"

@@ -48,7 +48,7 @@ def controller_gains(
 ) -> dict[str, Any]:
     """The configured gains of policy `name` (with the overrides for `env_id`), validated."""
     config = load_yaml(path)
-    unknown = sorted(set(config) - set(CLASSICAL_POLICIES))
+    unknown = sorted(str(key) for key in set(config) - set(CLASSICAL_POLICIES))
     if unknown:
         raise ConfigError(f"{path}: unknown policy name(s) {unknown}; valid: {policy_names()}")
     entry = config.get(name) or {}
@@ -69,7 +69,7 @@ def _check_arguments(name: str, gains: dict[str, Any], source: str) -> None:
     cls, fixed = CLASSICAL_POLICIES[name]
     valid = [p for p in inspect.signature(cls.__init__).parameters if p not in ("self", "env")]
     valid = [p for p in valid if p not in fixed]
-    unknown = sorted(set(gains) - set(valid))
+    unknown = sorted(str(key) for key in set(gains) - set(valid))
     if unknown:
         raise ConfigError(f"{source}: unknown gain(s) {unknown} for {name!r}; valid: {valid}")
 

@@ -41,13 +41,13 @@ def load_entries(path: str | Path) -> list[dict[str, Any]]:
     entries = config.get("comparisons")
     if not isinstance(entries, list) or not entries:
         raise ConfigError(f"{path}: needs a non-empty list under 'comparisons'")
-    unknown_top = sorted(set(config) - {"comparisons"})
+    unknown_top = sorted(str(key) for key in set(config) - {"comparisons"})
     if unknown_top:
         raise ConfigError(f"{path}: unknown key(s) {unknown_top}; valid: ['comparisons']")
     for i, entry in enumerate(entries):
         if not isinstance(entry, dict):
             raise ConfigError(f"{path}: comparisons[{i}] must be a mapping")
-        unknown = sorted(set(entry) - set(ENTRY_KEYS))
+        unknown = sorted(str(key) for key in set(entry) - set(ENTRY_KEYS))
         if unknown:
             raise ConfigError(f"{path}: comparisons[{i}]: unknown key(s) {unknown}; valid: {list(ENTRY_KEYS)}")
         if "env" not in entry:

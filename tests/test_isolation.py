@@ -50,7 +50,7 @@ KNOWN_ISSUES: dict[str, str] = {
         "np.asarray(arr)): changing arr afterwards changes the running controller"
     ),
 }
-OPEN_ISSUES: set[str] = set(KNOWN_ISSUES)
+OPEN_ISSUES: set[str] = set()  # all fixed; a regression now fails
 
 
 def known_issue(name: str, broken: bool, detail: str = "") -> None:

@@ -171,12 +171,7 @@ KNOWN_ISSUES: dict[str, str] = {
     ),
 }
 #: Issues still open: remove a name when its bug is fixed.
-OPEN_ISSUES: set[str] = set(KNOWN_ISSUES) - {
-    # fixed since they were found (the tests are strict about them again)
-    "ee-site-none-segfault",
-    "ik-huge-target",
-    "policy-env-mismatch",
-}
+OPEN_ISSUES: set[str] = set()  # every issue found has been fixed: the tests are strict
 
 # ----------------------------------------------------------------------------- counting
 COUNTS: Counter[tuple[str, str]] = Counter()

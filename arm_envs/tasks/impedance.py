@@ -194,7 +194,7 @@ class ImpedanceTask:
         force_weight: float = 0.02,
         effort_weight: float = 0.05,
     ) -> None:
-        if surface not in SURFACES:
+        if not (surface is None or isinstance(surface, str)) or surface not in SURFACES:
             raise ValueError(f"unknown surface {surface!r}; valid: {list(SURFACES)}")
         self.surface_name = surface
         self.surface = WALL if surface == "wall" else TABLE
@@ -214,6 +214,10 @@ class ImpedanceTask:
             )
         for index, value in enumerate(durations):
             positive_float(f"segment_durations[{index}]", value)
+            if value < 0.02:  # shorter than one env step: not a motion the arm can make
+                raise ValueError(
+                    f"segment_durations[{index}] must be at least 0.02 s (one env step), got {value!r}"
+                )
         self.segment_durations = durations
         self.hold = non_negative_float("hold", hold)
         self.init_qpos_noise = non_negative_float("init_qpos_noise", init_qpos_noise)
@@ -421,9 +425,9 @@ class ImpedanceTask:
                 return start_qpos, waypoints  # fully specified: the user's choice
             if self._acceptable(waypoints) and self._touches_nothing(start_qpos):
                 return start_qpos, waypoints
-        raise RuntimeError(
+        raise ValueError(
             "could not sample an impedance reference; loosen init_qpos_noise, free_distance, "
-            "slide_distance or the given options['reference']"
+            "slide_distance, penetration or the given options['reference']"
         )
 
     def _depth(self, points: np.ndarray) -> np.ndarray:

@@ -53,7 +53,7 @@ class ReachTask:
         min_height: float = 0.1,
         min_radius: float = 0.3,
     ) -> None:
-        if reward_type not in REWARD_TYPES:
+        if not isinstance(reward_type, str) or reward_type not in REWARD_TYPES:
             raise ValueError(f"unknown reward_type {reward_type!r}; valid: {list(REWARD_TYPES)}")
         _positive("distance_threshold", distance_threshold)
         _non_negative("ctrl_cost_weight", ctrl_cost_weight)

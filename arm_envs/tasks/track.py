@@ -168,10 +168,12 @@ class TrackTask:
         success_joint_rms: float = 0.05,
         success_ee_rms: float = 0.02,
     ) -> None:
-        if reference not in REFERENCE_TYPES:
+        if not isinstance(reference, str) or reference not in REFERENCE_TYPES:
             raise ValueError(f"unknown reference {reference!r}; valid: {list(REFERENCE_TYPES)}")
         self.reference = reference
         self.duration = positive_float("duration", duration)
+        if self.duration < 0.02:  # shorter than one env step: no motion to track
+            raise ValueError(f"duration must be at least 0.02 s (one env step), got {duration!r}")
         self.hold = non_negative_float("hold", hold)
         self.joint_fraction = unit_fraction("joint_fraction", joint_fraction)
         self.max_joint_delta = positive_float("max_joint_delta", max_joint_delta)
@@ -322,7 +324,7 @@ class TrackTask:
             start, goal = (other, anchor) if "goal_qpos" in given else (anchor, other)
             if self._feasible_joint_motion(arm, start, goal):
                 return start, goal
-        raise RuntimeError(
+        raise ValueError(
             "could not sample a feasible joint reference; loosen min_height, torque_fraction or "
             "the given options['reference']"
         )
@@ -350,7 +352,7 @@ class TrackTask:
                 goal_pos, _ = arm.fk(rng.uniform(self._low, self._high))
             if self._acceptable_line(candidate_pos, goal_pos):
                 return candidate, candidate_pos, goal_pos
-        raise RuntimeError(
+        raise ValueError(
             "could not sample a task-space reference; loosen min_height, min_radius, the "
             "distance range or the given options['reference']"
         )

@@ -39,10 +39,18 @@ def as_gain(value: object, size: int, name: str) -> np.ndarray:
 MAX_GAIN = 1e9
 
 
-def as_positive(value: object, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
-        raise ValueError(f"{name!r} must be a positive number, got {value!r}")
+def as_positive(value: object, name: str, minimum: float = 0.0, maximum: float = 1e9) -> float:
+    """A finite number in (0, maximum] (and >= minimum), or a ValueError naming `name`."""
+    if (isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value)
+            or value <= 0 or value < minimum or value > maximum):
+        bound = f" in [{minimum:g}, {maximum:g}]" if minimum else f" at most {maximum:g}"
+        raise ValueError(f"{name!r} must be a positive number{bound}, got {value!r}")
     return float(value)
+
+
+def as_duration(value: object, name: str) -> float:
+    """A planning duration in seconds: at least a millisecond."""
+    return as_positive(value, name, minimum=1e-3)
 
 
 @dataclass

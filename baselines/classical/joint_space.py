@@ -21,7 +21,7 @@ from arm_envs.ik import solve_ik
 from arm_envs.robot import COURSE_POSTURE
 from arm_envs.trajectories import PEAK_VELOCITY_FACTOR, MinJerk
 from arm_envs.robot import ArmQuantities
-from baselines.classical.common import ArmController, Measured, as_gain, as_positive
+from baselines.classical.common import ArmController, Measured, as_duration, as_gain, as_positive
 
 #: Joint-space gains in acceleration units (1/s^2, 1/s): the PD acts through the mass matrix, so
 #: every joint responds like a critically damped unit mass at about 10 rad/s wherever the arm is.
@@ -137,8 +137,8 @@ class JointTrajectoryController(JointReferenceController):
                  duration: float = 1.0, max_duration: float = 2.2, feedforward: bool = False,
                  posture: object = None) -> None:
         super().__init__(env, kp=kp, kd=kd, feedforward=feedforward)
-        self.duration = as_positive(duration, "duration")
-        self.max_duration = as_positive(max_duration, "max_duration")
+        self.duration = as_duration(duration, "duration")
+        self.max_duration = as_duration(max_duration, "max_duration")
         self.posture = None if posture is None else as_posture(posture, self.n)
         self.observed_reference = "q_ref" in self.layout
         self.require_goal_or("q_ref")
@@ -174,8 +174,8 @@ class ResolvedRateController(JointReferenceController):
                  p_gain: float = 10.0, damping: float = 0.02, posture: object = None,
                  nullspace_gain: float = 1.0) -> None:
         super().__init__(env, kp=kp, kd=kd)
-        self.duration = as_positive(duration, "duration")
-        self.max_duration = as_positive(max_duration, "max_duration")
+        self.duration = as_duration(duration, "duration")
+        self.max_duration = as_duration(max_duration, "max_duration")
         self.max_speed = as_positive(max_speed, "max_speed")
         self.p_gain = as_gain(p_gain, 3, "p_gain")
         self.damping = as_positive(damping, "damping")

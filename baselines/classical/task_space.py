@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 from arm_envs.trajectories import MinJerk
-from baselines.classical.common import ArmController, as_gain, as_positive
+from baselines.classical.common import ArmController, as_duration, as_gain, as_positive
 from baselines.classical.joint_space import as_posture, planned_duration
 
 
@@ -35,8 +35,8 @@ class CartesianController(ArmController):
     def __init__(self, env: gym.Env, duration: float, max_duration: float,
                  max_speed: float) -> None:
         super().__init__(env)
-        self.duration = as_positive(duration, "duration")
-        self.max_duration = as_positive(max_duration, "max_duration")
+        self.duration = as_duration(duration, "duration")
+        self.max_duration = as_duration(max_duration, "max_duration")
         self.max_speed = as_positive(max_speed, "max_speed")
         self.observed_reference = "ee_pos_ref" in self.layout
         self.require_goal_or("ee_pos_ref")
