@@ -183,8 +183,10 @@ def make_control(
     if control_mode == "joint_position":
         return JointPositionControl(arm_dofs, kp=kp, kd=kd)
     if control_mode == "ee_delta":
-        if isinstance(ee_max_step, bool) or not isinstance(ee_max_step, (int, float)) or not (
-            0.0 < ee_max_step <= 1.0
+        if (
+            isinstance(ee_max_step, bool)
+            or not isinstance(ee_max_step, (int, float))
+            or not (0.0 < ee_max_step <= 1.0)
         ):
             raise ValueError(f"ee_max_step must be a number in (0, 1] m, got {ee_max_step!r}")
         return EEDeltaControl(arm_dofs, kp=kp, kd=kd, max_step=ee_max_step)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import mujoco
@@ -67,7 +67,10 @@ class ArmEnv(gym.Env):
         width, height, camera_name, default_camera_config: offscreen rendering settings.
     """
 
-    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 50}
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["human", "rgb_array", "depth_array"],
+        "render_fps": 50,
+    }
 
     def __init__(
         self,
@@ -90,8 +93,10 @@ class ArmEnv(gym.Env):
         if xml_file is not None and not isinstance(xml_file, (str, Path)):
             raise TypeError(f"xml_file must be a path (str or Path), got {type(xml_file).__name__}")
         for name, value in (("width", width), ("height", height)):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not (
-                1 <= value <= 8192
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, (int, np.integer))
+                or not (1 <= value <= 8192)
             ):
                 raise ValueError(f"{name} must be an int in [1, 8192] pixels, got {value!r}")
         for name, value in (("ee_site", ee_site), ("camera_name", camera_name)):
@@ -112,7 +117,8 @@ class ArmEnv(gym.Env):
             not isinstance(render_mode, str) or render_mode not in self.metadata["render_modes"]
         ):
             raise ValueError(
-                f"unknown render_mode {render_mode!r}; valid: {self.metadata['render_modes']} or None"
+                f"unknown render_mode {render_mode!r}; "
+                f"valid: {self.metadata['render_modes']} or None"
             )
         xml = Path(SCENE_XML if xml_file is None else xml_file)
         if not xml.is_file():
@@ -153,7 +159,7 @@ class ArmEnv(gym.Env):
         self._moving_marker = bool(getattr(task, "moving_marker", False))
 
         self.render_mode = render_mode
-        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
         self._renderer = None
         self._render_kwargs = {
             "default_cam_config": DEFAULT_CAMERA_CONFIG
@@ -311,7 +317,7 @@ class ArmEnv(gym.Env):
         return f"MuJoCo warning {', '.join(fired)} by t={self.data.time:.3f} s"
 
     def _diverged(self, reason: str) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-        """End the episode as truncated; the last finite observation stands in for the broken one."""
+        """End the episode as truncated; the last finite observation stands in for the broken."""
         self._state = None  # step() now needs a reset
         info = {"diverged": True, "divergence": reason, "is_success": False}
         last = self._last_observation

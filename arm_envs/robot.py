@@ -120,7 +120,7 @@ class Arm:
 
     @staticmethod
     def _torque_limits(model: mujoco.MjModel) -> np.ndarray:
-        """Per-dof torque limits: the joint's actuator force range, else its actuator's ctrlrange."""
+        """Per-dof torque limits: the joint's actuator force range, else its motor's ctrlrange."""
         limits = np.full(model.nv, np.inf)
         for j in range(model.njnt):
             if model.jnt_actfrclimited[j]:
@@ -174,7 +174,7 @@ class Arm:
         return np.vstack((self._jacp, self._jacr))
 
     def fk_jacobian(self, q: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Position, rotation and Jacobian from one kinematics pass (validates q; see `evaluate`)."""
+        """Position, rotation and Jacobian from one kinematics pass (see also `evaluate`)."""
         self._set_q(q)
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
@@ -186,7 +186,12 @@ class Arm:
         )
 
     def evaluate(
-        self, q: object, dq: object = None, *, mass: bool = False, gravity: bool = False,
+        self,
+        q: object,
+        dq: object = None,
+        *,
+        mass: bool = False,
+        gravity: bool = False,
         bias: bool = False,
     ) -> ArmQuantities:
         """Everything a controller needs at (q, dq) from one pass of MuJoCo's pipeline stages.
@@ -234,7 +239,7 @@ class Arm:
         return self._mass.copy()
 
     def bias(self, q: object, dq: object) -> np.ndarray:
-        """Coriolis, centrifugal and gravity torques c(q, dq) + g(q) (RNEA with zero acceleration)."""
+        """Coriolis, centrifugal and gravity torques c(q, dq) + g(q): RNEA at zero acceleration."""
         self._set_q(q)
         self._set_dq(dq)
         return self._rne()

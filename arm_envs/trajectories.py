@@ -54,7 +54,7 @@ def _as_point(value: object, name: str) -> np.ndarray:
 def _as_duration(value: object, name: str = "duration") -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise TypeError(f"{name} must be a positive number of seconds, got {value!r}")
-    if not (math.isfinite(value) and MIN_DURATION <= value):
+    if not (math.isfinite(value) and value >= MIN_DURATION):
         raise ValueError(
             f"{name} must be a positive, finite number of seconds (>= {MIN_DURATION:g}), "
             f"got {value!r}"

@@ -16,7 +16,7 @@ The time limit is the registered `max_episode_steps`, applied per sub-env (trunc
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import mujoco
@@ -30,7 +30,10 @@ from arm_envs.env import ArmEnv, ArmImpedanceEnv, ArmReachEnv, ArmTrackEnv
 class ArmVectorEnv(VectorEnv):
     """`num_envs` copies of one `ArmEnv` class, stepped in one process."""
 
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"]}
+    metadata: ClassVar[dict[str, Any]] = {
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+        "render_modes": ["rgb_array"],
+    }
 
     def __init__(
         self,
@@ -47,7 +50,9 @@ class ArmVectorEnv(VectorEnv):
             raise ValueError(f"max_episode_steps must be a positive int, got {max_episode_steps!r}")
         render_mode = env_kwargs.get("render_mode")
         if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"ArmVectorEnv renders 'rgb_array' only, got render_mode={render_mode!r}")
+            raise ValueError(
+                f"ArmVectorEnv renders 'rgb_array' only, got render_mode={render_mode!r}"
+            )
         self.envs: list[ArmEnv] = [env_class(**env_kwargs) for _ in range(int(num_envs))]
         first = self.envs[0]
         self.num_envs = int(num_envs)
@@ -182,9 +187,12 @@ class ArmVectorEnv(VectorEnv):
 
 
 def _entry(env_class: type[ArmEnv]):
-    def make(num_envs: int = 1, max_episode_steps: int | None = None, **kwargs: Any) -> ArmVectorEnv:
-        return ArmVectorEnv(env_class, num_envs=num_envs, max_episode_steps=max_episode_steps,
-                            **kwargs)
+    def make(
+        num_envs: int = 1, max_episode_steps: int | None = None, **kwargs: Any
+    ) -> ArmVectorEnv:
+        return ArmVectorEnv(
+            env_class, num_envs=num_envs, max_episode_steps=max_episode_steps, **kwargs
+        )
 
     make.__name__ = f"make_{env_class.__name__}_vector"
     make.__doc__ = f"The vector entry point of {env_class.__name__}."

@@ -110,4 +110,11 @@ def load_policy(spec: str, env: gym.Env, **gains: Any) -> Policy:
     return make_policy(spec, env, **gains)
 
 
-__all__ = ["CLASSICAL_POLICIES", "load_policy", "Policy", "controller_gains", "make_policy", "policy_names"]
+__all__ = [
+    "CLASSICAL_POLICIES",
+    "Policy",
+    "controller_gains",
+    "load_policy",
+    "make_policy",
+    "policy_names",
+]

@@ -29,10 +29,20 @@ COMPARE_YAML = CONFIG_DIR / "compare.yaml"
 ENTRY_KEYS = ("env", "env_kwargs", "policies", "episodes", "seed", "metrics")
 #: The columns of the tables (those an env reports), in this order.
 DEFAULT_METRICS = (
-    "success_rate", "final_distance_mean", "final_distance_p95", "time_to_success_mean",
-    "joint_error_rms_mean", "ee_error_rms_mean", "position_error_rms_mean",
-    "joint_error_peak_max", "ee_error_peak_max", "peak_contact_force_max", "settle_time_mean",
-    "torque_rms_nm_mean", "peak_joint_velocity_max", "predict_us_median",
+    "success_rate",
+    "final_distance_mean",
+    "final_distance_p95",
+    "time_to_success_mean",
+    "joint_error_rms_mean",
+    "ee_error_rms_mean",
+    "position_error_rms_mean",
+    "joint_error_peak_max",
+    "ee_error_peak_max",
+    "peak_contact_force_max",
+    "settle_time_mean",
+    "torque_rms_nm_mean",
+    "peak_joint_velocity_max",
+    "predict_us_median",
 )
 
 
@@ -49,7 +59,9 @@ def load_entries(path: str | Path) -> list[dict[str, Any]]:
             raise ConfigError(f"{path}: comparisons[{i}] must be a mapping")
         unknown = sorted(str(key) for key in set(entry) - set(ENTRY_KEYS))
         if unknown:
-            raise ConfigError(f"{path}: comparisons[{i}]: unknown key(s) {unknown}; valid: {list(ENTRY_KEYS)}")
+            raise ConfigError(
+                f"{path}: comparisons[{i}]: unknown key(s) {unknown}; valid: {list(ENTRY_KEYS)}"
+            )
         if "env" not in entry:
             raise ConfigError(f"{path}: comparisons[{i}] needs an 'env'")
     return entries
@@ -81,15 +93,17 @@ def run_entry(entry: dict[str, Any], episodes: int | None, out: Path) -> tuple[s
     for spec, kwargs in jobs:
         started = time.perf_counter()
         plot_dir = out / "trajectories" / slug / spec.split(":")[0].replace("/", "_")
-        result = evaluate(env_id, spec, episodes=count, seed=seed, env_kwargs=kwargs,
-                          plot_dir=plot_dir)
+        result = evaluate(
+            env_id, spec, episodes=count, seed=seed, env_kwargs=kwargs, plot_dir=plot_dir
+        )
         result["wall_seconds"] = time.perf_counter() - started
         if ":" in spec:  # a trained agent: name it by algorithm and control mode
             result["policy"] = f"{spec.split(':')[0]} ({kwargs.get('control_mode', 'torque')})"
         results.append(result)
         print(f"  {result['policy']}: {result['wall_seconds']:.1f} s", file=sys.stderr)
-    columns = [m for m in entry.get("metrics", DEFAULT_METRICS)
-               if any(m in r["metrics"] for r in results)]
+    columns = [
+        m for m in entry.get("metrics", DEFAULT_METRICS) if any(m in r["metrics"] for r in results)
+    ]
     for result in results:
         result["table_metrics"] = {m: result["metrics"].get(m, float("nan")) for m in columns}
     table = format_table([{**r, "metrics": r["table_metrics"]} for r in results])
@@ -120,8 +134,9 @@ def _bar_chart(results: list[dict], columns: list[str], path: Path, title: str) 
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m baselines.compare",
-                                     description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m baselines.compare", description=__doc__.split("\n")[0]
+    )
     parser.add_argument("--config", default=str(COMPARE_YAML))
     parser.add_argument("--episodes", type=int, default=None, help="override every entry's count")
     parser.add_argument("--out", default="results")
@@ -144,8 +159,10 @@ def main(argv: list[str] | None = None) -> int:
     (out / "comparison.md").write_text(markdown)
     (out / "comparison.json").write_text(json.dumps(everything, indent=2, default=float))
     print(markdown)
-    print(f"wrote {out / 'comparison.md'}, {out / 'comparison.json'} and PNGs "
-          f"in {time.perf_counter() - started:.0f} s")
+    print(
+        f"wrote {out / 'comparison.md'}, {out / 'comparison.json'} and PNGs "
+        f"in {time.perf_counter() - started:.0f} s"
+    )
     return 0
 
 

@@ -24,12 +24,14 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
             content = yaml.safe_load(stream)
     except (yaml.YAMLError, UnicodeDecodeError) as error:
         raise ConfigError(f"{path}: not valid YAML: {error}") from error
-    except Exception as error:  # noqa: BLE001
+    except Exception as error:
         # PyYAML's constructors raise ValueError, TypeError, IndexError, AttributeError or
         # RecursionError for tags and values such as `!!float abc`, `!!timestamp` or 2020-13-45
         raise ConfigError(f"{path}: not valid YAML: {type(error).__name__}: {error}") from error
     if content is None:
         return {}
     if not isinstance(content, dict):
-        raise ConfigError(f"{path}: expected a mapping at the top level, got {type(content).__name__}")
+        raise ConfigError(
+            f"{path}: expected a mapping at the top level, got {type(content).__name__}"
+        )
     return content

@@ -1,7 +1,8 @@
 """Evaluate a policy on an arm_envs env: a metrics table, JSON, and the course's plots.
 
     python -m baselines.evaluate --env ArmReach-v0 --policy ik --episodes 100 --seed 0 \
-        [--env-kwargs '{"control_mode": "torque"}'] [--gains '{"kp": 300}'] [--json FILE] [--plot DIR]
+        [--env-kwargs '{"control_mode": "torque"}'] [--gains '{"kp": 300}'] \
+        [--json FILE] [--plot DIR]
 
 Episode i is reset with seed + i, so every policy meets the same targets and disturbances.
 Metrics are computed by the evaluator from `info` and the simulation's actuator forces; the policy
@@ -48,7 +49,9 @@ def parse_json_arg(text: str | None, name: str) -> dict[str, Any]:
     try:
         value = json.loads(text)
     except json.JSONDecodeError as error:
-        raise SystemExit(f"{name} must be a JSON object, e.g. '{{\"control_mode\": \"torque\"}}': {error}")
+        raise SystemExit(  # noqa: B904 - argparse-style exit: the message is the whole story
+            f'{name} must be a JSON object, e.g. \'{{"control_mode": "torque"}}\': {error}'
+        )
     if not isinstance(value, dict):
         raise SystemExit(f"{name} must be a JSON object, got {text!r}")
     return value
@@ -58,8 +61,11 @@ def trained_env_kwargs(path: str) -> dict[str, Any]:
     """The env kwargs recorded in a training run's run.json (beside the model or in the run
     directory); empty if there is none."""
     location = Path(path)
-    for candidate in (location / "run.json", location.parent / "run.json",
-                      location.parent.parent / "run.json"):
+    for candidate in (
+        location / "run.json",
+        location.parent / "run.json",
+        location.parent.parent / "run.json",
+    ):
         if candidate.is_file():
             try:
                 return dict(json.loads(candidate.read_text()).get("env_kwargs") or {})
@@ -198,7 +204,7 @@ def summarise(per_episode: list[dict[str, float]]) -> dict[str, float]:
         elif key == "diverged":
             summary["diverged_episodes"] = float(values.sum())
         elif key.endswith("_peak") or key == "peak_contact_force":
-            summary[f"{key}_max" if not key.startswith("peak") else f"{key}_max"] = float(values.max())
+            summary[f"{key}_max"] = float(values.max())
             summary[f"{key}_mean"] = float(values.mean())
         else:
             summary[key if key.endswith("_mean") else f"{key}_mean"] = float(
@@ -248,7 +254,8 @@ def evaluate(
         from baselines.plots import plot_episode
 
         result["plots"] = [
-            str(p) for p in plot_episode(first_trace, Path(plot_dir), title=f"{policy_spec} on {env_id}")
+            str(p)
+            for p in plot_episode(first_trace, Path(plot_dir), title=f"{policy_spec} on {env_id}")
         ]
     return result
 
@@ -263,8 +270,11 @@ def format_table(results: list[dict[str, Any]]) -> str:
     header = "| policy | " + " | ".join(keys) + " |"
     rule = "|---|" + "---|" * len(keys)
     rows = [
-        "| " + result["policy"] + " | "
-        + " | ".join(_format(result["metrics"].get(key, float("nan"))) for key in keys) + " |"
+        "| "
+        + result["policy"]
+        + " | "
+        + " | ".join(_format(result["metrics"].get(key, float("nan"))) for key in keys)
+        + " |"
         for result in results
     ]
     return "\n".join([header, rule, *rows])
@@ -281,9 +291,13 @@ def _format(value: float) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m baselines.evaluate", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m baselines.evaluate", description=__doc__.split("\n")[0]
+    )
     parser.add_argument("--env", default="ArmReach-v0", help="env id (default ArmReach-v0)")
-    parser.add_argument("--policy", required=True, help="a classical policy name, or ppo:PATH / sac:PATH")
+    parser.add_argument(
+        "--policy", required=True, help="a classical policy name, or ppo:PATH / sac:PATH"
+    )
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--env-kwargs", default=None, help="JSON object of env kwargs")
@@ -304,8 +318,11 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, TypeError, FileNotFoundError, gym.error.Error) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    print(f"{result['policy']} on {result['env']} {result['env_kwargs'] or ''}: "
-          f"{result['episodes']} episodes, seeds {result['seed']}..{result['seed'] + result['episodes'] - 1}")
+    print(
+        f"{result['policy']} on {result['env']} {result['env_kwargs'] or ''}: "
+        f"{result['episodes']} episodes, "
+        f"seeds {result['seed']}..{result['seed'] + result['episodes'] - 1}"
+    )
     print(format_table([result]))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)

@@ -35,7 +35,9 @@ def _grid(
     count = actual.shape[1]
     cols = 1 if count <= 3 else 2
     rows = int(np.ceil(count / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(6 * cols, 2.0 * rows + 0.8), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(6 * cols, 2.0 * rows + 0.8), sharex=True, squeeze=False
+    )
     for i in range(rows * cols):
         ax = axes[i // cols][i % cols]
         if i >= count:
@@ -66,13 +68,41 @@ def plot_episode(trace: EpisodeTrace, out_dir: Path, title: str = "") -> list[Pa
     joints = [f"q{i + 1}" for i in range(np.array(trace.q).shape[1])]
     target = _desired(trace, "target")
     return [
-        _grid(time, np.array(trace.q), _desired(trace, "q"), joints, "rad",
-              f"joint positions: {title}", out_dir / "joint_positions.png"),
-        _grid(time, np.array(trace.dq), _desired(trace, "dq"), [f"dq{i + 1}" for i in range(len(joints))],
-              "rad/s", f"joint velocities: {title}", out_dir / "joint_velocities.png"),
-        _grid(time, np.array(trace.ee_pos), _desired(trace, "x"), ["x", "y", "z"], "m",
-              f"end-effector position: {title}", out_dir / "ee_position.png",
-              constant=None if target is None else target[0]),
-        _grid(time, np.array(trace.ee_vel), _desired(trace, "dx"), ["vx", "vy", "vz"], "m/s",
-              f"end-effector velocity: {title}", out_dir / "ee_velocity.png"),
+        _grid(
+            time,
+            np.array(trace.q),
+            _desired(trace, "q"),
+            joints,
+            "rad",
+            f"joint positions: {title}",
+            out_dir / "joint_positions.png",
+        ),
+        _grid(
+            time,
+            np.array(trace.dq),
+            _desired(trace, "dq"),
+            [f"dq{i + 1}" for i in range(len(joints))],
+            "rad/s",
+            f"joint velocities: {title}",
+            out_dir / "joint_velocities.png",
+        ),
+        _grid(
+            time,
+            np.array(trace.ee_pos),
+            _desired(trace, "x"),
+            ["x", "y", "z"],
+            "m",
+            f"end-effector position: {title}",
+            out_dir / "ee_position.png",
+            constant=None if target is None else target[0],
+        ),
+        _grid(
+            time,
+            np.array(trace.ee_vel),
+            _desired(trace, "dx"),
+            ["vx", "vy", "vz"],
+            "m/s",
+            f"end-effector velocity: {title}",
+            out_dir / "ee_velocity.png",
+        ),
     ]

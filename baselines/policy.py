@@ -37,7 +37,7 @@ class Policy(ABC):
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
         """Actions for one observation or a batch of them (SB3's PolicyPredictor protocol)."""
 
-    def reset(self) -> None:
+    def reset(self) -> None:  # noqa: B027 - optional hook; stateless policies need nothing
         """Forget all per-episode state (the next call starts new episodes)."""
 
 

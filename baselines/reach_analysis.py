@@ -87,8 +87,9 @@ def analyse(targets: np.ndarray, posture: np.ndarray = COURSE_POSTURE) -> list[d
             reachable, reason = False, "inside the base"
         elif distance > MAX_REACH:
             reachable = False
-            reason = (f"beyond the arm's reach: {distance:.3f} m from the shoulder, "
-                      f"reach {MAX_REACH} m")
+            reason = (
+                f"beyond the arm's reach: {distance:.3f} m from the shoulder, reach {MAX_REACH} m"
+            )
         elif free:
             reachable, reason = True, "IK converged to a collision-free configuration"
         elif any(s["converged"] for s in solves.values()):
@@ -103,15 +104,17 @@ def analyse(targets: np.ndarray, posture: np.ndarray = COURSE_POSTURE) -> list[d
         residual = best["residual"]
         if not reachable and target[2] < 0.0:
             residual = max(residual, float(-target[2]))
-        records.append({
-            "index": index,
-            "target": [float(v) for v in target],
-            "reachable": reachable,
-            "reason": reason,
-            "residual": residual,
-            "shoulder_distance": distance,
-            **solves,
-        })
+        records.append(
+            {
+                "index": index,
+                "target": [float(v) for v in target],
+                "reachable": reachable,
+                "reason": reason,
+                "residual": residual,
+                "shoulder_distance": distance,
+                **solves,
+            }
+        )
     return records
 
 
@@ -137,8 +140,9 @@ def format_records(records: list[dict[str, Any]]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m baselines.reach_analysis",
-                                     description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m baselines.reach_analysis", description=__doc__.split("\n")[0]
+    )
     parser.add_argument("targets", help="an N x 3 .npy file of end-effector positions (m)")
     parser.add_argument("--json", default=None, help="write the records as a JSON list here")
     args = parser.parse_args(argv)

@@ -84,8 +84,10 @@ def main() -> None:
     parser.add_argument("--json", default=None)
     args = parser.parse_args()
     rows = []
-    print("| env | mode | raw mj_step (us/step) | env.step (us) | wrapped step (us) | overhead (us) "
-          "| env steps/s | raw steps/s | reset (us) |")
+    print(
+        "| env | mode | raw mj_step (us/step) | env.step (us) | wrapped step (us) | overhead (us) "
+        "| env steps/s | raw steps/s | reset (us) |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for env_id in ENV_IDS:
         for mode in MODES:
@@ -93,10 +95,14 @@ def main() -> None:
             if result is None:
                 continue
             rows.append({"env": env_id, "mode": mode, **result})
-            print(f"| {env_id} | {mode} | {result['raw_mj_step_us']:.1f} | {result['env_step_us']:.1f} "
-                  f"| {result['wrapped_step_us']:.1f} | {result['overhead_us']:.1f} "
-                  f"| {result['env_steps_per_s']:.0f} | {result['raw_steps_per_s']:.0f} "
-                  f"| {result['reset_us']:.0f} |", flush=True)
+            print(
+                f"| {env_id} | {mode} | {result['raw_mj_step_us']:.1f} "
+                f"| {result['env_step_us']:.1f} "
+                f"| {result['wrapped_step_us']:.1f} | {result['overhead_us']:.1f} "
+                f"| {result['env_steps_per_s']:.0f} | {result['raw_steps_per_s']:.0f} "
+                f"| {result['reset_us']:.0f} |",
+                flush=True,
+            )
     if args.json:
         with open(args.json, "w") as stream:
             json.dump(rows, stream, indent=2)

@@ -48,8 +48,10 @@ def main() -> None:
     parser.add_argument("--json", default=None)
     args = parser.parse_args()
     seen, rows = set(), []
-    print(f"| policy | env | single predict (us) | batched predict of {args.batch} (us per row) "
-          "| batched / single |")
+    print(
+        f"| policy | env | single predict (us) | batched predict of {args.batch} (us per row) "
+        "| batched / single |"
+    )
     print("|---|---|---|---|---|")
     for entry in load_entries(COMPARE_YAML):
         for name in entry.get("policies", []):
@@ -66,18 +68,29 @@ def main() -> None:
                 policy.predict(o)
             single = (time.perf_counter() - started) / len(obs)
             batched_policy = make_policy(name, env)
-            batches = [stack(obs[i : i + args.batch])
-                       for i in range(0, len(obs) - args.batch + 1, args.batch)]
+            batches = [
+                stack(obs[i : i + args.batch])
+                for i in range(0, len(obs) - args.batch + 1, args.batch)
+            ]
             for b in batches:
                 batched_policy.predict(b)
             started = time.perf_counter()
             for b in batches:
                 batched_policy.predict(b)
             per_row = (time.perf_counter() - started) / (len(batches) * args.batch)
-            rows.append({"policy": name, "env": entry["env"], "single_us": single * 1e6,
-                         "batched_per_row_us": per_row * 1e6})
-            print(f"| {name} | {entry['env']} | {single * 1e6:.1f} | {per_row * 1e6:.1f} "
-                  f"| {per_row / single:.2f} |", flush=True)
+            rows.append(
+                {
+                    "policy": name,
+                    "env": entry["env"],
+                    "single_us": single * 1e6,
+                    "batched_per_row_us": per_row * 1e6,
+                }
+            )
+            print(
+                f"| {name} | {entry['env']} | {single * 1e6:.1f} | {per_row * 1e6:.1f} "
+                f"| {per_row / single:.2f} |",
+                flush=True,
+            )
     if args.json:
         with open(args.json, "w") as stream:
             json.dump(rows, stream, indent=2)

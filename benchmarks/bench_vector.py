@@ -72,8 +72,10 @@ def main() -> None:
     )
     rows = []
     print(f"AsyncVectorEnv, 2 workers: {async_rate:.0f} env steps/s")
-    print("| N | ceiling (rollout, 2 threads) | native | native / ceiling | native / async(2) "
-          "| SyncVectorEnv |")
+    print(
+        "| N | ceiling (rollout, 2 threads) | native | native / ceiling | native / async(2) "
+        "| SyncVectorEnv |"
+    )
     print("|---|---|---|---|---|---|")
     for n in args.envs:
         ceiling_rate = ceiling(n, args.steps)
@@ -81,10 +83,20 @@ def main() -> None:
             gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point"), args.steps
         )
         sync = throughput(gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync"), args.steps)
-        rows.append({"num_envs": n, "ceiling": ceiling_rate, "native": native, "sync": sync,
-                     "async2": async_rate})
-        print(f"| {n} | {ceiling_rate:.0f} | {native:.0f} | {native / ceiling_rate:.2f} "
-              f"| {native / async_rate:.2f} | {sync:.0f} |", flush=True)
+        rows.append(
+            {
+                "num_envs": n,
+                "ceiling": ceiling_rate,
+                "native": native,
+                "sync": sync,
+                "async2": async_rate,
+            }
+        )
+        print(
+            f"| {n} | {ceiling_rate:.0f} | {native:.0f} | {native / ceiling_rate:.2f} "
+            f"| {native / async_rate:.2f} | {sync:.0f} |",
+            flush=True,
+        )
     if args.json:
         with open(args.json, "w") as stream:
             json.dump(rows, stream, indent=2)
@@ -96,8 +108,11 @@ def main() -> None:
 
         fig, ax = plt.subplots(figsize=(6, 4))
         ns = [r["num_envs"] for r in rows]
-        for key, label in (("ceiling", "physics ceiling (rollout, 2 threads)"),
-                           ("native", "native vector env"), ("sync", "SyncVectorEnv")):
+        for key, label in (
+            ("ceiling", "physics ceiling (rollout, 2 threads)"),
+            ("native", "native vector env"),
+            ("sync", "SyncVectorEnv"),
+        ):
             ax.plot(ns, [r[key] for r in rows], marker="o", label=label)
         ax.axhline(async_rate, ls="--", color="gray", label="AsyncVectorEnv, 2 workers")
         ax.set_xscale("log", base=2)

@@ -1,4 +1,4 @@
-"""Every registered env id in every control mode it supports: the checkers and dm_control's suite checks."""
+"""Every registered env id in every control mode it supports: the checkers, dm_control's checks."""
 
 import warnings
 

@@ -101,7 +101,7 @@ def test_gravity_compensation_holds_the_arm_still():
             obs, *_ = env.step(action)
         drifts.append(np.abs(obs["observation"][:7] - q0).max())
     assert len(drifts) >= 5
-    assert max(drifts) < 1e-6  # measured ~1e-13 rad: exact up to round-off
+    assert max(drifts) < 1e-6  # measured 0.0 rad over 20 configurations: exact
 
 
 def test_without_compensation_the_arm_falls():
@@ -118,10 +118,7 @@ def test_position_modes_hold_still_with_zero_command(mode):
     env = make(control_mode=mode)
     obs, _ = env.reset(seed=3)
     q0 = obs["observation"][:7].copy()
-    if mode == "joint_position":
-        action = env.unwrapped.control.action_for(q0)
-    else:
-        action = np.zeros(3)
+    action = env.unwrapped.control.action_for(q0) if mode == "joint_position" else np.zeros(3)
     for _ in range(50):
         obs, *_ = env.step(action)
     assert np.abs(obs["observation"][:7] - q0).max() < 1e-3
@@ -160,7 +157,9 @@ def test_goal_conditioned_reward_matches_step():
             desired.append(obs["desired_goal"])
             rewards.append(reward)
             infos.append(info)
-        batched = env.unwrapped.compute_reward(np.array(achieved), np.array(desired), np.array(infos))
+        batched = env.unwrapped.compute_reward(
+            np.array(achieved), np.array(desired), np.array(infos)
+        )
         np.testing.assert_allclose(batched, rewards, atol=1e-12)
         assert env.unwrapped.compute_reward(achieved[0], desired[0], infos[0]) == pytest.approx(
             rewards[0]
@@ -174,9 +173,9 @@ def test_success_flag():
     env = make()
     qpos = HOME_QPOS.copy()
     position, _ = env.unwrapped.arm.fk(qpos)
-    _, info = env.reset(seed=0, options={"qpos": qpos, "target": position + [0, 0, 0.01]})
+    _, info = env.reset(seed=0, options={"qpos": qpos, "target": position + np.array([0, 0, 0.01])})
     assert info["is_success"]
-    _, info = env.reset(seed=0, options={"qpos": qpos, "target": position + [0, 0, 0.2]})
+    _, info = env.reset(seed=0, options={"qpos": qpos, "target": position + np.array([0, 0, 0.2])})
     assert not info["is_success"]
 
 
@@ -240,7 +239,10 @@ def test_out_of_range_action_is_clipped():
         ({"distance_threshold": -1.0}, "distance_threshold must be a positive number"),
         ({"frame_skip": 0}, r"frame_skip must be an int in \[1, 10000\]"),
         ({"frame_skip": 2**40}, r"frame_skip must be an int in \[1, 10000\]"),
-        ({"default_camera_config": {"zoom": 2}}, r"unknown default_camera_config key\(s\) \[.zoom.\]"),
+        (
+            {"default_camera_config": {"zoom": 2}},
+            r"unknown default_camera_config key\(s\) \[.zoom.\]",
+        ),
         ({"render_mode": "ascii"}, "unknown render_mode 'ascii'"),
         ({"control_mode": "joint_position", "kp": [1, 2]}, r"kp must be a number or 7 numbers"),
         ({"control_mode": "joint_position", "kd": -1.0}, "kd must be finite and non-negative"),
@@ -251,8 +253,10 @@ def test_out_of_range_action_is_clipped():
     ],
 )
 def test_bad_kwargs(kwargs, message):
-    with pytest.raises(ValueError, match=message) if "xml_file" not in kwargs else pytest.raises(
-        FileNotFoundError, match=message
+    with (
+        pytest.raises(ValueError, match=message)
+        if "xml_file" not in kwargs
+        else pytest.raises(FileNotFoundError, match=message)
     ):
         make(**kwargs)
 
@@ -272,7 +276,10 @@ def test_unknown_kwarg_is_a_type_error():
         ({"qpos": np.zeros(6)}, r"options\['qpos'\] must have shape \(7,\)"),
         ({"qpos": [0, 0, 0, np.inf, 0, 0, 0]}, r"options\['qpos'\] must be finite"),
         ({"qpos": [0, 3.0, 0, 0, 0, 0, 0]}, "within the joint limits"),
-        ({"goal": [0.5, 0, 0.5]}, r"unknown reset option\(s\) \['goal'\]; valid: \['target', 'qpos'\]"),
+        (
+            {"goal": [0.5, 0, 0.5]},
+            r"unknown reset option\(s\) \['goal'\]; valid: \['target', 'qpos'\]",
+        ),
     ],
 )
 def test_bad_reset_options(options, message):
@@ -298,7 +305,7 @@ def test_absurd_servo_gains_diverge_and_are_caught(tmp_path):
     env = make(xml_file=str(tmp_path / "scene.xml"), control_mode="joint_position", kp=1e7, kd=0.0)
     env.reset(seed=0)
     for _ in range(20):
-        obs, reward, terminated, truncated, info = env.step(np.ones(7))
+        obs, reward, _, truncated, info = env.step(np.ones(7))
         if truncated:
             break
     assert truncated and info["diverged"] and "BADQACC" in info["divergence"]

@@ -12,17 +12,39 @@ from baselines import reach_analysis
 def test_evaluate_cli_writes_json_and_plots(tmp_path, capsys):
     out = tmp_path / "result.json"
     plots = tmp_path / "plots"
-    code = evaluate_cli.main(["--env", "ArmReach-v0", "--policy", "ik", "--episodes", "3",
-                              "--seed", "5", "--json", str(out), "--plot", str(plots),
-                              "--env-kwargs", '{"control_mode": "torque"}'])
+    code = evaluate_cli.main(
+        [
+            "--env",
+            "ArmReach-v0",
+            "--policy",
+            "ik",
+            "--episodes",
+            "3",
+            "--seed",
+            "5",
+            "--json",
+            str(out),
+            "--plot",
+            str(plots),
+            "--env-kwargs",
+            '{"control_mode": "torque"}',
+        ]
+    )
     assert code == 0
     printed = capsys.readouterr().out
     assert "| ik |" in printed and "success_rate" in printed
     result = json.loads(out.read_text())
     assert result["env"] == "ArmReach-v0" and result["policy"] == "ik"
     assert result["episodes"] == 3 and result["seed"] == 5
-    for key in ("success_rate", "final_distance_mean", "final_distance_p95", "time_to_success_mean",
-                "torque_rms_nm_mean", "peak_joint_velocity_max", "predict_us_median"):
+    for key in (
+        "success_rate",
+        "final_distance_mean",
+        "final_distance_p95",
+        "time_to_success_mean",
+        "torque_rms_nm_mean",
+        "peak_joint_velocity_max",
+        "predict_us_median",
+    ):
         assert key in result["metrics"]
     from PIL import Image
 

@@ -1,4 +1,4 @@
-"""Classical controllers as policies: they reach, they fit SB3's predict protocol, bad input fails."""
+"""Classical controllers as policies: they reach, fit SB3's predict protocol, refuse bad input."""
 
 import gymnasium as gym
 import numpy as np
@@ -21,8 +21,16 @@ FINAL_DISTANCE_MEDIAN_BELOW = 0.005
 
 
 def test_the_course_controllers_are_all_there():
-    for name in ("ik", "ik_nullspace", "joint_trajectory", "computed_torque", "resolved_rate",
-                 "resolved_rate_nullspace", "impedance", "osc"):
+    for name in (
+        "ik",
+        "ik_nullspace",
+        "joint_trajectory",
+        "computed_torque",
+        "resolved_rate",
+        "resolved_rate_nullspace",
+        "impedance",
+        "osc",
+    ):
         assert name in POLICIES
 
 
@@ -31,8 +39,11 @@ def test_controller_reaches_in_torque_mode(name):
     env = gym.make("ArmReach-v0", control_mode="torque")
     policy = make_policy(name, env)
     metrics = [
-        episode_metrics(run_episode(env, policy, seed=100 + i, record=False), env.unwrapped.dt,
-                        env.unwrapped.arm.torque_limits)
+        episode_metrics(
+            run_episode(env, policy, seed=100 + i, record=False),
+            env.unwrapped.dt,
+            env.unwrapped.arm.torque_limits,
+        )
         for i in range(10)
     ]
     success = np.mean([m["success"] for m in metrics])
@@ -46,7 +57,9 @@ def test_controller_reaches_in_torque_mode(name):
 def test_sb3_evaluate_policy_on_a_vec_env_of_two(name):
     vec_env = make_vec_env("ArmReach-v0", n_envs=2, seed=0)
     policy = make_policy(name, vec_env.envs[0])
-    rewards, lengths = evaluate_policy(policy, vec_env, n_eval_episodes=2, return_episode_rewards=True)
+    rewards, lengths = evaluate_policy(
+        policy, vec_env, n_eval_episodes=2, return_episode_rewards=True
+    )
     assert len(rewards) == 2 and all(length == 150 for length in lengths)
     assert all(np.isfinite(rewards))
 
@@ -140,7 +153,11 @@ def test_unknown_policy_lists_the_valid_ones():
         ({"kp": -1.0}, ValueError, "gain 'kp' must be finite, non-negative and at most 1e\\+09"),
         ({"kd": 5e-324}, ValueError, "gain 'kd' must be at least 1e-6"),
         ({"posture": ["ab"] * 7}, TypeError, "'posture' must be 'course' or 7 joint angles"),
-        ({"kp": [1.0, 2.0]}, ValueError, r"gain 'kp' must be a number or 7 numbers, got shape \(2,\)"),
+        (
+            {"kp": [1.0, 2.0]},
+            ValueError,
+            r"gain 'kp' must be a number or 7 numbers, got shape \(2,\)",
+        ),
         ({"kd": 0.0}, ValueError, "gain 'kd' must be at least"),
         ({"kp": "stiff"}, TypeError, "gain 'kp' must be a number or 7 numbers"),
         ({"duration": -2.0}, ValueError, "'duration' must be a positive number"),
@@ -155,7 +172,7 @@ def test_bad_gains(gains, error, message):
 
 def test_bad_config_file(tmp_path):
     env = gym.make("ArmReach-v0")
-    with pytest.raises(ConfigError, match="config file not found: .*nope.yaml"):
+    with pytest.raises(ConfigError, match=r"config file not found: .*nope\.yaml"):
         make_policy("ik", env, config=tmp_path / "nope.yaml")
     bad = tmp_path / "gains.yaml"
     bad.write_text("ik:\n  kq: 1.0\n")
@@ -169,14 +186,35 @@ def test_bad_config_file(tmp_path):
 @pytest.mark.parametrize(
     ("observation", "message"),
     [
-        ({"observation": np.zeros(19), "achieved_goal": np.zeros(3), "desired_goal": np.zeros(3)},
-         r"observation must have shape \(20,\) or \(batch, \*\(20,\)\), got \(19,\)"),
-        ({"observation": np.zeros(20), "achieved_goal": np.zeros(3)}, r"missing key\(s\) \['desired_goal'\]"),
+        (
+            {
+                "observation": np.zeros(19),
+                "achieved_goal": np.zeros(3),
+                "desired_goal": np.zeros(3),
+            },
+            r"observation must have shape \(20,\) or \(batch, \*\(20,\)\), got \(19,\)",
+        ),
+        (
+            {"observation": np.zeros(20), "achieved_goal": np.zeros(3)},
+            r"missing key\(s\) \['desired_goal'\]",
+        ),
         (np.zeros(26), "observation must be a dict with keys"),
-        ({"observation": np.array(["a"] * 20), "achieved_goal": np.zeros(3),
-          "desired_goal": np.zeros(3)}, "observation must be real numbers"),
-        ({"observation": np.full(20, np.nan), "achieved_goal": np.zeros(3),
-          "desired_goal": np.zeros(3)}, "observation must be finite"),
+        (
+            {
+                "observation": np.array(["a"] * 20),
+                "achieved_goal": np.zeros(3),
+                "desired_goal": np.zeros(3),
+            },
+            "observation must be real numbers",
+        ),
+        (
+            {
+                "observation": np.full(20, np.nan),
+                "achieved_goal": np.zeros(3),
+                "desired_goal": np.zeros(3),
+            },
+            "observation must be finite",
+        ),
     ],
 )
 def test_bad_observation(observation, message):

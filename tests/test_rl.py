@@ -235,7 +235,7 @@ def test_resume_from_a_corrupt_checkpoint_names_the_file(ppo_run: Path, tmp_path
     latest = json.loads((ppo_run / "checkpoints" / "latest.json").read_text())
     (out / "checkpoints" / "latest.json").write_text(json.dumps(latest))
     model = out / "checkpoints" / latest["files"]["model"]
-    model.write_bytes(os.urandom(300))
+    model.write_bytes(np.random.default_rng(1).integers(0, 256, size=300, dtype=np.uint8).tobytes())
     (out / "checkpoints" / latest["files"]["vecnormalize"]).write_bytes(
         (ppo_run / "checkpoints" / latest["files"]["vecnormalize"]).read_bytes()
     )
@@ -248,7 +248,8 @@ def test_resume_from_a_corrupt_replay_buffer_names_the_file(sac_runs: dict, tmp_
     shutil.copytree(sac_runs["out"], out)
     latest = json.loads((out / "checkpoints" / "latest.json").read_text())
     buffer = out / "checkpoints" / latest["files"]["replay_buffer"]
-    buffer.write_bytes(b"\x80\x04" + os.urandom(100))
+    garbage = np.random.default_rng(0).integers(0, 256, size=100, dtype=np.uint8).tobytes()
+    buffer.write_bytes(b"\x80\x04" + garbage)  # a pickle header, then noise
     with pytest.raises(AgentLoadError, match=str(buffer)):
         train("sac", "ArmReach-v0", out=out, resume=True, timesteps=900, **QUIET)
 
@@ -329,7 +330,7 @@ def test_agent_runs_through_baselines_evaluate(sac_runs: dict) -> None:
 
 def test_garbage_model_file_is_a_clear_error(tmp_path: Path) -> None:
     bad = tmp_path / "model.zip"
-    bad.write_bytes(os.urandom(512))
+    bad.write_bytes(np.random.default_rng(2).integers(0, 256, size=512, dtype=np.uint8).tobytes())
     env = gym.make("ArmReach-v0", **EE_DELTA)
     with pytest.raises(AgentLoadError, match=str(bad)):
         load_agent("ppo", bad, env)
@@ -340,7 +341,7 @@ def test_garbage_model_file_is_a_clear_error(tmp_path: Path) -> None:
 def test_garbage_statistics_file_is_a_clear_error(ppo_run: Path, tmp_path: Path) -> None:
     (tmp_path / "model.zip").write_bytes((ppo_run / "model.zip").read_bytes())
     stats = tmp_path / "vecnormalize.pkl"
-    stats.write_bytes(b"\x80\x04garbage" + os.urandom(64))
+    stats.write_bytes(b"\x80\x04garbage" + bytes(range(64)))
     with pytest.raises(AgentLoadError, match=str(stats)):
         load_agent("ppo", tmp_path, gym.make("ArmReach-v0", **EE_DELTA))
     stats.unlink()  # trained with VecNormalize: missing statistics are an error, not a guess

@@ -131,7 +131,7 @@ def test_missing_site_lists_available():
 
 
 def test_missing_file():
-    with pytest.raises(FileNotFoundError, match="nope.xml"):
+    with pytest.raises(FileNotFoundError, match=r"nope\.xml"):
         Arm.from_xml("nope.xml")
 
 

@@ -19,8 +19,12 @@ def metrics_of(env_id: str, policy_name: str, episodes: int = 5, **env_kwargs) -
     base = env.unwrapped
     tolerance = float(getattr(base.task, "return_tolerance", 0.03))
     per_episode = [
-        episode_metrics(run_episode(env, policy, seed=500 + i, record=False), base.dt,
-                        base.arm.torque_limits, tolerance)
+        episode_metrics(
+            run_episode(env, policy, seed=500 + i, record=False),
+            base.dt,
+            base.arm.torque_limits,
+            tolerance,
+        )
         for i in range(episodes)
     ]
     return {key: float(np.mean([m[key] for m in per_episode])) for key in per_episode[0]}
@@ -35,9 +39,10 @@ def test_joint_trajectory_tracks_and_computed_torque_does_better():
     assert pd["success"] == 1.0 and ct["success"] == 1.0
 
 
-@pytest.mark.parametrize(("name", "rms_below"), [("resolved_rate", 0.003),
-                                                 ("resolved_rate_nullspace", 0.015),
-                                                 ("osc", 0.01)])
+@pytest.mark.parametrize(
+    ("name", "rms_below"),
+    [("resolved_rate", 0.003), ("resolved_rate_nullspace", 0.015), ("osc", 0.01)],
+)
 def test_task_space_tracking(name, rms_below):
     result = metrics_of("ArmTrack-v0", name, reference="task")
     assert result["ee_error_rms"] < rms_below  # measured 0.0008 / 0.0036 / 0.0030 m
@@ -71,6 +76,8 @@ def test_controller_that_does_not_fit_the_env_says_so(env_id, kwargs, name, mess
 def test_settle_time_metric():
     from baselines.evaluate import settle_times
 
-    infos = [{"external_force": f, "position_error": e} for f, e in
-             [(0, 0.0), (30, 0.01), (30, 0.05), (0, 0.06), (0, 0.04), (0, 0.02), (0, 0.01)]]
+    infos = [
+        {"external_force": f, "position_error": e}
+        for f, e in [(0, 0.0), (30, 0.01), (30, 0.05), (0, 0.06), (0, 0.04), (0, 0.02), (0, 0.01)]
+    ]
     assert settle_times(infos, dt=0.02, tolerance=0.03) == [pytest.approx(0.04)]

@@ -20,9 +20,9 @@ def test_spaces_and_shapes(env_id):
     single = gym.make(env_id)
     assert vec.single_observation_space == single.observation_space
     assert vec.single_action_space == single.action_space
-    obs, info = vec.reset(seed=0)
+    obs, _ = vec.reset(seed=0)
     assert vec.observation_space.contains(obs)
-    obs, rewards, terminated, truncated, info = vec.step(vec.action_space.sample())
+    obs, rewards, terminated, truncated, _ = vec.step(vec.action_space.sample())
     assert vec.observation_space.contains(obs)
     assert rewards.shape == terminated.shape == truncated.shape == (3,)
     assert rewards.dtype == np.float64 and terminated.dtype == bool
@@ -67,7 +67,7 @@ def test_autoreset_next_step_mode():
         assert not truncated.any()
     obs, _, _, truncated, _ = vec.step(zeros)
     assert truncated.all()
-    obs, rewards, terminated, truncated, info = vec.step(zeros)  # the reset step
+    obs, rewards, terminated, truncated, _ = vec.step(zeros)  # the reset step
     np.testing.assert_array_equal(rewards, 0.0)
     assert not truncated.any() and not terminated.any()
     np.testing.assert_array_equal(obs["observation"][:, 7:14], 0.0)  # at rest again

@@ -38,8 +38,16 @@ def test_adapter_matches_dummy_vec_env_through_autoresets():
 
 def test_ppo_learns_on_the_native_vector_env():
     env = ArmSB3VecEnv.make("ArmReach-v0", 4, control_mode="ee_delta")
-    model = PPO("MultiInputPolicy", env, n_steps=64, batch_size=64, n_epochs=1, seed=0,
-                policy_kwargs={"net_arch": [32]}, device="cpu")
+    model = PPO(
+        "MultiInputPolicy",
+        env,
+        n_steps=64,
+        batch_size=64,
+        n_epochs=1,
+        seed=0,
+        policy_kwargs={"net_arch": [32]},
+        device="cpu",
+    )
     model.learn(512)
     assert model.num_timesteps == 512
     obs = env.reset()

@@ -38,8 +38,9 @@ def check_option_keys(options: dict[str, Any] | None, valid: tuple[str, ...]) ->
         return {}
     if not isinstance(options, dict):
         raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
-    unknown = sorted((repr(key) if not isinstance(key, str) else key) for key in options
-                     if key not in valid)
+    unknown = sorted(
+        (repr(key) if not isinstance(key, str) else key) for key in options if key not in valid
+    )
     if unknown:
         raise ValueError(f"unknown reset option(s) {unknown}; valid: {list(valid)}")
     return options

@@ -216,7 +216,8 @@ class ImpedanceTask:
             positive_float(f"segment_durations[{index}]", value)
             if value < 0.02:  # shorter than one env step: not a motion the arm can make
                 raise ValueError(
-                    f"segment_durations[{index}] must be at least 0.02 s (one env step), got {value!r}"
+                    f"segment_durations[{index}] must be at least 0.02 s (one env step), "
+                    f"got {value!r}"
                 )
         self.segment_durations = durations
         self.hold = non_negative_float("hold", hold)

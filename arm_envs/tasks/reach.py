@@ -112,7 +112,8 @@ class ReachTask:
             qpos = as_joint_vector(options["qpos"], arm.n, "options['qpos']")
             if not arm.within_limits(qpos):
                 raise ValueError(
-                    f"options['qpos'] must lie within the joint limits {arm.joint_limits.tolist()}, "
+                    "options['qpos'] must lie within the joint limits "
+                    f"{arm.joint_limits.tolist()}, "
                     f"got {qpos.tolist()}"
                 )
         else:

@@ -22,11 +22,15 @@ def as_gain(value: object, size: int, name: str) -> np.ndarray:
     try:
         gain = np.array(value, dtype=np.float64)  # a copy: never the caller's array
     except (TypeError, ValueError, OverflowError) as error:
-        raise TypeError(f"gain {name!r} must be a number or {size} numbers, got {value!r}") from error
+        raise TypeError(
+            f"gain {name!r} must be a number or {size} numbers, got {value!r}"
+        ) from error
     if gain.ndim == 0:
         gain = np.full(size, float(gain))
     if gain.shape != (size,):
-        raise ValueError(f"gain {name!r} must be a number or {size} numbers, got shape {gain.shape}")
+        raise ValueError(
+            f"gain {name!r} must be a number or {size} numbers, got shape {gain.shape}"
+        )
     if not np.all(np.isfinite(gain)) or np.any(gain < 0) or np.any(gain > MAX_GAIN):
         raise ValueError(
             f"gain {name!r} must be finite, non-negative and at most {MAX_GAIN:g}, "
@@ -41,8 +45,14 @@ MAX_GAIN = 1e9
 
 def as_positive(value: object, name: str, minimum: float = 0.0, maximum: float = 1e9) -> float:
     """A finite number in (0, maximum] (and >= minimum), or a ValueError naming `name`."""
-    if (isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value)
-            or value <= 0 or value < minimum or value > maximum):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or not np.isfinite(value)
+        or value <= 0
+        or value < minimum
+        or value > maximum
+    ):
         bound = f" in [{minimum:g}, {maximum:g}]" if minimum else f" at most {maximum:g}"
         raise ValueError(f"{name!r} must be a positive number{bound}, got {value!r}")
     return float(value)

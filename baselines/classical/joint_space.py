@@ -18,9 +18,8 @@ import gymnasium as gym
 import numpy as np
 
 from arm_envs.ik import solve_ik
-from arm_envs.robot import COURSE_POSTURE
+from arm_envs.robot import COURSE_POSTURE, ArmQuantities
 from arm_envs.trajectories import PEAK_VELOCITY_FACTOR, MinJerk
-from arm_envs.robot import ArmQuantities
 from baselines.classical.common import ArmController, Measured, as_duration, as_gain, as_positive
 
 #: Joint-space gains in acceleration units (1/s^2, 1/s): the PD acts through the mass matrix, so
@@ -59,8 +58,13 @@ class JointReferenceController(ArmController):
 
     control_modes: ClassVar[tuple[str, ...]] = ("torque", "joint_position")
 
-    def __init__(self, env: gym.Env, kp: object = DEFAULT_KP, kd: object = DEFAULT_KD,
-                 feedforward: bool = False) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        kp: object = DEFAULT_KP,
+        kd: object = DEFAULT_KD,
+        feedforward: bool = False,
+    ) -> None:
         super().__init__(env)
         self.kp = as_gain(kp, self.n, "kp")
         self.kd = as_gain(kd, self.n, "kd")
@@ -74,9 +78,9 @@ class JointReferenceController(ArmController):
         self._velocity_limits = self.arm.velocity_limits
         self._kp_over_kd = self.kp / self.kd
 
-    def reference(self, plan: JointPlan, m: Measured, arm: ArmQuantities, obs: Any) -> tuple[
-        np.ndarray, np.ndarray, np.ndarray
-    ]:
+    def reference(
+        self, plan: JointPlan, m: Measured, arm: ArmQuantities, obs: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q_ref, dq_ref, ddq_ref) for this step."""
         raise NotImplementedError
 
@@ -84,8 +88,13 @@ class JointReferenceController(ArmController):
         m = self.measure(obs)
         torque = self.control_mode == "torque"
         # One pass of the arm model serves the reference and the control law.
-        arm = self.arm.evaluate(m.q, m.dq, mass=torque, gravity=torque and not self.feedforward,
-                                bias=torque and self.feedforward)
+        arm = self.arm.evaluate(
+            m.q,
+            m.dq,
+            mass=torque,
+            gravity=torque and not self.feedforward,
+            bias=torque and self.feedforward,
+        )
         q_ref, dq_ref, ddq_ref = self.reference(plan, m, arm, obs)
         plan.steps += 1
         plan.reference = {"q": q_ref, "dq": dq_ref}
@@ -101,8 +110,19 @@ class JointReferenceController(ArmController):
         return self.torque_action(tau)
 
 
-def planned_duration(delta: np.ndarray, max_velocity: np.ndarray, duration: float,
-                     max_duration: float) -> float:
+def ee_line(
+    start: np.ndarray, goal: np.ndarray, max_speed: float, duration: float, max_duration: float
+) -> MinJerk:
+    """A min-jerk straight line of the end effector, slow enough for `max_speed` (m/s)."""
+    distance = np.array([np.linalg.norm(goal - start)])
+    return MinJerk(
+        start, goal, planned_duration(distance, np.array([max_speed]), duration, max_duration)
+    )
+
+
+def planned_duration(
+    delta: np.ndarray, max_velocity: np.ndarray, duration: float, max_duration: float
+) -> float:
     """`duration`, lengthened so the min-jerk peak velocity stays within `max_velocity`, capped."""
     needed = float(np.max(PEAK_VELOCITY_FACTOR * np.abs(delta) / max_velocity))
     return min(max(duration, needed), max_duration)
@@ -111,8 +131,9 @@ def planned_duration(delta: np.ndarray, max_velocity: np.ndarray, duration: floa
 class IKController(JointReferenceController):
     """`ik` / `ik_nullspace`: solve IK to the target once, then hold that configuration by PD."""
 
-    def __init__(self, env: gym.Env, kp: object = DEFAULT_KP, kd: object = DEFAULT_KD,
-                 posture: object = None) -> None:
+    def __init__(
+        self, env: gym.Env, kp: object = DEFAULT_KP, kd: object = DEFAULT_KD, posture: object = None
+    ) -> None:
         super().__init__(env, kp=kp, kd=kd)
         self.posture = None if posture is None else as_posture(posture, self.n)
         self.require_goal_or()
@@ -133,9 +154,16 @@ class JointTrajectoryController(JointReferenceController):
     inverse-dynamics feed-forward. On ArmTrack-v0 (reference="joint") it tracks the observed
     reference instead of planning one."""
 
-    def __init__(self, env: gym.Env, kp: object = DEFAULT_KP, kd: object = DEFAULT_KD,
-                 duration: float = 1.0, max_duration: float = 2.2, feedforward: bool = False,
-                 posture: object = None) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        kp: object = DEFAULT_KP,
+        kd: object = DEFAULT_KD,
+        duration: float = 1.0,
+        max_duration: float = 2.2,
+        feedforward: bool = False,
+        posture: object = None,
+    ) -> None:
         super().__init__(env, kp=kp, kd=kd, feedforward=feedforward)
         self.duration = as_duration(duration, "duration")
         self.max_duration = as_duration(max_duration, "max_duration")
@@ -149,10 +177,15 @@ class JointTrajectoryController(JointReferenceController):
             return JointPlan(q_start=q.copy(), q_goal=q.copy())
         result = solve_ik(self.arm, self.read(obs, "target"), q0=q, posture=self.posture)
         # Slow enough for the joint velocity limits, but done within the episode.
-        duration = planned_duration(result.q - q, self._velocity_limits, self.duration,
-                                    self.max_duration)
-        return JointPlan(q_start=q.copy(), q_goal=result.q, ik_converged=result.converged,
-                         trajectory=MinJerk(q, result.q, duration))
+        duration = planned_duration(
+            result.q - q, self._velocity_limits, self.duration, self.max_duration
+        )
+        return JointPlan(
+            q_start=q.copy(),
+            q_goal=result.q,
+            ik_converged=result.converged,
+            trajectory=MinJerk(q, result.q, duration),
+        )
 
     def reference(self, plan, m, arm, obs):
         if self.observed_reference:
@@ -169,10 +202,19 @@ class ResolvedRateController(JointReferenceController):
     On ArmTrack-v0 (reference="task") x_des and xdot_des come from the observation.
     """
 
-    def __init__(self, env: gym.Env, kp: object = DEFAULT_KP, kd: object = DEFAULT_KD,
-                 duration: float = 1.0, max_duration: float = 2.2, max_speed: float = 1.0,
-                 p_gain: float = 10.0, damping: float = 0.02, posture: object = None,
-                 nullspace_gain: float = 1.0) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        kp: object = DEFAULT_KP,
+        kd: object = DEFAULT_KD,
+        duration: float = 1.0,
+        max_duration: float = 2.2,
+        max_speed: float = 1.0,
+        p_gain: float = 10.0,
+        damping: float = 0.02,
+        posture: object = None,
+        nullspace_gain: float = 1.0,
+    ) -> None:
         super().__init__(env, kp=kp, kd=kd)
         self.duration = as_duration(duration, "duration")
         self.max_duration = as_duration(max_duration, "max_duration")
@@ -189,14 +231,19 @@ class ResolvedRateController(JointReferenceController):
     def reset_row(self, obs: Any) -> JointPlan:
         m = self.measure(obs)
         goal = None if self.observed_reference else self.read(obs, "target").copy()
-        trajectory = None
-        if goal is not None:
-            distance = np.array([np.linalg.norm(goal - m.ee_pos)])
-            duration = planned_duration(distance, np.array([self.max_speed]), self.duration,
-                                        self.max_duration)
-            trajectory = MinJerk(m.ee_pos, goal, duration)
-        return JointPlan(q_start=m.q.copy(), q_goal=m.q.copy(), q_integrated=m.q.copy(),
-                         x_start=m.ee_pos.copy(), x_goal=goal, trajectory=trajectory)
+        trajectory = (
+            None
+            if goal is None
+            else ee_line(m.ee_pos, goal, self.max_speed, self.duration, self.max_duration)
+        )
+        return JointPlan(
+            q_start=m.q.copy(),
+            q_goal=m.q.copy(),
+            q_integrated=m.q.copy(),
+            x_start=m.ee_pos.copy(),
+            x_goal=goal,
+            trajectory=trajectory,
+        )
 
     def reference(self, plan, m, arm, obs):
         if self.observed_reference:
@@ -226,11 +273,15 @@ def as_posture(value: object, n: int) -> np.ndarray:
     try:
         posture = np.array(value, dtype=np.float64)
     except (TypeError, ValueError, OverflowError) as error:
-        raise TypeError(f"'posture' must be 'course' or {n} joint angles (rad), got {value!r}") from error
+        raise TypeError(
+            f"'posture' must be 'course' or {n} joint angles (rad), got {value!r}"
+        ) from error
     if posture.shape != (n,) or not np.all(np.isfinite(posture)):
         raise ValueError(f"'posture' must be {n} finite joint angles (rad), got {value!r}")
     if np.any(np.abs(posture) > 2 * np.pi):
-        raise ValueError(f"'posture' must be joint angles within +-2 pi rad, got {posture.tolist()}")
+        raise ValueError(
+            f"'posture' must be joint angles within +-2 pi rad, got {posture.tolist()}"
+        )
     return posture
 
 

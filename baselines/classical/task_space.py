@@ -16,7 +16,7 @@ import numpy as np
 
 from arm_envs.trajectories import MinJerk
 from baselines.classical.common import ArmController, as_duration, as_gain, as_positive
-from baselines.classical.joint_space import as_posture, planned_duration
+from baselines.classical.joint_space import as_posture, ee_line
 
 
 @dataclass
@@ -32,8 +32,9 @@ class CartesianPlan:
 class CartesianController(ArmController):
     """Shared reference handling of the task-space controllers."""
 
-    def __init__(self, env: gym.Env, duration: float, max_duration: float,
-                 max_speed: float) -> None:
+    def __init__(
+        self, env: gym.Env, duration: float, max_duration: float, max_speed: float
+    ) -> None:
         super().__init__(env)
         self.duration = as_duration(duration, "duration")
         self.max_duration = as_duration(max_duration, "max_duration")
@@ -44,14 +45,14 @@ class CartesianController(ArmController):
     def reset_row(self, obs: Any) -> CartesianPlan:
         m = self.measure(obs)
         goal = None if self.observed_reference else self.read(obs, "target").copy()
-        trajectory = None
-        if goal is not None:
-            distance = np.array([np.linalg.norm(goal - m.ee_pos)])
-            duration = planned_duration(distance, np.array([self.max_speed]), self.duration,
-                                        self.max_duration)
-            trajectory = MinJerk(m.ee_pos, goal, duration)
-        return CartesianPlan(x_start=m.ee_pos.copy(), x_goal=goal, q_start=m.q.copy(),
-                             trajectory=trajectory)
+        trajectory = (
+            None
+            if goal is None
+            else ee_line(m.ee_pos, goal, self.max_speed, self.duration, self.max_duration)
+        )
+        return CartesianPlan(
+            x_start=m.ee_pos.copy(), x_goal=goal, q_start=m.q.copy(), trajectory=trajectory
+        )
 
     def reference(self, plan: CartesianPlan, obs: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self.observed_reference:
@@ -68,9 +69,17 @@ class ImpedanceController(CartesianController):
     end effector. K in N/m, D in N s/m, D_null in N m s/rad.
     """
 
-    def __init__(self, env: gym.Env, stiffness: object = 400.0, damping: object = 60.0,
-                 nullspace_damping: float = 5.0, duration: float = 1.0, max_duration: float = 2.2,
-                 max_speed: float = 1.0, jacobian_damping: float = 0.02) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        stiffness: object = 400.0,
+        damping: object = 60.0,
+        nullspace_damping: float = 5.0,
+        duration: float = 1.0,
+        max_duration: float = 2.2,
+        max_speed: float = 1.0,
+        jacobian_damping: float = 0.02,
+    ) -> None:
         super().__init__(env, duration, max_duration, max_speed)
         self.stiffness = as_gain(stiffness, 3, "stiffness")
         self.damping = as_gain(damping, 3, "damping")
@@ -100,16 +109,26 @@ class ImpedanceController(CartesianController):
 class OSCController(CartesianController):
     """`osc`: operational-space control with the task-space inertia Lambda = (J M^-1 J^T)^-1.
 
-    F = Lambda (ddx_ref + Kp (x_ref - x) + Kd (v_ref - v)), tau = J^T F + c(q, dq) + g(q) + N^T tau0,
+    F = Lambda (ddx_ref + Kp (x_ref - x) + Kd (v_ref - v)),
+    tau = J^T F + c(q, dq) + g(q) + N^T tau0,
     with the dynamically consistent nullspace projector N^T = I - J^T (M^-1 J^T Lambda)^T and
     tau0 = M (k_null (posture - q) - d_null dq) pulling towards a posture (the start
     configuration unless given). Kp in 1/s^2, Kd in 1/s: the end effector behaves as a unit mass.
     The J-dot dq term is neglected (small at these speeds).
     """
 
-    def __init__(self, env: gym.Env, kp: object = 100.0, kd: object = 20.0,
-                 nullspace_kp: float = 10.0, nullspace_kd: float = 5.0, duration: float = 1.0,
-                 max_duration: float = 2.2, max_speed: float = 1.0, posture: object = None) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        kp: object = 100.0,
+        kd: object = 20.0,
+        nullspace_kp: float = 10.0,
+        nullspace_kd: float = 5.0,
+        duration: float = 1.0,
+        max_duration: float = 2.2,
+        max_speed: float = 1.0,
+        posture: object = None,
+    ) -> None:
         super().__init__(env, duration, max_duration, max_speed)
         self.kp = as_gain(kp, 3, "kp")
         self.kd = as_gain(kd, 3, "kd")

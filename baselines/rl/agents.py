@@ -26,6 +26,7 @@ import hashlib
 import json
 import pickle
 import re
+import struct
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -73,6 +74,11 @@ CORRUPT_FILE_ERRORS = (
     ImportError,
     IndexError,
     OSError,
+    # what unpickling arbitrary bytes can also raise
+    OverflowError,
+    MemoryError,
+    RecursionError,
+    struct.error,
 )
 
 

@@ -65,7 +65,7 @@ class ArmSB3VecEnv(VecEnv):
                 obs[dones] = fresh[dones]
         return obs, rewards.astype(np.float32), dones, infos
 
-    def seed(self, seed: int | None = None) -> Sequence[None | int]:
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
         self._seed = seed
         return [None if seed is None else seed + i for i in range(self.num_envs)]
 
@@ -79,10 +79,13 @@ class ArmSB3VecEnv(VecEnv):
         for i in self._get_indices(indices):
             setattr(self.vector_env.envs[i], attr_name, value)
 
-    def env_method(self, method_name: str, *method_args: Any, indices: Any = None,
-                   **method_kwargs: Any) -> list[Any]:
-        return [getattr(self.vector_env.envs[i], method_name)(*method_args, **method_kwargs)
-                for i in self._get_indices(indices)]
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
+    ) -> list[Any]:
+        return [
+            getattr(self.vector_env.envs[i], method_name)(*method_args, **method_kwargs)
+            for i in self._get_indices(indices)
+        ]
 
     def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
         return [False for _ in self._get_indices(indices)]
