@@ -7,7 +7,6 @@ plumbing, not learning. Learning itself is benchmarked by the shipped agents in 
 from __future__ import annotations
 
 import json
-import os
 import shutil
 from pathlib import Path
 
