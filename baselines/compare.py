@@ -92,7 +92,9 @@ def run_entry(entry: dict[str, Any], episodes: int | None, out: Path) -> tuple[s
         jobs.append((spec, {**env_kwargs, **agent_kwargs}))
     for spec, kwargs in jobs:
         started = time.perf_counter()
-        plot_dir = out / "trajectories" / slug / spec.split(":")[0].replace("/", "_")
+        # agents by their directory name (ArmReach-v0_ppo, ..._ppo_torque), policies by name
+        plot_name = Path(spec.partition(":")[2]).name if ":" in spec else spec
+        plot_dir = out / "trajectories" / slug / plot_name
         result = evaluate(
             env_id, spec, episodes=count, seed=seed, env_kwargs=kwargs, plot_dir=plot_dir
         )
