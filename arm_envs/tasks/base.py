@@ -32,17 +32,25 @@ class ArmState:
     time: float
 
 
-def check_option_keys(options: dict[str, Any] | None, valid: tuple[str, ...]) -> dict[str, Any]:
-    """`options` as a dict, or a ValueError naming the unknown keys and the valid ones."""
+def check_option_keys(
+    options: dict[str, Any] | None,
+    valid: tuple[str, ...],
+    name: str = "options",
+    unknown_label: str = "reset option(s)",
+    context: str = "",
+) -> dict[str, Any]:
+    """`options` (a dict named `name`) as a dict, or an error naming the unknown keys (as
+    `unknown_label`, then `context`) and the valid ones."""
     if options is None:
         return {}
     if not isinstance(options, dict):
-        raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
+        expected = "a dict or None" if name == "options" else f"a dict with keys from {list(valid)}"
+        raise TypeError(f"{name} must be {expected}, got {type(options).__name__}")
     unknown = sorted(
         (repr(key) if not isinstance(key, str) else key) for key in options if key not in valid
     )
     if unknown:
-        raise ValueError(f"unknown reset option(s) {unknown}; valid: {list(valid)}")
+        raise ValueError(f"unknown {unknown_label} {unknown}{context}; valid: {list(valid)}")
     return options
 
 

@@ -346,16 +346,12 @@ class ImpedanceTask:
     def _reference_option(self, value: object, arm: Arm) -> dict[str, np.ndarray]:
         if value is None:
             return {}
-        if not isinstance(value, dict):
-            raise TypeError(
-                f"options['reference'] must be a dict with keys from {list(REFERENCE_KEYS)}, "
-                f"got {type(value).__name__}"
-            )
-        unknown = sorted(set(value) - set(REFERENCE_KEYS))
-        if unknown:
-            raise ValueError(
-                f"unknown options['reference'] key(s) {unknown}; valid: {list(REFERENCE_KEYS)}"
-            )
+        check_option_keys(
+            value,
+            tuple(REFERENCE_KEYS),
+            name="options['reference']",
+            unknown_label="options['reference'] key(s)",
+        )
         given: dict[str, np.ndarray] = {}
         for key, item in value.items():
             name = f"options['reference'][{key!r}]"

@@ -267,18 +267,13 @@ class TrackTask:
     def _reference_option(self, value: object, arm: Arm) -> dict[str, np.ndarray]:
         if value is None:
             return {}
-        valid = REFERENCE_KEYS[self.reference]
-        if not isinstance(value, dict):
-            raise TypeError(
-                f"options['reference'] must be a dict with keys from {list(valid)}, "
-                f"got {type(value).__name__}"
-            )
-        unknown = sorted(set(value) - set(valid))
-        if unknown:
-            raise ValueError(
-                f"unknown options['reference'] key(s) {unknown} for reference={self.reference!r}; "
-                f"valid: {list(valid)}"
-            )
+        check_option_keys(
+            value,
+            tuple(REFERENCE_KEYS[self.reference]),
+            name="options['reference']",
+            unknown_label="options['reference'] key(s)",
+            context=f" for reference={self.reference!r}",
+        )
         given: dict[str, np.ndarray] = {}
         for key, item in value.items():
             name = f"options['reference'][{key!r}]"
