@@ -7,6 +7,7 @@ configuration, external forces, marker positions).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -52,6 +53,27 @@ def check_option_keys(
     if unknown:
         raise ValueError(f"unknown {unknown_label} {unknown}{context}; valid: {list(valid)}")
     return options
+
+
+def is_number(value: object) -> bool:
+    """A real scalar (Python or numpy int/float), not a bool."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+
+
+def positive_float(name: str, value: object) -> float:
+    """`value` as a positive finite float, or an error naming `name`."""
+    if not (is_number(value) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a positive number, got {value!r}")
+    return float(value)
+
+
+def non_negative_float(name: str, value: object) -> float:
+    """`value` as a non-negative finite float, or an error naming `name`."""
+    if not (is_number(value) and math.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} must be a non-negative number, got {value!r}")
+    return float(value)
 
 
 class Task(Protocol):

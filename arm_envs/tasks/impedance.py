@@ -42,14 +42,9 @@ import numpy as np
 from gymnasium import spaces
 
 from arm_envs.robot import Arm
-from arm_envs.tasks.base import ArmState, check_option_keys
+from arm_envs.tasks.base import ArmState, check_option_keys, non_negative_float, positive_float
 from arm_envs.tasks.reach import MAX_REACH, SHOULDER_HEIGHT, as_position
-from arm_envs.tasks.track import (
-    make_layout,
-    non_negative_float,
-    positive_float,
-    validate_qpos,
-)
+from arm_envs.tasks.track import make_layout, validate_qpos
 from arm_envs.trajectories import MinJerkPath
 
 SURFACES = ("table", "wall", None)

@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from arm_envs.robot import HOME_QPOS, Arm, as_joint_vector
-from arm_envs.tasks.base import ArmState, check_option_keys
+from arm_envs.tasks.base import ArmState, check_option_keys, non_negative_float, positive_float
 
 REWARD_TYPES = ("dense", "sparse")
 #: The iiwa's reach from the shoulder (joint 2 axis): 0.42 + 0.40 + 0.126 m.
@@ -55,11 +55,11 @@ class ReachTask:
     ) -> None:
         if not isinstance(reward_type, str) or reward_type not in REWARD_TYPES:
             raise ValueError(f"unknown reward_type {reward_type!r}; valid: {list(REWARD_TYPES)}")
-        _positive("distance_threshold", distance_threshold)
-        _non_negative("ctrl_cost_weight", ctrl_cost_weight)
-        _non_negative("init_qpos_noise", init_qpos_noise)
-        _non_negative("min_height", min_height)
-        _non_negative("min_radius", min_radius)
+        positive_float("distance_threshold", distance_threshold)
+        non_negative_float("ctrl_cost_weight", ctrl_cost_weight)
+        non_negative_float("init_qpos_noise", init_qpos_noise)
+        non_negative_float("min_height", min_height)
+        non_negative_float("min_radius", min_radius)
         if not (
             isinstance(target_joint_fraction, (int, float))
             and not isinstance(target_joint_fraction, bool)
@@ -226,13 +226,3 @@ def _info_term(info: Any, key: str) -> np.ndarray | float:
     if isinstance(info, dict):
         return float(info[key])
     return np.array([item[key] for item in info], dtype=np.float64)
-
-
-def _positive(name: str, value: object) -> None:
-    if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a positive number, got {value!r}")
-
-
-def _non_negative(name: str, value: object) -> None:
-    if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
-        raise ValueError(f"{name} must be a non-negative number, got {value!r}")

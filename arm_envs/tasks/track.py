@@ -21,7 +21,13 @@ import numpy as np
 from gymnasium import spaces
 
 from arm_envs.robot import Arm, as_joint_vector
-from arm_envs.tasks.base import ArmState, check_option_keys
+from arm_envs.tasks.base import (
+    ArmState,
+    check_option_keys,
+    is_number,
+    non_negative_float,
+    positive_float,
+)
 from arm_envs.tasks.reach import MAX_REACH, SHOULDER_HEIGHT, as_position
 from arm_envs.trajectories import PEAK_VELOCITY_FACTOR, MinJerk
 
@@ -39,29 +45,9 @@ _MAX_TRIES = 10_000
 
 
 # ---------------------------------------------------------------- shared validation helpers
-def _is_number(value: object) -> bool:
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-        value, (bool, np.bool_)
-    )
-
-
-def positive_float(name: str, value: object) -> float:
-    """`value` as a positive finite float, or an error naming `name`."""
-    if not (_is_number(value) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a positive number, got {value!r}")
-    return float(value)
-
-
-def non_negative_float(name: str, value: object) -> float:
-    """`value` as a non-negative finite float, or an error naming `name`."""
-    if not (_is_number(value) and math.isfinite(value) and value >= 0):
-        raise ValueError(f"{name} must be a non-negative number, got {value!r}")
-    return float(value)
-
-
 def unit_fraction(name: str, value: object) -> float:
     """`value` in (0, 1], or an error naming `name`."""
-    if not (_is_number(value) and 0.0 < value <= 1.0):
+    if not (is_number(value) and 0.0 < value <= 1.0):
         raise ValueError(f"{name} must be a number in (0, 1], got {value!r}")
     return float(value)
 
