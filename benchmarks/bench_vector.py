@@ -27,22 +27,64 @@ import arm_envs  # noqa: F401
 ENV_ID = "ArmReach-v0"
 
 
+def rollout_threads(threads: int) -> int:
+    """The `Rollout(nthread=...)` that runs the physics on `threads` threads.
+
+    nthread=0 runs on the calling thread (no pool): the honest 1-thread baseline, since a pool
+    of one worker thread adds a hand-off per call and is measurably slower here.
+    """
+    if threads < 1:
+        raise ValueError(f"threads must be >= 1, got {threads}")
+    return 0 if threads == 1 else threads
+
+
 def ceiling(num_envs: int, steps: int, nthread: int = 2) -> float:
+    """Env steps/s of the physics alone: N arms through `mujoco.rollout`, no Python in between.
+
+    Each env step is one rollout call of frame_skip substeps for all N arms, the same work as
+    the vector env's physics, driven by the same torque-mode actions as `throughput` (seed 0,
+    uniform in [-1, 1], scaled to the motors' ranges, held for the frame skip). `nthread` is
+    passed to `Rollout` as is (0: the calling thread). Outputs are preallocated and
+    `skip_checks=True` (with one model per arm, as that fast path requires), so that the Python
+    cost per call is a few microseconds rather than the argument checks' tens.
+    """
     env = gym.make(ENV_ID).unwrapped
     env.reset(seed=0)
-    model = env.model
+    model, frame_skip = env.model, env.frame_skip
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    state = np.zeros((num_envs, mujoco.mj_stateSize(model, spec)))
+    state_size = mujoco.mj_stateSize(model, spec)
+    initial = np.zeros((num_envs, state_size))
     for i in range(num_envs):
-        mujoco.mj_getState(model, env.data, state[i], spec)
-    control = np.zeros((num_envs, env.frame_skip, model.nu))
+        mujoco.mj_getState(model, env.data, initial[i], spec)
+    env.close()
+    actions = np.random.default_rng(0).uniform(-1, 1, size=(steps + 1, num_envs, model.nu))
+    torques = actions * model.actuator_ctrlrange[:, 1]
+    # (steps + 1, N, frame_skip, nu), C-contiguous: controls[k] is the k-th call's input as is.
+    controls = np.repeat(torques[:, :, np.newaxis, :], frame_skip, axis=2)
+    states = np.empty((num_envs, frame_skip, state_size))
+    sensordata = np.empty((num_envs, frame_skip, model.nsensordata))
+    models = [model] * num_envs
+    datas = [mujoco.MjData(model) for _ in range(max(nthread, 1))]
+
     with rollout.Rollout(nthread=nthread) as pool:
-        datas = [mujoco.MjData(model) for _ in range(max(nthread, 1))]
-        pool.rollout(model, datas, state, control, nstep=env.frame_skip)  # warm-up
+
+        def env_step(k: int) -> None:
+            pool.rollout(
+                models,
+                datas,
+                initial,
+                controls[k],
+                nstep=frame_skip,
+                state=states,
+                sensordata=sensordata,
+                skip_checks=True,
+            )
+            initial[:] = states[:, -1, :]  # the next env step starts where this one ended
+
+        env_step(steps)  # warm-up (thread start, first-touch allocations), untimed
         started = time.perf_counter()
-        for _ in range(steps):
-            out, _ = pool.rollout(model, datas, state, control, nstep=env.frame_skip)
-            state = out[:, -1, :]
+        for k in range(steps):
+            env_step(k)
         elapsed = time.perf_counter() - started
     return num_envs * steps / elapsed
 
@@ -71,7 +113,7 @@ def main() -> None:
         gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="async"), args.steps
     )
     rows = []
-    print(f"AsyncVectorEnv, 2 workers: {async_rate:.0f} env steps/s")
+    print(f"AsyncVectorEnv, 2 workers: {async_rate:.0f} env steps/s\n")
     print(
         "| N | ceiling (rollout, 2 threads) | native | native / ceiling | native / async(2) "
         "| SyncVectorEnv |"
