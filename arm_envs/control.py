@@ -10,7 +10,7 @@ Every mode is a small class with three duties:
 - `reset(q)`: clear internal state at the start of an episode.
 - `apply(action, q)`: write `data.ctrl` for the next env step.
 
-Actions are validated by the env (shape, finiteness) and clipped to [-1, 1] here.
+Actions reach `apply` validated by the env (shape, finiteness) and already clipped to [-1, 1].
 """
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ class TorqueControl:
         """Stateless."""
 
     def apply(self, action: np.ndarray, q: np.ndarray) -> None:
-        self._data.ctrl[:] = np.minimum(np.maximum(action, -1.0), 1.0) * self._scale
+        np.multiply(action, self._scale, out=self._data.ctrl)
 
 
 class _ServoControl:
@@ -110,8 +110,7 @@ class JointPositionControl(_ServoControl):
         """Stateless."""
 
     def apply(self, action: np.ndarray, q: np.ndarray) -> None:
-        unit = np.minimum(np.maximum(action, -1.0), 1.0)
-        self._data.ctrl[:] = self._low + 0.5 * (unit + 1.0) * (self._high - self._low)
+        self._data.ctrl[:] = self._low + 0.5 * (action + 1.0) * (self._high - self._low)
 
     def action_for(self, q_target: np.ndarray) -> np.ndarray:
         """The action that asks for joint target q_target (inverse of `apply`)."""
@@ -153,7 +152,7 @@ class EEDeltaControl(_ServoControl):
         self.q_target = np.array(q, dtype=np.float64)
 
     def apply(self, action: np.ndarray, q: np.ndarray) -> None:
-        dx = np.minimum(np.maximum(action, -1.0), 1.0) * self.max_step
+        dx = action * self.max_step
         jac = self.arm.jacobian(self.q_target)[:3]
         jjt = jac @ jac.T
         jjt[np.diag_indices(3)] += self.damping**2

@@ -13,6 +13,7 @@ PD servos run inside MuJoCo at every 2 ms substep.
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 from pathlib import Path
@@ -49,6 +50,7 @@ _DIVERGENCE_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQVEL,
     mujoco.mjtWarning.mjWARN_BADQACC,
 )
+_BAD_QPOS, _BAD_QVEL, _BAD_QACC = (int(kind) for kind in _DIVERGENCE_WARNINGS)
 
 
 class ArmEnv(gym.Env):
@@ -133,6 +135,12 @@ class ArmEnv(gym.Env):
         )
         task.build(spec)
         self.control.configure(spec)
+        # No constraint-solver warm start: the next state is then a function of the physics
+        # state (time, qpos, qvel, act) and the controls alone, so a saved state replays bit for
+        # bit and `ArmVectorEnv` can step the arms on MuJoCo's rollout threads (which start every
+        # rollout cold) and still match single envs exactly. It costs a few solver iterations
+        # while constraints are active (contacts, joint limits).
+        spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_WARMSTART
         self.model = spec.compile()
         self._dt = float(self.model.opt.timestep) * self.frame_skip
         self._inverse_dt = 1.0 / self._dt
@@ -155,6 +163,11 @@ class ArmEnv(gym.Env):
         # Optional task hooks (see arm_envs.tasks.base), looked up once so that tasks without
         # them (reach) pay one `is None` test per step.
         self._task_measure = getattr(task, "measure", None)
+        # What the state after the physics needs: the site positions (mj_kinematics), or, for
+        # tasks that read forces and contacts, everything at the final state (mj_forward).
+        self._update_after_physics = (
+            mujoco.mj_kinematics if self._task_measure is None else mujoco.mj_forward
+        )
         self._task_truncated = getattr(task, "truncated", None)
         self._moving_marker = bool(getattr(task, "moving_marker", False))
 
@@ -230,20 +243,17 @@ class ArmEnv(gym.Env):
     def _finish_step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         """Measure the state after the physics and score it."""
         data = self.data
-        # mj_step leaves the kinematics one substep behind qpos; bring the site up to date.
-        mujoco.mj_kinematics(self.model, data)
-        warnings = data.warning
-        if any(warnings[kind].number for kind in _DIVERGENCE_WARNINGS):
+        # mj_step leaves the kinematics (and contacts, forces) one substep behind qpos; bring
+        # what the task reads up to date.
+        self._update_after_physics(self.model, data)
+        warnings = data.warning.number
+        if warnings[_BAD_QPOS] or warnings[_BAD_QVEL] or warnings[_BAD_QACC]:
             return self._diverged(self._divergence_reason())
         previous = self._state
         ee_pos = data.site_xpos[self._site_id].copy()
-        state = ArmState(
-            q=data.qpos.copy(),
-            dq=data.qvel.copy(),
-            ee_pos=ee_pos,
-            ee_vel=(ee_pos - previous.ee_pos) * self._inverse_dt,
-            time=data.time,
-        )
+        ee_vel = ee_pos - previous.ee_pos
+        ee_vel *= self._inverse_dt
+        state = ArmState(data.qpos.copy(), data.qvel.copy(), ee_pos, ee_vel, data.time)
         self._state = state
         task = self.task
         if self._task_measure is not None:
@@ -282,12 +292,27 @@ class ArmEnv(gym.Env):
     def _validate_action(self, action: Any) -> np.ndarray:
         """A finite float64 action of the right shape, clipped to [-1, 1] (so the effort terms
         of the reward see what was applied), or a clear error."""
-        if type(action) is not np.ndarray or action.dtype.kind not in "fiu":
-            raw = _as_real_array(action, "action")
+        if (
+            type(action) is np.ndarray
+            and action.dtype.kind == "f"
+            and action.shape == self._action_shape
+        ):
+            array = action  # the fast path: what policies and agents send
         else:
-            raw = action
+            array = self._convert_action(action)
+        # NaN and inf make the sum of squares non-finite; only then is the exact test needed
+        # (the sum also overflows for large finite entries, which the clip handles).
+        if not math.isfinite(np.dot(array, array)) and not np.isfinite(array).all():
+            raise ValueError(f"action must be finite, got {array.tolist()}")
+        clipped = array.astype(np.float64)  # a copy: the caller's array is never written
+        np.maximum(clipped, -1.0, out=clipped)
+        return np.minimum(clipped, 1.0, out=clipped)
+
+    def _convert_action(self, action: Any) -> np.ndarray:
+        """Any real array-like as a float64 array of the action shape, or a clear error."""
+        raw = _as_real_array(action, "action")
         try:
-            array = raw.astype(np.float64, copy=False)
+            array = raw.astype(np.float64)
         except (TypeError, ValueError, OverflowError) as error:
             raise TypeError(
                 f"action must be numeric with shape {self._action_shape}, got {action!r}"
@@ -297,9 +322,7 @@ class ArmEnv(gym.Env):
                 f"action must have shape {self._action_shape} for control_mode="
                 f"{self.control_mode!r}, got shape {array.shape}"
             )
-        if not np.isfinite(array).all():
-            raise ValueError(f"action must be finite, got {array.tolist()}")
-        return np.minimum(np.maximum(array, -1.0), 1.0)
+        return array
 
     def _place_marker(self) -> None:
         if self._marker_mocap < 0:

@@ -3,7 +3,7 @@
     python benchmarks/bench_env.py [--steps 20000] [--json FILE]
 
 For every registered env id and control mode: raw `mj_step(model, data, nstep=frame_skip)` per
-env step, `env.unwrapped.step` (the env itself), `gym.make(...)` with its default wrappers
+env step (replaying the very controls, applied forces and start states of an env run), `env.unwrapped.step` (the env itself), `gym.make(...)` with its default wrappers
 (TimeLimit, OrderEnforcing, PassiveEnvChecker), the Python overhead per step (unwrapped minus
 raw), and `reset` cost. Actions are pre-sampled so that sampling is not timed.
 """
@@ -27,6 +27,25 @@ def _best_of(repeats: int, function) -> float:
     return min(function() for _ in range(repeats))
 
 
+def record(
+    env: gym.Env, actions: np.ndarray, episode: int
+) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+    """Step `env` through `actions` (a reset every `episode` steps, the first with seed 0) and
+    keep its start states and the controls and applied forces the physics saw at every step."""
+    full = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    starts, controls, forces = [], [], []
+    for i, action in enumerate(actions):
+        if i % episode == 0:
+            env.reset(seed=0 if i == 0 else None)
+            start = np.empty(mujoco.mj_stateSize(env.model, full))
+            mujoco.mj_getState(env.model, env.data, start, full)
+            starts.append(start)
+        env.step(action)
+        controls.append(env.data.ctrl.copy())
+        forces.append(env.data.xfrc_applied.copy())
+    return starts, np.array(controls), np.array(forces)
+
+
 def bench(env_id: str, mode: str, steps: int) -> dict[str, float] | None:
     try:
         wrapped = gym.make(env_id, control_mode=mode)
@@ -37,16 +56,22 @@ def bench(env_id: str, mode: str, steps: int) -> dict[str, float] | None:
     actions = rng.uniform(-1, 1, size=(steps, *env.action_space.shape)).astype(np.float32)
     episode = wrapped.spec.max_episode_steps
 
+    # The raw baseline replays the physics of one env run exactly: the same start states, the
+    # same controls and applied forces at every step, through mj_step alone. Random torques drive
+    # the arm into its joint limits, so stepping from rest with zero controls would time cheaper
+    # physics than the env really runs.
+    starts, controls, forces = record(env, actions, episode)
+
     def raw() -> float:
         data = mujoco.MjData(env.model)
-        data.qpos[:] = env.data.qpos
+        full = mujoco.mjtState.mjSTATE_FULLPHYSICS
         started = time.perf_counter()
         for i in range(steps):
-            data.ctrl[:] = 0.0
-            mujoco.mj_step(env.model, data, nstep=env.frame_skip)
             if i % episode == 0:
-                data.qpos[:] = env.data.qpos
-                data.qvel[:] = 0.0
+                mujoco.mj_setState(env.model, data, starts[i // episode], full)
+            data.ctrl[:] = controls[i]
+            data.xfrc_applied[:] = forces[i]
+            mujoco.mj_step(env.model, data, nstep=env.frame_skip)
         return (time.perf_counter() - started) / steps
 
     def stepping(target: gym.Env) -> float:

@@ -18,7 +18,7 @@ from gymnasium import spaces
 from arm_envs.robot import Arm
 
 
-@dataclass
+@dataclass(slots=True)
 class ArmState:
     """The measured state after an env step (all arrays are fresh copies).
 

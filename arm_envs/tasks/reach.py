@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import mujoco
@@ -174,7 +175,9 @@ class ReachTask:
         """
         if state is not self._distance_state:
             self._distance_state = state
-            self._distance = float(goal_distance(state.ee_pos, self.target))
+            # goal_distance's reduction; math.sqrt and np.sqrt are both the correctly rounded
+            # IEEE square root, so this is bit-identical to compute_reward.
+            self._distance = math.sqrt(np.add.reduce(np.square(state.ee_pos - self.target)))
         return self._distance
 
     def reward(self, state: ArmState, action: np.ndarray) -> tuple[float, dict[str, float]]:
@@ -218,8 +221,12 @@ class ReachTask:
 
 
 def goal_distance(achieved: np.ndarray, desired: np.ndarray) -> np.ndarray:
-    """Euclidean distance over the last axis (one reduction for single and batched goals)."""
-    return np.sqrt(np.sum(np.square(achieved - desired), axis=-1))
+    """Euclidean distance over the last axis (one reduction for single and batched goals).
+
+    `np.add.reduce` is what `np.sum` calls, without its Python dispatch (a third of the cost of
+    an env step's reward for one goal).
+    """
+    return np.sqrt(np.add.reduce(np.square(achieved - desired), axis=-1))
 
 
 def _info_term(info: Any, key: str) -> np.ndarray | float:
