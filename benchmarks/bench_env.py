@@ -3,9 +3,12 @@
     python benchmarks/bench_env.py [--steps 20000] [--json FILE]
 
 For every registered env id and control mode: raw `mj_step(model, data, nstep=frame_skip)` per
-env step (replaying the very controls, applied forces and start states of an env run), `env.unwrapped.step` (the env itself), `gym.make(...)` with its default wrappers
-(TimeLimit, OrderEnforcing, PassiveEnvChecker), the Python overhead per step (unwrapped minus
-raw), and `reset` cost. Actions are pre-sampled so that sampling is not timed.
+env step, replaying the very controls, applied forces and start states of an env run;
+`env.unwrapped.step` (the env itself); `gym.make(...)` with its default wrappers (TimeLimit,
+OrderEnforcing, PassiveEnvChecker); the Python overhead per step (unwrapped minus raw); and
+`reset` cost. Gymnasium's Reacher-v5 is measured the same way in the same run, for scale.
+Actions are pre-sampled so that sampling is not timed; raw and env timings alternate, best of
+`--repeat` kept.
 """
 
 from __future__ import annotations
@@ -21,10 +24,6 @@ import numpy as np
 from arm_envs import ENV_IDS
 
 MODES = ("torque", "joint_position", "ee_delta")
-
-
-def _best_of(repeats: int, function) -> float:
-    return min(function() for _ in range(repeats))
 
 
 def record(
@@ -46,11 +45,17 @@ def record(
     return starts, np.array(controls), np.array(forces)
 
 
-def bench(env_id: str, mode: str, steps: int) -> dict[str, float] | None:
+#: Gymnasium's own MuJoCo env, measured alongside for scale (its issue-quoted overhead: ~14 us).
+REFERENCE_ENV = "Reacher-v5"
+
+
+def bench(env_id: str, mode: str | None, steps: int, repeat: int = 3) -> dict[str, float] | None:
+    """Timings of `env_id` in control `mode` (None: the env's only mode), or None if the env
+    does not offer the mode."""
     try:
-        wrapped = gym.make(env_id, control_mode=mode)
+        wrapped = gym.make(env_id) if mode is None else gym.make(env_id, control_mode=mode)
     except ValueError:
-        return None  # the env does not offer this mode
+        return None
     env = wrapped.unwrapped
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, size=(steps, *env.action_space.shape)).astype(np.float32)
@@ -89,9 +94,9 @@ def bench(env_id: str, mode: str, steps: int) -> dict[str, float] | None:
             env.reset(seed=seed)
         return (time.perf_counter() - started) / 200
 
-    raw_s = _best_of(3, raw)
-    env_s = _best_of(3, lambda: stepping(env))
-    wrapped_s = _best_of(3, lambda: stepping(wrapped))
+    # Alternate the three, so that a burst of load elsewhere hits them alike.
+    rounds = [(raw(), stepping(env), stepping(wrapped)) for _ in range(repeat)]
+    raw_s, env_s, wrapped_s = (min(column) for column in zip(*rounds, strict=True))
     return {
         "raw_mj_step_us": raw_s * 1e6,
         "env_step_us": env_s * 1e6,
@@ -99,13 +104,14 @@ def bench(env_id: str, mode: str, steps: int) -> dict[str, float] | None:
         "overhead_us": (env_s - raw_s) * 1e6,
         "env_steps_per_s": 1.0 / env_s,
         "raw_steps_per_s": 1.0 / raw_s,
-        "reset_us": _best_of(3, resetting) * 1e6,
+        "reset_us": min(resetting() for _ in range(repeat)) * 1e6,
     }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=20000)
+    parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--json", default=None)
     args = parser.parse_args()
     rows = []
@@ -114,20 +120,20 @@ def main() -> None:
         "| env steps/s | raw steps/s | reset (us) |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
-    for env_id in ENV_IDS:
-        for mode in MODES:
-            result = bench(env_id, mode, args.steps)
-            if result is None:
-                continue
-            rows.append({"env": env_id, "mode": mode, **result})
-            print(
-                f"| {env_id} | {mode} | {result['raw_mj_step_us']:.1f} "
-                f"| {result['env_step_us']:.1f} "
-                f"| {result['wrapped_step_us']:.1f} | {result['overhead_us']:.1f} "
-                f"| {result['env_steps_per_s']:.0f} | {result['raw_steps_per_s']:.0f} "
-                f"| {result['reset_us']:.0f} |",
-                flush=True,
-            )
+    cases = [(env_id, mode) for env_id in ENV_IDS for mode in MODES]
+    for env_id, mode in [*cases, (REFERENCE_ENV, None)]:
+        result = bench(env_id, mode, args.steps, args.repeat)
+        if result is None:
+            continue
+        rows.append({"env": env_id, "mode": mode or "(its own)", **result})
+        print(
+            f"| {env_id} | {mode or '(its own)'} | {result['raw_mj_step_us']:.1f} "
+            f"| {result['env_step_us']:.1f} "
+            f"| {result['wrapped_step_us']:.1f} | {result['overhead_us']:.1f} "
+            f"| {result['env_steps_per_s']:.0f} | {result['raw_steps_per_s']:.0f} "
+            f"| {result['reset_us']:.0f} |",
+            flush=True,
+        )
     if args.json:
         with open(args.json, "w") as stream:
             json.dump(rows, stream, indent=2)
