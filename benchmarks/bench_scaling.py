@@ -1,0 +1,585 @@
+"""Scaling: env steps/s, IK solves/s and evaluation episodes/s against N envs and threads.
+
+    python benchmarks/bench_scaling.py [--quick] [--json FILE] [--plot PNG]
+        [--envs 1 2 4 8 16 32] [--threads 1 2] [--env-steps 4800] [--repeat 2]
+        [--ik-targets 1000] [--ik-batches 1 10 100 1000] [--ik-workers 2]
+        [--eval-envs 1 4 16] [--eval-rounds 2] [--policies ik joint_trajectory]
+
+(a) Env steps/s: the native vector env, `gym.make_vec("ArmReach-v0", num_envs=N,
+    vectorization_mode="vector_entry_point", num_threads=T)` in torque mode with random actions,
+    next to its physics ceiling on T threads: `mujoco.rollout` stepping the same N arms frame_skip
+    substeps per env step with the same actions, no Python in between (bench_vector.ceiling; one
+    thread is `Rollout(nthread=0)`, the calling thread). If `ArmVectorEnv` does not take
+    `num_threads` (checked with inspect.signature), the native env is measured once per N, without
+    it, and labelled so. Each N steps `--env-steps` env steps in total (at least 50 vector steps).
+(b) IK solves/s: `solve_ik_batch` (position IK, 1e-4 m) over `--ik-targets` FK-of-random-
+    configuration targets (bench_ik.random_poses, seed 0, from HOME_QPOS) in calls of N targets;
+    then the same targets shared out over T worker threads (concurrent.futures, one `Arm` per
+    thread, as ik.py requires) and over a pool of `--ik-workers` processes (spawned and warmed up
+    before the clock starts; the targets travel to the workers inside the timed part). MuJoCo's
+    Python calls hold the GIL, so the thread rows show how much of that is left to overlap.
+(c) Evaluation episodes/s: each classical policy in `--policies` (built by baselines.make_policy
+    on a single ArmReach-v0 env) drives the native vector env of N envs, one batched predict over
+    the N observations per step, for `--eval-rounds` 150-step episodes per env (the autoreset
+    step included); for N = 1 also the single-env loop of baselines.evaluate.run_episode.
+
+Every rate is the best of `--repeat` runs (the machine is shared; the best is the least
+disturbed). Prints Markdown tables; --json writes every number, --plot a PNG of the three.
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import json
+import math
+import multiprocessing
+import os
+import platform
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, TypeVar
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from bench_ik import random_poses  # sibling scripts (benchmarks/ is on sys.path when run)
+from bench_vector import ENV_ID, ceiling, rollout_threads, throughput
+
+import arm_envs  # noqa: F401  (registers the ids)
+from arm_envs.ik import solve_ik_batch
+from arm_envs.robot import Arm
+from arm_envs.vector import ArmVectorEnv
+
+CONTROL_MODE = "torque"
+Result = TypeVar("Result")
+
+FULL = {
+    "envs": [1, 2, 4, 8, 16, 32],
+    "threads": [1, 2],
+    "env_steps": 4800,
+    "repeat": 2,
+    "ik_targets": 1000,
+    "ik_batches": [1, 10, 100, 1000],
+    "ik_workers": 2,
+    "eval_envs": [1, 4, 16],
+    "eval_rounds": 2,
+    "policies": ["ik", "joint_trajectory"],
+}
+QUICK = {
+    **FULL,
+    "envs": [1, 4, 16],
+    "env_steps": 800,
+    "repeat": 1,
+    "ik_targets": 200,
+    "ik_batches": [1, 10, 200],
+    "eval_envs": [1, 4],
+    "eval_rounds": 1,
+}
+
+
+def best_rate(repeat: int, measure: Callable[[], float]) -> float:
+    """The highest of `repeat` measured rates (the run least disturbed by other processes)."""
+    return max(measure() for _ in range(repeat))
+
+
+def best_seconds(repeat: int, run: Callable[[], Result]) -> tuple[float, Result]:
+    """The shortest wall time of `repeat` calls of `run`, and what the last call returned."""
+    fastest = math.inf
+    for _ in range(repeat):
+        started = time.perf_counter()
+        result = run()
+        fastest = min(fastest, time.perf_counter() - started)
+    return fastest, result
+
+
+def vector_env_takes_threads() -> bool:
+    """Whether the native vector env accepts `num_threads` (a feature still being added)."""
+    return "num_threads" in inspect.signature(ArmVectorEnv.__init__).parameters
+
+
+def make_native(num_envs: int, threads: int | None) -> gym.vector.VectorEnv:
+    """The native vector env; `threads=None` leaves `num_threads` out (an env without it)."""
+    kwargs: dict[str, Any] = {"control_mode": CONTROL_MODE}
+    if threads is not None:
+        kwargs["num_threads"] = threads
+    return gym.make_vec(
+        ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs
+    )
+
+
+# ----------------------------------------------------------------------- (a) env steps
+def env_scaling(
+    envs: Sequence[int], threads: Sequence[int], env_steps: int, repeat: int
+) -> dict[str, Any]:
+    takes_threads = vector_env_takes_threads()
+    rows = []
+    for n in envs:
+        steps = max(50, env_steps // n)
+        row: dict[str, Any] = {"num_envs": n, "vector_steps": steps, "ceiling": {}, "native": {}}
+        for t in threads:
+            nthread = rollout_threads(t)
+            row["ceiling"][str(t)] = best_rate(
+                repeat, lambda n=n, s=steps, k=nthread: ceiling(n, s, k)
+            )
+        native_threads: list[int | None] = list(threads) if takes_threads else [None]
+        for t in native_threads:
+            key = "default" if t is None else str(t)
+            row["native"][key] = best_rate(
+                repeat, lambda n=n, s=steps, t=t: throughput(make_native(n, t), s)
+            )
+        rows.append(row)
+        print(f"  env steps: N={n} done", file=sys.stderr, flush=True)
+    return {
+        "env_id": ENV_ID,
+        "control_mode": CONTROL_MODE,
+        "vector_env_takes_num_threads": takes_threads,
+        "threads": list(threads),
+        "rollout_nthread": {str(t): rollout_threads(t) for t in threads},
+        "rows": rows,
+    }
+
+
+def env_table(result: dict[str, Any]) -> str:
+    threads = result["threads"]
+    native_keys = list(result["rows"][0]["native"]) if result["rows"] else []
+
+    def native_label(key: str) -> str:
+        if key == "default":
+            return "native (num_threads not supported yet)"
+        return f"native, num_threads={key}"
+
+    headers = ["N"]
+    headers += [f"ceiling, {t} thread{'s' if t > 1 else ''}" for t in threads]
+    headers += [native_label(key) for key in native_keys]
+    # Native against the ceiling of the same thread count (or, without num_threads, each).
+    if result["vector_env_takes_num_threads"]:
+        pairs = [(key, key) for key in native_keys]
+    else:
+        pairs = [("default", str(t)) for t in threads]
+    headers += [
+        f"{'native' if n == 'default' else f'native T={n}'} / ceiling T={c}" for n, c in pairs
+    ]
+    lines = [
+        f"Env steps/s (total over N envs), {result['env_id']}, {result['control_mode']} mode; "
+        "ceiling: mujoco.rollout, 1 thread = Rollout(nthread=0), the calling thread.",
+        "",
+        "| " + " | ".join(headers) + " |",
+        "|" + "---|" * len(headers),
+    ]
+    for row in result["rows"]:
+        cells = [str(row["num_envs"])]
+        cells += [f"{row['ceiling'][str(t)]:.0f}" for t in threads]
+        cells += [f"{row['native'][key]:.0f}" for key in native_keys]
+        cells += [f"{row['native'][n] / row['ceiling'][c]:.2f}" for n, c in pairs]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------- (b) IK solves
+def _solve_share(arm: Arm, targets: np.ndarray) -> int:
+    """Position IK for every target (one batch call); the number that converged."""
+    return int(solve_ik_batch(arm, targets).converged.sum())
+
+
+_WORKER_ARM: Arm | None = None  # each pool process's own Arm (built by _init_worker)
+
+
+def _init_worker(ready: Any) -> None:
+    global _WORKER_ARM
+    _WORKER_ARM = Arm.from_xml()
+    solve_ik_batch(_WORKER_ARM, np.array([[0.5, 0.0, 0.6]]))  # warm the solver cache
+    ready.wait(timeout=120)  # all workers (and the parent) meet here: the pool is up
+
+
+def _solve_in_worker(targets: np.ndarray) -> int:
+    assert _WORKER_ARM is not None, "_init_worker did not run"
+    return _solve_share(_WORKER_ARM, targets)
+
+
+def ik_scaling(
+    count: int, batches: Sequence[int], threads: Sequence[int], processes: int, repeat: int
+) -> dict[str, Any]:
+    arm = Arm.from_xml()
+    _, positions, _ = random_poses(arm, count, seed=0)
+    solve_ik_batch(arm, positions[:20])  # warm up (solver buffers), untimed
+    expected = _solve_share(arm, positions)  # what every split of the work must converge on
+
+    def check(converged: int, how: str) -> None:
+        if converged != expected:
+            raise RuntimeError(f"IK {how} converged on {converged} targets, one call on {expected}")
+
+    batch_rows = []
+    for size in [b for b in batches if b <= count]:
+        chunks = [positions[i : i + size] for i in range(0, count, size)]
+        seconds, converged = best_seconds(
+            repeat, lambda chunks=chunks: sum(_solve_share(arm, chunk) for chunk in chunks)
+        )
+        check(converged, f"in batches of {size}")
+        batch_rows.append(
+            {
+                "batch_size": size,
+                "calls": len(chunks),
+                "solves_per_s": count / seconds,
+                "success": converged / count,
+            }
+        )
+
+    worker_rows = []
+    for t in threads:
+        arms = [Arm.from_xml() for _ in range(t)]  # ik.py: one Arm per thread
+        for worker_arm in arms:
+            solve_ik_batch(worker_arm, positions[:5])  # warm each arm's solver, untimed
+        shares = np.array_split(positions, t)
+        # Starting the threads (~0.1 ms) is inside the clock: negligible next to the solves.
+        with ThreadPoolExecutor(max_workers=t) as pool:
+            seconds, converged = best_seconds(
+                repeat,
+                lambda pool=pool, arms=arms, shares=shares: sum(
+                    pool.map(_solve_share, arms, shares)
+                ),
+            )
+        check(converged, f"on {t} threads")
+        worker_rows.append({"kind": "threads", "workers": t, "solves_per_s": count / seconds})
+    if processes >= 1:
+        # spawn: a clean interpreter per worker (no forked MuJoCo thread pools or locks).
+        context = multiprocessing.get_context("spawn")
+        ready = context.Barrier(processes + 1)
+        shares = np.array_split(positions, processes)
+        with context.Pool(processes, initializer=_init_worker, initargs=(ready,)) as pool:
+            ready.wait(timeout=120)  # every worker has imported, built its Arm and warmed up
+            seconds, converged = best_seconds(
+                repeat, lambda: sum(pool.map(_solve_in_worker, shares, chunksize=1))
+            )
+        check(converged, f"in {processes} processes")
+        worker_rows.append(
+            {"kind": "processes", "workers": processes, "solves_per_s": count / seconds}
+        )
+    print("  IK done", file=sys.stderr, flush=True)
+    return {
+        "targets": count,
+        "method": "solve_ik_batch, position IK to 1e-4 m, from HOME_QPOS",
+        "batch_rows": batch_rows,
+        "worker_rows": worker_rows,
+    }
+
+
+def ik_table(result: dict[str, Any]) -> str:
+    lines = [
+        f"IK solves/s, {result['method']}, {result['targets']} random reachable targets.",
+        "",
+        "| batch size N | calls | solves/s | us per solve | success |",
+        "|---|---|---|---|---|",
+    ]
+    for row in result["batch_rows"]:
+        lines.append(
+            f"| {row['batch_size']} | {row['calls']} | {row['solves_per_s']:.0f} "
+            f"| {1e6 / row['solves_per_s']:.1f} | {100 * row['success']:.1f} % |"
+        )
+    one_thread = next((r["solves_per_s"] for r in result["worker_rows"] if r["workers"] == 1), None)
+    lines += [
+        "",
+        "| parallel | workers | solves/s | vs 1 thread |",
+        "|---|---|---|---|",
+    ]
+    for row in result["worker_rows"]:
+        speedup = "" if one_thread is None else f"{row['solves_per_s'] / one_thread:.2f}x"
+        lines.append(
+            f"| {row['kind']} | {row['workers']} | {row['solves_per_s']:.0f} | {speedup} |"
+        )
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------- (c) evaluation
+def _vector_episodes(
+    policy_name: str, num_envs: int, threads: int | None, rounds: int
+) -> tuple[float, int]:
+    """(episodes/s, episodes) of `policy_name` driving the native vector env of N envs."""
+    from baselines import make_policy
+
+    single = gym.make(ENV_ID, control_mode=CONTROL_MODE)
+    policy = make_policy(policy_name, single)
+    vec = make_native(num_envs, threads)
+    episode_steps = single.spec.max_episode_steps
+    single.close()
+    obs, _ = vec.reset(seed=0)
+    starts = np.ones(num_envs, dtype=bool)
+    ended = np.zeros(num_envs, dtype=bool)
+    episodes = 0
+    # NEXT_STEP autoreset: a row that ended is reset by the next step (its action ignored), so
+    # each episode takes episode_steps + 1 calls; the last one's reset step is not needed.
+    calls = rounds * (episode_steps + 1) - 1
+    started = time.perf_counter()
+    for _ in range(calls):
+        actions, _ = policy.predict(obs, episode_start=starts, deterministic=True)
+        obs, _, terminated, truncated, _ = vec.step(actions)
+        starts = ended  # rows reset by this step start an episode at the next predict
+        ended = terminated | truncated
+        episodes += int(ended.sum())
+    elapsed = time.perf_counter() - started
+    vec.close()
+    return episodes / elapsed, episodes
+
+
+def _single_loop_episodes(policy_name: str, episodes: int) -> float:
+    """Episodes/s of baselines.evaluate's own loop (run_episode) on one env."""
+    from baselines import make_policy
+    from baselines.evaluate import run_episode
+
+    env = gym.make(ENV_ID, control_mode=CONTROL_MODE)
+    policy = make_policy(policy_name, env)
+    started = time.perf_counter()
+    for seed in range(episodes):
+        run_episode(env, policy, seed=seed, record=False)
+    elapsed = time.perf_counter() - started
+    env.close()
+    return episodes / elapsed
+
+
+def eval_scaling(
+    policies: Sequence[str],
+    envs: Sequence[int],
+    threads: Sequence[int],
+    rounds: int,
+    repeat: int,
+) -> dict[str, Any]:
+    takes_threads = vector_env_takes_threads()
+    thread_options: list[int | None] = list(threads) if takes_threads else [None]
+    rows = []
+    for name in policies:
+        if 1 in envs:
+            rate = best_rate(repeat, lambda name=name: _single_loop_episodes(name, rounds))
+            rows.append(
+                {
+                    "policy": name,
+                    "loop": "single env (run_episode)",
+                    "num_envs": 1,
+                    "threads": None,
+                    "episodes": rounds,
+                    "episodes_per_s": rate,
+                }
+            )
+        for n in envs:
+            for t in thread_options:
+                measured: list[tuple[float, int]] = []
+                for _ in range(repeat):
+                    measured.append(_vector_episodes(name, n, t, rounds))
+                rate, count = max(measured)
+                rows.append(
+                    {
+                        "policy": name,
+                        "loop": "native vector env, batched predict",
+                        "num_envs": n,
+                        "threads": t,
+                        "episodes": count,
+                        "episodes_per_s": rate,
+                    }
+                )
+        print(f"  evaluation: {name} done", file=sys.stderr, flush=True)
+    return {
+        "env_id": ENV_ID,
+        "control_mode": CONTROL_MODE,
+        "vector_env_takes_num_threads": takes_threads,
+        "rows": rows,
+    }
+
+
+def eval_table(result: dict[str, Any]) -> str:
+    single = {
+        r["policy"]: r["episodes_per_s"] for r in result["rows"] if r["loop"].startswith("single")
+    }
+    lines = [
+        f"Evaluation episodes/s, {result['env_id']} ({result['control_mode']} mode, 150 steps "
+        "an episode).",
+        "",
+        "| policy | loop | N envs | num_threads | episodes | episodes/s | vs single-env loop |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for row in result["rows"]:
+        reference = single.get(row["policy"])
+        ratio = "" if reference is None else f"{row['episodes_per_s'] / reference:.2f}x"
+        threads = "-" if row["threads"] is None else str(row["threads"])
+        lines.append(
+            f"| {row['policy']} | {row['loop']} | {row['num_envs']} | {threads} "
+            f"| {row['episodes']} | {row['episodes_per_s']:.1f} | {ratio} |"
+        )
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------- report
+def integer_ticks(ax: Any, values: Sequence[int]) -> None:
+    """Ticks at exactly the measured values, written as plain integers (not 2^k)."""
+    ax.set_xticks(list(values), [str(v) for v in values])
+    ax.minorticks_off()
+
+
+def plot(results: dict[str, Any], path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8))
+    env = results["env_steps"]
+    ax = axes[0, 0]
+    ns = [r["num_envs"] for r in env["rows"]]
+    for t in env["threads"]:
+        ax.plot(
+            ns,
+            [r["ceiling"][str(t)] for r in env["rows"]],
+            ls="--",
+            marker="s",
+            label=f"physics ceiling, {t} thread{'s' if t > 1 else ''}",
+        )
+    for key in env["rows"][0]["native"] if env["rows"] else []:
+        label = "native (no num_threads)" if key == "default" else f"native, num_threads={key}"
+        ax.plot(ns, [r["native"][key] for r in env["rows"]], marker="o", label=label)
+    ax.set_xscale("log", base=2)
+    integer_ticks(ax, ns)
+    ax.set_xlabel("N envs")
+    ax.set_ylabel("env steps/s (total)")
+    ax.set_title(f"(a) {env['env_id']} stepping, {env['control_mode']} mode")
+
+    ik = results["ik"]
+    ax = axes[0, 1]
+    sizes = [r["batch_size"] for r in ik["batch_rows"]]
+    ax.plot(sizes, [r["solves_per_s"] for r in ik["batch_rows"]], marker="o", label="one thread")
+    ax.set_xscale("log")
+    integer_ticks(ax, sizes)
+    ax.set_xlabel("targets per solve_ik_batch call")
+    ax.set_ylabel("IK solves/s")
+    ax.set_title(f"(b) position IK by batch size ({ik['targets']} targets)")
+
+    ax = axes[1, 0]
+    for kind, marker in (("threads", "o"), ("processes", "s")):
+        rows = [r for r in ik["worker_rows"] if r["kind"] == kind]
+        if rows:
+            ax.plot(
+                [r["workers"] for r in rows],
+                [r["solves_per_s"] for r in rows],
+                marker=marker,
+                label=kind,
+            )
+    integer_ticks(ax, sorted({r["workers"] for r in ik["worker_rows"]}))
+    ax.set_xlabel("workers")
+    ax.set_ylabel("IK solves/s")
+    ax.set_title("(b) position IK over workers")
+
+    evaluation = results["evaluation"]
+    ax = axes[1, 1]
+    eval_ns: set[int] = set()
+    for name in dict.fromkeys(r["policy"] for r in evaluation["rows"]):
+        rows = [r for r in evaluation["rows"] if r["policy"] == name]
+        by_threads: dict[int | None, list[dict[str, Any]]] = {}
+        for r in rows:
+            if not r["loop"].startswith("single"):
+                by_threads.setdefault(r["threads"], []).append(r)
+        color = None
+        for t, group in by_threads.items():
+            label = name if t is None else f"{name}, num_threads={t}"
+            eval_ns.update(r["num_envs"] for r in group)
+            (line,) = ax.plot(
+                [r["num_envs"] for r in group],
+                [r["episodes_per_s"] for r in group],
+                marker="o",
+                color=color,
+                label=label,
+            )
+            color = line.get_color()
+        for r in rows:
+            if r["loop"].startswith("single"):
+                ax.plot(
+                    [1], [r["episodes_per_s"]], marker="x", ms=10, ls="", color=color or "black"
+                )
+    ax.plot([], [], marker="x", ls="", color="gray", label="single-env loop (run_episode)")
+    ax.set_xscale("log", base=2)
+    integer_ticks(ax, sorted(eval_ns))
+    ax.set_xlabel("N envs")
+    ax.set_ylabel("episodes/s")
+    ax.set_title("(c) evaluation, batched predict on the native vector env")
+
+    for ax in axes.flat:
+        ax.grid(alpha=0.3)
+        ax.set_ylim(bottom=0)
+        ax.legend(fontsize="small")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def machine() -> dict[str, Any]:
+    return {
+        "cpu_count": os.cpu_count(),
+        "load_average_at_start": list(os.getloadavg()),
+        "python": platform.python_version(),
+        "mujoco": mujoco.__version__,
+        "numpy": np.__version__,
+    }
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help="a smaller, faster smoke run")
+    parser.add_argument("--json", default=None, help="also write the results here")
+    parser.add_argument("--plot", default=None, help="write the plot (PNG) here")
+    parser.add_argument("--envs", type=int, nargs="+", help="N envs for the env steps")
+    parser.add_argument("--threads", type=int, nargs="+", help="thread counts T")
+    parser.add_argument("--env-steps", type=int, help="env steps in total per N")
+    parser.add_argument("--repeat", type=int, help="runs per measurement (best kept)")
+    parser.add_argument("--ik-targets", type=int, help="number of random IK targets")
+    parser.add_argument("--ik-batches", type=int, nargs="+", help="targets per batch call")
+    parser.add_argument("--ik-workers", type=int, help="processes of the IK process pool (0: none)")
+    parser.add_argument("--eval-envs", type=int, nargs="+", help="N envs for the evaluation")
+    parser.add_argument("--eval-rounds", type=int, help="episodes per env in the evaluation")
+    parser.add_argument("--policies", nargs="+", help="classical policies for the evaluation")
+    args = parser.parse_args(argv)
+    preset = QUICK if args.quick else FULL
+    for key, value in preset.items():
+        if getattr(args, key) is None:
+            setattr(args, key, value)
+    positive = {
+        "--envs": args.envs,
+        "--threads": args.threads,
+        "--ik-batches": args.ik_batches,
+        "--eval-envs": args.eval_envs,
+        "--env-steps": [args.env_steps],
+        "--repeat": [args.repeat],
+        "--ik-targets": [args.ik_targets],
+        "--eval-rounds": [args.eval_rounds],
+    }
+    for flag, values in positive.items():
+        if min(values) < 1:
+            parser.error(f"{flag} must be >= 1, got {values}")
+    if args.ik_workers < 0:
+        parser.error(f"--ik-workers must be >= 0, got {args.ik_workers}")
+    return args
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    args = parse_args(argv)
+    started = time.perf_counter()
+    results: dict[str, Any] = {"args": vars(args), "machine": machine()}
+    results["env_steps"] = env_scaling(args.envs, args.threads, args.env_steps, args.repeat)
+    print(env_table(results["env_steps"]) + "\n", flush=True)
+    results["ik"] = ik_scaling(
+        args.ik_targets, args.ik_batches, args.threads, args.ik_workers, args.repeat
+    )
+    print(ik_table(results["ik"]) + "\n", flush=True)
+    results["evaluation"] = eval_scaling(
+        args.policies, args.eval_envs, args.threads, args.eval_rounds, args.repeat
+    )
+    print(eval_table(results["evaluation"]), flush=True)
+    results["seconds"] = time.perf_counter() - started
+    if args.plot:
+        plot(results, args.plot)
+        print(f"\nPlot: {args.plot}")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as handle:
+            json.dump(results, handle, indent=2)
+    return results
+
+
+if __name__ == "__main__":
+    main()
