@@ -1,9 +1,9 @@
 """Scaling: env steps/s, IK solves/s and evaluation episodes/s against N envs and threads.
 
     python benchmarks/bench_scaling.py [--quick] [--json FILE] [--plot PNG]
-        [--envs 1 2 4 8 16 32] [--threads 1 2] [--env-steps 4800] [--repeat 2]
+        [--envs 1 2 4 8 16 32] [--threads 1 2] [--env-steps 9600] [--repeat 2]
         [--ik-targets 1000] [--ik-batches 1 10 100 1000] [--ik-workers 2]
-        [--eval-envs 1 4 16] [--eval-rounds 2] [--policies ik joint_trajectory]
+        [--eval-envs 1 4 16] [--eval-rounds 3] [--policies ik joint_trajectory]
 
 (a) Env steps/s: the native vector env, `gym.make_vec("ArmReach-v0", num_envs=N,
     vectorization_mode="vector_entry_point", num_threads=T)` in torque mode with random actions,
@@ -25,6 +25,7 @@
 
 Every rate is the best of `--repeat` runs (the machine is shared; the best is the least
 disturbed). Prints Markdown tables; --json writes every number, --plot a PNG of the three.
+A part that raises is reported (its error in the JSON, exit status 1) and the others still run.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ import os
 import platform
 import sys
 import time
+import traceback
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, TypeVar
@@ -59,13 +61,13 @@ Result = TypeVar("Result")
 FULL = {
     "envs": [1, 2, 4, 8, 16, 32],
     "threads": [1, 2],
-    "env_steps": 4800,
+    "env_steps": 9600,
     "repeat": 2,
     "ik_targets": 1000,
     "ik_batches": [1, 10, 100, 1000],
     "ik_workers": 2,
     "eval_envs": [1, 4, 16],
-    "eval_rounds": 2,
+    "eval_rounds": 3,
     "policies": ["ik", "joint_trajectory"],
 }
 QUICK = {
@@ -110,6 +112,17 @@ def make_native(num_envs: int, threads: int | None) -> gym.vector.VectorEnv:
     )
 
 
+def threads_used(num_envs: int, threads: int | None) -> int | None:
+    """The physics threads the native env really runs (its `num_threads`; None: unknown).
+
+    It may differ from the number asked for: the env caps it at N, for one.
+    """
+    vec = make_native(num_envs, threads)
+    used = getattr(vec.unwrapped, "num_threads", None)
+    vec.close()
+    return used if isinstance(used, int) else None
+
+
 # ----------------------------------------------------------------------- (a) env steps
 def env_scaling(
     envs: Sequence[int], threads: Sequence[int], env_steps: int, repeat: int
@@ -124,9 +137,11 @@ def env_scaling(
             row["ceiling"][str(t)] = best_rate(
                 repeat, lambda n=n, s=steps, k=nthread: ceiling(n, s, k)
             )
+        row["native_threads_used"] = {}
         native_threads: list[int | None] = list(threads) if takes_threads else [None]
         for t in native_threads:
             key = "default" if t is None else str(t)
+            row["native_threads_used"][key] = threads_used(n, t)
             row["native"][key] = best_rate(
                 repeat, lambda n=n, s=steps, t=t: throughput(make_native(n, t), s)
             )
@@ -175,6 +190,17 @@ def env_table(result: dict[str, Any]) -> str:
         cells += [f"{row['native'][key]:.0f}" for key in native_keys]
         cells += [f"{row['native'][n] / row['ceiling'][c]:.2f}" for n, c in pairs]
         lines.append("| " + " | ".join(cells) + " |")
+    differing = [
+        f"N={row['num_envs']}, num_threads={key}: {used}"
+        for row in result["rows"]
+        for key, used in row.get("native_threads_used", {}).items()
+        if key != "default" and used is not None and used != int(key)
+    ]
+    if differing:
+        lines += [
+            "",
+            "Threads the native env really used, where not as asked: " + "; ".join(differing),
+        ]
     return "\n".join(lines)
 
 
@@ -295,13 +321,14 @@ def ik_table(result: dict[str, Any]) -> str:
 # ----------------------------------------------------------------------- (c) evaluation
 def _vector_episodes(
     policy_name: str, num_envs: int, threads: int | None, rounds: int
-) -> tuple[float, int]:
-    """(episodes/s, episodes) of `policy_name` driving the native vector env of N envs."""
+) -> tuple[float, int, int | None]:
+    """(episodes/s, episodes, threads used) of `policy_name` on the native vector env of N envs."""
     from baselines import make_policy
 
     single = gym.make(ENV_ID, control_mode=CONTROL_MODE)
     policy = make_policy(policy_name, single)
     vec = make_native(num_envs, threads)
+    used = getattr(vec.unwrapped, "num_threads", None)
     episode_steps = single.spec.max_episode_steps
     single.close()
     obs, _ = vec.reset(seed=0)
@@ -320,7 +347,7 @@ def _vector_episodes(
         episodes += int(ended.sum())
     elapsed = time.perf_counter() - started
     vec.close()
-    return episodes / elapsed, episodes
+    return episodes / elapsed, episodes, used if isinstance(used, int) else None
 
 
 def _single_loop_episodes(policy_name: str, episodes: int) -> float:
@@ -363,16 +390,15 @@ def eval_scaling(
             )
         for n in envs:
             for t in thread_options:
-                measured: list[tuple[float, int]] = []
-                for _ in range(repeat):
-                    measured.append(_vector_episodes(name, n, t, rounds))
-                rate, count = max(measured)
+                measured = [_vector_episodes(name, n, t, rounds) for _ in range(repeat)]
+                rate, count, used = max(measured, key=lambda m: m[0])
                 rows.append(
                     {
                         "policy": name,
                         "loop": "native vector env, batched predict",
                         "num_envs": n,
                         "threads": t,
+                        "threads_used": used,
                         "episodes": count,
                         "episodes_per_s": rate,
                     }
@@ -401,6 +427,9 @@ def eval_table(result: dict[str, Any]) -> str:
         reference = single.get(row["policy"])
         ratio = "" if reference is None else f"{row['episodes_per_s'] / reference:.2f}x"
         threads = "-" if row["threads"] is None else str(row["threads"])
+        used = row.get("threads_used")
+        if row["threads"] is not None and used is not None and used != row["threads"]:
+            threads += f" ({used} used)"
         lines.append(
             f"| {row['policy']} | {row['loop']} | {row['num_envs']} | {threads} "
             f"| {row['episodes']} | {row['episodes_per_s']:.1f} | {ratio} |"
@@ -425,17 +454,21 @@ def plot(results: dict[str, Any], path: str) -> None:
     env = results["env_steps"]
     ax = axes[0, 0]
     ns = [r["num_envs"] for r in env["rows"]]
+    # One colour per thread count: a ceiling (dashed) and the native env (solid) side by side.
+    colours = {str(t): f"C{i}" for i, t in enumerate(env["threads"])}
     for t in env["threads"]:
         ax.plot(
             ns,
             [r["ceiling"][str(t)] for r in env["rows"]],
             ls="--",
             marker="s",
+            color=colours[str(t)],
             label=f"physics ceiling, {t} thread{'s' if t > 1 else ''}",
         )
     for key in env["rows"][0]["native"] if env["rows"] else []:
         label = "native (no num_threads)" if key == "default" else f"native, num_threads={key}"
-        ax.plot(ns, [r["native"][key] for r in env["rows"]], marker="o", label=label)
+        values = [r["native"][key] for r in env["rows"]]
+        ax.plot(ns, values, marker="o", color=colours.get(key, "black"), label=label)
     ax.set_xscale("log", base=2)
     integer_ticks(ax, ns)
     ax.set_xlabel("N envs")
@@ -476,14 +509,16 @@ def plot(results: dict[str, Any], path: str) -> None:
         for r in rows:
             if not r["loop"].startswith("single"):
                 by_threads.setdefault(r["threads"], []).append(r)
+        # One colour per policy, one line style per thread count.
         color = None
-        for t, group in by_threads.items():
+        for style, (t, group) in zip(("-", "--", ":", "-."), by_threads.items(), strict=False):
             label = name if t is None else f"{name}, num_threads={t}"
             eval_ns.update(r["num_envs"] for r in group)
             (line,) = ax.plot(
                 [r["num_envs"] for r in group],
                 [r["episodes_per_s"] for r in group],
                 marker="o",
+                ls=style,
                 color=color,
                 label=label,
             )
@@ -557,29 +592,55 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
-def main(argv: list[str] | None = None) -> dict[str, Any]:
+def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     started = time.perf_counter()
     results: dict[str, Any] = {"args": vars(args), "machine": machine()}
-    results["env_steps"] = env_scaling(args.envs, args.threads, args.env_steps, args.repeat)
-    print(env_table(results["env_steps"]) + "\n", flush=True)
-    results["ik"] = ik_scaling(
-        args.ik_targets, args.ik_batches, args.threads, args.ik_workers, args.repeat
-    )
-    print(ik_table(results["ik"]) + "\n", flush=True)
-    results["evaluation"] = eval_scaling(
-        args.policies, args.eval_envs, args.threads, args.eval_rounds, args.repeat
-    )
-    print(eval_table(results["evaluation"]), flush=True)
+    sections: list[tuple[str, Callable[[], dict[str, Any]], Callable[[dict[str, Any]], str]]] = [
+        (
+            "env_steps",
+            lambda: env_scaling(args.envs, args.threads, args.env_steps, args.repeat),
+            env_table,
+        ),
+        (
+            "ik",
+            lambda: ik_scaling(
+                args.ik_targets, args.ik_batches, args.threads, args.ik_workers, args.repeat
+            ),
+            ik_table,
+        ),
+        (
+            "evaluation",
+            lambda: eval_scaling(
+                args.policies, args.eval_envs, args.threads, args.eval_rounds, args.repeat
+            ),
+            eval_table,
+        ),
+    ]
+    failed = []
+    for name, measure, table in sections:
+        # One broken part (say, a policy that no longer builds) leaves the others measured.
+        try:
+            results[name] = measure()
+        except Exception as error:
+            traceback.print_exc()
+            results[name] = {"error": f"{type(error).__name__}: {error}"}
+            failed.append(name)
+            print(f"{name}: FAILED ({results[name]['error']})\n", flush=True)
+            continue
+        print(table(results[name]) + "\n", flush=True)
+    results["failed"] = failed
     results["seconds"] = time.perf_counter() - started
-    if args.plot:
+    if args.plot and not failed:
         plot(results, args.plot)
-        print(f"\nPlot: {args.plot}")
+        print(f"Plot: {args.plot}")
+    elif args.plot:
+        print(f"No plot: {', '.join(failed)} failed")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as handle:
             json.dump(results, handle, indent=2)
-    return results
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
