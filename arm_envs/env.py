@@ -233,12 +233,16 @@ class ArmEnv(gym.Env):
         if self._state is None:
             raise gym.error.ResetNeeded("call reset() before step()")
         action = self._validate_action(action)
+        self._set_controls(action)
+        return action
+
+    def _set_controls(self, action: np.ndarray) -> None:
+        """Write the controls (and task inputs) for a validated, clipped float64 `action`."""
         previous = self._state
         self.control.apply(action, previous.q)
         self.task.before_step(previous, self.data)
         if self._moving_marker:
             self._place_marker()
-        return action
 
     def _finish_step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         """Measure the state after the physics and score it."""

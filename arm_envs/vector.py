@@ -16,6 +16,7 @@ The time limit is the registered `max_episode_steps`, applied per sub-env (trunc
 
 from __future__ import annotations
 
+import os
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -23,12 +24,25 @@ import mujoco
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
+from mujoco import rollout
 
 from arm_envs.env import ArmEnv, ArmImpedanceEnv, ArmReachEnv, ArmTrackEnv
 
+_FULL_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
+#: What the env writes before the physics: the actuator controls and the task's applied forces.
+_CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+
 
 class ArmVectorEnv(VectorEnv):
-    """`num_envs` copies of one `ArmEnv` class, stepped in one process."""
+    """`num_envs` copies of one `ArmEnv` class, stepped in one process.
+
+    Args:
+        env_class: the `ArmEnv` subclass (the registered ids pass theirs).
+        num_envs: how many arms.
+        max_episode_steps: the per-sub-env time limit (truncated = True), or None.
+        num_threads: physics threads (default: the CPU count, at most `num_envs`).
+        **env_kwargs: passed to every sub-env.
+    """
 
     metadata: ClassVar[dict[str, Any]] = {
         "autoreset_mode": AutoresetMode.NEXT_STEP,
@@ -40,10 +54,19 @@ class ArmVectorEnv(VectorEnv):
         env_class: type[ArmEnv],
         num_envs: int,
         max_episode_steps: int | None = None,
+        num_threads: int | None = None,
         **env_kwargs: Any,
     ) -> None:
         if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
+        if num_threads is not None and (
+            isinstance(num_threads, bool)
+            or not isinstance(num_threads, (int, np.integer))
+            or not 1 <= num_threads <= 1024
+        ):
+            raise ValueError(
+                f"num_threads must be an int in [1, 1024] or None, got {num_threads!r}"
+            )
         if max_episode_steps is not None and not (
             isinstance(max_episode_steps, (int, np.integer)) and max_episode_steps >= 1
         ):
@@ -69,6 +92,23 @@ class ArmVectorEnv(VectorEnv):
         self._dict_obs = isinstance(self.single_observation_space, gym.spaces.Dict)
         self._observations = self._empty_observations()
 
+        if num_threads is None:
+            num_threads = os.cpu_count() or 1
+        self.num_threads = int(min(num_threads, self.num_envs))
+        self._models = [env.model for env in self.envs]
+        self._frame_skip = first.frame_skip
+        self._timestep = float(first.model.opt.timestep)
+        self._pool: rollout.Rollout | None = None
+        if self.num_threads > 1:
+            model = first.model
+            nstate = mujoco.mj_stateSize(model, _FULL_PHYSICS)
+            ncontrol = mujoco.mj_stateSize(model, _CONTROL_SPEC)
+            self._pool = rollout.Rollout(nthread=self.num_threads)
+            self._scratch = [mujoco.MjData(model) for _ in range(self.num_threads)]
+            self._initial = np.zeros((self.num_envs, nstate))
+            self._controls = np.zeros((self.num_envs, self._frame_skip, ncontrol))
+            self._rolled = np.zeros((self.num_envs, self._frame_skip, nstate))
+
     # ------------------------------------------------------------------ API
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
@@ -86,7 +126,7 @@ class ArmVectorEnv(VectorEnv):
             mask = np.asarray(mask, dtype=bool)
             if mask.shape != (self.num_envs,):
                 raise ValueError(f"options['reset_mask'] must have shape ({self.num_envs},)")
-        infos: dict[str, Any] = {}
+        infos: list[tuple[int, dict[str, Any]]] = []
         for i, env in enumerate(self.envs):
             if mask is not None and not mask[i]:
                 continue
@@ -94,40 +134,81 @@ class ArmVectorEnv(VectorEnv):
             self._write(i, obs)
             self._elapsed[i] = 0
             self._needs_reset[i] = False
-            infos = self._add_info(infos, info, i)
-        return self._copy_observations(), infos
+            infos.append((i, info))
+        return self._copy_observations(), self._batch_infos(infos)
 
     def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         actions = self._validate(actions)
         rewards = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
-        infos: dict[str, Any] = {}
+        infos: list[tuple[int, dict[str, Any]]] = []
         stepping = []
         for i, env in enumerate(self.envs):
             if self._needs_reset[i]:
                 obs, info = env.reset()
                 self._write(i, obs)
                 self._elapsed[i] = 0
-                infos = self._add_info(infos, info, i)
+                infos.append((i, info))
             else:
-                env._apply_action(actions[i])
+                env._set_controls(actions[i])
                 stepping.append(i)
-        for i in stepping:  # the physics: MuJoCo only, no Python in between
-            env = self.envs[i]
-            mujoco.mj_step(env.model, env.data, nstep=env.frame_skip)
+        self._physics(stepping)
+        # Per arm: Python values into lists; into the batch arrays at once below.
+        results = []
         for i in stepping:
             obs, reward, term, trunc, info = self.envs[i]._finish_step(actions[i])
             self._write(i, obs)
-            self._elapsed[i] += 1
-            rewards[i] = reward
-            terminated[i] = term
-            truncated[i] = trunc or (
-                self.max_episode_steps is not None and self._elapsed[i] >= self.max_episode_steps
-            )
-            infos = self._add_info(infos, info, i)
+            results.append((reward, term, trunc))
+            infos.append((i, info))
+        if stepping:
+            step_rewards, step_terminated, step_truncated = zip(*results, strict=True)
+            rewards[stepping] = step_rewards
+            terminated[stepping] = step_terminated
+            truncated[stepping] = step_truncated
+            self._elapsed[stepping] += 1
+            if self.max_episode_steps is not None:
+                truncated |= self._elapsed >= self.max_episode_steps
         self._needs_reset = terminated | truncated
-        return self._copy_observations(), rewards, terminated, truncated, infos
+        return self._copy_observations(), rewards, terminated, truncated, self._batch_infos(infos)
+
+    def _physics(self, stepping: list[int]) -> None:
+        """Advance the arms in `stepping` by one env step (frame_skip substeps each)."""
+        if self._pool is None or len(stepping) < 2:
+            for i in stepping:
+                env = self.envs[i]
+                mujoco.mj_step(env.model, env.data, nstep=self._frame_skip)
+            return
+        count = len(stepping)
+        initial, controls, rolled = self._initial, self._controls, self._rolled
+        if count < self.num_envs:  # some arms reset this step: roll out only the others
+            initial, controls, rolled = initial[:count], controls[:count], rolled[:count]
+        for row, i in enumerate(stepping):
+            env = self.envs[i]
+            mujoco.mj_getState(env.model, env.data, initial[row], _FULL_PHYSICS)
+            mujoco.mj_getState(env.model, env.data, controls[row, 0], _CONTROL_SPEC)
+        controls[:, 1:] = controls[:, :1]  # the controls hold over the env step's substeps
+        models = self._models if count == self.num_envs else [self._models[i] for i in stepping]
+        self._pool.rollout(
+            models,
+            self._scratch,
+            initial,
+            controls,
+            control_spec=_CONTROL_SPEC,
+            skip_checks=True,  # shapes and dtypes are ours, fixed at construction
+            nstep=self._frame_skip,
+            state=rolled,
+        )
+        # A rollout that meets a MuJoCo warning (a diverging arm, which MuJoCo resets) stops
+        # and repeats the reset state, so its time falls behind. That arm steps again on its
+        # own data, which still holds the state before the step, and the env sees the warning.
+        advanced = rolled[:, -1, 0] > initial[:, 0] + 0.5 * self._timestep
+        for row, i in enumerate(stepping):
+            env = self.envs[i]
+            if advanced[row]:
+                mujoco.mj_setState(env.model, env.data, rolled[row, -1], _FULL_PHYSICS)
+            else:
+                mujoco.mj_step(env.model, env.data, nstep=self._frame_skip)
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         if self.render_mode is None:
@@ -136,6 +217,9 @@ class ArmVectorEnv(VectorEnv):
         return tuple(env.render() for env in self.envs)
 
     def close_extras(self, **kwargs: Any) -> None:
+        if self._pool is not None:
+            self._pool.close()
+            self._pool = None
         for env in self.envs:
             env.close()
 
@@ -153,7 +237,7 @@ class ArmVectorEnv(VectorEnv):
     # -------------------------------------------------------------- helpers
     def _validate(self, actions: Any) -> np.ndarray:
         try:
-            array = np.asarray(actions, dtype=np.float64)
+            array = np.array(actions, dtype=np.float64)  # a copy, clipped in place below
         except (TypeError, ValueError) as error:
             raise TypeError(f"actions must be numeric with shape {self._action_shape}") from error
         if array.shape != self._action_shape:
@@ -161,7 +245,34 @@ class ArmVectorEnv(VectorEnv):
         if not np.isfinite(array).all():
             bad = np.flatnonzero(~np.isfinite(array).reshape(self.num_envs, -1).all(axis=1))
             raise ValueError(f"actions must be finite; rows {bad.tolist()} are not")
-        return array
+        # The clip every single env applies, once for the batch (the same float64 operations,
+        # so the same values).
+        np.maximum(array, -1.0, out=array)
+        return np.minimum(array, 1.0, out=array)
+
+    def _batch_infos(self, infos: list[tuple[int, dict[str, Any]]]) -> dict[str, Any]:
+        """Gymnasium's vector info layout (`info[key]` an array over envs, `info["_key"]` the
+        mask of envs that reported it), built key by key for all envs at once. Numbers take the
+        dtype of the first env's value, as `VectorEnv._add_info` does; anything else (arrays,
+        nested dicts) goes through `_add_info` itself."""
+        batched: dict[str, Any] = {}
+        if not infos:
+            return batched
+        keys = dict.fromkeys(key for _, info in infos for key in info)
+        for key in keys:
+            rows = [(i, info[key]) for i, info in infos if key in info]
+            kind = type(rows[0][1])
+            if key != "final_obs" and (kind in (int, float, bool) or issubclass(kind, np.number)):
+                values = np.zeros(self.num_envs, dtype=kind)
+                mask = np.zeros(self.num_envs, dtype=bool)
+                index = [i for i, _ in rows]
+                values[index] = [value for _, value in rows]
+                mask[index] = True
+                batched[key], batched[f"_{key}"] = values, mask
+            else:
+                for i, value in rows:
+                    batched = self._add_info(batched, {key: value}, i)
+        return batched
 
     def _empty_observations(self) -> Any:
         space = self.single_observation_space
