@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test lint clean
+.PHONY: demo test lint bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -21,6 +21,12 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# The benchmark suite (a few minutes); mink + daqp (the `bench` extra) for the IK comparison,
+# installed only when missing.
+bench: $(STAMP)
+	$(PY) -c "import mink, daqp" 2>/dev/null || $(PY) -m pip install --quiet -e ".[bench]"
+	$(PY) benchmarks/run_all.py --out results/bench
 
 lint: $(STAMP)
 	$(PY) -m ruff check arm_envs baselines tests
