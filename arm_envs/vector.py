@@ -199,10 +199,15 @@ class ArmVectorEnv(VectorEnv):
             nstep=self._frame_skip,
             state=rolled,
         )
-        # A rollout that meets a MuJoCo warning (a diverging arm, which MuJoCo resets) stops
-        # and repeats the reset state, so its time falls behind. That arm steps again on its
-        # own data, which still holds the state before the step, and the env sees the warning.
-        advanced = rolled[:, -1, 0] > initial[:, 0] + 0.5 * self._timestep
+        # A rollout that meets a MuJoCo warning (a diverging arm, which MuJoCo resets to t = 0)
+        # stops stepping, so the arm's clock misses the time that frame_skip substeps add (the
+        # same float additions as mj_step's). That arm steps again on its own data, which still
+        # holds the state before the step, and the env sees the warning as a single env does.
+        # (Blind spot: frame_skip = 1 and a divergence in the first substep at t = 0.)
+        expected_time = initial[:, 0].copy()
+        for _ in range(self._frame_skip):
+            expected_time += self._timestep
+        advanced = rolled[:, -1, 0] == expected_time
         for row, i in enumerate(stepping):
             env = self.envs[i]
             if advanced[row]:

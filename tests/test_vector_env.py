@@ -116,3 +116,73 @@ def test_env_kwargs_reach_every_sub_env():
     vec = make_vec("ArmReach-v0", 2, control_mode="ee_delta")
     assert vec.single_action_space.shape == (3,)
     assert all(env.control_mode == "ee_delta" for env in vec.envs)
+
+
+@pytest.mark.parametrize("num_threads", [1, 2])
+def test_a_diverging_arm_is_truncated_like_a_single_env(num_threads):
+    """MuJoCo resets a diverging arm mid-rollout; the vector env re-steps that arm on its own data
+    so that it ends exactly as a single env does (truncated, info["diverged"]), the others go on."""
+    vec = make_vec("ArmReach-v0", 3, num_threads=num_threads)
+    single = gym.make("ArmReach-v0").unwrapped
+    vec.reset(seed=0)
+    single.reset(seed=1)
+    for data in (vec.envs[1].data, single.data):
+        data.qvel[:] = 1e12  # beyond MuJoCo's bounds on purpose
+    obs, rewards, terminated, truncated, info = vec.step(np.zeros((3, 7)))
+    expected_obs, expected_reward, _, expected_truncated, expected_info = single.step(np.zeros(7))
+    assert truncated.tolist() == [False, True, False] and not terminated.any()
+    assert info["diverged"][1] and info["_diverged"].tolist() == [False, True, False]
+    assert info["divergence"][1] == expected_info["divergence"]
+    assert rewards[1] == expected_reward and expected_truncated
+    got = {key: value[1] for key, value in obs.items()}
+    assert data_equivalence(got, expected_obs, exact=True)
+    obs, rewards, _, truncated, info = vec.step(np.zeros((3, 7)))  # the autoreset step
+    assert rewards[1] == 0.0 and not truncated.any()
+    assert np.all(np.isfinite(obs["observation"]))
+
+
+@pytest.mark.parametrize("num_threads", [0, -1, 1.5, True, "2"])
+def test_bad_num_threads(num_threads):
+    with pytest.raises(ValueError, match="num_threads must be an int"):
+        make_vec("ArmReach-v0", 2, num_threads=num_threads)
+
+
+def test_one_and_two_physics_threads_give_the_same_episodes():
+    runs = []
+    for num_threads in (1, 2):
+        vec = make_vec("ArmImpedance-v0", 3, num_threads=num_threads)
+        obs, _ = vec.reset(seed=5)
+        rng = np.random.default_rng(1)
+        trace = [obs]
+        for _ in range(40):
+            step = vec.step(rng.uniform(-1, 1, size=(3, 7)))
+            trace.append(step)
+        runs.append(trace)
+    assert data_equivalence(runs[0], runs[1], exact=True)
+
+
+def test_physics_runs_in_the_rollout_not_arm_by_arm(monkeypatch):
+    """With 2 threads no arm falls back to its own mj_step unless it diverges (the fallback
+    would still match single envs, only slowly, so the equality tests cannot see it)."""
+    import mujoco
+
+    import arm_envs.vector as vector
+
+    calls = []
+
+    class CountingMujoco:
+        def __getattr__(self, name):
+            return getattr(mujoco, name)
+
+        def mj_step(self, *args, **kwargs):
+            calls.append(args)
+            return mujoco.mj_step(*args, **kwargs)
+
+    monkeypatch.setattr(vector, "mujoco", CountingMujoco())
+    for env_id in ENV_IDS:
+        vec = make_vec(env_id, 3, num_threads=2)
+        vec.reset(seed=0)
+        rng = np.random.default_rng(0)
+        for _ in range(30):
+            vec.step(rng.uniform(-1, 1, size=(3, 7)))
+    assert calls == []
