@@ -10,6 +10,9 @@ Every mode is a small class with three duties:
 - `reset(q)`: clear internal state at the start of an episode.
 - `apply(action, q)`: write `data.ctrl` for the next env step.
 
+The stateless modes (torque, joint_position) also offer `controls(actions)`: the controls of a
+batch of actions at once, which `ArmVectorEnv` uses.
+
 Actions reach `apply` validated by the env (shape, finiteness) and already clipped to [-1, 1].
 """
 
@@ -70,6 +73,10 @@ class TorqueControl:
     def apply(self, action: np.ndarray, q: np.ndarray) -> None:
         np.multiply(action, self._scale, out=self._data.ctrl)
 
+    def controls(self, actions: np.ndarray) -> np.ndarray:
+        """`data.ctrl` for a batch of actions (N, n), row by row what `apply` writes."""
+        return actions * self._scale
+
 
 class _ServoControl:
     """Shared set-up of the position-servo modes: PD actuators plus MuJoCo gravity compensation."""
@@ -110,7 +117,11 @@ class JointPositionControl(_ServoControl):
         """Stateless."""
 
     def apply(self, action: np.ndarray, q: np.ndarray) -> None:
-        self._data.ctrl[:] = self._low + 0.5 * (action + 1.0) * (self._high - self._low)
+        self._data.ctrl[:] = self.controls(action)
+
+    def controls(self, actions: np.ndarray) -> np.ndarray:
+        """`data.ctrl` for an action, or a batch of them (N, n), row by row the same."""
+        return self._low + 0.5 * (actions + 1.0) * (self._high - self._low)
 
     def action_for(self, q_target: np.ndarray) -> np.ndarray:
         """The action that asks for joint target q_target (inverse of `apply`)."""

@@ -162,6 +162,7 @@ class ArmEnv(gym.Env):
         self._state: ArmState | None = None
         # Optional task hooks (see arm_envs.tasks.base), looked up once so that tasks without
         # them (reach) pay one `is None` test per step.
+        self._task_before_step = getattr(task, "before_step", None)
         self._task_measure = getattr(task, "measure", None)
         # What the state after the physics needs: the site positions (mj_kinematics), or, for
         # tasks that read forces and contacts, everything at the final state (mj_forward).
@@ -240,7 +241,8 @@ class ArmEnv(gym.Env):
         """Write the controls (and task inputs) for a validated, clipped float64 `action`."""
         previous = self._state
         self.control.apply(action, previous.q)
-        self.task.before_step(previous, self.data)
+        if self._task_before_step is not None:
+            self._task_before_step(previous, self.data)
         if self._moving_marker:
             self._place_marker()
 

@@ -3,9 +3,24 @@
 `gym.make_vec("ArmReach-v0", num_envs=N, vectorization_mode="vector_entry_point")` builds an
 `ArmVectorEnv`. Each sub-env is a full `ArmEnv` (its own model and MjData, its own random
 generator), so sub-env i reset with seed s + i plays exactly the episode a single env reset with
-seed s + i plays, bit for bit. What the vector env saves is everything around the physics:
-one validation of the (N, ...) action batch, no wrapper stack, no inter-process round trips, and
-observations written straight into preallocated batch arrays.
+seed s + i plays, bit for bit. What the vector env saves is everything around the physics: one
+validation of the (N, ...) action batch, no wrapper stack, no inter-process round trips,
+observations written straight into preallocated batch arrays, infos batched per key at once.
+
+Physics: all stepping arms advance in one `mujoco.rollout` call on `num_threads` threads
+(MuJoCo's own thread pool, which releases the GIL; `mj_step` called from Python does not). Each
+arm's state and controls go in with `mj_getState`; its final state comes back with
+`mj_setState`. Rollouts start the constraint solver cold, and so does `ArmEnv` (warm start is off
+in its model), so an arm reaches the state a single env's `mj_step` reaches, bit for bit. An arm
+whose physics diverges (MuJoCo resets it mid-rollout) steps again on its own data, where its env
+sees MuJoCo's warning as a single env does. With `num_threads=1` every arm steps with `mj_step`
+on its own data.
+
+Scoring: tasks that can score a batch (`batch_attributes`, see `arm_envs.tasks.base`; reach) are
+scored for all arms with one call of each task method, and stateless control modes (torque,
+joint_position) compute all arms' controls at once; then the sub-envs' own per-step state is
+brought up to date only when something reads it (`call`, `get_attr`, a per-arm step). Other
+tasks are scored arm by arm by their env.
 
 Autoreset follows Gymnasium's default NEXT_STEP mode: after a sub-env terminates or truncates,
 the next `step` resets it (its action is ignored) and returns the first observation of the new
@@ -16,6 +31,7 @@ The time limit is the registered `max_episode_steps`, applied per sub-env (trunc
 
 from __future__ import annotations
 
+import copy
 import os
 from typing import Any, ClassVar
 
@@ -26,7 +42,16 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from mujoco import rollout
 
-from arm_envs.env import ArmEnv, ArmImpedanceEnv, ArmReachEnv, ArmTrackEnv
+from arm_envs.env import (
+    _BAD_QACC,
+    _BAD_QPOS,
+    _BAD_QVEL,
+    ArmEnv,
+    ArmImpedanceEnv,
+    ArmReachEnv,
+    ArmTrackEnv,
+)
+from arm_envs.tasks.base import ArmState
 
 _FULL_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
 #: What the env writes before the physics: the actuator controls and the task's applied forces.
@@ -88,6 +113,7 @@ class ArmVectorEnv(VectorEnv):
         self.metadata = {**self.metadata, "render_fps": first.metadata["render_fps"]}
         self._action_shape = (self.num_envs, *self.single_action_space.shape)
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
+        self._all_envs = list(range(self.num_envs))
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._dict_obs = isinstance(self.single_observation_space, gym.spaces.Dict)
         self._observations = self._empty_observations()
@@ -108,6 +134,39 @@ class ArmVectorEnv(VectorEnv):
             self._initial = np.zeros((self.num_envs, nstate))
             self._controls = np.zeros((self.num_envs, self._frame_skip, ncontrol))
             self._rolled = np.zeros((self.num_envs, self._frame_skip, nstate))
+
+        # A task that scores batches (its per-episode attributes stacked over the arms, see
+        # ReachTask) is scored for all arms in one call; the others arm by arm.
+        task = first.task
+        self._batch_task = None
+        if (
+            getattr(task, "batch_attributes", None)
+            and first._task_measure is None
+            and first._task_truncated is None
+        ):
+            self._batch_task = copy.copy(task)
+            self._episode_attributes: dict[str, np.ndarray] = {}
+            model = first.model
+            self._nstate = mujoco.mj_stateSize(model, _FULL_PHYSICS)
+            # mj_getState concatenates the parts in the order of their mjtState bits.
+            start = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME)
+            self._qpos = slice(start, start + model.nq)
+            self._qvel = slice(start + model.nq, start + model.nq + model.nv)
+            # The arms' last states, batched; a sub-env's own ArmState is rebuilt from its row
+            # (`_sync`) only when it is read.
+            self._q = np.zeros((self.num_envs, model.nq))
+            self._dq = np.zeros((self.num_envs, model.nv))
+            self._ee_pos = np.zeros((self.num_envs, 3))
+            self._ee_vel = np.zeros((self.num_envs, 3))
+            self._time = np.zeros(self.num_envs)
+            self._stale = np.zeros(self.num_envs, dtype=bool)
+        # Stateless controls without task inputs before the physics: all arms' controls at once.
+        self._batch_controls = (
+            self._batch_task is not None
+            and hasattr(first.control, "controls")
+            and first._task_before_step is None
+            and not first._moving_marker
+        )
 
     # ------------------------------------------------------------------ API
     def reset(
@@ -131,8 +190,7 @@ class ArmVectorEnv(VectorEnv):
             if mask is not None and not mask[i]:
                 continue
             obs, info = env.reset(seed=seeds[i], options=options)
-            self._write(i, obs)
-            self._elapsed[i] = 0
+            self._started(i, obs)
             self._needs_reset[i] = False
             infos.append((i, info))
         return self._copy_observations(), self._batch_infos(infos)
@@ -142,44 +200,73 @@ class ArmVectorEnv(VectorEnv):
         rewards = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
-        infos: list[tuple[int, dict[str, Any]]] = []
+        infos: list[tuple[Any, dict[str, Any]]] = []
         stepping = []
         for i, env in enumerate(self.envs):
             if self._needs_reset[i]:
                 obs, info = env.reset()
-                self._write(i, obs)
-                self._elapsed[i] = 0
+                self._started(i, obs)
                 infos.append((i, info))
             else:
-                env._set_controls(actions[i])
                 stepping.append(i)
-        self._physics(stepping)
+        self._set_controls(stepping, actions)
+        final, on_own_data = self._physics(stepping)
+        one_by_one = stepping
+        if self._batch_task is not None and stepping:
+            one_by_one = self._score_batch(
+                stepping, final, on_own_data, actions, rewards, terminated, infos
+            )
         # Per arm: Python values into lists; into the batch arrays at once below.
         results = []
-        for i in stepping:
-            obs, reward, term, trunc, info = self.envs[i]._finish_step(actions[i])
+        for i in one_by_one:
+            self._sync(i)
+            env = self.envs[i]
+            obs, reward, term, trunc, info = env._finish_step(actions[i])
             self._write(i, obs)
+            if self._batch_task is not None and env._state is not None:
+                self._remember(i, env._state)
             results.append((reward, term, trunc))
             infos.append((i, info))
-        if stepping:
+        if results:
             step_rewards, step_terminated, step_truncated = zip(*results, strict=True)
-            rewards[stepping] = step_rewards
-            terminated[stepping] = step_terminated
-            truncated[stepping] = step_truncated
+            rewards[one_by_one] = step_rewards
+            terminated[one_by_one] = step_terminated
+            truncated[one_by_one] = step_truncated
+        if stepping:
             self._elapsed[stepping] += 1
             if self.max_episode_steps is not None:
                 truncated |= self._elapsed >= self.max_episode_steps
         self._needs_reset = terminated | truncated
         return self._copy_observations(), rewards, terminated, truncated, self._batch_infos(infos)
 
-    def _physics(self, stepping: list[int]) -> None:
-        """Advance the arms in `stepping` by one env step (frame_skip substeps each)."""
-        if self._pool is None or len(stepping) < 2:
-            for i in stepping:
+    def _set_controls(self, stepping: list[int], actions: np.ndarray) -> None:
+        """Write the controls (and task inputs) of the arms in `stepping`."""
+        if self._batch_controls and stepping:
+            controls = self.envs[0].control.controls(actions[stepping])
+            for row, i in enumerate(stepping):
+                self.envs[i].data.ctrl[:] = controls[row]
+            return
+        for i in stepping:
+            self._sync(i)
+            self.envs[i]._set_controls(actions[i])
+
+    def _physics(self, stepping: list[int]) -> tuple[np.ndarray | None, list[bool]]:
+        """Advance the arms in `stepping` by one env step (frame_skip substeps each).
+
+        Returns their final physics states (mjSTATE_FULLPHYSICS rows, for batched scoring;
+        None when nothing scores in batch), and per arm whether it was stepped by mj_step on its
+        own data (else its state came from the rollout, and no MuJoCo warning reached its data).
+        """
+        count = len(stepping)
+        want_final = self._batch_task is not None
+        if self._pool is None or count < 2:
+            final = np.empty((count, self._nstate)) if want_final else None
+            for row, i in enumerate(stepping):
                 env = self.envs[i]
                 mujoco.mj_step(env.model, env.data, nstep=self._frame_skip)
-            return
-        count = len(stepping)
+                if final is not None:
+                    mujoco.mj_getState(env.model, env.data, final[row], _FULL_PHYSICS)
+            return final, [True] * count
         initial, controls, rolled = self._initial, self._controls, self._rolled
         if count < self.num_envs:  # some arms reset this step: roll out only the others
             initial, controls, rolled = initial[:count], controls[:count], rolled[:count]
@@ -208,12 +295,109 @@ class ArmVectorEnv(VectorEnv):
         for _ in range(self._frame_skip):
             expected_time += self._timestep
         advanced = rolled[:, -1, 0] == expected_time
+        final = rolled[:, -1].copy() if want_final else None
         for row, i in enumerate(stepping):
             env = self.envs[i]
             if advanced[row]:
                 mujoco.mj_setState(env.model, env.data, rolled[row, -1], _FULL_PHYSICS)
             else:
                 mujoco.mj_step(env.model, env.data, nstep=self._frame_skip)
+        return final, (~advanced).tolist()
+
+    def _score_batch(
+        self,
+        stepping: list[int],
+        final: np.ndarray,
+        on_own_data: list[bool],
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        terminated: np.ndarray,
+        infos: list[tuple[Any, dict[str, Any]]],
+    ) -> list[int]:
+        """Measure the arms in `stepping` and score them with one call of each task method, as
+        `ArmEnv._finish_step` does for one arm; return the arms left to score one by one (those
+        whose own mj_step raised a MuJoCo warning: their env handles the divergence)."""
+        rows, kept, left = stepping, None, []
+        if any(on_own_data):
+            rows, kept = [], []
+            for row, (i, own) in enumerate(zip(stepping, on_own_data, strict=True)):
+                if own:
+                    warnings = self.envs[i].data.warning.number
+                    if warnings[_BAD_QPOS] or warnings[_BAD_QVEL] or warnings[_BAD_QACC]:
+                        left.append(i)
+                        continue
+                rows.append(i)
+                kept.append(row)
+            if not rows:
+                return left
+        physics = final if kept is None or len(kept) == len(stepping) else final[kept]
+        ee_pos = np.empty((len(rows), 3))
+        for row, i in enumerate(rows):
+            env = self.envs[i]
+            mujoco.mj_kinematics(env.model, env.data)  # as ArmEnv after the physics
+            ee_pos[row] = env.data.site_xpos[env._site_id]
+        ee_vel = ee_pos - self._ee_pos[rows]
+        ee_vel *= self.envs[0]._inverse_dt
+        state = ArmState(
+            physics[:, self._qpos], physics[:, self._qvel], ee_pos, ee_vel, physics[:, 0]
+        )
+        task = self._batch_task
+        for name, values in self._episode_attributes.items():
+            setattr(task, name, values[rows])
+        observation = task.observation(state)
+        reward, info = task.reward(state, actions[rows])
+        info.update(task.info(state))
+        info["is_success"] = task.is_success(state)
+        if self._dict_obs:
+            for key, value in observation.items():
+                self._observations[key][rows] = value
+        else:
+            self._observations[rows] = observation
+        rewards[rows] = reward
+        terminated[rows] = task.terminated(state)
+        infos.append((rows, info))
+        self._q[rows], self._dq[rows], self._time[rows] = state.q, state.dq, state.time
+        self._ee_pos[rows], self._ee_vel[rows] = ee_pos, ee_vel
+        self._stale[rows] = True
+        return left
+
+    def _started(self, i: int, obs: Any) -> None:
+        """Sub-env i has just been reset to `obs`."""
+        self._write(i, obs)
+        self._elapsed[i] = 0
+        if self._batch_task is not None:
+            env = self.envs[i]
+            for name in self._batch_task.batch_attributes:
+                value = np.asarray(getattr(env.task, name))
+                if name not in self._episode_attributes:
+                    shape = (self.num_envs, *value.shape)
+                    self._episode_attributes[name] = np.zeros(shape, dtype=value.dtype)
+                self._episode_attributes[name][i] = value
+            self._remember(i, env._state)
+
+    def _remember(self, i: int, state: ArmState) -> None:
+        """Row i of the batched last states is sub-env i's own (fresh) state."""
+        self._q[i], self._dq[i], self._time[i] = state.q, state.dq, state.time
+        self._ee_pos[i], self._ee_vel[i] = state.ee_pos, state.ee_vel
+        self._stale[i] = False
+
+    def _sync(self, i: int) -> None:
+        """Bring sub-env i's own last state and observation up to date after batched steps."""
+        if self._batch_task is None or not self._stale[i]:
+            return
+        env = self.envs[i]
+        env._state = ArmState(
+            self._q[i].copy(),
+            self._dq[i].copy(),
+            self._ee_pos[i].copy(),
+            self._ee_vel[i].copy(),
+            float(self._time[i]),
+        )
+        if self._dict_obs:
+            env._last_observation = {k: v[i].copy() for k, v in self._observations.items()}
+        else:
+            env._last_observation = self._observations[i].copy()
+        self._stale[i] = False
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         if self.render_mode is None:
@@ -230,6 +414,8 @@ class ArmVectorEnv(VectorEnv):
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
         """Call a method (or read an attribute) of every sub-env."""
+        for i in range(self.num_envs):
+            self._sync(i)
         results = []
         for env in self.envs:
             attribute = getattr(env, name)
@@ -237,6 +423,8 @@ class ArmVectorEnv(VectorEnv):
         return tuple(results)
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
+        for i in range(self.num_envs):
+            self._sync(i)
         return tuple(getattr(env, name) for env in self.envs)
 
     # -------------------------------------------------------------- helpers
@@ -255,29 +443,55 @@ class ArmVectorEnv(VectorEnv):
         np.maximum(array, -1.0, out=array)
         return np.minimum(array, 1.0, out=array)
 
-    def _batch_infos(self, infos: list[tuple[int, dict[str, Any]]]) -> dict[str, Any]:
+    def _batch_infos(self, infos: list[tuple[Any, dict[str, Any]]]) -> dict[str, Any]:
         """Gymnasium's vector info layout (`info[key]` an array over envs, `info["_key"]` the
-        mask of envs that reported it), built key by key for all envs at once. Numbers take the
-        dtype of the first env's value, as `VectorEnv._add_info` does; anything else (arrays,
-        nested dicts) goes through `_add_info` itself."""
+        mask of envs that reported it), built key by key for all envs at once.
+
+        Each entry is (env index, that env's info) or (list of env indices, an info of arrays
+        over them, from a batched task). Numbers take the dtype of the first value, as
+        `VectorEnv._add_info` does; anything else (arrays, nested dicts) goes through
+        `_add_info` itself.
+        """
         batched: dict[str, Any] = {}
-        if not infos:
+        if len(infos) == 1 and infos[0][0] == self._all_envs:  # every arm scored in one batch
+            for key, value in infos[0][1].items():
+                values = np.asarray(value)
+                if values.shape == (self.num_envs,) and values.dtype.kind in "biuf":
+                    batched[key], batched[f"_{key}"] = values, np.ones(self.num_envs, dtype=bool)
+                else:
+                    for i, item in self._per_env(self._all_envs, value):
+                        batched = self._add_info(batched, {key: item}, i)
             return batched
-        keys = dict.fromkeys(key for _, info in infos for key in info)
-        for key in keys:
-            rows = [(i, info[key]) for i, info in infos if key in info]
-            kind = type(rows[0][1])
-            if key != "final_obs" and (kind in (int, float, bool) or issubclass(kind, np.number)):
-                values = np.zeros(self.num_envs, dtype=kind)
-                mask = np.zeros(self.num_envs, dtype=bool)
-                index = [i for i, _ in rows]
-                values[index] = [value for _, value in rows]
-                mask[index] = True
-                batched[key], batched[f"_{key}"] = values, mask
-            else:
-                for i, value in rows:
-                    batched = self._add_info(batched, {key: value}, i)
+        for key in dict.fromkeys(key for _, info in infos for key in info):
+            rows = [(index, info[key]) for index, info in infos if key in info]
+            first_index, first = rows[0]
+            kind = first.dtype.type if isinstance(first_index, list) else type(first)
+            if key == "final_obs" or not (
+                kind in (int, float, bool) or issubclass(kind, np.number | np.bool_)
+            ):
+                for index, value in rows:
+                    for i, item in self._per_env(index, value):
+                        batched = self._add_info(batched, {key: item}, i)
+                continue
+            values = np.zeros(self.num_envs, dtype=kind)
+            mask = np.zeros(self.num_envs, dtype=bool)
+            singles = [(index, value) for index, value in rows if not isinstance(index, list)]
+            if singles:  # one assignment for all single-env entries
+                indices, items = zip(*singles, strict=True)
+                values[list(indices)] = items
+                mask[list(indices)] = True
+            for index, value in rows:
+                if isinstance(index, list):
+                    values[index] = value
+                    mask[index] = True
+            batched[key], batched[f"_{key}"] = values, mask
         return batched
+
+    @staticmethod
+    def _per_env(index: Any, value: Any) -> list[tuple[int, Any]]:
+        if isinstance(index, list):
+            return list(zip(index, value, strict=True))
+        return [(index, value)]
 
     def _empty_observations(self) -> Any:
         space = self.single_observation_space

@@ -28,13 +28,25 @@ def test_spaces_and_shapes(env_id):
     assert rewards.dtype == np.float64 and terminated.dtype == bool
 
 
-@pytest.mark.parametrize("env_id", list(ENV_IDS))
-def test_matches_single_envs_step_for_step(env_id):
+STEP_FOR_STEP_CASES = [
+    *[(env_id, {}) for env_id in ENV_IDS],
+    # reach is scored in batch; with batched controls (torque, joint_position) or arm by arm
+    ("ArmReach-v0", {"control_mode": "joint_position"}),
+    ("ArmReach-v0", {"control_mode": "ee_delta"}),
+    ("ArmReach-v0", {"reward_type": "sparse", "ctrl_cost_weight": 0.1}),
+    ("ArmReach-v0", {"num_threads": 1}),
+    ("ArmTrack-v0", {"reference": "task", "control_mode": "ee_delta"}),
+]
+
+
+@pytest.mark.parametrize(("env_id", "kwargs"), STEP_FOR_STEP_CASES)
+def test_matches_single_envs_step_for_step(env_id, kwargs):
     """Sub-env i with seed s + i plays the episode of a single env reset with s + i, through
-    autoresets, bit for bit."""
+    autoresets, bit for bit: observations, rewards, flags and every info entry."""
     n = 3
-    vec = make_vec(env_id, n)
-    singles = [gym.make(env_id) for _ in range(n)]
+    vec = make_vec(env_id, n, **kwargs)
+    env_kwargs = {key: value for key, value in kwargs.items() if key != "num_threads"}
+    singles = [gym.make(env_id, **env_kwargs) for _ in range(n)]
     horizon = gym.spec(env_id).max_episode_steps + 5  # crosses one autoreset
     rng = np.random.default_rng(0)
     vec_obs, _ = vec.reset(seed=42)
@@ -46,14 +58,18 @@ def test_matches_single_envs_step_for_step(env_id):
             got = {k: v[i] for k, v in vec_obs.items()} if isinstance(vec_obs, dict) else vec_obs[i]
             assert data_equivalence(got, expected, exact=True)
         actions = rng.uniform(-1, 1, size=(n, *vec.single_action_space.shape))
-        vec_obs, rewards, terminated, truncated, _ = vec.step(actions)
+        vec_obs, rewards, terminated, truncated, vec_info = vec.step(actions)
         for i, env in enumerate(singles):
             if autoreset[i]:
-                single_obs[i], _ = env.reset()
+                single_obs[i], info = env.reset()
                 assert rewards[i] == 0.0 and not terminated[i] and not truncated[i]
-                continue
-            single_obs[i], reward, term, trunc, _ = env.step(actions[i])
-            assert rewards[i] == reward and terminated[i] == term and truncated[i] == trunc
+            else:
+                single_obs[i], reward, term, trunc, info = env.step(actions[i])
+                assert rewards[i] == reward and terminated[i] == term and truncated[i] == trunc
+            for key, value in info.items():
+                assert vec_info[f"_{key}"][i], key
+                assert vec_info[key][i] == value, key
+                assert vec_info[key].dtype == np.asarray(value).dtype, key
         autoreset = terminated | truncated
 
 
@@ -126,6 +142,11 @@ def test_a_diverging_arm_is_truncated_like_a_single_env(num_threads):
     single = gym.make("ArmReach-v0").unwrapped
     vec.reset(seed=0)
     single.reset(seed=1)
+    rng = np.random.default_rng(3)
+    for _ in range(3):  # batched steps first: the arm's own last state must be brought back
+        actions = rng.uniform(-1, 1, size=(3, 7))
+        vec.step(actions)
+        single.step(actions[1])
     for data in (vec.envs[1].data, single.data):
         data.qvel[:] = 1e12  # beyond MuJoCo's bounds on purpose
     obs, rewards, terminated, truncated, info = vec.step(np.zeros((3, 7)))

@@ -81,6 +81,8 @@ class Task(Protocol):
 
     Optional hooks, looked up once by `ArmEnv` (a task without them pays nothing per step):
 
+    - `before_step(state, data) -> None`: called before every step's physics with the state
+      the step starts from, to apply time-dependent inputs (external forces on `data`).
     - `measure(state, data) -> None`: called after every reset and every step, before
       `observation`/`reward`/`info`, with the env's `MjData` to read what `ArmState` does not
       carry (contact forces via `mj_contactForce`, actuator torques). It must not write `data`.
@@ -88,6 +90,10 @@ class Task(Protocol):
       a reference's duration); Gymnasium's TimeLimit still applies on top.
     - `moving_marker: bool` (attribute): when true, the env re-places the target marker at
       `marker_position()` before every step, not only at reset.
+    - `batch_attributes: tuple[str, ...]` (attribute): the task's `observation`, `reward`,
+      `info`, `is_success` and `terminated` also score a batch (an ArmState whose arrays have a
+      leading env axis) once these per-episode attributes hold one row per env; `ArmVectorEnv`
+      then scores its arms in one call. Only for tasks without `measure` and `truncated`.
     """
 
     observation_space: spaces.Space
@@ -102,9 +108,6 @@ class Task(Protocol):
         self, rng: np.random.Generator, arm: Arm, options: dict[str, Any] | None
     ) -> np.ndarray:
         """Start an episode: sample (or take from options) its goal; return the initial qpos."""
-
-    def before_step(self, state: ArmState, data: mujoco.MjData) -> None:
-        """Apply time-dependent inputs of the task (external forces, moving markers)."""
 
     def observation(self, state: ArmState) -> Any:
         """The observation for `state`."""

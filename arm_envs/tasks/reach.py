@@ -156,37 +156,41 @@ class ReachTask:
             f"{self.target_joint_fraction} of the joint ranges); loosen them"
         )
 
-    def before_step(self, state: ArmState, data: mujoco.MjData) -> None:
-        """Nothing moves during a reach episode."""
-
     # ------------------------------------------------------------ observation
+    # observation, distance, reward, is_success and info also take a batch: an ArmState whose
+    # arrays have a leading env axis, with `target` of shape (N, 3). `ArmVectorEnv` scores all
+    # its reach arms in one call so; the operations per row are the same as for one arm, so the
+    # numbers are bit for bit those of single envs.
+    batch_attributes = ("target",)
+
     def observation(self, state: ArmState) -> dict[str, np.ndarray]:
         return {
-            "observation": np.concatenate((state.q, state.dq, state.ee_pos, state.ee_vel)),
+            "observation": np.concatenate((state.q, state.dq, state.ee_pos, state.ee_vel), axis=-1),
             "achieved_goal": state.ee_pos.copy(),
             "desired_goal": self.target.copy(),
         }
 
-    def distance(self, state: ArmState) -> float:
-        """|ee - target| for `state`, computed once per state (reward, info and success share it).
+    def distance(self, state: ArmState) -> Any:
+        """|ee - target| for `state` (a float, or an array for a batch), computed once per state
+        (reward, info and success share it).
 
         The same reduction as `compute_reward`, so the step reward and HER's recomputed one are
-        bit-identical (SB3's env checker compares them exactly).
+        bit-identical (SB3's env checker compares them exactly); math.sqrt and np.sqrt are both
+        the correctly rounded IEEE square root.
         """
         if state is not self._distance_state:
             self._distance_state = state
-            # goal_distance's reduction; math.sqrt and np.sqrt are both the correctly rounded
-            # IEEE square root, so this is bit-identical to compute_reward.
-            self._distance = math.sqrt(np.add.reduce(np.square(state.ee_pos - self.target)))
+            squared = np.add.reduce(np.square(state.ee_pos - self.target), axis=-1)
+            self._distance = math.sqrt(squared) if squared.ndim == 0 else np.sqrt(squared)
         return self._distance
 
-    def reward(self, state: ArmState, action: np.ndarray) -> tuple[float, dict[str, float]]:
+    def reward(self, state: ArmState, action: np.ndarray) -> tuple[Any, dict[str, Any]]:
         distance = self.distance(state)
-        ctrl = -float(np.dot(action, action))
+        ctrl = -np.add.reduce(np.square(action), axis=-1)
         if self.reward_type == "dense":
             distance_term = -distance
         else:
-            distance_term = -float(distance > self.distance_threshold)
+            distance_term = -np.greater(distance, self.distance_threshold).astype(np.float64)
         terms = {"reward_distance": distance_term, "reward_ctrl": ctrl}
         return distance_term + self.ctrl_cost_weight * ctrl, terms
 
@@ -207,7 +211,7 @@ class ReachTask:
             reward = reward + self.ctrl_cost_weight * _info_term(info, "reward_ctrl")
         return reward
 
-    def is_success(self, state: ArmState) -> bool:
+    def is_success(self, state: ArmState) -> Any:
         return self.distance(state) < self.distance_threshold
 
     def terminated(self, state: ArmState) -> bool:
