@@ -3,9 +3,11 @@
     python benchmarks/bench_vector.py [--envs 1 2 4 8 16] [--steps 300] [--json FILE] [--plot PNG]
 
 In one run, on the same arms, frame skip and torque-mode actions:
-- ceiling: `mujoco.rollout` on 2 threads stepping N arms frame_skip substeps per env step, with
-  no Python in between (the physics alone, as fast as MuJoCo goes here);
-- native: `gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`;
+- ceiling: the native env's very physics (its arms' states and controls, step by step, recorded
+  in an untimed run) replayed through `mujoco.rollout` on 2 threads, no Python in between (the
+  physics alone, as fast as MuJoCo goes here);
+- native: `gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point",
+  num_threads=2)`;
 - sync: Gymnasium's SyncVectorEnv over N single envs;
 - async: Gymnasium's AsyncVectorEnv with 2 worker processes (one env each), the issue's yardstick.
 Reports total env steps per second for each, and the ratios.
@@ -38,65 +40,93 @@ def rollout_threads(threads: int) -> int:
     return 0 if threads == 1 else threads
 
 
+FULL_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
+CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+
+
+def actions_for(vec: gym.vector.VectorEnv, steps: int) -> np.ndarray:
+    """The actions `throughput` feeds: a warm-up step, then `steps` timed ones (seed 0)."""
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, size=(steps, *vec.action_space.shape)).astype(np.float32)
+    return np.concatenate((actions[:1], actions))
+
+
+def record_physics(num_envs: int, steps: int) -> list[tuple[list, np.ndarray, np.ndarray]]:
+    """The physics of the native env's `throughput` run, step by step: which arms stepped (the
+    others were autoreset), their states before the step and the controls they held.
+
+    The native env is deterministic and its physics bit-identical for any thread count, so this
+    untimed run (1 thread) records exactly what the timed runs compute."""
+    vec = gym.make_vec(
+        ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", num_threads=1
+    )
+    model = vec.envs[0].model
+    state_size = mujoco.mj_stateSize(model, FULL_PHYSICS)
+    control_size = mujoco.mj_stateSize(model, CONTROL_SPEC)
+    vec.reset(seed=0)
+    records = []
+    for action in actions_for(vec, steps):
+        before = np.empty((num_envs, state_size))
+        for i, env in enumerate(vec.envs):
+            mujoco.mj_getState(env.model, env.data, before[i], FULL_PHYSICS)
+        vec.step(action)
+        stepped, controls = [], np.empty((num_envs, control_size))
+        for i, env in enumerate(vec.envs):
+            mujoco.mj_getState(env.model, env.data, controls[i], CONTROL_SPEC)
+            if env.data.time > before[i, 0]:  # an autoreset sets the clock back to 0
+                stepped.append(i)
+        records.append((stepped, before[stepped], controls[stepped]))
+    vec.close()
+    return records[1:]  # the warm-up step is not timed
+
+
 def ceiling(num_envs: int, steps: int, nthread: int = 2) -> float:
-    """Env steps/s of the physics alone: N arms through `mujoco.rollout`, no Python in between.
+    """Env steps/s of the physics alone: the very steps of the native env's run (same arms,
+    states, controls, autoresets left out as the native env leaves them out) through
+    `mujoco.rollout`, one call per env step, no Python in between but the loop.
 
-    Each env step is one rollout call of frame_skip substeps for all N arms, the same work as
-    the vector env's physics, driven by the same torque-mode actions as `throughput` (seed 0,
-    uniform in [-1, 1], scaled to the motors' ranges, held for the frame skip). `nthread` is
-    passed to `Rollout` as is (0: the calling thread). Outputs are preallocated and
-    `skip_checks=True` (with one model per arm, as that fast path requires), so that the Python
-    cost per call is a few microseconds rather than the argument checks' tens.
+    `nthread` is passed to `Rollout` as is (0: the calling thread). Inputs and outputs are
+    preallocated and `skip_checks=True`, as in the vector env itself.
     """
-    env = gym.make(ENV_ID).unwrapped
-    env.reset(seed=0)
-    model, frame_skip = env.model, env.frame_skip
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    state_size = mujoco.mj_stateSize(model, spec)
-    initial = np.zeros((num_envs, state_size))
-    for i in range(num_envs):
-        mujoco.mj_getState(model, env.data, initial[i], spec)
-    env.close()
-    actions = np.random.default_rng(0).uniform(-1, 1, size=(steps + 1, num_envs, model.nu))
-    torques = actions * model.actuator_ctrlrange[:, 1]
-    # (steps + 1, N, frame_skip, nu), C-contiguous: controls[k] is the k-th call's input as is.
-    controls = np.repeat(torques[:, :, np.newaxis, :], frame_skip, axis=2)
-    states = np.empty((num_envs, frame_skip, state_size))
-    sensordata = np.empty((num_envs, frame_skip, model.nsensordata))
-    models = [model] * num_envs
+    records = record_physics(num_envs, steps)
+    model = gym.make(ENV_ID).unwrapped.model
+    frame_skip = gym.make(ENV_ID).unwrapped.frame_skip
+    state_size = mujoco.mj_stateSize(model, FULL_PHYSICS)
+    calls = []
+    for stepped, initial, controls in records:
+        if not stepped:  # every arm was autoreset: no physics this step (nor in the native env)
+            continue
+        held = np.ascontiguousarray(np.repeat(controls[:, np.newaxis], frame_skip, axis=1))
+        states = np.empty((len(stepped), frame_skip, state_size))
+        calls.append(([model] * len(stepped), np.ascontiguousarray(initial), held, states))
     datas = [mujoco.MjData(model) for _ in range(max(nthread, 1))]
-
     with rollout.Rollout(nthread=nthread) as pool:
-
-        def env_step(k: int) -> None:
+        models, initial, held, states = calls[0]
+        pool.rollout(models, datas, initial, held, control_spec=CONTROL_SPEC, nstep=frame_skip)
+        started = time.perf_counter()
+        for models, initial, held, states in calls:
             pool.rollout(
                 models,
                 datas,
                 initial,
-                controls[k],
+                held,
+                control_spec=CONTROL_SPEC,
+                skip_checks=True,
                 nstep=frame_skip,
                 state=states,
-                sensordata=sensordata,
-                skip_checks=True,
             )
-            initial[:] = states[:, -1, :]  # the next env step starts where this one ended
-
-        env_step(steps)  # warm-up (thread start, first-touch allocations), untimed
-        started = time.perf_counter()
-        for k in range(steps):
-            env_step(k)
         elapsed = time.perf_counter() - started
-    return num_envs * steps / elapsed
+    return sum(len(call[0]) for call in calls) / elapsed
 
 
 def throughput(vec: gym.vector.VectorEnv, steps: int) -> float:
+    """Env steps/s of `vec` over `steps` steps of random actions, after one warm-up step."""
     vec.reset(seed=0)
-    rng = np.random.default_rng(0)
-    actions = rng.uniform(-1, 1, size=(steps, *vec.action_space.shape)).astype(np.float32)
+    actions = actions_for(vec, steps)
     vec.step(actions[0])
     started = time.perf_counter()
-    for i in range(steps):
-        vec.step(actions[i])
+    for action in actions[1:]:
+        vec.step(action)
     elapsed = time.perf_counter() - started
     vec.close()
     return vec.num_envs * steps / elapsed
@@ -122,7 +152,10 @@ def main() -> None:
     for n in args.envs:
         ceiling_rate = ceiling(n, args.steps)
         native = throughput(
-            gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point"), args.steps
+            gym.make_vec(
+                ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", num_threads=2
+            ),
+            args.steps,
         )
         sync = throughput(gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync"), args.steps)
         rows.append(
