@@ -4,20 +4,26 @@
 the shape of SB3's `PolicyPredictor`, so `stable_baselines3.common.evaluation.evaluate_policy`,
 our evaluation CLI and the comparison run classical controllers and trained agents alike.
 
-Classical controllers are written per environment row (`ClassicalPolicy.act_row`); this module
-turns that into batched, SB3-compatible prediction, validates observations, and keeps one internal
-controller state per row (a planned trajectory, the time since the episode started), reset where
-`episode_start` is true.
+Classical controllers act on a batch of env rows at once (`ClassicalPolicy.act`); a single
+observation is a batch of one, so one call and N calls run the same code. This module validates
+the observation once per call (shape, dtype, finite), keeps the controllers' per-row episode state
+(a planned trajectory, the steps since the episode started), plans the rows whose episode starts,
+and checks and clips the actions.
 """
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+
+#: An observation as the classical controllers see it: float64, finite, with a leading row axis
+#: (rows, *shape); a dict of such arrays for a Dict observation space.
+Batch = dict[str, np.ndarray] | np.ndarray
 
 
 class Policy(ABC):
@@ -45,65 +51,126 @@ class ObservationError(ValueError):
     """An observation that does not fit the policy's observation space."""
 
 
-def _batch_size(observation: Any, space: spaces.Space) -> tuple[int, bool]:
-    """(rows, batched) of an observation, or an ObservationError saying what was expected."""
-    if isinstance(space, spaces.Dict):
-        if not isinstance(observation, dict):
-            raise ObservationError(
-                f"observation must be a dict with keys {list(space.spaces)}, "
-                f"got {type(observation).__name__}"
-            )
-        missing = [key for key in space.spaces if key not in observation]
-        if missing:
-            raise ObservationError(f"observation is missing key(s) {missing}")
-        sizes = {_batch_size(observation[key], space[key]) for key in space.spaces}
-        if len(sizes) != 1:
-            raise ObservationError(f"observation entries disagree on the batch size: {sizes}")
-        return sizes.pop()
-    if not isinstance(space, spaces.Box):
-        raise TypeError(f"unsupported observation space {space}")
+def _entry(value: Any, shape: tuple[int, ...], name: str) -> tuple[np.ndarray, int, bool]:
+    """`value` as an array (not copied when it is one) of `shape` or a batch of them:
+    (array, rows, batched), or an ObservationError naming `name`."""
     try:
-        array = observation if type(observation) is np.ndarray else np.asarray(observation)
+        array = value if type(value) is np.ndarray else np.asarray(value)
     except (ValueError, OverflowError) as error:  # ragged nesting, ints beyond int64
-        raise ObservationError(f"observation must be a regular numeric array: {error}") from error
+        raise ObservationError(f"{name} must be a regular numeric array: {error}") from error
     if array.dtype.kind not in "fiu":  # float, signed or unsigned int
-        raise ObservationError(f"observation must be real numbers, got dtype {array.dtype}")
-    if array.shape == space.shape:
-        return 1, False
-    if array.ndim == len(space.shape) + 1 and array.shape[1:] == space.shape:
-        return array.shape[0], True
+        raise ObservationError(f"{name} must be real numbers, got dtype {array.dtype}")
+    if array.shape == shape:
+        return array, 1, False
+    if array.ndim == len(shape) + 1 and array.shape[1:] == shape:
+        return array, array.shape[0], True
     raise ObservationError(
-        f"observation must have shape {space.shape} or (batch, *{space.shape}), got {array.shape}"
+        f"{name} must have shape {shape} or (batch, *{shape}), got {array.shape}"
     )
 
 
+def _entry_shapes(space: spaces.Space) -> dict[str, tuple[int, ...]]:
+    """The shape of every entry of an observation space ('observation' for a Box)."""
+    boxes = space.spaces if isinstance(space, spaces.Dict) else {"observation": space}
+    for box in boxes.values():
+        if not isinstance(box, spaces.Box):
+            raise TypeError(f"unsupported observation space {space}")
+    return {key: box.shape for key, box in boxes.items()}
+
+
+def _entries(
+    observation: Any, space: spaces.Space, shapes: dict[str, tuple[int, ...]] | None = None
+) -> tuple[dict[str, np.ndarray], int, bool]:
+    """The observation's arrays by key ('observation' for a Box space), with (rows, batched)."""
+    shapes = _entry_shapes(space) if shapes is None else shapes
+    if not isinstance(space, spaces.Dict):
+        array, rows, batched = _entry(observation, shapes["observation"], "observation")
+        return {"observation": array}, rows, batched
+    if not isinstance(observation, dict):
+        raise ObservationError(
+            f"observation must be a dict with keys {list(space.spaces)}, "
+            f"got {type(observation).__name__}"
+        )
+    missing = [key for key in shapes if key not in observation]
+    if missing:
+        raise ObservationError(f"observation is missing key(s) {missing}")
+    arrays, sizes = {}, set()
+    for key, shape in shapes.items():
+        arrays[key], rows, batched = _entry(observation[key], shape, key)
+        sizes.add((rows, batched))
+    if len(sizes) != 1:
+        raise ObservationError(f"observation entries disagree on the batch size: {sizes}")
+    rows, batched = sizes.pop()
+    return arrays, rows, batched
+
+
+def _batch_size(observation: Any, space: spaces.Space) -> tuple[int, bool]:
+    """(rows, batched) of an observation, or an ObservationError saying what was expected."""
+    _, rows, batched = _entries(observation, space)
+    return rows, batched
+
+
+def _finite_rows(array: np.ndarray, batched: bool, name: str) -> np.ndarray:
+    """`array` as float64 with a leading row axis (a view where it already is float64)."""
+    rows = array if array.dtype == np.float64 else array.astype(np.float64)
+    if not batched:
+        rows = rows[np.newaxis]
+    # x . x is finite exactly when every entry is finite and below ~1e154 in magnitude: a check
+    # at half the cost of isfinite().all(), which runs only when that one fails.
+    if not math.isfinite(np.vdot(rows, rows)) and not np.isfinite(rows).all():
+        bad = int(np.argmin(np.isfinite(rows).reshape(len(rows), -1).all(axis=1)))
+        where = f"{name}[{bad}]" if batched else name
+        raise ObservationError(f"{where} must be finite, got {rows[bad].tolist()}")
+    return rows
+
+
 class ClassicalPolicy(Policy):
-    """A deterministic controller evaluated row by row, with per-row episode state.
+    """A deterministic controller acting on a batch of env rows, with per-row episode state.
 
-    Subclasses implement `reset_row(row, obs)` (start of an episode; return the row's state) and
-    `act_row(row_state, obs) -> action`. `obs` is the unbatched observation of one env (a dict of
-    float64 arrays for goal-conditioned envs, else an array).
+    Subclasses implement
+      - `new_state(rows)`: storage for the controller state of `rows` envs (say, a dataclass of
+        arrays with a leading row axis);
+      - `start_episodes(state, rows, obs)`: plan new episodes in the rows `rows` (indices) of
+        `state`; `obs` holds just those rows;
+      - `act(state, obs) -> actions`: the (rows, *action_shape) float64 actions of every row.
+    `obs` is a `Batch`: validated, finite float64 arrays with a leading row axis (views of the
+    caller's arrays where possible: never write into them, and copy what you keep). One predict
+    on a single observation is a batch of one row, so batched and single calls run the same code
+    and agree row by row.
 
-    A row's state is also reset when its desired goal changes (a new episode in an env driven
-    without `episode_start`, as in a plain `env.reset(); policy.predict(obs)` loop).
+    A row's episode also starts afresh when its desired goal changes (a new episode in an env
+    driven without `episode_start`, as in a plain `env.reset(); policy.predict(obs)` loop).
     """
 
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env.observation_space, env.action_space)
-        self._rows: list[Any] = []
-        self._goals: list[np.ndarray | None] = []
+        space = env.observation_space
+        self._shapes = _entry_shapes(space)
+        self._goal_conditioned = isinstance(space, spaces.Dict)
+        self._goal_key = (
+            "desired_goal" if self._goal_conditioned and "desired_goal" in self._shapes else None
+        )
+        # (1, *shape): combined with the (rows, *shape) actions without broadcasting overhead
+        self._action_low = np.asarray(self.action_space.low, dtype=np.float64)[np.newaxis]
+        self._action_high = np.asarray(self.action_space.high, dtype=np.float64)[np.newaxis]
+        self.reset()
 
     def reset(self) -> None:
-        self._rows = []
-        self._goals = []
+        self._state: Any = None
+        self._planned = np.zeros(0, dtype=bool)  # whether each row has a plan for its episode
+        self._goals: np.ndarray | None = None  # the desired goal each row planned for
 
     @abstractmethod
-    def reset_row(self, obs: Any) -> Any:
-        """Plan for a new episode that starts at `obs`; return the row's controller state."""
+    def new_state(self, rows: int) -> Any:
+        """Empty controller state for `rows` envs (every row is planned before it acts)."""
 
     @abstractmethod
-    def act_row(self, row_state: Any, obs: Any) -> np.ndarray:
-        """The action for one env's observation."""
+    def start_episodes(self, state: Any, rows: np.ndarray, obs: Batch) -> None:
+        """Plan the episodes that start in rows `rows` of `state` at `obs` (those rows only)."""
+
+    @abstractmethod
+    def act(self, state: Any, obs: Batch) -> np.ndarray:
+        """The float64 actions (rows, *action_shape) for every row of `obs`."""
 
     def predict(
         self,
@@ -112,8 +179,44 @@ class ClassicalPolicy(Policy):
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
-        rows, batched = _batch_size(observation, self.observation_space)
-        starts = np.zeros(rows, dtype=bool)
+        obs, rows, batched = self.observation_rows(observation)
+        replan = self._rows_to_plan(obs, rows, episode_start)
+        if replan.any():
+            index = np.flatnonzero(replan)
+            self.start_episodes(self._state, index, _take(obs, index))
+            self._planned[index] = True
+            if self._goal_key is not None:
+                self._goals[index] = obs[self._goal_key][index]
+        actions = self.act(self._state, obs)
+        if not np.isfinite(actions).all():
+            bad = ~np.isfinite(actions).reshape(rows, -1).all(axis=1)
+            self._planned[bad] = False  # the next call plans afresh rather than carrying NaN on
+            row = int(np.argmax(bad))
+            raise ObservationError(
+                f"{type(self).__name__} cannot act on observation row {row}: it gives a "
+                f"non-finite action (largest |entry| {_largest(_take(obs, [row])):.3g}, beyond "
+                "what the arm can physically reach)"
+            )
+        clipped = np.minimum(np.maximum(actions, self._action_low), self._action_high)
+        clipped = clipped.astype(self.action_space.dtype, copy=False)
+        return (clipped if batched else clipped[0]), state
+
+    def observation_rows(self, observation: Any) -> tuple[Batch, int, bool]:
+        """The observation as a validated `Batch`, with (rows, batched)."""
+        arrays, rows, batched = _entries(observation, self.observation_space, self._shapes)
+        if self._goal_conditioned:
+            return {key: _finite_rows(a, batched, key) for key, a in arrays.items()}, rows, batched
+        return _finite_rows(arrays["observation"], batched, "observation"), rows, batched
+
+    def _rows_to_plan(self, obs: Batch, rows: int, episode_start: Any) -> np.ndarray:
+        """Which rows start an episode now: episode_start, new goals, or never planned."""
+        if len(self._planned) != rows or self._state is None:
+            # A new batch layout: every row starts afresh.
+            self._state = self.new_state(rows)
+            self._planned = np.zeros(rows, dtype=bool)
+            if self._goal_key is not None:
+                self._goals = np.full(obs[self._goal_key].shape, np.nan)
+        replan = ~self._planned
         if episode_start is not None:
             starts = np.asarray(episode_start, dtype=bool).reshape(-1)
             if starts.shape != (rows,):
@@ -121,53 +224,30 @@ class ClassicalPolicy(Policy):
                     f"episode_start must have one entry per observation row ({rows}), "
                     f"got shape {np.shape(episode_start)}"
                 )
-        if len(self._rows) != rows:  # a new batch layout: every row starts afresh
-            self._rows = [None] * rows
-            self._goals = [None] * rows
-        actions = np.empty((rows, *self.action_space.shape), dtype=self.action_space.dtype)
-        for i in range(rows):
-            obs = self._row(observation, i, batched)
-            goal = obs.get("desired_goal") if isinstance(obs, dict) else None
-            new_goal = goal is not None and (
-                self._goals[i] is None or not np.array_equal(goal, self._goals[i])
-            )
-            if starts[i] or self._rows[i] is None or new_goal:
-                self._rows[i] = self.reset_row(obs)
-                self._goals[i] = None if goal is None else goal.copy()
-            action = self.act_row(self._rows[i], obs)
-            if not np.isfinite(action).all():
-                self._rows[i] = None  # the next call plans afresh rather than carrying NaN on
-                raise ObservationError(
-                    f"{type(self).__name__} cannot act on observation row {i}: it gives a "
-                    f"non-finite action (largest |entry| {_largest(obs):.3g}, beyond what the "
-                    "arm can physically reach)"
-                )
-            actions[i] = np.clip(action, self.action_space.low, self.action_space.high)
-        return (actions if batched else actions[0]), state
+            replan |= starts
+        if self._goal_key is not None:
+            moved = obs[self._goal_key] != self._goals
+            if moved.any():
+                replan |= moved.reshape(rows, -1).any(axis=1)
+        return replan
 
     def last_reference(self, row: int = 0) -> dict[str, np.ndarray] | None:
         """The reference the controller of `row` tracked at its last step (for plots)."""
-        if row >= len(self._rows) or self._rows[row] is None:
+        if not 0 <= row < len(self._planned) or not self._planned[row]:
             return None
-        return getattr(self._rows[row], "reference", None)
-
-    def _row(self, observation: Any, i: int, batched: bool) -> Any:
-        if isinstance(observation, dict):
-            return {
-                key: _finite(observation[key][i] if batched else observation[key], key)
-                for key in self.observation_space.spaces
-            }
-        array = np.asarray(observation, dtype=np.float64)
-        return _finite(array[i] if batched else array, "observation")
+        reference = getattr(self._state, "reference", None)
+        if not reference:
+            return None
+        return {key: np.array(value[row]) for key, value in reference.items()}
 
 
-def _largest(obs: Any) -> float:
+def _take(obs: Batch, index: Any) -> Batch:
+    """The rows `index` of a batch (a copy)."""
+    if isinstance(obs, dict):
+        return {key: value[index] for key, value in obs.items()}
+    return obs[index]
+
+
+def _largest(obs: Batch) -> float:
     values = obs.values() if isinstance(obs, dict) else [obs]
     return float(max(np.max(np.abs(v)) for v in values))
-
-
-def _finite(value: Any, name: str) -> np.ndarray:
-    array = np.asarray(value, dtype=np.float64)
-    if not np.isfinite(array).all():
-        raise ObservationError(f"{name} must be finite, got {array.tolist()}")
-    return array

@@ -298,9 +298,24 @@ def test_two_policies_of_the_same_name_keep_separate_plans(name: str) -> None:
     for seed in (10, 11):
         np.testing.assert_array_equal(np.array(acted[seed]), np.array(expected[seed]))
     first, second = policies[10], policies[11]
-    assert first._rows is not second._rows
-    assert first._rows[0] is not second._rows[0]
+    assert first._state is not second._state
+    for name_, mine, theirs in state_arrays(first._state, second._state):
+        assert not np.shares_memory(mine, theirs), f"{name_} is shared"
     assert first.arm.data is not second.arm.data
+
+
+def state_arrays(first: Any, second: Any, prefix: str = "state") -> list:
+    """(name, array of first, array of second) for every array in two policies' row states."""
+    pairs = []
+    for key, value in vars(first).items():
+        other = vars(second)[key]
+        if isinstance(value, np.ndarray):
+            pairs.append((f"{prefix}.{key}", value, other))
+        elif hasattr(value, "__dict__"):  # a trajectory of the rows, say
+            pairs += state_arrays(value, other, f"{prefix}.{key}")
+        elif isinstance(value, dict):
+            pairs += [(f"{prefix}.{key}[{k!r}]", v, other[k]) for k, v in value.items()]
+    return pairs
 
 
 @pytest.mark.parametrize("name", policy_names())

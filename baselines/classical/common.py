@@ -3,18 +3,26 @@
 A controller sees only the observation and a model of the arm: it builds its own `Arm` on the
 env's model (its own MjData), reads the env's *specification* once (control mode, control period,
 observation layout), and never touches the env's simulation while acting.
+
+Controllers act on a batch of env rows at once (see `baselines.policy.ClassicalPolicy`): every
+quantity has a leading row axis, the control laws are numpy expressions over all rows, and only
+what MuJoCo computes per configuration (kinematics, Jacobian, mass matrix, RNEA, the small
+Cholesky solves) runs row by row, in `ArmRows` and `solve_spd`.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 
 from arm_envs.robot import Arm
-from baselines.policy import ClassicalPolicy
+from arm_envs.trajectories import PEAK_VELOCITY_FACTOR
+from baselines.policy import Batch, ClassicalPolicy
 
 
 def as_gain(value: object, size: int, name: str) -> np.ndarray:
@@ -63,14 +71,200 @@ def as_duration(value: object, name: str) -> float:
     return as_positive(value, name, minimum=1e-3)
 
 
-@dataclass
+# ------------------------------------------------------------------ batched linear algebra
+def as_row(values: np.ndarray) -> np.ndarray:
+    """A per-coordinate constant (n,) as one row (1, n) (a copy): numpy combines it with (R, n)
+    arrays at about half the cost of broadcasting an (n,) array."""
+    return np.array(values, dtype=np.float64).reshape(1, -1)
+
+
+def matvec(matrices: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """A[i] @ x[i] for every row: (R, k, n) and (R, n) -> (R, k)."""
+    return np.matmul(matrices, vectors[..., np.newaxis])[..., 0]
+
+
+def matvec_t(matrices: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """A[i].T @ y[i] for every row: (R, k, n) and (R, k) -> (R, n)."""
+    return np.matmul(vectors[..., np.newaxis, :], matrices)[..., 0, :]
+
+
+def gram(jacobians: np.ndarray, damping_identity: np.ndarray) -> np.ndarray:
+    """J[i] J[i]^T + damping^2 I for every row (damping_identity = damping^2 I)."""
+    product = np.matmul(jacobians, jacobians.transpose(0, 2, 1))
+    product += damping_identity
+    return product
+
+
+#: Cholesky pivots below this are clamped (mju_cholFactor's mindiag): a singular system still
+#: gets a finite answer instead of an error.
+MIN_PIVOT = mujoco.mjMINVAL
+
+
+def solve_spd(matrices: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """x[i] = A[i]^-1 b[i] for small symmetric positive-definite A (R, k, k), b (R, k).
+
+    Cholesky per row, by MuJoCo's mju_cholFactor / mju_cholSolve: about 1 us a row, where
+    np.linalg.solve costs ~4 us per call in Python overhead (and raises at a singular matrix).
+    `matrices` is overwritten by its factors.
+    """
+    vectors = np.ascontiguousarray(vectors)
+    out = np.empty_like(vectors)
+    for i in range(len(vectors)):
+        mujoco.mju_cholFactor(matrices[i], MIN_PIVOT)
+        mujoco.mju_cholSolve(out[i], matrices[i], vectors[i])
+    return out
+
+
+# ------------------------------------------------------------------ the arm, row by row
+class ArmRows:
+    """`Arm.evaluate` for a batch of configurations, into arrays with a leading row axis.
+
+    Row i of `position`, `jacobian`, `mass`, `gravity` and `bias` is what
+    `arm.evaluate(q[i], dq[i], mass=..., gravity=..., bias=...)` gives (its position, the linear
+    rows of its Jacobian, ...): the same MuJoCo calls in the same order, on the arm's own MjData.
+    `jacobian_minv` is J M^-1 (3 x n), from MuJoCo's sparse factorisation of M (mj_factorM,
+    mj_solveM). Where Arm.evaluate validates its input and returns fresh arrays, this trusts its
+    caller (predict validated the observation: finite float64 rows) and fills preallocated
+    arrays, which the next call overwrites: copy what must outlive it.
+    """
+
+    def __init__(
+        self,
+        arm: Arm,
+        *,
+        jacobian: bool = False,
+        jacobian_minv: bool = False,
+        mass: bool = False,
+        gravity: bool = False,
+        bias: bool = False,
+    ) -> None:
+        self.arm = arm
+        self.flags = (jacobian or jacobian_minv, jacobian_minv, mass, gravity, bias)
+        self._allocate(0)
+
+    def _allocate(self, rows: int) -> None:
+        n = self.arm.n
+        self.rows = rows
+        self.position = np.zeros((rows, 3))
+        self.jacobian = np.zeros((rows, 3, n))
+        self.jacobian_minv = np.zeros((rows, 3, n))
+        self.mass = np.zeros((rows, n, n))
+        self.gravity = np.zeros((rows, n))
+        self.bias = np.zeros((rows, n))
+
+    def __call__(self, q: np.ndarray, dq: np.ndarray | None = None) -> ArmRows:
+        """Evaluate at the rows of q (R, n) (and dq, for the bias); returns self."""
+        rows = len(q)
+        if rows != self.rows:
+            self._allocate(rows)
+        model, data, site = self.arm.model, self.arm.data, self.arm.site_id
+        jacobian, jacobian_minv, mass, gravity, bias = self.flags
+        qpos, qvel, site_xpos = data.qpos, data.qvel, data.site_xpos[site]
+        for i in range(rows):
+            qpos[:] = q[i]
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_comPos(model, data)
+            self.position[i] = site_xpos
+            if jacobian:
+                mujoco.mj_jacSite(model, data, self.jacobian[i], None, site)
+            if mass or jacobian_minv:
+                mujoco.mj_crb(model, data)
+            if mass:
+                mujoco.mj_fullM(model, data, self.mass[i])
+            if jacobian_minv:
+                mujoco.mj_factorM(model, data)
+                mujoco.mj_solveM(model, data, self.jacobian_minv[i], self.jacobian[i])
+            if gravity:
+                qvel[:] = 0.0
+                mujoco.mj_comVel(model, data)
+                mujoco.mj_rne(model, data, 0, self.gravity[i])
+            if bias:
+                qvel[:] = dq[i]
+                mujoco.mj_comVel(model, data)
+                mujoco.mj_rne(model, data, 0, self.bias[i])
+        return self
+
+
+# ------------------------------------------------------------------ references
+#: The min-jerk profile sigma(s) = 10 s^3 - 15 s^4 + 6 s^5 and its first two derivatives as
+#: polynomials: column j holds the coefficients of s^0 .. s^5 of d^j sigma / ds^j.
+_PROFILE = np.array(
+    [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 60.0],
+        [0.0, 30.0, -180.0],
+        [10.0, -60.0, 120.0],
+        [-15.0, 30.0, 0.0],
+        [6.0, 0.0, 0.0],
+    ]
+)
+
+
+class MinJerkRows:
+    """One minimum-jerk motion per row (start, goal: (R, d); duration: (R,) s, at most
+    `max_duration`), at the control steps k dt since its start, for all rows at once.
+
+    Row i at step k equals `MinJerk(start[i], goal[i], duration[i])(k * dt)` to rounding: the
+    time scaling (sigma and its time derivatives) is tabulated per row at planning, for the
+    steps until every motion is over, so that a step costs a look-up, a product and a sum; the
+    position is start + sigma (goal - start). After the duration: the goal, with exactly zero
+    velocity and acceleration.
+    """
+
+    def __init__(self, rows: int, dims: int, dt: float, max_duration: float) -> None:
+        self.dt = dt
+        # From this step on every motion is over (one spare step against rounding).
+        self.last = math.ceil(max_duration / dt) + 1
+        self.profile = np.zeros((rows, self.last + 1, 3, 1))  # sigma, dsigma/dt, d2sigma/dt2
+        self.base = np.zeros((rows, 3, dims))  # (start, 0, 0): position, velocity, acceleration
+        self.delta = np.zeros((rows, 1, dims))  # goal - start
+        self._rows = np.arange(rows)
+
+    def plan(
+        self, rows: np.ndarray, start: np.ndarray, goal: np.ndarray, duration: np.ndarray
+    ) -> None:
+        """New motions for rows `rows` (durations validated by the caller: 1 ms to max)."""
+        steps = np.arange(self.last + 1)
+        s = np.minimum(steps * (self.dt / duration[:, np.newaxis]), 1.0)  # (k, steps)
+        chain = np.stack([np.ones_like(duration), 1.0 / duration, duration**-2.0], 1)
+        # (k, steps, 6) @ (6, 3): the same products for a row planned alone or with others
+        profile = np.matmul(s[..., np.newaxis] ** np.arange(6.0), _PROFILE)
+        self.profile[rows] = (profile * chain[:, np.newaxis, :])[..., np.newaxis]
+        self.base[rows, 0] = start
+        self.delta[rows, 0] = goal - start
+
+    def __call__(self, steps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(position, velocity, acceleration) of every row at its step (R,), each (R, d)."""
+        profile = self.profile[self._rows, np.minimum(steps, self.last)]  # (R, 3, 1)
+        motion = self.base + profile * self.delta
+        return motion[:, 0], motion[:, 1], motion[:, 2]
+
+
+def planned_durations(
+    delta: np.ndarray, max_velocity: np.ndarray, duration: float, max_duration: float
+) -> np.ndarray:
+    """Per row of delta (R, d): `duration`, lengthened so that the min-jerk peak velocity stays
+    within `max_velocity`, capped at `max_duration`."""
+    needed = np.max(PEAK_VELOCITY_FACTOR * np.abs(delta) / max_velocity, axis=1)
+    return np.minimum(np.maximum(needed, duration), max_duration)
+
+
+def ee_line_durations(
+    start: np.ndarray, goal: np.ndarray, max_speed: float, duration: float, max_duration: float
+) -> np.ndarray:
+    """Durations of min-jerk straight end-effector lines (R rows of 3-D points), slow enough for
+    `max_speed` (m/s)."""
+    distance = np.linalg.norm(goal - start, axis=1)[:, np.newaxis]
+    return planned_durations(distance, np.array([max_speed]), duration, max_duration)
+
+
+@dataclass(slots=True)
 class Measured:
-    """The arm's state as read from one observation."""
+    """The arm's state as read from a batch of observations (R rows)."""
 
     q: np.ndarray
     dq: np.ndarray
     ee_pos: np.ndarray
-    obs: Any
 
 
 class ArmController(ClassicalPolicy):
@@ -97,9 +291,9 @@ class ArmController(ClassicalPolicy):
         self.goal_conditioned = isinstance(env.observation_space, gym.spaces.Dict)
         n = self.arm.n
         self.n = n
-        self._torque_scale = 1.0 / self.arm.torque_limits
-        self._low = self.arm.joint_limits[:, 0]
-        self._high = self.arm.joint_limits[:, 1]
+        self._torque_scale = as_row(1.0 / self.arm.torque_limits)
+        self._low = as_row(self.arm.joint_limits[:, 0])
+        self._high = as_row(self.arm.joint_limits[:, 1])
 
     def require_goal_or(self, *fields: str) -> None:
         """Fail at construction (not mid-episode) if the env offers neither a goal nor `fields`."""
@@ -112,31 +306,30 @@ class ArmController(ClassicalPolicy):
         )
 
     # -------------------------------------------------------------- reading
-    def vector(self, obs: Any) -> np.ndarray:
+    def vector(self, obs: Batch) -> np.ndarray:
         return obs["observation"] if self.goal_conditioned else obs
 
-    def read(self, obs: Any, name: str) -> np.ndarray:
+    def read(self, obs: Batch, name: str) -> np.ndarray:
+        """The named part of every row (R, d): a layout entry, or "target" (the goal)."""
         if name == "target" and self.goal_conditioned:
             return obs["desired_goal"]
         if name not in self.layout:
             raise KeyError(f"this env's observation has no {name!r}; it has {list(self.layout)}")
-        return self.vector(obs)[self.layout[name]]
+        return self.vector(obs)[:, self.layout[name]]
 
-    def measure(self, obs: Any) -> Measured:
+    def measure(self, obs: Batch) -> Measured:
         vector = self.vector(obs)
+        layout = self.layout
         return Measured(
-            q=vector[self.layout["q"]],
-            dq=vector[self.layout["dq"]],
-            ee_pos=vector[self.layout["ee_pos"]],
-            obs=obs,
+            q=vector[:, layout["q"]], dq=vector[:, layout["dq"]], ee_pos=vector[:, layout["ee_pos"]]
         )
 
     # ------------------------------------------------------------- outputs
     def torque_action(self, tau: np.ndarray) -> np.ndarray:
-        """Joint torques (N m) as a torque-mode action (clipped to the limits by predict)."""
+        """Joint torques (N m) as torque-mode actions (clipped to the limits by predict)."""
         return tau * self._torque_scale
 
     def position_action(self, q_target: np.ndarray) -> np.ndarray:
-        """A joint target as a joint_position-mode action."""
+        """Joint targets as joint_position-mode actions."""
         q_target = np.minimum(np.maximum(q_target, self._low), self._high)
         return 2.0 * (q_target - self._low) / (self._high - self._low) - 1.0

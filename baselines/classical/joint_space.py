@@ -6,7 +6,8 @@ optionally with inverse-dynamics feed-forward (computed torque); in `joint_posit
 own PD + gravity compensation tracks q_ref.
 
 On ArmReach-v0 they plan their reference from the observed start and target; on ArmTrack-v0 they
-follow the reference the observation carries.
+follow the reference the observation carries. Every quantity has a leading row axis (one row per
+env of a batch; see `baselines.classical.common`).
 """
 
 from __future__ import annotations
@@ -17,10 +18,25 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from arm_envs.ik import solve_ik
-from arm_envs.robot import COURSE_POSTURE, ArmQuantities
-from arm_envs.trajectories import PEAK_VELOCITY_FACTOR, MinJerk
-from baselines.classical.common import ArmController, Measured, as_duration, as_gain, as_positive
+from arm_envs.ik import solve_ik, solve_ik_batch
+from arm_envs.robot import COURSE_POSTURE, Arm
+from baselines.classical.common import (
+    ArmController,
+    ArmRows,
+    Measured,
+    MinJerkRows,
+    as_duration,
+    as_gain,
+    as_positive,
+    as_row,
+    ee_line_durations,
+    gram,
+    matvec,
+    matvec_t,
+    planned_durations,
+    solve_spd,
+)
+from baselines.policy import Batch
 
 #: Joint-space gains in acceleration units (1/s^2, 1/s): the PD acts through the mass matrix, so
 #: every joint responds like a critically damped unit mass at about 10 rad/s wherever the arm is.
@@ -31,19 +47,45 @@ DEFAULT_KP = 100.0
 DEFAULT_KD = 20.0
 
 
-@dataclass
-class JointPlan:
-    """Per-episode state of a joint-space controller."""
+def solve_ik_rows(
+    arm: Arm, targets: np.ndarray, q0: np.ndarray, **options: Any
+) -> tuple[np.ndarray, np.ndarray]:
+    """(q, converged) of `solve_ik(arm, targets[i], q0[i], **options)` for every row.
 
-    q_start: np.ndarray
-    q_goal: np.ndarray
-    steps: int = 0
-    ik_converged: bool = True
-    q_integrated: np.ndarray | None = None
-    x_start: np.ndarray | None = None
-    x_goal: np.ndarray | None = None
-    trajectory: MinJerk | None = None
-    reference: dict[str, np.ndarray] = field(default_factory=dict)
+    Several rows go through `solve_ik_batch`, which validates its arguments once and equals
+    solve_ik row by row; one row goes through solve_ik itself, which sets up less.
+    """
+    if len(targets) == 1:
+        result = solve_ik(arm, targets[0], q0=q0[0], **options)
+        return result.q[np.newaxis], np.array([result.converged])
+    batch = solve_ik_batch(arm, targets, q0=q0, **options)
+    return batch.q, batch.converged
+
+
+@dataclass
+class JointPlans:
+    """Per-episode state of a joint-space controller, one row per env."""
+
+    steps: np.ndarray  # (R,) control steps since the episode started
+    q_start: np.ndarray  # (R, n) the configuration the episode started in
+    q_goal: np.ndarray  # (R, n) the IK solution (ik), the held configuration (stiff_joint)
+    ik_converged: np.ndarray  # (R,) whether the IK solve of q_goal converged
+    q_integrated: np.ndarray  # (R, n) resolved rate: the integrated joint reference
+    ik_target: np.ndarray  # (R, 3) stiff_joint: the target q_goal solves (NaN: none yet)
+    trajectory: MinJerkRows | None = None  # the planned joint trajectory or end-effector line
+    reference: dict[str, np.ndarray] = field(default_factory=dict)  # at the last step
+
+    @classmethod
+    def empty(cls, rows: int, n: int, trajectory: MinJerkRows | None) -> JointPlans:
+        return cls(
+            steps=np.zeros(rows, dtype=np.int64),
+            q_start=np.zeros((rows, n)),
+            q_goal=np.zeros((rows, n)),
+            ik_converged=np.ones(rows, dtype=bool),
+            q_integrated=np.zeros((rows, n)),
+            ik_target=np.full((rows, 3), np.nan),
+            trajectory=trajectory,
+        )
 
 
 class JointReferenceController(ArmController):
@@ -57,6 +99,8 @@ class JointReferenceController(ArmController):
     """
 
     control_modes: ClassVar[tuple[str, ...]] = ("torque", "joint_position")
+    #: whether `reference` needs the end-effector position and Jacobian
+    uses_jacobian: ClassVar[bool] = False
 
     def __init__(
         self,
@@ -75,57 +119,53 @@ class JointReferenceController(ArmController):
         if not isinstance(feedforward, bool):
             raise TypeError(f"'feedforward' must be True or False, got {feedforward!r}")
         self.feedforward = feedforward
-        self._velocity_limits = self.arm.velocity_limits
-        self._kp_over_kd = self.kp / self.kd
+        self._velocity_limits = as_row(self.arm.velocity_limits)
+        self._negative_velocity_limits = -self._velocity_limits
+        self._kp_over_kd = as_row(self.kp / self.kd)
+        self._kd = as_row(self.kd)
+        self._joint_damping = as_row(self.arm.damping)
+        torque = self.control_mode == "torque"
+        # What one pass of the arm model computes per row, for the reference and the control law.
+        self._arm_rows = ArmRows(
+            self.arm,
+            jacobian=self.uses_jacobian,
+            mass=torque,
+            gravity=torque and not feedforward,
+            bias=torque and feedforward,
+        )
+        self._evaluates = torque or self.uses_jacobian
+
+    def trajectory_dims(self) -> int | None:
+        """Dimensions of the planned trajectory (None: no trajectory)."""
+        return None
+
+    def new_state(self, rows: int) -> JointPlans:
+        dims = self.trajectory_dims()
+        trajectory = None if dims is None else MinJerkRows(rows, dims, self.dt, self.max_duration)
+        return JointPlans.empty(rows, self.n, trajectory)
 
     def reference(
-        self, plan: JointPlan, m: Measured, arm: ArmQuantities, obs: Any
+        self, plans: JointPlans, m: Measured, arm: ArmRows, obs: Batch
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q_ref, dq_ref, ddq_ref) for this step."""
+        """(q_ref, dq_ref, ddq_ref) of every row for this step."""
         raise NotImplementedError
 
-    def act_row(self, plan: JointPlan, obs: Any) -> np.ndarray:
+    def act(self, plans: JointPlans, obs: Batch) -> np.ndarray:
         m = self.measure(obs)
-        torque = self.control_mode == "torque"
-        # One pass of the arm model serves the reference and the control law.
-        arm = self.arm.evaluate(
-            m.q,
-            m.dq,
-            mass=torque,
-            gravity=torque and not self.feedforward,
-            bias=torque and self.feedforward,
-        )
-        q_ref, dq_ref, ddq_ref = self.reference(plan, m, arm, obs)
-        plan.steps += 1
-        plan.reference = {"q": q_ref, "dq": dq_ref}
-        if not torque:
+        arm = self._arm_rows(m.q, m.dq) if self._evaluates else self._arm_rows
+        q_ref, dq_ref, ddq_ref = self.reference(plans, m, arm, obs)
+        plans.steps += 1
+        plans.reference = {"q": q_ref, "dq": dq_ref}
+        if self.control_mode != "torque":
             return self.position_action(q_ref)
-        limit = self._velocity_limits
-        v_cmd = np.minimum(np.maximum(dq_ref + self._kp_over_kd * (q_ref - m.q), -limit), limit)
-        accel = self.kd * (v_cmd - m.dq)
+        v_cmd = dq_ref + self._kp_over_kd * (q_ref - m.q)
+        v_cmd = np.minimum(np.maximum(v_cmd, self._negative_velocity_limits), self._velocity_limits)
+        accel = self._kd * (v_cmd - m.dq)
         if self.feedforward:  # computed torque: M (ddq_ref + a) + c + g + D dq
-            tau = arm.mass @ (ddq_ref + accel) + arm.bias + self.arm.damping * m.dq
+            tau = matvec(arm.mass, ddq_ref + accel) + arm.bias + self._joint_damping * m.dq
         else:
-            tau = arm.mass @ accel + arm.gravity
+            tau = matvec(arm.mass, accel) + arm.gravity
         return self.torque_action(tau)
-
-
-def ee_line(
-    start: np.ndarray, goal: np.ndarray, max_speed: float, duration: float, max_duration: float
-) -> MinJerk:
-    """A min-jerk straight line of the end effector, slow enough for `max_speed` (m/s)."""
-    distance = np.array([np.linalg.norm(goal - start)])
-    return MinJerk(
-        start, goal, planned_duration(distance, np.array([max_speed]), duration, max_duration)
-    )
-
-
-def planned_duration(
-    delta: np.ndarray, max_velocity: np.ndarray, duration: float, max_duration: float
-) -> float:
-    """`duration`, lengthened so the min-jerk peak velocity stays within `max_velocity`, capped."""
-    needed = float(np.max(PEAK_VELOCITY_FACTOR * np.abs(delta) / max_velocity))
-    return min(max(duration, needed), max_duration)
 
 
 class IKController(JointReferenceController):
@@ -138,14 +178,19 @@ class IKController(JointReferenceController):
         self.posture = None if posture is None else as_posture(posture, self.n)
         self.require_goal_or()
 
-    def reset_row(self, obs: Any) -> JointPlan:
+    def start_episodes(self, plans: JointPlans, rows: np.ndarray, obs: Batch) -> None:
         q = self.measure(obs).q
-        result = solve_ik(self.arm, self.read(obs, "target"), q0=q, posture=self.posture)
-        return JointPlan(q_start=q.copy(), q_goal=result.q, ik_converged=result.converged)
+        q_goal, converged = solve_ik_rows(
+            self.arm, self.read(obs, "target"), q, posture=self.posture
+        )
+        plans.steps[rows] = 0
+        plans.q_start[rows] = q
+        plans.q_goal[rows] = q_goal
+        plans.ik_converged[rows] = converged
 
-    def reference(self, plan, m, arm, obs):
-        zero = np.zeros(self.n)
-        return plan.q_goal, zero, zero
+    def reference(self, plans, m, arm, obs):
+        zero = np.zeros(plans.q_goal.shape)
+        return plans.q_goal.copy(), zero, zero
 
 
 class JointTrajectoryController(JointReferenceController):
@@ -171,26 +216,31 @@ class JointTrajectoryController(JointReferenceController):
         self.observed_reference = "q_ref" in self.layout
         self.require_goal_or("q_ref")
 
-    def reset_row(self, obs: Any) -> JointPlan:
-        q = self.measure(obs).q
-        if self.observed_reference:
-            return JointPlan(q_start=q.copy(), q_goal=q.copy())
-        result = solve_ik(self.arm, self.read(obs, "target"), q0=q, posture=self.posture)
-        # Slow enough for the joint velocity limits, but done within the episode.
-        duration = planned_duration(
-            result.q - q, self._velocity_limits, self.duration, self.max_duration
-        )
-        return JointPlan(
-            q_start=q.copy(),
-            q_goal=result.q,
-            ik_converged=result.converged,
-            trajectory=MinJerk(q, result.q, duration),
-        )
+    def trajectory_dims(self) -> int | None:
+        return None if self.observed_reference else self.n
 
-    def reference(self, plan, m, arm, obs):
+    def start_episodes(self, plans: JointPlans, rows: np.ndarray, obs: Batch) -> None:
+        q = self.measure(obs).q
+        plans.steps[rows] = 0
+        plans.q_start[rows] = q
+        if self.observed_reference:
+            plans.q_goal[rows] = q
+            return
+        q_goal, converged = solve_ik_rows(
+            self.arm, self.read(obs, "target"), q, posture=self.posture
+        )
+        plans.q_goal[rows] = q_goal
+        plans.ik_converged[rows] = converged
+        # Slow enough for the joint velocity limits, but done within the episode.
+        durations = planned_durations(
+            q_goal - q, self._velocity_limits, self.duration, self.max_duration
+        )
+        plans.trajectory.plan(rows, q, q_goal, durations)
+
+    def reference(self, plans, m, arm, obs):
         if self.observed_reference:
             return self.read(obs, "q_ref"), self.read(obs, "dq_ref"), self.read(obs, "ddq_ref")
-        return plan.trajectory(plan.steps * self.dt)
+        return plans.trajectory(plans.steps)
 
 
 class ResolvedRateController(JointReferenceController):
@@ -201,6 +251,8 @@ class ResolvedRateController(JointReferenceController):
     J^+ is the damped least-squares inverse J^T (J J^T + damping^2 I)^-1 of the position Jacobian.
     On ArmTrack-v0 (reference="task") x_des and xdot_des come from the observation.
     """
+
+    uses_jacobian = True
 
     def __init__(
         self,
@@ -220,49 +272,53 @@ class ResolvedRateController(JointReferenceController):
         self.max_duration = as_duration(max_duration, "max_duration")
         self.max_speed = as_positive(max_speed, "max_speed")
         self.p_gain = as_gain(p_gain, 3, "p_gain")
+        self._p_gain = as_row(self.p_gain)
         self.damping = as_positive(damping, "damping")
         self.posture = None if posture is None else as_posture(posture, self.n)
         self.nullspace_gain = float(as_gain(nullspace_gain, 1, "nullspace_gain")[0])
+        self._posture = None if self.posture is None else as_row(self.posture)
         self.observed_reference = "ee_pos_ref" in self.layout
         self.require_goal_or("ee_pos_ref")
-        self._identity = np.eye(self.n)
         self._damping_identity = self.damping**2 * np.eye(3)
 
-    def reset_row(self, obs: Any) -> JointPlan:
-        m = self.measure(obs)
-        goal = None if self.observed_reference else self.read(obs, "target").copy()
-        trajectory = (
-            None
-            if goal is None
-            else ee_line(m.ee_pos, goal, self.max_speed, self.duration, self.max_duration)
-        )
-        return JointPlan(
-            q_start=m.q.copy(),
-            q_goal=m.q.copy(),
-            q_integrated=m.q.copy(),
-            x_start=m.ee_pos.copy(),
-            x_goal=goal,
-            trajectory=trajectory,
-        )
+    def trajectory_dims(self) -> int | None:
+        return None if self.observed_reference else 3
 
-    def reference(self, plan, m, arm, obs):
+    def start_episodes(self, plans: JointPlans, rows: np.ndarray, obs: Batch) -> None:
+        m = self.measure(obs)
+        plans.steps[rows] = 0
+        plans.q_start[rows] = m.q
+        plans.q_goal[rows] = m.q
+        plans.q_integrated[rows] = m.q
+        if not self.observed_reference:
+            goal = self.read(obs, "target")
+            durations = ee_line_durations(
+                m.ee_pos, goal, self.max_speed, self.duration, self.max_duration
+            )
+            plans.trajectory.plan(rows, m.ee_pos, goal, durations)
+
+    def reference(self, plans, m, arm, obs):
         if self.observed_reference:
             x_des, xdot_des = self.read(obs, "ee_pos_ref"), self.read(obs, "ee_vel_ref")
         else:
-            x_des, xdot_des, _ = plan.trajectory(plan.steps * self.dt)
-        jac = arm.jacobian[:3]
-        jjt = jac @ jac.T
-        jjt += self._damping_identity
-        pinv = jac.T @ np.linalg.inv(jjt)
-        dq_des = pinv @ (xdot_des + self.p_gain * (x_des - arm.position))
-        if self.posture is not None:
-            dq_des += (self._identity - pinv @ jac) @ (self.nullspace_gain * (self.posture - m.q))
-        # Joint velocity limits bound what the drives can follow.
-        scale = np.max(np.abs(dq_des) / self._velocity_limits)
-        if scale > 1.0:
-            dq_des = dq_des / scale
-        plan.q_integrated = self.arm.clip_to_limits(plan.q_integrated + dq_des * self.dt)
-        return plan.q_integrated, dq_des, np.zeros(self.n)
+            x_des, xdot_des, _ = plans.trajectory(plans.steps)
+        jac = arm.jacobian
+        task = xdot_des + self._p_gain * (x_des - arm.position)
+        # dq = J^+ task + (I - J^+ J) z = z + J^T (J J^T + damping^2 I)^-1 (task - J z)
+        if self._posture is not None:
+            z = self.nullspace_gain * (self._posture - m.q)
+            dq_des = matvec_t(
+                jac, solve_spd(gram(jac, self._damping_identity), task - matvec(jac, z))
+            )
+            dq_des += z
+        else:
+            dq_des = matvec_t(jac, solve_spd(gram(jac, self._damping_identity), task))
+        # Joint velocity limits bound what the drives can follow (dividing by 1 is exact).
+        scale = (np.abs(dq_des) / self._velocity_limits).max(axis=1, keepdims=True)
+        dq_des /= np.maximum(scale, 1.0)
+        q_next = plans.q_integrated + dq_des * self.dt
+        plans.q_integrated = np.minimum(np.maximum(q_next, self._low), self._high)
+        return plans.q_integrated, dq_des, np.zeros(dq_des.shape)
 
 
 def as_posture(value: object, n: int) -> np.ndarray:
@@ -289,19 +345,36 @@ class StiffJointController(JointReferenceController):
     """`stiff_joint`: stiff joint-space position control, the contrast that shows why impedance
     matters. Every step it solves IK for the end-effector reference (warm-started from the last
     solution) and holds that configuration with high-gain PD + gravity compensation: rigid in
-    every direction, it pushes into a surface as hard as the drives allow instead of yielding."""
+    every direction, it pushes into a surface as hard as the drives allow instead of yielding.
+
+    A row whose target has not moved since its last converged solve keeps that solution: the
+    solve from it would return it unchanged (it already meets the tolerance), so skipping it
+    changes nothing but the cost.
+    """
 
     def __init__(self, env: gym.Env, kp: object = 900.0, kd: object = 60.0) -> None:
         super().__init__(env, kp=kp, kd=kd)
         self.require_goal_or("ee_pos_ref")
-        self._zero = np.zeros(self.n)
+        self._target = "ee_pos_ref" if "ee_pos_ref" in self.layout else "target"
 
-    def reset_row(self, obs: Any) -> JointPlan:
+    def start_episodes(self, plans: JointPlans, rows: np.ndarray, obs: Batch) -> None:
         q = self.measure(obs).q
-        return JointPlan(q_start=q.copy(), q_goal=q.copy())
+        plans.steps[rows] = 0
+        plans.q_start[rows] = q
+        plans.q_goal[rows] = q
+        plans.ik_converged[rows] = False
+        plans.ik_target[rows] = np.nan
 
-    def reference(self, plan, m, arm, obs):
-        name = "ee_pos_ref" if "ee_pos_ref" in self.layout else "target"
-        result = solve_ik(self.arm, self.read(obs, name), q0=plan.q_goal, restarts=0)
-        plan.q_goal = result.q
-        return result.q, self._zero, self._zero
+    def reference(self, plans, m, arm, obs):
+        target = self.read(obs, self._target)
+        stale = ~(plans.ik_converged & (target == plans.ik_target).all(axis=1))
+        if stale.any():
+            rows = np.flatnonzero(stale)
+            q_goal, converged = solve_ik_rows(
+                self.arm, target[rows], plans.q_goal[rows], restarts=0
+            )
+            plans.q_goal[rows] = q_goal
+            plans.ik_converged[rows] = converged
+            plans.ik_target[rows] = target[rows]
+        zero = np.zeros(plans.q_goal.shape)
+        return plans.q_goal.copy(), zero, zero
