@@ -1,10 +1,17 @@
 """Controller cost: each classical policy's predict per env per step, single and batched.
 
-    python benchmarks/bench_policies.py [--batch 16] [--steps 300] [--json FILE]
+    python benchmarks/bench_policies.py [--batch 16] [--steps 150] [--repeat 5] [--all-envs]
+                                        [--json FILE]
 
 Observations come from real episodes of each policy's env (the first configured entry of
-configs/compare.yaml that lists it), so the controllers do their real work; each is timed on a
-second pass, so the per-episode plan (an IK solve, a trajectory) is not counted.
+configs/compare.yaml that lists it; every entry with --all-envs): `--batch` episodes (seeds
+0, 1, ...) of up to `--steps` steps each, driven by the policy itself. "single" is one predict per
+observation along the first episode; "batched" is one predict per step on the observations of all
+episodes stacked, reported per row. Each is timed on later passes over the same observations, so
+the per-episode plan (an IK solve, a trajectory) is not counted, and the best of `--repeat`
+passes is reported (the CPU is shared: single passes vary by +-30 %).
+
+Targets (issue 6): single predict at most 50 us, and batched cheaper per row than single.
 """
 
 from __future__ import annotations
@@ -20,18 +27,21 @@ import arm_envs  # noqa: F401
 from baselines import make_policy
 from baselines.compare import COMPARE_YAML, load_entries
 
+#: single predict must cost at most this (us per env per step)
+SINGLE_TARGET_US = 50.0
 
-def observations(env: gym.Env, policy, count: int) -> list:
-    obs, _ = env.reset(seed=0)
+
+def episode(env: gym.Env, name: str, seed: int, steps: int) -> list:
+    """The observations of one episode of policy `name` (up to `steps`)."""
+    policy = make_policy(name, env)
+    obs, _ = env.reset(seed=seed)
     collected = []
-    start = np.array([True])
-    for _ in range(count):
+    for _ in range(steps):
         collected.append(obs)
-        action, _ = policy.predict(obs, episode_start=start)
-        start = np.array([False])
+        action, _ = policy.predict(obs)
         obs, _, terminated, truncated, _ = env.step(action)
         if terminated or truncated:
-            obs, _ = env.reset()
+            break
     return collected
 
 
@@ -41,54 +51,73 @@ def stack(batch: list):
     return np.stack(batch)
 
 
+def best_pass(policy, observations: list, repeat: int) -> float:
+    """Seconds per predict call: the best of `repeat` timed passes, after one warm-up pass."""
+    for o in observations:  # warm-up: plans (IK solves) happen at the episode start
+        policy.predict(o)
+    best = float("inf")
+    for _ in range(repeat):
+        started = time.perf_counter()
+        for o in observations:
+            policy.predict(o)
+        best = min(best, (time.perf_counter() - started) / len(observations))
+    return best
+
+
+def measure(env_id: str, env_kwargs: dict, name: str, args: argparse.Namespace) -> dict:
+    env = gym.make(env_id, **env_kwargs)
+    episodes = [episode(env, name, seed, args.steps) for seed in range(args.batch)]
+    length = min(len(e) for e in episodes)
+    single = best_pass(make_policy(name, env), episodes[0][:length], args.repeat)
+    batches = [stack([e[k] for e in episodes]) for k in range(length)]
+    per_row = best_pass(make_policy(name, env), batches, args.repeat) / args.batch
+    return {
+        "policy": name,
+        "env": env_id,
+        "env_kwargs": env_kwargs,
+        "batch": args.batch,
+        "steps": length,
+        "single_us": single * 1e6,
+        "batched_per_row_us": per_row * 1e6,
+        "batched_over_single": per_row / single,
+        "single_within_target": bool(single * 1e6 <= SINGLE_TARGET_US),
+        "batched_cheaper_per_row": bool(per_row < single),
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--batch", type=int, default=16)
-    parser.add_argument("--steps", type=int, default=300)
-    parser.add_argument("--json", default=None)
+    parser.add_argument("--batch", type=int, default=16, help="rows of a batched predict")
+    parser.add_argument("--steps", type=int, default=150, help="steps per episode (at most)")
+    parser.add_argument("--repeat", type=int, default=5, help="timed passes; the best counts")
+    parser.add_argument(
+        "--all-envs", action="store_true", help="every env of compare.yaml, not just the first"
+    )
+    parser.add_argument("--json", default=None, help="also write the rows as JSON here")
     args = parser.parse_args()
+    for flag in ("batch", "steps", "repeat"):
+        if getattr(args, flag) < 1:
+            parser.error(f"--{flag} must be at least 1")
     seen, rows = set(), []
     print(
-        f"| policy | env | single predict (us) | batched predict of {args.batch} (us per row) "
-        "| batched / single |"
+        f"| policy | env | single predict (us) | batched of {args.batch} (us per row) "
+        f"| batched / single | single <= {SINGLE_TARGET_US:g} us | batched cheaper per row |"
     )
-    print("|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|")
     for entry in load_entries(COMPARE_YAML):
+        kwargs = entry.get("env_kwargs") or {}
         for name in entry.get("policies", []):
-            if name in seen:
+            if name in seen and not args.all_envs:
                 continue
             seen.add(name)
-            env = gym.make(entry["env"], **(entry.get("env_kwargs") or {}))
-            policy = make_policy(name, env)
-            obs = observations(env, make_policy(name, env), args.steps)
-            for o in obs:  # warm-up pass: plans (IK solves) happen at episode starts
-                policy.predict(o)
-            started = time.perf_counter()
-            for o in obs:
-                policy.predict(o)
-            single = (time.perf_counter() - started) / len(obs)
-            batched_policy = make_policy(name, env)
-            batches = [
-                stack(obs[i : i + args.batch])
-                for i in range(0, len(obs) - args.batch + 1, args.batch)
-            ]
-            for b in batches:
-                batched_policy.predict(b)
-            started = time.perf_counter()
-            for b in batches:
-                batched_policy.predict(b)
-            per_row = (time.perf_counter() - started) / (len(batches) * args.batch)
-            rows.append(
-                {
-                    "policy": name,
-                    "env": entry["env"],
-                    "single_us": single * 1e6,
-                    "batched_per_row_us": per_row * 1e6,
-                }
-            )
+            row = measure(entry["env"], kwargs, name, args)
+            rows.append(row)
+            env = entry["env"] + "".join(f" {k}={v}" for k, v in kwargs.items())
             print(
-                f"| {name} | {entry['env']} | {single * 1e6:.1f} | {per_row * 1e6:.1f} "
-                f"| {per_row / single:.2f} |",
+                f"| {name} | {env} | {row['single_us']:.1f} | {row['batched_per_row_us']:.1f} "
+                f"| {row['batched_over_single']:.2f} "
+                f"| {'yes' if row['single_within_target'] else 'NO'} "
+                f"| {'yes' if row['batched_cheaper_per_row'] else 'NO'} |",
                 flush=True,
             )
     if args.json:
