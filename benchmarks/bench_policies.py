@@ -9,7 +9,8 @@ configs/compare.yaml that lists it; every entry with --all-envs): `--batch` epis
 observation along the first episode; "batched" is one predict per step on the observations of all
 episodes stacked, reported per row. Each is timed on later passes over the same observations, so
 the per-episode plan (an IK solve, a trajectory) is not counted, and the best of `--repeat`
-passes is reported (the CPU is shared: single passes vary by +-30 %).
+passes is reported; the passes go in rounds over all policies, so that a slow spell of the
+shared CPU (single passes vary by +-30 %) does not decide a row.
 
 Targets (issue 6): single predict at most 50 us, and batched cheaper per row than single.
 """
@@ -17,8 +18,10 @@ Targets (issue 6): single predict at most 50 us, and batched cheaper per row tha
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import time
+from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
@@ -51,32 +54,58 @@ def stack(batch: list):
     return np.stack(batch)
 
 
-def best_pass(policy, observations: list, repeat: int) -> float:
-    """Seconds per predict call: the best of `repeat` timed passes, after one warm-up pass."""
-    for o in observations:  # warm-up: plans (IK solves) happen at the episode start
-        policy.predict(o)
-    best = float("inf")
-    for _ in range(repeat):
+def timed_pass(policy, observations: list) -> float:
+    """Seconds per predict call over one pass (garbage collection off, as in timeit)."""
+    gc.disable()
+    try:
         started = time.perf_counter()
         for o in observations:
             policy.predict(o)
-        best = min(best, (time.perf_counter() - started) / len(observations))
-    return best
+        return (time.perf_counter() - started) / len(observations)
+    finally:
+        gc.enable()
 
 
-def measure(env_id: str, env_kwargs: dict, name: str, args: argparse.Namespace) -> dict:
+@dataclass
+class Case:
+    """One policy in one env: its observations, its policies, and the best times so far."""
+
+    name: str
+    env_id: str
+    env_kwargs: dict
+    length: int
+    single: tuple  # (policy, observations along one episode)
+    batched: tuple  # (policy, one stacked batch per step)
+    best_single: float = float("inf")
+    best_batched: float = float("inf")
+
+
+def prepare(env_id: str, env_kwargs: dict, name: str, args: argparse.Namespace) -> Case:
     env = gym.make(env_id, **env_kwargs)
     episodes = [episode(env, name, seed, args.steps) for seed in range(args.batch)]
     length = min(len(e) for e in episodes)
-    single = best_pass(make_policy(name, env), episodes[0][:length], args.repeat)
     batches = [stack([e[k] for e in episodes]) for k in range(length)]
-    per_row = best_pass(make_policy(name, env), batches, args.repeat) / args.batch
+    case = Case(
+        name,
+        env_id,
+        env_kwargs,
+        length,
+        single=(make_policy(name, env), episodes[0][:length]),
+        batched=(make_policy(name, env), batches),
+    )
+    for policy, observations in (case.single, case.batched):
+        timed_pass(policy, observations)  # warm-up: plans (IK solves) at the episode start
+    return case
+
+
+def row(case: Case, batch: int) -> dict:
+    single, per_row = case.best_single, case.best_batched / batch
     return {
-        "policy": name,
-        "env": env_id,
-        "env_kwargs": env_kwargs,
-        "batch": args.batch,
-        "steps": length,
+        "policy": case.name,
+        "env": case.env_id,
+        "env_kwargs": case.env_kwargs,
+        "batch": batch,
+        "steps": case.length,
         "single_us": single * 1e6,
         "batched_per_row_us": per_row * 1e6,
         "batched_over_single": per_row / single,
@@ -98,28 +127,32 @@ def main() -> None:
     for flag in ("batch", "steps", "repeat"):
         if getattr(args, flag) < 1:
             parser.error(f"--{flag} must be at least 1")
-    seen, rows = set(), []
+    seen, cases = set(), []
+    for entry in load_entries(COMPARE_YAML):
+        for name in entry.get("policies", []):
+            if name in seen and not args.all_envs:
+                continue
+            seen.add(name)
+            cases.append(prepare(entry["env"], entry.get("env_kwargs") or {}, name, args))
+    # In rounds: each case's passes spread over the whole run.
+    for _ in range(args.repeat):
+        for case in cases:
+            case.best_single = min(case.best_single, timed_pass(*case.single))
+            case.best_batched = min(case.best_batched, timed_pass(*case.batched))
+    rows = [row(case, args.batch) for case in cases]
     print(
         f"| policy | env | single predict (us) | batched of {args.batch} (us per row) "
         f"| batched / single | single <= {SINGLE_TARGET_US:g} us | batched cheaper per row |"
     )
     print("|---|---|---|---|---|---|---|")
-    for entry in load_entries(COMPARE_YAML):
-        kwargs = entry.get("env_kwargs") or {}
-        for name in entry.get("policies", []):
-            if name in seen and not args.all_envs:
-                continue
-            seen.add(name)
-            row = measure(entry["env"], kwargs, name, args)
-            rows.append(row)
-            env = entry["env"] + "".join(f" {k}={v}" for k, v in kwargs.items())
-            print(
-                f"| {name} | {env} | {row['single_us']:.1f} | {row['batched_per_row_us']:.1f} "
-                f"| {row['batched_over_single']:.2f} "
-                f"| {'yes' if row['single_within_target'] else 'NO'} "
-                f"| {'yes' if row['batched_cheaper_per_row'] else 'NO'} |",
-                flush=True,
-            )
+    for result in rows:
+        env = result["env"] + "".join(f" {k}={v}" for k, v in result["env_kwargs"].items())
+        print(
+            f"| {result['policy']} | {env} | {result['single_us']:.1f} "
+            f"| {result['batched_per_row_us']:.1f} | {result['batched_over_single']:.2f} "
+            f"| {'yes' if result['single_within_target'] else 'NO'} "
+            f"| {'yes' if result['batched_cheaper_per_row'] else 'NO'} |"
+        )
     if args.json:
         with open(args.json, "w") as stream:
             json.dump(rows, stream, indent=2)
