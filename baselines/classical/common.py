@@ -8,6 +8,11 @@ Controllers act on a batch of env rows at once (see `baselines.policy.ClassicalP
 quantity has a leading row axis, the control laws are numpy expressions over all rows, and only
 what MuJoCo computes per configuration (kinematics, Jacobian, mass matrix, RNEA, the small
 Cholesky solves) runs row by row, in `ArmRows` and `solve_spd`.
+
+A row of a batch equals the same observation predicted alone bit for bit (tests/
+test_policy_batching.py): every operation is elementwise, a matrix product per row (stacked
+np.matmul, which runs the same product for each row whatever their number) or a MuJoCo call per
+row; nothing sums across rows, so no reduction order depends on the batch.
 """
 
 from __future__ import annotations
