@@ -336,6 +336,11 @@ class ArmVectorEnv(VectorEnv):
             env = self.envs[i]
             mujoco.mj_kinematics(env.model, env.data)  # as ArmEnv after the physics
             ee_pos[row] = env.data.site_xpos[env._site_id]
+        infos.append((rows, {}))  # the info entries of these arms, filled in below
+        # Index the batch arrays by a slice when every arm is scored (the usual step): the same
+        # rows as the index list, without numpy's fancy indexing per array.
+        if rows == self._all_envs:
+            rows = slice(None)
         ee_vel = ee_pos - self._ee_pos[rows]
         ee_vel *= self.envs[0]._inverse_dt
         state = ArmState(
@@ -355,7 +360,7 @@ class ArmVectorEnv(VectorEnv):
             self._observations[rows] = observation
         rewards[rows] = reward
         terminated[rows] = task.terminated(state)
-        infos.append((rows, info))
+        infos[-1][1].update(info)
         self._q[rows], self._dq[rows], self._time[rows] = state.q, state.dq, state.time
         self._ee_pos[rows], self._ee_vel[rows] = ee_pos, ee_vel
         self._stale[rows] = True

@@ -1,6 +1,7 @@
 """Vector stepping: the native vector env against the physics ceiling and AsyncVectorEnv.
 
-    python benchmarks/bench_vector.py [--envs 1 2 4 8 16] [--steps 300] [--json FILE] [--plot PNG]
+    python benchmarks/bench_vector.py [--envs 1 2 4 8 16] [--steps 300] [--repeat 5]
+                                      [--json FILE] [--plot PNG]
 
 In one run, on the same arms, frame skip and torque-mode actions:
 - ceiling: the native env's very physics (its arms' states and controls, step by step, recorded
@@ -80,25 +81,29 @@ def record_physics(num_envs: int, steps: int) -> list[tuple[list, np.ndarray, np
     return records[1:]  # the warm-up step is not timed
 
 
-def ceiling(num_envs: int, steps: int, nthread: int = 2) -> float:
-    """Env steps/s of the physics alone: the very steps of the native env's run (same arms,
-    states, controls, autoresets left out as the native env leaves them out) through
-    `mujoco.rollout`, one call per env step, no Python in between but the loop.
+RolloutCall = tuple[list, np.ndarray, np.ndarray, np.ndarray]
 
-    `nthread` is passed to `Rollout` as is (0: the calling thread). Inputs and outputs are
-    preallocated and `skip_checks=True`, as in the vector env itself.
-    """
-    records = record_physics(num_envs, steps)
-    model = gym.make(ENV_ID).unwrapped.model
-    frame_skip = gym.make(ENV_ID).unwrapped.frame_skip
+
+def prepare_ceiling(num_envs: int, steps: int) -> list[RolloutCall]:
+    """The rollout calls of the ceiling: per env step of the native run, the models, states and
+    held controls of the arms that stepped, and a preallocated output."""
+    env = gym.make(ENV_ID).unwrapped
+    model, frame_skip = env.model, env.frame_skip
     state_size = mujoco.mj_stateSize(model, FULL_PHYSICS)
     calls = []
-    for stepped, initial, controls in records:
+    for stepped, initial, controls in record_physics(num_envs, steps):
         if not stepped:  # every arm was autoreset: no physics this step (nor in the native env)
             continue
         held = np.ascontiguousarray(np.repeat(controls[:, np.newaxis], frame_skip, axis=1))
         states = np.empty((len(stepped), frame_skip, state_size))
         calls.append(([model] * len(stepped), np.ascontiguousarray(initial), held, states))
+    return calls
+
+
+def run_ceiling(calls: list[RolloutCall], nthread: int) -> float:
+    """Env steps/s of `calls` through one `Rollout(nthread)` (0: the calling thread)."""
+    model = calls[0][0][0]
+    frame_skip = calls[0][2].shape[1]
     datas = [mujoco.MjData(model) for _ in range(max(nthread, 1))]
     with rollout.Rollout(nthread=nthread) as pool:
         models, initial, held, states = calls[0]
@@ -119,6 +124,17 @@ def ceiling(num_envs: int, steps: int, nthread: int = 2) -> float:
     return sum(len(call[0]) for call in calls) / elapsed
 
 
+def ceiling(num_envs: int, steps: int, nthread: int = 2) -> float:
+    """Env steps/s of the physics alone: the very steps of the native env's run (same arms,
+    states, controls, autoresets left out as the native env leaves them out) through
+    `mujoco.rollout`, one call per env step, no Python in between but the loop.
+
+    `nthread` is passed to `Rollout` as is (0: the calling thread). Inputs and outputs are
+    preallocated and `skip_checks=True`, as in the vector env itself.
+    """
+    return run_ceiling(prepare_ceiling(num_envs, steps), nthread)
+
+
 def throughput(vec: gym.vector.VectorEnv, steps: int) -> float:
     """Env steps/s of `vec` over `steps` steps of random actions, after one warm-up step."""
     vec.reset(seed=0)
@@ -132,44 +148,58 @@ def throughput(vec: gym.vector.VectorEnv, steps: int) -> float:
     return vec.num_envs * steps / elapsed
 
 
+def native(num_envs: int, threads: int) -> gym.vector.VectorEnv:
+    return gym.make_vec(
+        ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", num_threads=threads
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--envs", type=int, nargs="+", default=[1, 2, 4, 8, 16])
     parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--repeat", type=int, default=5, help="rounds; the best of each is kept")
     parser.add_argument("--json", default=None)
     parser.add_argument("--plot", default=None)
     args = parser.parse_args()
-    async_rate = throughput(
-        gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="async"), args.steps
+    async_rate = max(
+        throughput(gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="async"), args.steps)
+        for _ in range(min(args.repeat, 3))
     )
     rows = []
-    print(f"AsyncVectorEnv, 2 workers: {async_rate:.0f} env steps/s\n")
+    print(f"AsyncVectorEnv, 2 workers: {async_rate:.0f} env steps/s (best of rounds)\n")
     print(
-        "| N | ceiling (rollout, 2 threads) | native | native / ceiling | native / async(2) "
-        "| SyncVectorEnv |"
+        "| N | ceiling (rollout, 2 threads) | native (2 threads) | native / ceiling "
+        "| native / async(2) | native (1 thread) | SyncVectorEnv |"
     )
-    print("|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|")
     for n in args.envs:
-        ceiling_rate = ceiling(n, args.steps)
-        native = throughput(
-            gym.make_vec(
-                ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", num_threads=2
-            ),
-            args.steps,
-        )
-        sync = throughput(gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync"), args.steps)
+        calls = prepare_ceiling(n, args.steps)
+        # Rounds alternate the measurements, so that a burst of load elsewhere (this machine is
+        # a shared VM) hits them alike; the best of each is kept.
+        rounds = [
+            (
+                run_ceiling(calls, 2),
+                throughput(native(n, 2), args.steps),
+                throughput(native(n, 1), args.steps),
+                throughput(gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync"), args.steps),
+            )
+            for _ in range(args.repeat)
+        ]
+        ceiling_rate, native_rate, native_1, sync = (max(column) for column in zip(*rounds, strict=True))
         rows.append(
             {
                 "num_envs": n,
                 "ceiling": ceiling_rate,
-                "native": native,
+                "native": native_rate,
+                "native_1_thread": native_1,
                 "sync": sync,
                 "async2": async_rate,
             }
         )
         print(
-            f"| {n} | {ceiling_rate:.0f} | {native:.0f} | {native / ceiling_rate:.2f} "
-            f"| {native / async_rate:.2f} | {sync:.0f} |",
+            f"| {n} | {ceiling_rate:.0f} | {native_rate:.0f} | {native_rate / ceiling_rate:.2f} "
+            f"| {native_rate / async_rate:.2f} | {native_1:.0f} | {sync:.0f} |",
             flush=True,
         )
     if args.json:
@@ -185,7 +215,8 @@ def main() -> None:
         ns = [r["num_envs"] for r in rows]
         for key, label in (
             ("ceiling", "physics ceiling (rollout, 2 threads)"),
-            ("native", "native vector env"),
+            ("native", "native vector env, 2 threads"),
+            ("native_1_thread", "native vector env, 1 thread"),
             ("sync", "SyncVectorEnv"),
         ):
             ax.plot(ns, [r[key] for r in rows], marker="o", label=label)
