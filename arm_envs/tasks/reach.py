@@ -174,19 +174,20 @@ class ReachTask:
         """|ee - target| for `state` (a float, or an array for a batch), computed once per state
         (reward, info and success share it).
 
-        The same reduction as `compute_reward`, so the step reward and HER's recomputed one are
-        bit-identical (SB3's env checker compares them exactly); math.sqrt and np.sqrt are both
-        the correctly rounded IEEE square root.
+        The same reduction as `goal_distance` (so `compute_reward`): the step reward and HER's
+        recomputed one are bit-identical (SB3's env checker compares them exactly); math.sqrt
+        and np.sqrt are both the correctly rounded IEEE square root.
         """
         if state is not self._distance_state:
             self._distance_state = state
-            squared = np.add.reduce(np.square(state.ee_pos - self.target), axis=-1)
+            offset = state.ee_pos - self.target
+            squared = np.vecdot(offset, offset)
             self._distance = math.sqrt(squared) if squared.ndim == 0 else np.sqrt(squared)
         return self._distance
 
     def reward(self, state: ArmState, action: np.ndarray) -> tuple[Any, dict[str, Any]]:
         distance = self.distance(state)
-        ctrl = -np.add.reduce(np.square(action), axis=-1)
+        ctrl = -np.vecdot(action, action)
         if self.reward_type == "dense":
             distance_term = -distance
         else:
@@ -227,10 +228,11 @@ class ReachTask:
 def goal_distance(achieved: np.ndarray, desired: np.ndarray) -> np.ndarray:
     """Euclidean distance over the last axis (one reduction for single and batched goals).
 
-    `np.add.reduce` is what `np.sum` calls, without its Python dispatch (a third of the cost of
-    an env step's reward for one goal).
+    `np.vecdot` is a generalised ufunc: each row of a batch goes through the same kernel as a
+    single goal, so batched and single distances agree bit for bit.
     """
-    return np.sqrt(np.add.reduce(np.square(achieved - desired), axis=-1))
+    offset = achieved - desired
+    return np.sqrt(np.vecdot(offset, offset))
 
 
 def _info_term(info: Any, key: str) -> np.ndarray | float:
