@@ -70,9 +70,13 @@ def test_observation_layout():
     np.testing.assert_array_equal(obs[layout["ee_pos_ref"]], path.waypoints[0])
     for _ in range(70):
         obs, *_ = env.step(np.zeros(7))
-    pos, vel, _ = path(env.unwrapped.data.time)
+    # The reference is evaluated at the step's nominal time k * dt (the clock's rounding drift
+    # left out), which is the physics time to ~1e-15 s.
+    time = env.unwrapped.data.time
+    pos, vel, _ = path(round(time / env.unwrapped.dt) * env.unwrapped.dt)
     np.testing.assert_array_equal(obs[layout["ee_pos_ref"]], pos)
     np.testing.assert_array_equal(obs[layout["ee_vel_ref"]], vel)
+    np.testing.assert_allclose(pos, path(time)[0], atol=1e-12)
     assert obs[layout["phase"]][0] == pytest.approx(70 * 0.02 / path.duration)
 
 

@@ -310,7 +310,7 @@ class ImpedanceTask:
         self._external_force = 0.0
         self._recovered: list[bool] = []
         self._marker_time = 0.0
-        self._cache_time = math.nan
+        self._references: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._metrics_state: ArmState | None = None
 
     # ---------------------------------------------------------------- episode
@@ -484,11 +484,17 @@ class ImpedanceTask:
         return round(time / self._dt)
 
     def _reference(self, time: float) -> tuple[np.ndarray, np.ndarray]:
-        if time != self._cache_time:
-            pos, vel, _ = self.path(time)
-            self._cache = (pos, vel)
-            self._cache_time = time
-        return self._cache
+        """(pos, vel) of p0 at the env step nearest `time`, evaluated at its nominal time
+        k * dt; the last two steps are kept (the marker's next step, the observation's)."""
+        step = self._step_index(time)
+        cached = self._references.get(step)
+        if cached is None:
+            pos, vel, _ = self.path(step * self._dt)
+            cached = (pos, vel)
+            if len(self._references) >= 2:
+                del self._references[min(self._references)]
+            self._references[step] = cached
+        return cached
 
     def _is_free(self, time: float) -> bool:
         k = self._step_index(time)

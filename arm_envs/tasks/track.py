@@ -227,7 +227,7 @@ class TrackTask:
         self._squared_error_sum = 0.0
         self._samples = 0
         self._effort = 0.0
-        self._cache_time = math.nan
+        self._references: dict[int, tuple[np.ndarray, ...]] = {}
         self._errors_state: ArmState | None = None
         self._marker_time = 0.0
 
@@ -349,14 +349,21 @@ class TrackTask:
         )
 
     # --------------------------------------------------------------- per step
-    def _reference(self, time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(pos, vel, acc, ee position) of the reference at `time`, cached for one time."""
-        if time != self._cache_time:
-            pos, vel, acc = self.motion(time)
+    def _reference(self, time: float) -> tuple[np.ndarray, ...]:
+        """(pos, vel, acc, ee position) of the reference at the env step nearest `time`,
+        evaluated at that step's nominal time k * dt (the physics clock drifts from it by
+        rounding only). The last two steps are kept: the marker asks for the next step's
+        reference before the physics, the observation for the same after it."""
+        step = round(time / self._dt)
+        cached = self._references.get(step)
+        if cached is None:
+            pos, vel, acc = self.motion(step * self._dt)
             ee = self._arm.fk(pos)[0] if self.reference == "joint" else pos
-            self._cache = (pos, vel, acc, ee)
-            self._cache_time = time
-        return self._cache
+            cached = (pos, vel, acc, ee)
+            if len(self._references) >= 2:
+                del self._references[min(self._references)]
+            self._references[step] = cached
+        return cached
 
     def _errors(self, state: ArmState) -> tuple[float, float]:
         """(joint error in rad, or nan for a task reference; ee error in m), cached per state."""
