@@ -53,6 +53,8 @@ from arm_envs.env import (
 )
 from arm_envs.tasks.base import ArmState
 
+#: The default physics threads: one per this many arms (at most one per CPU).
+ARMS_PER_THREAD = 16
 _FULL_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
 #: What the env writes before the physics: the actuator controls and the task's applied forces.
 _CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
@@ -65,7 +67,8 @@ class ArmVectorEnv(VectorEnv):
         env_class: the `ArmEnv` subclass (the registered ids pass theirs).
         num_envs: how many arms.
         max_episode_steps: the per-sub-env time limit (truncated = True), or None.
-        num_threads: physics threads (default: the CPU count, at most `num_envs`).
+        num_threads: physics threads (default: one per `ARMS_PER_THREAD` arms, at least one,
+            at most the CPU count).
         **env_kwargs: passed to every sub-env.
     """
 
@@ -119,7 +122,10 @@ class ArmVectorEnv(VectorEnv):
         self._observations = self._empty_observations()
 
         if num_threads is None:
-            num_threads = os.cpu_count() or 1
+            # A physics thread pays off with 16 arms or more of its own to step: with fewer, the
+            # pool's hand-offs per call cost more than the second core of the 2-core benchmark
+            # machine gives (benchmarks/bench_scaling.py). Ask for more with num_threads.
+            num_threads = max(1, min(os.cpu_count() or 1, self.num_envs // ARMS_PER_THREAD))
         self.num_threads = int(min(num_threads, self.num_envs))
         self._models = [env.model for env in self.envs]
         self._frame_skip = first.frame_skip

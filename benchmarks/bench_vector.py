@@ -7,8 +7,8 @@ In one run, on the same arms, frame skip and torque-mode actions:
 - ceiling: the native env's very physics (its arms' states and controls, step by step, recorded
   in an untimed run) replayed through `mujoco.rollout` on 2 threads, no Python in between (the
   physics alone, as fast as MuJoCo goes here);
-- native: `gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point",
-  num_threads=2)`;
+- native: `gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")` with its
+  default physics threads, and with num_threads=1 and 2;
 - sync: Gymnasium's SyncVectorEnv over N single envs;
 - async: Gymnasium's AsyncVectorEnv with 2 worker processes (one env each), the issue's yardstick.
 Reports total env steps per second for each, and the ratios.
@@ -148,7 +148,8 @@ def throughput(vec: gym.vector.VectorEnv, steps: int) -> float:
     return vec.num_envs * steps / elapsed
 
 
-def native(num_envs: int, threads: int) -> gym.vector.VectorEnv:
+def native(num_envs: int, threads: int | None) -> gym.vector.VectorEnv:
+    """The native vector env; threads None: its default (see ArmVectorEnv)."""
     return gym.make_vec(
         ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", num_threads=threads
     )
@@ -169,10 +170,10 @@ def main() -> None:
     rows = []
     print(f"AsyncVectorEnv, 2 workers: {async_rate:.0f} env steps/s (best of rounds)\n")
     print(
-        "| N | ceiling (rollout, 2 threads) | native (2 threads) | native / ceiling "
-        "| native / async(2) | native (1 thread) | SyncVectorEnv |"
+        "| N | ceiling (rollout, 2 threads) | native (default threads) | native / ceiling "
+        "| native / async(2) | native, num_threads=1 | native, num_threads=2 | SyncVectorEnv |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for n in args.envs:
         calls = prepare_ceiling(n, args.steps)
         # Rounds alternate the measurements, so that a burst of load elsewhere (this machine is
@@ -180,26 +181,33 @@ def main() -> None:
         rounds = [
             (
                 run_ceiling(calls, 2),
-                throughput(native(n, 2), args.steps),
+                throughput(native(n, None), args.steps),
                 throughput(native(n, 1), args.steps),
+                throughput(native(n, 2), args.steps),
                 throughput(gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync"), args.steps),
             )
             for _ in range(args.repeat)
         ]
-        ceiling_rate, native_rate, native_1, sync = (max(column) for column in zip(*rounds, strict=True))
+        ceiling_rate, native_rate, native_1, native_2, sync = (
+            max(column) for column in zip(*rounds, strict=True)
+        )
+        default_threads = native(n, None).num_threads
         rows.append(
             {
                 "num_envs": n,
                 "ceiling": ceiling_rate,
                 "native": native_rate,
+                "native_threads": default_threads,
                 "native_1_thread": native_1,
+                "native_2_threads": native_2,
                 "sync": sync,
                 "async2": async_rate,
             }
         )
         print(
-            f"| {n} | {ceiling_rate:.0f} | {native_rate:.0f} | {native_rate / ceiling_rate:.2f} "
-            f"| {native_rate / async_rate:.2f} | {native_1:.0f} | {sync:.0f} |",
+            f"| {n} | {ceiling_rate:.0f} | {native_rate:.0f} ({default_threads}) "
+            f"| {native_rate / ceiling_rate:.2f} | {native_rate / async_rate:.2f} "
+            f"| {native_1:.0f} | {native_2:.0f} | {sync:.0f} |",
             flush=True,
         )
     if args.json:
@@ -215,8 +223,8 @@ def main() -> None:
         ns = [r["num_envs"] for r in rows]
         for key, label in (
             ("ceiling", "physics ceiling (rollout, 2 threads)"),
-            ("native", "native vector env, 2 threads"),
-            ("native_1_thread", "native vector env, 1 thread"),
+            ("native", "native vector env (default threads)"),
+            ("native_2_threads", "native vector env, num_threads=2"),
             ("sync", "SyncVectorEnv"),
         ):
             ax.plot(ns, [r[key] for r in rows], marker="o", label=label)

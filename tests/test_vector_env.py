@@ -29,13 +29,15 @@ def test_spaces_and_shapes(env_id):
 
 
 STEP_FOR_STEP_CASES = [
+    # the default (one physics thread for 3 arms: each arm's mj_step on its own data) ...
     *[(env_id, {}) for env_id in ENV_IDS],
+    # ... and MuJoCo's rollout pool
+    *[(env_id, {"num_threads": 2}) for env_id in ENV_IDS],
     # reach is scored in batch; with batched controls (torque, joint_position) or arm by arm
-    ("ArmReach-v0", {"control_mode": "joint_position"}),
-    ("ArmReach-v0", {"control_mode": "ee_delta"}),
-    ("ArmReach-v0", {"reward_type": "sparse", "ctrl_cost_weight": 0.1}),
-    ("ArmReach-v0", {"num_threads": 1}),
-    ("ArmTrack-v0", {"reference": "task", "control_mode": "ee_delta"}),
+    ("ArmReach-v0", {"control_mode": "joint_position", "num_threads": 2}),
+    ("ArmReach-v0", {"control_mode": "ee_delta", "num_threads": 2}),
+    ("ArmReach-v0", {"reward_type": "sparse", "ctrl_cost_weight": 0.1, "num_threads": 2}),
+    ("ArmTrack-v0", {"reference": "task", "control_mode": "ee_delta", "num_threads": 2}),
 ]
 
 
@@ -166,6 +168,12 @@ def test_a_diverging_arm_is_truncated_like_a_single_env(num_threads):
 def test_bad_num_threads(num_threads):
     with pytest.raises(ValueError, match="num_threads must be an int"):
         make_vec("ArmReach-v0", 2, num_threads=num_threads)
+
+
+def test_default_physics_threads():
+    assert make_vec("ArmReach-v0", 3).num_threads == 1  # too few arms to pay for a pool
+    assert make_vec("ArmReach-v0", 3, num_threads=2).num_threads == 2
+    assert make_vec("ArmReach-v0", 1, num_threads=4).num_threads == 1  # never more than arms
 
 
 def test_one_and_two_physics_threads_give_the_same_episodes():
