@@ -13,7 +13,6 @@ PD servos run inside MuJoCo at every 2 ms substep.
 
 from __future__ import annotations
 
-import math
 import os
 import sys
 from pathlib import Path
@@ -306,9 +305,7 @@ class ArmEnv(gym.Env):
             array = action  # the fast path: what policies and agents send
         else:
             array = self._convert_action(action)
-        # NaN and inf make the sum of squares non-finite; only then is the exact test needed
-        # (the sum also overflows for large finite entries, which the clip handles).
-        if not math.isfinite(np.dot(array, array)) and not np.isfinite(array).all():
+        if not np.isfinite(array).all():
             raise ValueError(f"action must be finite, got {array.tolist()}")
         clipped = array.astype(np.float64)  # a copy: the caller's array is never written
         np.maximum(clipped, -1.0, out=clipped)

@@ -118,6 +118,17 @@ def _finite_array(value: object, shape: tuple[int, ...], name: str, form: str) -
 
     The messages give the argument, the expected form and what was given.
     """
+    if (
+        type(value) is np.ndarray
+        and value.dtype == np.float64
+        and value.ndim == 1
+        and len(shape) == 1
+        and shape[0] in (-1, value.shape[0])
+    ):
+        # The common case (a controller's vector): no conversion, no shape inference.
+        if np.isfinite(value).all():
+            return value.copy()  # a copy: the caller's array is never kept
+        raise ValueError(f"{name} must be {form} with finite entries, got {_show(value.tolist())}")
     try:
         array = np.array(value, dtype=np.float64)  # a copy: the caller's array is never kept
     except OverflowError as error:  # a Python int beyond float64, e.g. 10**400
@@ -197,7 +208,22 @@ class _Params:
     seed: int
 
 
-def _params(
+def _params(*options: object) -> _Params:
+    """The validated options; the last set is remembered, as callers pass the same every call."""
+    global _LAST_PARAMS
+    # Compared with their types: 1 == 1.0 == True, but only some of them are valid.
+    key = tuple((type(option), option) for option in options)
+    if _LAST_PARAMS is not None and _LAST_PARAMS[0] == key:
+        return _LAST_PARAMS[1]
+    params = _validated_params(*options)
+    _LAST_PARAMS = (key, params)
+    return params
+
+
+_LAST_PARAMS: tuple[tuple, _Params] | None = None
+
+
+def _validated_params(
     tol: object,
     rot_tol: object,
     max_iters: object,
