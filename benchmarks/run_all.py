@@ -82,8 +82,9 @@ BENCHMARKS: tuple[Benchmark, ...] = (
         "policies",
         "bench_policies.py",
         "Policy predict, single and batched (target 4)",
-        options=(),
-        quick_options=(("--steps", "64"),),
+        # every policy on every env it is compared on (configs/compare.yaml), not reach alone
+        options=(("--all-envs",),),
+        quick_options=(("--steps", "64"), ("--all-envs",)),
     ),
     Benchmark(
         "scaling",
