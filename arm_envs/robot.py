@@ -287,3 +287,73 @@ class Arm:
 
     def __repr__(self) -> str:
         return f"Arm(n={self.n}, ee_site={self.ee_site!r})"
+
+
+class ArmRows:
+    """`Arm.evaluate` for a batch of configurations, into arrays with a leading row axis.
+
+    Row i of `position`, `jacobian`, `mass`, `gravity` and `bias` is what
+    `arm.evaluate(q[i], dq[i], mass=..., gravity=..., bias=...)` gives (its position, the linear
+    rows of its Jacobian, ...): the same MuJoCo calls in the same order, on the arm's own MjData.
+    `jacobian_minv` is J M^-1 (3 x n), from MuJoCo's sparse factorisation of M (mj_factorM,
+    mj_solveM). Where Arm.evaluate validates its input and returns fresh arrays, this trusts its
+    caller (finite float64 rows, as a policy's validated observation gives) and fills
+    preallocated arrays, which the next call overwrites: copy what must outlive it. The
+    classical controllers use it for a batch of env rows.
+    """
+
+    def __init__(
+        self,
+        arm: Arm,
+        *,
+        jacobian: bool = False,
+        jacobian_minv: bool = False,
+        mass: bool = False,
+        gravity: bool = False,
+        bias: bool = False,
+    ) -> None:
+        self.arm = arm
+        self.flags = (jacobian or jacobian_minv, jacobian_minv, mass, gravity, bias)
+        self._allocate(0)
+
+    def _allocate(self, rows: int) -> None:
+        n = self.arm.n
+        self.rows = rows
+        self.position = np.zeros((rows, 3))
+        self.jacobian = np.zeros((rows, 3, n))
+        self.jacobian_minv = np.zeros((rows, 3, n))
+        self.mass = np.zeros((rows, n, n))
+        self.gravity = np.zeros((rows, n))
+        self.bias = np.zeros((rows, n))
+
+    def __call__(self, q: np.ndarray, dq: np.ndarray | None = None) -> ArmRows:
+        """Evaluate at the rows of q (R, n) (and dq, for the bias); returns self."""
+        rows = len(q)
+        if rows != self.rows:
+            self._allocate(rows)
+        model, data, site = self.arm.model, self.arm.data, self.arm.site_id
+        jacobian, jacobian_minv, mass, gravity, bias = self.flags
+        qpos, qvel, site_xpos = data.qpos, data.qvel, data.site_xpos[site]
+        for i in range(rows):
+            qpos[:] = q[i]
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_comPos(model, data)
+            self.position[i] = site_xpos
+            if jacobian:
+                mujoco.mj_jacSite(model, data, self.jacobian[i], None, site)
+            if mass or jacobian_minv:
+                mujoco.mj_crb(model, data)
+            if mass:
+                mujoco.mj_fullM(model, data, self.mass[i])
+            if jacobian_minv:
+                mujoco.mj_factorM(model, data)
+                mujoco.mj_solveM(model, data, self.jacobian_minv[i], self.jacobian[i])
+            if gravity:
+                qvel[:] = 0.0
+                mujoco.mj_comVel(model, data)
+                mujoco.mj_rne(model, data, 0, self.gravity[i])
+            if bias:
+                qvel[:] = dq[i]
+                mujoco.mj_comVel(model, data)
+                mujoco.mj_rne(model, data, 0, self.bias[i])
+        return self

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 import arm_envs  # noqa: F401
-from arm_envs.robot import Arm
+from arm_envs.robot import Arm, ArmRows
 from arm_envs.trajectories import MinJerk
 from baselines import make_policy
-from baselines.classical.common import ArmRows, MinJerkRows, solve_spd
+from baselines.classical.common import MinJerkRows, solve_spd
 from baselines.compare import COMPARE_YAML, load_entries
 from baselines.policy import ObservationError
 

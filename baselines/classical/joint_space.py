@@ -19,10 +19,9 @@ import gymnasium as gym
 import numpy as np
 
 from arm_envs.ik import solve_ik, solve_ik_batch
-from arm_envs.robot import COURSE_POSTURE, Arm
+from arm_envs.robot import COURSE_POSTURE, Arm, ArmRows
 from baselines.classical.common import (
     ArmController,
-    ArmRows,
     Measured,
     MinJerkRows,
     as_duration,

@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import numpy as np
 
+from arm_envs.robot import ArmRows
 from baselines.classical.common import (
     ArmController,
-    ArmRows,
     MinJerkRows,
     as_duration,
     as_gain,
