@@ -29,8 +29,8 @@ bench: $(STAMP)
 	$(PY) benchmarks/run_all.py --out results/bench
 
 lint: $(STAMP)
-	$(PY) -m ruff check arm_envs baselines tests
-	$(PY) -m ruff format --check arm_envs baselines tests
+	$(PY) -m ruff check arm_envs baselines tests benchmarks
+	$(PY) -m ruff format --check arm_envs baselines tests benchmarks
 
 clean:
 	rm -rf $(VENV) build *.egg-info
