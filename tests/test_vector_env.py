@@ -215,3 +215,40 @@ def test_physics_runs_in_the_rollout_not_arm_by_arm(monkeypatch):
         for _ in range(30):
             vec.step(rng.uniform(-1, 1, size=(3, 7)))
     assert calls == []
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"num_threads": 2}, {"control_mode": "ee_delta"}])
+def test_matches_single_envs_through_masked_resets_and_extreme_actions(kwargs):
+    """The batched bookkeeping (each arm's last state kept in batch arrays, its env's own state
+    rebuilt only when read) through short episodes, a reset of some arms by `reset_mask`, and
+    bang-bang actions beyond [-1, 1]."""
+    n, length = 3, 17
+    vec = make_vec("ArmReach-v0", n, max_episode_steps=length, **kwargs)
+    env_kwargs = {key: value for key, value in kwargs.items() if key != "num_threads"}
+    singles = [gym.make("ArmReach-v0", max_episode_steps=length, **env_kwargs) for _ in range(n)]
+    rng = np.random.default_rng(7)
+    vec_obs, _ = vec.reset(seed=3)
+    single_obs = [env.reset(seed=3 + i)[0] for i, env in enumerate(singles)]
+    autoreset = np.zeros(n, dtype=bool)
+    shape = (n, *vec.single_action_space.shape)
+    for t in range(80):
+        if t == 40:
+            mask = np.array([True, False, True])
+            vec_obs, _ = vec.reset(seed=100, options={"reset_mask": mask})
+            for i in (0, 2):
+                single_obs[i], _ = singles[i].reset(seed=100 + i)
+                autoreset[i] = False
+        if t % 5 == 0:
+            actions = rng.choice([-3.0, 3.0], size=shape)
+        else:
+            actions = rng.uniform(-1, 1, size=shape)
+        vec_obs, rewards, terminated, truncated, _ = vec.step(actions)
+        for i, env in enumerate(singles):
+            if autoreset[i]:
+                single_obs[i], _ = env.reset()
+            else:
+                single_obs[i], reward, term, trunc, _ = env.step(actions[i])
+                assert (rewards[i], terminated[i], truncated[i]) == (reward, term, trunc)
+            got = {key: value[i] for key, value in vec_obs.items()}
+            assert data_equivalence(got, single_obs[i], exact=True)
+        autoreset = terminated | truncated
