@@ -52,6 +52,13 @@ _DIVERGENCE_WARNINGS = (
 _BAD_QPOS, _BAD_QVEL, _BAD_QACC = (int(kind) for kind in _DIVERGENCE_WARNINGS)
 
 
+def diverging(data: mujoco.MjData) -> bool:
+    """Whether MuJoCo flagged `data`'s state as diverging (bad qpos, qvel or qacc warnings):
+    one read of the warning counts, cheap enough for every step."""
+    warnings = data.warning.number
+    return bool(warnings[_BAD_QPOS] or warnings[_BAD_QVEL] or warnings[_BAD_QACC])
+
+
 class ArmEnv(gym.Env):
     """A task on the torque-controlled arm. Use the registered ids (`ArmReach-v0`, ...).
 
@@ -251,8 +258,7 @@ class ArmEnv(gym.Env):
         # mj_step leaves the kinematics (and contacts, forces) one substep behind qpos; bring
         # what the task reads up to date.
         self._update_after_physics(self.model, data)
-        warnings = data.warning.number
-        if warnings[_BAD_QPOS] or warnings[_BAD_QVEL] or warnings[_BAD_QACC]:
+        if diverging(data):
             return self._diverged(self._divergence_reason())
         previous = self._state
         ee_pos = data.site_xpos[self._site_id].copy()

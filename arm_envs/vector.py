@@ -42,15 +42,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from mujoco import rollout
 
-from arm_envs.env import (
-    _BAD_QACC,
-    _BAD_QPOS,
-    _BAD_QVEL,
-    ArmEnv,
-    ArmImpedanceEnv,
-    ArmReachEnv,
-    ArmTrackEnv,
-)
+from arm_envs.env import ArmEnv, ArmImpedanceEnv, ArmReachEnv, ArmTrackEnv, diverging
 from arm_envs.tasks.base import ArmState
 
 #: The default physics threads: one per this many arms (at most one per CPU).
@@ -230,7 +222,7 @@ class ArmVectorEnv(VectorEnv):
             obs, reward, term, trunc, info = env._finish_step(actions[i])
             self._write(i, obs)
             if self._batch_task is not None and env._state is not None:
-                self._remember(i, env._state)
+                self._remember(i, env._state, stale=False)
             results.append((reward, term, trunc))
             infos.append((i, info))
         if results:
@@ -327,11 +319,9 @@ class ArmVectorEnv(VectorEnv):
         if any(on_own_data):
             rows, kept = [], []
             for row, (i, own) in enumerate(zip(stepping, on_own_data, strict=True)):
-                if own:
-                    warnings = self.envs[i].data.warning.number
-                    if warnings[_BAD_QPOS] or warnings[_BAD_QVEL] or warnings[_BAD_QACC]:
-                        left.append(i)
-                        continue
+                if own and diverging(self.envs[i].data):
+                    left.append(i)
+                    continue
                 rows.append(i)
                 kept.append(row)
             if not rows:
@@ -367,9 +357,7 @@ class ArmVectorEnv(VectorEnv):
         rewards[rows] = reward
         terminated[rows] = task.terminated(state)
         infos[-1][1].update(info)
-        self._q[rows], self._dq[rows], self._time[rows] = state.q, state.dq, state.time
-        self._ee_pos[rows], self._ee_vel[rows] = ee_pos, ee_vel
-        self._stale[rows] = True
+        self._remember(rows, state, stale=True)
         return left
 
     def _started(self, i: int, obs: Any) -> None:
@@ -384,13 +372,14 @@ class ArmVectorEnv(VectorEnv):
                     shape = (self.num_envs, *value.shape)
                     self._episode_attributes[name] = np.zeros(shape, dtype=value.dtype)
                 self._episode_attributes[name][i] = value
-            self._remember(i, env._state)
+            self._remember(i, env._state, stale=False)
 
-    def _remember(self, i: int, state: ArmState) -> None:
-        """Row i of the batched last states is sub-env i's own (fresh) state."""
-        self._q[i], self._dq[i], self._time[i] = state.q, state.dq, state.time
-        self._ee_pos[i], self._ee_vel[i] = state.ee_pos, state.ee_vel
-        self._stale[i] = False
+    def _remember(self, rows: Any, state: ArmState, stale: bool) -> None:
+        """Keep `state` as the last state of `rows` (an env index, or an index list or slice
+        with a batched state); `stale`: the envs' own states are not this one yet."""
+        self._q[rows], self._dq[rows], self._time[rows] = state.q, state.dq, state.time
+        self._ee_pos[rows], self._ee_vel[rows] = state.ee_pos, state.ee_vel
+        self._stale[rows] = stale
 
     def _sync(self, i: int) -> None:
         """Bring sub-env i's own last state and observation up to date after batched steps."""
@@ -467,7 +456,7 @@ class ArmVectorEnv(VectorEnv):
         if len(infos) == 1 and infos[0][0] == self._all_envs:  # every arm scored in one batch
             for key, value in infos[0][1].items():
                 values = np.asarray(value)
-                if values.shape == (self.num_envs,) and values.dtype.kind in "biuf":
+                if values.shape == (self.num_envs,) and _is_number(values.dtype.type):
                     batched[key], batched[f"_{key}"] = values, np.ones(self.num_envs, dtype=bool)
                 else:
                     for i, item in self._per_env(self._all_envs, value):
@@ -477,9 +466,7 @@ class ArmVectorEnv(VectorEnv):
             rows = [(index, info[key]) for index, info in infos if key in info]
             first_index, first = rows[0]
             kind = first.dtype.type if isinstance(first_index, list) else type(first)
-            if key == "final_obs" or not (
-                kind in (int, float, bool) or issubclass(kind, np.number | np.bool_)
-            ):
+            if key == "final_obs" or not _is_number(kind):
                 for index, value in rows:
                     for i, item in self._per_env(index, value):
                         batched = self._add_info(batched, {key: item}, i)
@@ -525,6 +512,12 @@ class ArmVectorEnv(VectorEnv):
         if self._dict_obs:
             return {key: value.copy() for key, value in self._observations.items()}
         return self._observations.copy()
+
+
+def _is_number(kind: type) -> bool:
+    """Whether info values of this type batch into a plain array of it: numbers, as
+    `VectorEnv._add_info` does, and numpy bools too (which it would put in an object array)."""
+    return kind in (int, float, bool) or issubclass(kind, np.number | np.bool_)
 
 
 def _entry(env_class: type[ArmEnv]):

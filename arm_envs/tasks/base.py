@@ -8,6 +8,7 @@ configuration, external forces, marker positions).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -31,6 +32,27 @@ class ArmState:
     ee_pos: np.ndarray
     ee_vel: np.ndarray
     time: float
+
+
+class StepCache:
+    """A per-step quantity (a task's reference), computed once per env step index, the last
+    `size` steps kept: the marker asks for the next step's value before the physics, the
+    observation for the same value after it. `compute(step)` gets the step index; a new
+    episode (a new reference) takes a new cache."""
+
+    def __init__(self, compute: Callable[[int], Any], size: int = 2) -> None:
+        self._compute = compute
+        self._size = size
+        self._values: dict[int, Any] = {}
+
+    def __call__(self, step: int) -> Any:
+        value = self._values.get(step)
+        if value is None:
+            value = self._compute(step)
+            if len(self._values) >= self._size:
+                del self._values[min(self._values)]
+            self._values[step] = value
+        return value
 
 
 def check_option_keys(

@@ -42,7 +42,13 @@ import numpy as np
 from gymnasium import spaces
 
 from arm_envs.robot import Arm
-from arm_envs.tasks.base import ArmState, check_option_keys, non_negative_float, positive_float
+from arm_envs.tasks.base import (
+    ArmState,
+    StepCache,
+    check_option_keys,
+    non_negative_float,
+    positive_float,
+)
 from arm_envs.tasks.reach import MAX_REACH, SHOULDER_HEIGHT, as_position
 from arm_envs.tasks.track import make_layout, validate_qpos
 from arm_envs.trajectories import MinJerkPath
@@ -310,7 +316,7 @@ class ImpedanceTask:
         self._external_force = 0.0
         self._recovered: list[bool] = []
         self._marker_time = 0.0
-        self._references: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._references = StepCache(self._reference_at)
         self._metrics_state: ArmState | None = None
 
     # ---------------------------------------------------------------- episode
@@ -486,15 +492,11 @@ class ImpedanceTask:
     def _reference(self, time: float) -> tuple[np.ndarray, np.ndarray]:
         """(pos, vel) of p0 at the env step nearest `time`, evaluated at its nominal time
         k * dt; the last two steps are kept (the marker's next step, the observation's)."""
-        step = self._step_index(time)
-        cached = self._references.get(step)
-        if cached is None:
-            pos, vel, _ = self.path(step * self._dt)
-            cached = (pos, vel)
-            if len(self._references) >= 2:
-                del self._references[min(self._references)]
-            self._references[step] = cached
-        return cached
+        return self._references(self._step_index(time))
+
+    def _reference_at(self, step: int) -> tuple[np.ndarray, np.ndarray]:
+        pos, vel, _ = self.path(step * self._dt)
+        return pos, vel
 
     def _is_free(self, time: float) -> bool:
         k = self._step_index(time)

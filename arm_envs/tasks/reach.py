@@ -180,8 +180,7 @@ class ReachTask:
         """
         if state is not self._distance_state:
             self._distance_state = state
-            offset = state.ee_pos - self.target
-            squared = np.vecdot(offset, offset)
+            squared = squared_distance(state.ee_pos, self.target)
             self._distance = math.sqrt(squared) if squared.ndim == 0 else np.sqrt(squared)
         return self._distance
 
@@ -225,14 +224,17 @@ class ReachTask:
         return self.target
 
 
-def goal_distance(achieved: np.ndarray, desired: np.ndarray) -> np.ndarray:
-    """Euclidean distance over the last axis (one reduction for single and batched goals).
-
-    `np.vecdot` is a generalised ufunc: each row of a batch goes through the same kernel as a
-    single goal, so batched and single distances agree bit for bit.
-    """
+def squared_distance(achieved: np.ndarray, desired: np.ndarray) -> np.ndarray:
+    """Squared Euclidean distance over the last axis: the one reduction every reach distance
+    goes through. `np.vecdot` is a generalised ufunc: each row of a batch goes through the same
+    kernel as a single goal, so batched and single distances agree bit for bit."""
     offset = achieved - desired
-    return np.sqrt(np.vecdot(offset, offset))
+    return np.vecdot(offset, offset)
+
+
+def goal_distance(achieved: np.ndarray, desired: np.ndarray) -> np.ndarray:
+    """Euclidean distance over the last axis, for single and batched goals."""
+    return np.sqrt(squared_distance(achieved, desired))
 
 
 def _info_term(info: Any, key: str) -> np.ndarray | float:

@@ -23,6 +23,7 @@ from gymnasium import spaces
 from arm_envs.robot import Arm, as_joint_vector
 from arm_envs.tasks.base import (
     ArmState,
+    StepCache,
     check_option_keys,
     is_number,
     non_negative_float,
@@ -227,7 +228,7 @@ class TrackTask:
         self._squared_error_sum = 0.0
         self._samples = 0
         self._effort = 0.0
-        self._references: dict[int, tuple[np.ndarray, ...]] = {}
+        self._references = StepCache(self._reference_at)
         self._errors_state: ArmState | None = None
         self._marker_time = 0.0
 
@@ -354,16 +355,12 @@ class TrackTask:
         evaluated at that step's nominal time k * dt (the physics clock drifts from it by
         rounding only). The last two steps are kept: the marker asks for the next step's
         reference before the physics, the observation for the same after it."""
-        step = round(time / self._dt)
-        cached = self._references.get(step)
-        if cached is None:
-            pos, vel, acc = self.motion(step * self._dt)
-            ee = self._arm.fk(pos)[0] if self.reference == "joint" else pos
-            cached = (pos, vel, acc, ee)
-            if len(self._references) >= 2:
-                del self._references[min(self._references)]
-            self._references[step] = cached
-        return cached
+        return self._references(round(time / self._dt))
+
+    def _reference_at(self, step: int) -> tuple[np.ndarray, ...]:
+        pos, vel, acc = self.motion(step * self._dt)
+        ee = self._arm.fk(pos)[0] if self.reference == "joint" else pos
+        return pos, vel, acc, ee
 
     def _errors(self, state: ArmState) -> tuple[float, float]:
         """(joint error in rad, or nan for a task reference; ee error in m), cached per state."""
