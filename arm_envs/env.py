@@ -13,6 +13,7 @@ PD servos run inside MuJoCo at every 2 ms substep.
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 from pathlib import Path
@@ -170,11 +171,16 @@ class ArmEnv(gym.Env):
         # them (reach) pay one `is None` test per step.
         self._task_before_step = getattr(task, "before_step", None)
         self._task_measure = getattr(task, "measure", None)
-        # What the state after the physics needs: the site positions (mj_kinematics), or, for
-        # tasks that read forces and contacts, everything at the final state (mj_forward).
+        # What a state computed elsewhere (`adopt_state`, a rollout's) needs before it is scored:
+        # the site positions (mj_kinematics), or, for tasks that read forces and contacts,
+        # everything at that state (mj_forward). `_step_physics` gets the same as part of its
+        # own substeps.
         self._update_after_physics = (
             mujoco.mj_kinematics if self._task_measure is None else mujoco.mj_forward
         )
+        # Whether `data` holds the position and velocity stages (mj_step1) of its current state,
+        # so that the next substep can start at mj_step2 (see `_step_physics`).
+        self._stages_current = False
         self._task_truncated = getattr(task, "truncated", None)
         self._moving_marker = bool(getattr(task, "moving_marker", False))
 
@@ -213,6 +219,7 @@ class ArmEnv(gym.Env):
         self.control.reset(qpos)
         self._place_marker()
         mujoco.mj_forward(self.model, self.data)
+        self._stages_current = True
         self._state = ArmState(
             q=self.data.qpos.copy(),
             dq=self.data.qvel.copy(),
@@ -228,21 +235,86 @@ class ArmEnv(gym.Env):
             self.render()
         return self._last_observation, info
 
-    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-        action = self._apply_action(action)
-        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
-        return self._finish_step(action)
+    def set_state(self, qpos: Any, qvel: Any) -> None:
+        """Put the arm at joint positions `qpos` and velocities `qvel` mid-episode (as
+        Gymnasium's `MujocoEnv.set_state`); the episode, its task and its clock go on.
 
-    # The two halves of `step`, around the physics; `ArmVectorEnv` runs the physics of many envs
-    # between them.
-    def _apply_action(self, action: Any) -> np.ndarray:
-        """Validate `action` and set the controls (and task inputs) for the next env step."""
+        Use this rather than writing `env.unwrapped.data` directly: the next step starts from
+        what `data` computed for the current state (see `_step_physics`), which a direct write
+        leaves stale. The values only need to be finite: MuJoCo's own checks in the next step
+        judge whether the simulation can go on from them.
+        """
+        if self._state is None:
+            raise gym.error.ResetNeeded("call reset() before set_state()")
+        model, data = self.model, self.data
+        values = []
+        for name, value, size in (("qpos", qpos, model.nq), ("qvel", qvel, model.nv)):
+            array = _as_real_array(value, name).astype(np.float64)
+            if array.shape != (size,):
+                raise ValueError(f"{name} must have shape ({size},), got shape {array.shape}")
+            if not np.isfinite(array).all():
+                raise ValueError(f"{name} must be finite, got {array.tolist()}")
+            values.append(array)
+        data.qpos[:], data.qvel[:] = values
+        mujoco.mj_forward(model, data)
+        # The next step is a plain mj_step, whose checks of qpos and qvel see the new state.
+        self._stages_current = False
+        velocity = np.zeros(6)  # [angular; linear] in the world frame
+        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_SITE, self._site_id, velocity, 0)
+        self._state = ArmState(
+            data.qpos.copy(),
+            data.qvel.copy(),
+            data.site_xpos[self._site_id].copy(),
+            velocity[3:].copy(),
+            self._state.time,
+        )
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        """Gymnasium's step. (To change the arm's state between steps, use `set_state`.)"""
         if self._state is None:
             raise gym.error.ResetNeeded("call reset() before step()")
         action = self._validate_action(action)
         self._set_controls(action)
-        return action
+        self._step_physics()
+        return self._finish_step(action)
 
+    def _step_physics(self) -> None:
+        """frame_skip physics substeps, ending with what the task reads at the final state.
+
+        `mj_step` is `mj_step1` (the position and velocity stages: kinematics, collisions,
+        inertia) followed by `mj_step2` (actuation, constraint forces, integration). The env
+        runs the final state's `mj_step1` at the end of each step, where the task needs the
+        kinematics, and starts the next step at `mj_step2`, whose inputs (the controls, applied
+        forces) are written in between. That is exactly frame_skip `mj_step`s of work, states
+        bit for bit the same, and no extra `mj_kinematics` per step. Tasks that read forces
+        (`measure`) also get the final state's acceleration stages (`mj_forwardSkip`): together
+        with `mj_step1`, what `mj_forward` would compute. MuJoCo's checks for bad qpos and qvel
+        are part of `mj_step1`, so a diverging state is caught in the step that produced it.
+        """
+        model, data = self.model, self.data
+        if self._stages_current:
+            mujoco.mj_step2(model, data)
+            if self.frame_skip > 1:
+                mujoco.mj_step(model, data, nstep=self.frame_skip - 1)
+        else:
+            mujoco.mj_step(model, data, nstep=self.frame_skip)
+        mujoco.mj_step1(model, data)
+        if self._task_measure is not None:
+            mujoco.mj_forwardSkip(model, data, mujoco.mjtStage.mjSTAGE_VEL, 0)
+        self._stages_current = True
+
+    def adopt_state(self, physics_state: np.ndarray) -> None:
+        """Set `data` to a full physics state (`mjSTATE_FULLPHYSICS`) stepped elsewhere (by
+        `ArmVectorEnv`'s rollouts) and compute what scoring it reads, so that `_finish_step`
+        scores it as it scores its own step."""
+        mujoco.mj_setState(
+            self.model, self.data, physics_state, mujoco.mjtState.mjSTATE_FULLPHYSICS
+        )
+        self._update_after_physics(self.model, self.data)
+        self._stages_current = False
+
+    # `_set_controls` and `_finish_step` are the two halves of `step` around the physics;
+    # `ArmVectorEnv` runs the physics of many envs between them.
     def _set_controls(self, action: np.ndarray) -> None:
         """Write the controls (and task inputs) for a validated, clipped float64 `action`."""
         previous = self._state
@@ -253,18 +325,19 @@ class ArmEnv(gym.Env):
             self._place_marker()
 
     def _finish_step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-        """Measure the state after the physics and score it."""
+        """Measure the state after the physics (`_step_physics` or `adopt_state`), score it."""
         data = self.data
-        # mj_step leaves the kinematics (and contacts, forces) one substep behind qpos; bring
-        # what the task reads up to date.
-        self._update_after_physics(self.model, data)
-        if diverging(data):
-            return self._diverged(self._divergence_reason())
         previous = self._state
+        time = data.time
+        # MuJoCo resets diverging data (qpos, qvel or qacc NaN or beyond its bounds), clock
+        # included, and steps on from t = 0: a clock that did not pass the previous state's
+        # shows it at once. The warning counts settle the first step, which starts at t = 0.
+        if time <= previous.time or (previous.time == 0.0 and diverging(data)):
+            return self._diverged(self._divergence_reason())
         ee_pos = data.site_xpos[self._site_id].copy()
         ee_vel = ee_pos - previous.ee_pos
         ee_vel *= self._inverse_dt
-        state = ArmState(data.qpos.copy(), data.qvel.copy(), ee_pos, ee_vel, data.time)
+        state = ArmState(data.qpos.copy(), data.qvel.copy(), ee_pos, ee_vel, time)
         self._state = state
         task = self.task
         if self._task_measure is not None:
@@ -311,7 +384,9 @@ class ArmEnv(gym.Env):
             array = action  # the fast path: what policies and agents send
         else:
             array = self._convert_action(action)
-        if not np.isfinite(array).all():
+        # a.a is finite when every entry is (one cheap reduction); squares that overflow (an
+        # entry beyond ~1e19 in float32) take the exact test.
+        if not math.isfinite(array.dot(array)) and not np.isfinite(array).all():
             raise ValueError(f"action must be finite, got {array.tolist()}")
         clipped = array.astype(np.float64)  # a copy: the caller's array is never written
         np.maximum(clipped, -1.0, out=clipped)

@@ -10,11 +10,12 @@ observations written straight into preallocated batch arrays, infos batched per 
 Physics: all stepping arms advance in one `mujoco.rollout` call on `num_threads` threads
 (MuJoCo's own thread pool, which releases the GIL; `mj_step` called from Python does not). Each
 arm's state and controls go in with `mj_getState`; its final state comes back with
-`mj_setState`. Rollouts start the constraint solver cold, and so does `ArmEnv` (warm start is off
-in its model), so an arm reaches the state a single env's `mj_step` reaches, bit for bit. An arm
-whose physics diverges (MuJoCo resets it mid-rollout) steps again on its own data, where its env
-sees MuJoCo's warning as a single env does. With `num_threads=1` every arm steps with `mj_step`
-on its own data.
+`mj_setState` (`ArmEnv.adopt_state`). Rollouts start the constraint solver cold, and so does
+`ArmEnv` (warm start is off in its model), so an arm reaches the state a single env's physics
+reaches, bit for bit. An arm whose physics diverges (MuJoCo resets it mid-rollout, or its final
+state would fail MuJoCo's checks) steps again on its own data, where its env sees MuJoCo's
+warning as a single env does. With `num_threads=1` every arm steps with its env's own physics
+(`ArmEnv._step_physics`) on its own data.
 
 Scoring: tasks that can score a batch (`batch_attributes`, see `arm_envs.tasks.base`; reach) are
 scored for all arms with one call of each task method, and stateless control modes (torque,
@@ -132,6 +133,10 @@ class ArmVectorEnv(VectorEnv):
             self._initial = np.zeros((self.num_envs, nstate))
             self._controls = np.zeros((self.num_envs, self._frame_skip, ncontrol))
             self._rolled = np.zeros((self.num_envs, self._frame_skip, nstate))
+            # mj_getState concatenates the parts in the order of their mjtState bits: time,
+            # qpos, qvel, ... (what MuJoCo's qpos and qvel checks look at).
+            start = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME)
+            self._checked = slice(start, start + model.nq + model.nv)
 
         # A task that scores batches (its per-episode attributes stacked over the arms, see
         # ReachTask) is scored for all arms in one call; the others arm by arm.
@@ -252,8 +257,8 @@ class ArmVectorEnv(VectorEnv):
         """Advance the arms in `stepping` by one env step (frame_skip substeps each).
 
         Returns their final physics states (mjSTATE_FULLPHYSICS rows, for batched scoring;
-        None when nothing scores in batch), and per arm whether it was stepped by mj_step on its
-        own data (else its state came from the rollout, and no MuJoCo warning reached its data).
+        None when nothing scores in batch), and per arm whether it was stepped by its env's own
+        physics (else its state came from a rollout and no MuJoCo warning reached its data).
         """
         count = len(stepping)
         want_final = self._batch_task is not None
@@ -261,7 +266,7 @@ class ArmVectorEnv(VectorEnv):
             final = np.empty((count, self._nstate)) if want_final else None
             for row, i in enumerate(stepping):
                 env = self.envs[i]
-                mujoco.mj_step(env.model, env.data, nstep=self._frame_skip)
+                env._step_physics()
                 if final is not None:
                     mujoco.mj_getState(env.model, env.data, final[row], _FULL_PHYSICS)
             return final, [True] * count
@@ -286,21 +291,27 @@ class ArmVectorEnv(VectorEnv):
         )
         # A rollout that meets a MuJoCo warning (a diverging arm, which MuJoCo resets to t = 0)
         # stops stepping, so the arm's clock misses the time that frame_skip substeps add (the
-        # same float additions as mj_step's). That arm steps again on its own data, which still
-        # holds the state before the step, and the env sees the warning as a single env does.
-        # (Blind spot: frame_skip = 1 and a divergence in the first substep at t = 0.)
+        # same float additions as mj_step's). A final state that MuJoCo's qpos/qvel checks
+        # would reject (NaN or beyond mjMAXVAL) passes the rollout, since those checks run at
+        # the start of a substep, but its env checks it at the end of its step. Both kinds of
+        # arm step again on their own data, which still holds the state before the step, where
+        # their env sees MuJoCo's warning as a single env does. (Blind spot: frame_skip = 1 and
+        # a divergence in the first substep at t = 0.)
         expected_time = initial[:, 0].copy()
         for _ in range(self._frame_skip):
             expected_time += self._timestep
-        advanced = rolled[:, -1, 0] == expected_time
-        final = rolled[:, -1].copy() if want_final else None
+        last = rolled[:, -1]
+        accepted = (last[:, 0] == expected_time) & (
+            np.abs(last[:, self._checked]) <= mujoco.mjMAXVAL
+        ).all(axis=1)
+        final = last.copy() if want_final else None
         for row, i in enumerate(stepping):
             env = self.envs[i]
-            if advanced[row]:
-                mujoco.mj_setState(env.model, env.data, rolled[row, -1], _FULL_PHYSICS)
+            if accepted[row]:
+                env.adopt_state(last[row])
             else:
-                mujoco.mj_step(env.model, env.data, nstep=self._frame_skip)
-        return final, (~advanced).tolist()
+                env._step_physics()
+        return final, (~accepted).tolist()
 
     def _score_batch(
         self,
@@ -329,8 +340,7 @@ class ArmVectorEnv(VectorEnv):
         physics = final if kept is None or len(kept) == len(stepping) else final[kept]
         ee_pos = np.empty((len(rows), 3))
         for row, i in enumerate(rows):
-            env = self.envs[i]
-            mujoco.mj_kinematics(env.model, env.data)  # as ArmEnv after the physics
+            env = self.envs[i]  # its physics (own or adopted) left the kinematics current
             ee_pos[row] = env.data.site_xpos[env._site_id]
         infos.append((rows, {}))  # the info entries of these arms, filled in below
         # Index the batch arrays by a slice when every arm is scored (the usual step): the same

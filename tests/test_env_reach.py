@@ -3,6 +3,7 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.utils.env_checker import data_equivalence
 
 import arm_envs  # noqa: F401  (registers the ids)
 from arm_envs.robot import HOME_QPOS
@@ -191,7 +192,8 @@ def test_observations_are_fresh_copies():
 def test_divergence_truncates_and_reset_is_clean():
     env = make()
     env.reset(seed=0)
-    env.unwrapped.data.qvel[:] = 1e12  # drive the simulation beyond MuJoCo's bounds on purpose
+    # beyond MuJoCo's bounds on purpose
+    env.unwrapped.set_state(env.unwrapped.data.qpos, np.full(7, 1e12))
     obs, reward, terminated, truncated, info = env.step(np.zeros(7))
     assert truncated and not terminated
     assert info["diverged"]
@@ -313,3 +315,42 @@ def test_absurd_servo_gains_diverge_and_are_caught(tmp_path):
     obs, info = env.reset(seed=1)
     np.testing.assert_array_equal(obs["observation"][7:14], 0.0)
     assert np.all(np.isfinite(obs["observation"]))
+
+
+def test_set_state_then_step_equals_a_reset_to_that_state():
+    """set_state leaves the env as a reset to the same state would (the next steps bit for bit
+    equal), whatever the state the step-splitting physics had computed before."""
+    q = np.array([0.3, 0.8, -0.2, -1.1, 0.4, 0.9, 0.1])
+    target = [0.5, 0.1, 0.4]
+    reset_there = make().unwrapped
+    reset_there.reset(seed=0, options={"qpos": q, "target": target})
+    moved_there = make().unwrapped
+    moved_there.reset(seed=0, options={"target": target})
+    moved_there.step(np.full(7, 0.5))  # some motion first: its computed stages go stale
+    moved_there.set_state(q, np.zeros(7))  # (its clock goes on: reach does not read it)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        action = rng.uniform(-1, 1, size=7)
+        expected = reset_there.step(action)
+        got = moved_there.step(action)
+        assert data_equivalence(got[:4], expected[:4], exact=True)
+
+
+@pytest.mark.parametrize(
+    ("qpos", "qvel", "match"),
+    [
+        (np.zeros(6), np.zeros(7), r"qpos must have shape \(7,\), got shape \(6,\)"),
+        (np.zeros(7), np.zeros((7, 1)), r"qvel must have shape \(7,\)"),
+        (np.full(7, np.nan), np.zeros(7), "qpos must be finite"),
+        (np.zeros(7), ["a"] * 7, "qvel must be real numbers"),
+    ],
+)
+def test_set_state_rejects_bad_input(qpos, qvel, match):
+    env = make().unwrapped
+    with pytest.raises(gym.error.ResetNeeded):
+        env.set_state(np.zeros(7), np.zeros(7))
+    env.reset(seed=0)
+    before = env.data.qpos.copy()
+    with pytest.raises((TypeError, ValueError), match=match):
+        env.set_state(qpos, qvel)
+    np.testing.assert_array_equal(env.data.qpos, before)  # nothing written

@@ -291,7 +291,8 @@ def test_bad_action():
 def test_divergence_truncates_and_reset_is_clean():
     env = make()
     env.reset(seed=0)
-    env.unwrapped.data.qvel[:] = 1e12
+    # beyond MuJoCo's bounds on purpose
+    env.unwrapped.set_state(env.unwrapped.data.qpos, np.full(7, 1e12))
     obs, reward, terminated, truncated, info = env.step(np.zeros(7))
     assert truncated and not terminated and info["diverged"]
     assert np.all(np.isfinite(obs)) and reward == 0.0

@@ -149,8 +149,9 @@ def test_a_diverging_arm_is_truncated_like_a_single_env(num_threads):
         actions = rng.uniform(-1, 1, size=(3, 7))
         vec.step(actions)
         single.step(actions[1])
-    for data in (vec.envs[1].data, single.data):
-        data.qvel[:] = 1e12  # beyond MuJoCo's bounds on purpose
+    vec.get_attr("data")  # brings the sub-envs' own states up to date after batched steps
+    for env in (vec.envs[1], single):
+        env.set_state(env.data.qpos, np.full(7, 1e12))  # beyond MuJoCo's bounds on purpose
     obs, rewards, terminated, truncated, info = vec.step(np.zeros((3, 7)))
     expected_obs, expected_reward, _, expected_truncated, expected_info = single.step(np.zeros(7))
     assert truncated.tolist() == [False, True, False] and not terminated.any()
@@ -191,30 +192,30 @@ def test_one_and_two_physics_threads_give_the_same_episodes():
 
 
 def test_physics_runs_in_the_rollout_not_arm_by_arm(monkeypatch):
-    """With 2 threads no arm falls back to its own mj_step unless it diverges (the fallback
-    would still match single envs, only slowly, so the equality tests cannot see it)."""
-    import mujoco
-
-    import arm_envs.vector as vector
+    """With 2 threads no arm falls back to its env's own physics unless it diverges (the
+    fallback would still match single envs, only slowly, so the equality tests cannot see it)."""
+    from arm_envs.env import ArmEnv
 
     calls = []
+    own_physics = ArmEnv._step_physics
 
-    class CountingMujoco:
-        def __getattr__(self, name):
-            return getattr(mujoco, name)
+    def counting(self):
+        calls.append(self)
+        return own_physics(self)
 
-        def mj_step(self, *args, **kwargs):
-            calls.append(args)
-            return mujoco.mj_step(*args, **kwargs)
-
-    monkeypatch.setattr(vector, "mujoco", CountingMujoco())
+    monkeypatch.setattr(ArmEnv, "_step_physics", counting)
     for env_id in ENV_IDS:
         vec = make_vec(env_id, 3, num_threads=2)
         vec.reset(seed=0)
         rng = np.random.default_rng(0)
         for _ in range(30):
             vec.step(rng.uniform(-1, 1, size=(3, 7)))
+        vec.close()
     assert calls == []
+    vec = make_vec("ArmReach-v0", 3, num_threads=1)
+    vec.reset(seed=0)
+    vec.step(np.zeros((3, 7)))
+    assert len(calls) == 3  # the counter itself works: one thread steps each arm on its data
 
 
 @pytest.mark.parametrize("kwargs", [{}, {"num_threads": 2}, {"control_mode": "ee_delta"}])
