@@ -51,6 +51,8 @@ _DIVERGENCE_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQACC,
 )
 _BAD_QPOS, _BAD_QVEL, _BAD_QACC = (int(kind) for kind in _DIVERGENCE_WARNINGS)
+#: What a task's `measure` may read of the final state (see `arm_envs.tasks.base.Task`).
+MEASURE_READS = ("actuator forces", "constraint forces")
 
 
 def diverging(data: mujoco.MjData) -> bool:
@@ -181,6 +183,15 @@ class ArmEnv(gym.Env):
         # Whether `data` holds the position and velocity stages (mj_step1) of its current state,
         # so that the next substep can start at mj_step2 (see `_step_physics`).
         self._stages_current = False
+        # What a measuring task reads at the final state beyond mj_step1: the actuator forces
+        # only (mj_fwdActuation), or the contact and constraint forces too (all of mj_step2's
+        # stages but the integration).
+        reads = getattr(task, "measure_reads", "constraint forces")
+        if reads not in MEASURE_READS:
+            raise ValueError(f"task.measure_reads must be one of {MEASURE_READS}, got {reads!r}")
+        self._measure_stages = (
+            mujoco.mj_fwdActuation if reads == "actuator forces" else _acceleration_stages
+        )
         self._task_truncated = getattr(task, "truncated", None)
         self._moving_marker = bool(getattr(task, "moving_marker", False))
 
@@ -287,8 +298,8 @@ class ArmEnv(gym.Env):
         kinematics, and starts the next step at `mj_step2`, whose inputs (the controls, applied
         forces) are written in between. That is exactly frame_skip `mj_step`s of work, states
         bit for bit the same, and no extra `mj_kinematics` per step. Tasks that read forces
-        (`measure`) also get the final state's acceleration stages (`mj_forwardSkip`): together
-        with `mj_step1`, what `mj_forward` would compute. MuJoCo's checks for bad qpos and qvel
+        (`measure`) also get what they read of the final state (`measure_reads`): the actuator
+        forces, or all that `mj_forward` would compute. MuJoCo's checks for bad qpos and qvel
         are part of `mj_step1`, so a diverging state is caught in the step that produced it.
         """
         model, data = self.model, self.data
@@ -300,7 +311,7 @@ class ArmEnv(gym.Env):
             mujoco.mj_step(model, data, nstep=self.frame_skip)
         mujoco.mj_step1(model, data)
         if self._task_measure is not None:
-            mujoco.mj_forwardSkip(model, data, mujoco.mjtStage.mjSTAGE_VEL, 0)
+            self._measure_stages(model, data)
         self._stages_current = True
 
     def adopt_state(self, physics_state: np.ndarray) -> None:
@@ -434,6 +445,11 @@ class ArmEnv(gym.Env):
             else last.copy()
         )
         return observation, 0.0, False, True, info
+
+
+def _acceleration_stages(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """mj_forward's stages after mj_step1's: actuation, acceleration, constraint forces."""
+    mujoco.mj_forwardSkip(model, data, mujoco.mjtStage.mjSTAGE_VEL, 0)
 
 
 def _as_real_array(value: Any, name: str) -> np.ndarray:

@@ -165,6 +165,25 @@ class Arm:
             self.data.site_xmat[self.site_id].reshape(3, 3).copy(),
         )
 
+    def site_positions(self, q: object) -> np.ndarray:
+        """End-effector positions (k, 3) of the configurations q (k, n): `fk`'s positions row by
+        row (the same MuJoCo call), for a whole trajectory at once."""
+        try:
+            rows = np.array(q, dtype=np.float64)
+        except (TypeError, ValueError) as error:
+            raise TypeError(
+                f"q must be a (k, {self.n}) array of joint angles, got {q!r}"
+            ) from error
+        if rows.ndim != 2 or rows.shape[1] != self.n or not np.isfinite(rows).all():
+            raise ValueError(f"q must be a finite (k, {self.n}) array, got shape {rows.shape}")
+        positions = np.empty((len(rows), 3))
+        qpos, site = self.data.qpos, self.data.site_xpos[self.site_id]
+        for i, row in enumerate(rows):
+            qpos[:] = row
+            mujoco.mj_kinematics(self.model, self.data)
+            positions[i] = site
+        return positions
+
     def jacobian(self, q: object) -> np.ndarray:
         """The 6 x n site Jacobian, world-aligned, rows [linear; angular]."""
         self._set_q(q)

@@ -288,8 +288,15 @@ class MinJerkPath:
         flat = np.atleast_1d(times)
         dims = self.waypoints.shape[1]
         pos, vel, acc = (np.empty((flat.size, dims)) for _ in range(3))
-        for row, time in enumerate(flat):
-            pos[row], vel[row], acc[row] = self(float(time))
+        # Each segment evaluates all its times at once, at the same offsets from its knot as
+        # a call per time would (`segment_index` for every time, vectorised).
+        index = np.clip(
+            np.searchsorted(self.knots, flat, side="right") - 1, 0, len(self.segments) - 1
+        )
+        for number, segment in enumerate(self.segments):
+            rows = index == number
+            if rows.any():
+                pos[rows], vel[rows], acc[rows] = segment.sample(flat[rows] - self.knots[number])
         if times.ndim == 0:
             return pos[0], vel[0], acc[0]
         return pos, vel, acc

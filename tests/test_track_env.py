@@ -323,3 +323,13 @@ def test_rgb_frame_renders():
     env.close()
     assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
     assert frame.std() > 10
+
+
+def test_measure_reads_must_name_what_the_env_computes():
+    from arm_envs.env import ArmEnv
+    from arm_envs.tasks.track import TrackTask
+
+    task = TrackTask()
+    task.measure_reads = "everything"
+    with pytest.raises(ValueError, match=r"task.measure_reads must be one of \('actuator forces'"):
+        ArmEnv(task)

@@ -8,7 +8,6 @@ configuration, external forces, marker positions).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -34,25 +33,34 @@ class ArmState:
     time: float
 
 
-class StepCache:
-    """A per-step quantity (a task's reference), computed once per env step index, the last
-    `size` steps kept: the marker asks for the next step's value before the physics, the
-    observation for the same value after it. `compute(step)` gets the step index; a new
-    episode (a new reference) takes a new cache."""
+class ReferenceTable:
+    """An episode's reference at every env step, tabulated at reset.
 
-    def __init__(self, compute: Callable[[int], Any], size: int = 2) -> None:
-        self._compute = compute
-        self._size = size
-        self._values: dict[int, Any] = {}
+    The reference is evaluated once, vectorised, at the steps' nominal times k * dt (the physics
+    clock drifts from them by rounding only), so that a step only looks its row up.
 
-    def __call__(self, step: int) -> Any:
-        value = self._values.get(step)
-        if value is None:
-            value = self._compute(step)
-            if len(self._values) >= self._size:
-                del self._values[min(self._values)]
-            self._values[step] = value
-        return value
+    - `rows[k]`: the observation's reference part at step k (reference values, then the phase);
+    - `ee[k]`: the end-effector reference (m), for the errors and the target marker.
+
+    The table must reach past the end of the reference's motion: later steps get its last row,
+    which is right because every reference holds its final value once its motion has ended.
+    """
+
+    def __init__(self, rows: np.ndarray, ee: np.ndarray, dt: float) -> None:
+        self.rows = rows
+        self.ee = ee
+        self._dt = dt
+        self._last = len(rows) - 1
+
+    @classmethod
+    def times(cls, episode_steps: int, dt: float) -> np.ndarray:
+        """The nominal times of an episode's steps 0..episode_steps and of the step after the
+        last (whose reference the marker shows during the last step)."""
+        return np.arange(episode_steps + 2) * dt
+
+    def step(self, time: float) -> int:
+        """The row of the env step nearest `time`."""
+        return min(round(time / self._dt), self._last)
 
 
 def check_option_keys(
@@ -108,6 +116,10 @@ class Task(Protocol):
     - `measure(state, data) -> None`: called after every reset and every step, before
       `observation`/`reward`/`info`, with the env's `MjData` to read what `ArmState` does not
       carry (contact forces via `mj_contactForce`, actuator torques). It must not write `data`.
+    - `measure_reads: str` (attribute): what `measure` reads beyond the kinematics, which the
+      env then computes for the final state: "actuator forces" (`qfrc_actuator`,
+      `actuator_force`) or "constraint forces" (contacts and constraint forces too; the
+      default).
     - `truncated(state) -> bool`: ends the episode as truncated (a task-defined length, such as
       a reference's duration); Gymnasium's TimeLimit still applies on top.
     - `moving_marker: bool` (attribute): when true, the env re-places the target marker at

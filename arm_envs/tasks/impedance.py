@@ -44,7 +44,7 @@ from gymnasium import spaces
 from arm_envs.robot import Arm
 from arm_envs.tasks.base import (
     ArmState,
-    StepCache,
+    ReferenceTable,
     check_option_keys,
     non_negative_float,
     positive_float,
@@ -316,7 +316,6 @@ class ImpedanceTask:
         self._external_force = 0.0
         self._recovered: list[bool] = []
         self._marker_time = 0.0
-        self._references = StepCache(self._reference_at)
         self._metrics_state: ArmState | None = None
 
     # ---------------------------------------------------------------- episode
@@ -328,6 +327,12 @@ class ImpedanceTask:
         start_qpos, waypoints = self._sample_reference(rng, arm, given)
         self.start_qpos = start_qpos
         self.path = MinJerkPath(waypoints, self.segment_durations)
+        # The episode's reference at every step: the observation's part (p0, its velocity, the
+        # phase) and p0 itself.
+        times = ReferenceTable.times(self.episode_steps, self._dt)
+        pos, vel, _ = self.path.sample(times)
+        phase = np.clip(times / self.duration, 0.0, 1.0)
+        self._table = ReferenceTable(np.column_stack((pos, vel, phase)), pos, self._dt)
         self._free = self._free_mask()
         disturbance = options.get("disturbance", True)
         if disturbance is True:
@@ -434,11 +439,10 @@ class ImpedanceTask:
 
     def _free_mask(self) -> np.ndarray:
         """Per env step: whether the reference is in free motion (always, without a surface)."""
-        times = np.arange(self.episode_steps + 1) * self._dt
+        steps = self.episode_steps + 1
         if self.surface_name is None:
-            return np.ones(times.size, dtype=bool)
-        positions = self.path.sample(times)[0]
-        return self._depth(positions) < -FREE_MARGIN
+            return np.ones(steps, dtype=bool)
+        return self._depth(self._table.ee[:steps]) < -FREE_MARGIN
 
     def _sample_pulses(self, rng: np.random.Generator) -> list[Pulse]:
         recovery = round(self.recovery_time / self._dt)
@@ -489,15 +493,6 @@ class ImpedanceTask:
     def _step_index(self, time: float) -> int:
         return round(time / self._dt)
 
-    def _reference(self, time: float) -> tuple[np.ndarray, np.ndarray]:
-        """(pos, vel) of p0 at the env step nearest `time`, evaluated at its nominal time
-        k * dt; the last two steps are kept (the marker's next step, the observation's)."""
-        return self._references(self._step_index(time))
-
-    def _reference_at(self, step: int) -> tuple[np.ndarray, np.ndarray]:
-        pos, vel, _ = self.path(step * self._dt)
-        return pos, vel
-
     def _is_free(self, time: float) -> bool:
         k = self._step_index(time)
         return bool(self._free[min(k, self._free.size - 1)])
@@ -542,14 +537,14 @@ class ImpedanceTask:
         return math.sqrt(float(total @ total))
 
     def _position_error(self, state: ArmState) -> float:
-        offset = state.ee_pos - self._reference(state.time)[0]
-        return math.sqrt(float(offset @ offset))
+        offset = state.ee_pos - self._table.ee[self._table.step(state.time)]
+        return math.sqrt(offset.dot(offset))
 
     def _metrics(self, state: ArmState) -> tuple[float, float, bool]:
         """(position error, the error the reward uses, free motion), cached per state."""
         if state is not self._metrics_state:
-            offset = state.ee_pos - self._reference(state.time)[0]
-            error = math.sqrt(float(offset @ offset))
+            offset = state.ee_pos - self._table.ee[self._table.step(state.time)]
+            error = math.sqrt(offset.dot(offset))
             free = self._is_free(state.time)
             if free:
                 scored = error
@@ -560,14 +555,9 @@ class ImpedanceTask:
             self._metrics_value = (error, scored, free)
         return self._metrics_value
 
-    def phase(self, time: float) -> float:
-        return min(max(time / self.duration, 0.0), 1.0)
-
     def observation(self, state: ArmState) -> np.ndarray:
-        pos, vel = self._reference(state.time)
-        return np.concatenate(
-            (state.q, state.dq, state.ee_pos, state.ee_vel, pos, vel, [self.phase(state.time)])
-        )
+        reference = self._table.rows[self._table.step(state.time)]
+        return np.concatenate((state.q, state.dq, state.ee_pos, state.ee_vel, reference))
 
     def reward(self, state: ArmState, action: np.ndarray) -> tuple[float, dict[str, float]]:
         _, scored, _ = self._metrics(state)
@@ -603,10 +593,10 @@ class ImpedanceTask:
             "free_motion": free,
             "pulses_recovered": int(sum(self._recovered)),
             "pulses_checked": len(self._recovered),
-            "phase": self.phase(state.time),
+            "phase": float(self._table.rows[self._table.step(state.time), -1]),
         }
 
     def marker_position(self) -> np.ndarray | None:
         if self.path is None:
             return None
-        return self._reference(self._marker_time)[0]
+        return self._table.ee[self._table.step(self._marker_time)]

@@ -23,7 +23,7 @@ from gymnasium import spaces
 from arm_envs.robot import Arm, as_joint_vector
 from arm_envs.tasks.base import (
     ArmState,
-    StepCache,
+    ReferenceTable,
     check_option_keys,
     is_number,
     non_negative_float,
@@ -135,6 +135,8 @@ class TrackTask:
     option_keys = ("reference", "qpos")
     #: ArmEnv moves the target marker along the reference every step.
     moving_marker = True
+    #: `measure` reads the actuators' joint torques only.
+    measure_reads = "actuator forces"
 
     def __init__(
         self,
@@ -228,7 +230,6 @@ class TrackTask:
         self._squared_error_sum = 0.0
         self._samples = 0
         self._effort = 0.0
-        self._references = StepCache(self._reference_at)
         self._errors_state: ArmState | None = None
         self._marker_time = 0.0
 
@@ -247,9 +248,21 @@ class TrackTask:
             self.motion = MinJerk(start_pos, goal_pos, self.duration)
             self.start_qpos = start_qpos
         self._reset_statistics()
+        self._tabulate()
         if "qpos" in options:
             return validate_qpos(options["qpos"], arm, "options['qpos']")
         return self.start_qpos.copy()
+
+    def _tabulate(self) -> None:
+        """The episode's reference at every step: the observation's part (pos, vel, acc of the
+        reference, the phase) and the end-effector reference (the forward kinematics of a joint
+        reference)."""
+        times = ReferenceTable.times(self.episode_steps, self._dt)
+        pos, vel, acc = self.motion.sample(times)
+        ee = self._arm.site_positions(pos) if self.reference == "joint" else pos
+        phase = np.clip(times / self.duration, 0.0, 1.0)
+        self._table = ReferenceTable(np.column_stack((pos, vel, acc, phase)), ee, self._dt)
+        self._ref_size = pos.shape[1]
 
     def _reference_option(self, value: object, arm: Arm) -> dict[str, np.ndarray]:
         if value is None:
@@ -350,28 +363,17 @@ class TrackTask:
         )
 
     # --------------------------------------------------------------- per step
-    def _reference(self, time: float) -> tuple[np.ndarray, ...]:
-        """(pos, vel, acc, ee position) of the reference at the env step nearest `time`,
-        evaluated at that step's nominal time k * dt (the physics clock drifts from it by
-        rounding only). The last two steps are kept: the marker asks for the next step's
-        reference before the physics, the observation for the same after it."""
-        return self._references(round(time / self._dt))
-
-    def _reference_at(self, step: int) -> tuple[np.ndarray, ...]:
-        pos, vel, acc = self.motion(step * self._dt)
-        ee = self._arm.fk(pos)[0] if self.reference == "joint" else pos
-        return pos, vel, acc, ee
-
     def _errors(self, state: ArmState) -> tuple[float, float]:
         """(joint error in rad, or nan for a task reference; ee error in m), cached per state."""
         if state is not self._errors_state:
-            pos, _, _, ee = self._reference(state.time)
-            offset = state.ee_pos - ee
-            ee_error = math.sqrt(float(offset @ offset))
+            table = self._table
+            k = table.step(state.time)
+            offset = state.ee_pos - table.ee[k]
+            ee_error = math.sqrt(offset.dot(offset))
             joint_error = math.nan
             if self.reference == "joint":
-                offset = state.q - pos
-                joint_error = math.sqrt(float(offset @ offset))
+                offset = state.q - table.rows[k, : self._ref_size]
+                joint_error = math.sqrt(offset.dot(offset))
             self._errors_state = state
             self._errors_value = (joint_error, ee_error)
         return self._errors_value
@@ -392,14 +394,9 @@ class TrackTask:
         """Only the marker moves: ask for the reference at the end of this step."""
         self._marker_time = state.time + self._dt
 
-    def phase(self, time: float) -> float:
-        return min(max(time / self.duration, 0.0), 1.0)
-
     def observation(self, state: ArmState) -> np.ndarray:
-        pos, vel, acc, _ = self._reference(state.time)
-        return np.concatenate(
-            (state.q, state.dq, state.ee_pos, state.ee_vel, pos, vel, acc, [self.phase(state.time)])
-        )
+        reference = self._table.rows[self._table.step(state.time)]
+        return np.concatenate((state.q, state.dq, state.ee_pos, state.ee_vel, reference))
 
     def reward(self, state: ArmState, action: np.ndarray) -> tuple[float, dict[str, float]]:
         terms = {"reward_tracking": -self._tracking_error(state), "reward_effort": -self._effort}
@@ -431,7 +428,7 @@ class TrackTask:
         info: dict[str, Any] = {
             "ee_error": ee_error,
             "tracking_rms": self.tracking_rms(state),
-            "phase": self.phase(state.time),
+            "phase": float(self._table.rows[self._table.step(state.time), -1]),
         }
         if self.reference == "joint":
             info["joint_error"] = joint_error
@@ -440,4 +437,4 @@ class TrackTask:
     def marker_position(self) -> np.ndarray | None:
         if self.motion is None:
             return None
-        return self._reference(self._marker_time)[3]
+        return self._table.ee[self._table.step(self._marker_time)]
