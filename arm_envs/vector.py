@@ -311,6 +311,8 @@ class ArmVectorEnv(VectorEnv):
                 env.adopt_state(last[row])
             else:
                 env._step_physics()
+                if final is not None:
+                    mujoco.mj_getState(env.model, env.data, final[row], _FULL_PHYSICS)
         return final, (~accepted).tolist()
 
     def _score_batch(

@@ -1,14 +1,15 @@
 """env.step cost next to raw mj_step on the same model, in the same process.
 
-    python benchmarks/bench_env.py [--steps 20000] [--json FILE]
+    python benchmarks/bench_env.py [--steps 1500] [--repeat 10] [--json FILE]
 
 For every registered env id and control mode: raw `mj_step(model, data, nstep=frame_skip)` per
 env step, replaying the very controls, applied forces and start states of an env run;
 `env.unwrapped.step` (the env itself); `gym.make(...)` with its default wrappers (TimeLimit,
 OrderEnforcing, PassiveEnvChecker); the Python overhead per step (unwrapped minus raw); and
 `reset` cost. Gymnasium's Reacher-v5 is measured the same way in the same run, for scale.
-Actions are pre-sampled so that sampling is not timed; raw and env timings alternate, best of
-`--repeat` kept.
+Actions are pre-sampled so that sampling is not timed. Raw and env timings alternate in
+`--repeat` short rounds of `--steps` steps and the best round of each is kept: the noise of a
+shared VM comes in bursts, which many short rounds leave out and a few long ones average in.
 """
 
 from __future__ import annotations
@@ -110,8 +111,8 @@ def bench(env_id: str, mode: str | None, steps: int, repeat: int = 3) -> dict[st
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--steps", type=int, default=20000)
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--steps", type=int, default=1500)
+    parser.add_argument("--repeat", type=int, default=10)
     parser.add_argument("--json", default=None)
     args = parser.parse_args()
     rows = []

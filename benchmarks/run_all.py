@@ -60,7 +60,7 @@ BENCHMARKS: tuple[Benchmark, ...] = (
         "env",
         "bench_env.py",
         "env.step overhead (target 1)",
-        options=(("--steps", "5000"),),
+        options=(("--steps", "1500"), ("--repeat", "10")),
         quick_options=(("--steps", "300"),),
     ),
     Benchmark(

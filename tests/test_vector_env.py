@@ -165,6 +165,39 @@ def test_a_diverging_arm_is_truncated_like_a_single_env(num_threads):
     assert np.all(np.isfinite(obs["observation"]))
 
 
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_an_arm_whose_rolled_out_state_fails_mujocos_checks_steps_on_its_own_data(env_id):
+    """A rollout runs MuJoCo's qpos/qvel checks at the start of each substep, not after the
+    last, where a single env runs them (its mj_step1). An arm whose final rolled-out state would
+    fail them steps again on its own data. Here the rollout's result for arm 1 is corrupted on
+    purpose: the arm must come out of its own physics, equal to a single env, the others from
+    the rollout."""
+    vec = make_vec(env_id, 3, num_threads=2)
+    singles = [gym.make(env_id).unwrapped for _ in range(3)]
+    vec.reset(seed=4)
+    for i, env in enumerate(singles):
+        env.reset(seed=4 + i)
+    roll = vec._pool.rollout
+
+    def corrupting(*args, **kwargs):
+        roll(*args, **kwargs)
+        kwargs["state"][1, -1, 1 + env.model.nq] = np.nan  # arm 1's first qvel
+
+    vec._pool.rollout = corrupting
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        actions = rng.uniform(-1, 1, size=(3, 7))
+        obs, rewards, _, truncated, _ = vec.step(actions)
+        for i, env in enumerate(singles):
+            expected = env.step(actions[i])
+            got_obs = (
+                {key: value[i] for key, value in obs.items()} if isinstance(obs, dict) else obs[i]
+            )
+            assert data_equivalence(got_obs, expected[0], exact=True)
+            assert rewards[i] == expected[1] and truncated[i] == expected[3]
+    vec.close()
+
+
 @pytest.mark.parametrize("num_threads", [0, -1, 1.5, True, "2"])
 def test_bad_num_threads(num_threads):
     with pytest.raises(ValueError, match="num_threads must be an int"):
