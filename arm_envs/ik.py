@@ -3,11 +3,18 @@
 The course's update, iterated from a start configuration until the end-effector error is within
 tolerance::
 
-    dq = J^T (J J^T + damping I)^-1 e                                  (damped least squares)
+    dq = J^T (J J^T + lambda I)^-1 e                                   (damped least squares)
     dq += (I - J^+ J) posture_gain (posture - q)                       (optional nullspace term)
 
 with `e` the position error (3-D) or the position and orientation error (6-D, the rotation as a
 world-frame rotation vector), J^+ = J^T (J J^T)^-1, and the joint step limited to `max_step`.
+The damping lambda = damping + error_damping |e|^2 grows with the error (Levenberg-Marquardt
+with the squared error as damping, as in Sugihara's IK, IEEE T-RO 2011): far from the target the
+step leans towards the gradient J^T e and stays where the linearisation holds, near it the update
+is Gauss-Newton and converges quadratically. With error_damping 0.15 against 0 (plain DLS) the
+solves from HOME_QPOS below take 5.8 instead of 6.4 updates on average (95th percentile 8
+instead of 11) and need no restarts (6 in 1000 did), and the attempts at unreachable targets end
+at least as near them.
 
 Joint limits: every iterate is clipped into `arm.joint_limits`, and a joint that a step clipped
 is held at its limit (its Jacobian column left out of the solve) while the error still pushes it
@@ -23,8 +30,9 @@ and solves the small SPD system by Cholesky (MuJoCo's mju_cholFactor / mju_cholS
 np.linalg.solve's answer at about a fifth of its per-call cost.
 
 Measured on 1000 random reachable targets from HOME_QPOS (benchmarks/bench_ik.py, 2 cores):
-position IK to 1e-4 m 100 % in ~0.07 ms median (6 updates), full pose to 1e-5 m / 1e-4 rad 100 %
-in ~0.14 ms median (8 updates); mink + daqp takes ~4x as long and fails more often.
+position IK to 1e-4 m 100 % in ~0.05 ms median (6 updates of ~7 us), full pose to 1e-5 m /
+1e-4 rad 100 % in ~0.12 ms median (8 updates); mink + daqp takes ~6x as long for position IK,
+~5x for full poses, and fails more often.
 """
 
 from __future__ import annotations
@@ -39,7 +47,7 @@ import numpy as np
 
 from arm_envs.robot import HOME_QPOS, Arm
 
-__all__ = ["BatchIKResult", "IKResult", "solve_ik", "solve_ik_batch"]
+__all__ = ["BatchIKResult", "IKResult", "IKSolver", "solve_ik", "solve_ik_batch"]
 
 #: Rotation matrices must satisfy max|R^T R - I| <= this, and det(R) > 0.
 ORTHONORMAL_TOL = 1e-6
@@ -52,6 +60,9 @@ _STALL_PATIENCE = 10
 _FAR = 1e3
 #: Pivot floor of the Cholesky factor of J J^T (m^2) for the nullspace projector at singularities.
 _NULL_MINDIAG = 1e-12
+#: np.clip's ufunc: the same elementwise clip, without np.clip's ~1.5 us of Python dispatch per
+#: call (the solver clips every iterate).
+_clip = np._core.umath.clip
 
 
 @dataclass(frozen=True)
@@ -116,7 +127,8 @@ def _show(value: object, limit: int = 120) -> str:
 def _finite_array(value: object, shape: tuple[int, ...], name: str, form: str) -> np.ndarray:
     """`value` as a finite float64 array of `shape` (-1: any length), else an error naming `name`.
 
-    The messages give the argument, the expected form and what was given.
+    The messages give the argument, the expected form and what was given. The result may be
+    `value` itself: read it, never write into it or keep it.
     """
     if (
         type(value) is np.ndarray
@@ -125,12 +137,16 @@ def _finite_array(value: object, shape: tuple[int, ...], name: str, form: str) -
         and len(shape) == 1
         and shape[0] in (-1, value.shape[0])
     ):
-        # The common case (a controller's vector): no conversion, no shape inference.
-        if np.isfinite(value).all():
-            return value.copy()  # a copy: the caller's array is never kept
+        # The common case (a controller's vector): no conversion, no shape inference, no copy
+        # (every use copies what it keeps into the solver's own buffers). x . x is finite
+        # exactly when every entry is finite and below ~1e154 in magnitude: with MuJoCo's dot
+        # (no floating-point warnings) a test at a third of isfinite().all()'s cost, which then
+        # decides only where that one fails.
+        if math.isfinite(mujoco.mju_dot(value, value)) or np.isfinite(value).all():
+            return value
         raise ValueError(f"{name} must be {form} with finite entries, got {_show(value.tolist())}")
     try:
-        array = np.array(value, dtype=np.float64)  # a copy: the caller's array is never kept
+        array = np.array(value, dtype=np.float64)
     except OverflowError as error:  # a Python int beyond float64, e.g. 10**400
         raise ValueError(
             f"{name} must be {form} with finite entries, got {_show(value)}"
@@ -163,6 +179,21 @@ def _positive_float(value: object, name: str) -> float:
         if math.isfinite(number) and number > 0:
             return number
     raise ValueError(f"{name} must be a positive finite number, got {_show(value)}")
+
+
+def _non_negative_float(value: object, name: str) -> float:
+    if (
+        type(value) is float
+        or type(value) is int
+        or (isinstance(value, Real) and not isinstance(value, bool))
+    ):
+        try:
+            number = float(value)  # type: ignore[arg-type]
+        except OverflowError:  # a Python int beyond float64
+            number = math.inf
+        if math.isfinite(number) and number >= 0:
+            return number
+    raise ValueError(f"{name} must be a non-negative finite number, got {_show(value)}")
 
 
 def _int_at_least(value: object, low: int, name: str) -> int:
@@ -202,6 +233,7 @@ class _Params:
     rot_tol: float
     max_iters: int
     damping: float
+    error_damping: float
     max_step: float
     posture_gain: float
     restarts: int
@@ -212,7 +244,7 @@ def _params(*options: object) -> _Params:
     """The validated options; the last set is remembered, as callers pass the same every call."""
     global _LAST_PARAMS
     # Compared with their types: 1 == 1.0 == True, but only some of them are valid.
-    key = tuple((type(option), option) for option in options)
+    key = (options, tuple(map(type, options)))
     if _LAST_PARAMS is not None and _LAST_PARAMS[0] == key:
         return _LAST_PARAMS[1]
     params = _validated_params(*options)
@@ -228,6 +260,7 @@ def _validated_params(
     rot_tol: object,
     max_iters: object,
     damping: object,
+    error_damping: object,
     max_step: object,
     posture_gain: object,
     restarts: object,
@@ -242,6 +275,7 @@ def _validated_params(
         rot_tol=_positive_float(rot_tol, "rot_tol"),
         max_iters=_int_at_least(max_iters, 1, "max_iters"),
         damping=_positive_float(damping, "damping"),
+        error_damping=_non_negative_float(error_damping, "error_damping"),
         max_step=_positive_float(max_step, "max_step"),
         posture_gain=_positive_float(posture_gain, "posture_gain"),
         restarts=_int_at_least(restarts, 0, "restarts"),
@@ -269,9 +303,9 @@ class _Solver:
         self.err = np.zeros(k)  # [position error; world-frame rotation error (axis * angle)]
         self.err_pos = self.err[:3]
         self.err_rot = self.err[3:]
-        self.eye = np.eye(k)
-        self.eps_eye = np.eye(k)
-        self.gram = np.zeros((k, k))  # J J^T + damping I, then its Cholesky factor
+        self.eye = np.eye(k).reshape(k * k)  # flat, as MuJoCo's vector functions take it
+        self.gram = np.zeros((k, k))  # J J^T + lambda I, then its Cholesky factor
+        self.gram_flat = self.gram.reshape(k * k)  # (a view)
         self.gram_null = np.zeros((k, k))  # J J^T, then its Cholesky factor (nullspace term)
         self.x = np.zeros(k)
         self.y = np.zeros(k)
@@ -282,29 +316,39 @@ class _Solver:
         self.q_free = np.zeros(n)  # the iterate plus the step, before clipping to the limits
         # Joints held at a limit: side +1 at the upper, -1 at the lower limit, 0 when free.
         self.side = np.zeros(n)
-        self.free = np.ones(n, dtype=bool)
+        # Float masks (a product with a bool mask costs ~5x as much, for the cast):
+        self.held = np.zeros(n)  # 1.0 for a held joint that the error still pushes outwards
+        self.free = np.ones(n)  # 1.0 for a free joint, 0.0 for a held one
         self.grad = np.zeros(n)
         self.posture_buf = np.zeros(n)
         self.quat_site = np.zeros(4)
         self.quat_target = np.zeros(4)
         self.rot_local = np.zeros(3)
         self.target = np.zeros(3)
-        self.params = _Params(1e-4, 1e-4, 100, 1e-4, 1.0, 0.5, 0, 0)
+        # The iterate lives in the arm's own qpos, where mj_kinematics reads it (no copy in per
+        # iteration); these are views of the MjData buffers, valid while the solver holds it.
+        self.qpos = self.data.qpos
+        self.xpos = self.data.site_xpos[self.site]
+        self.xmat = self.data.site_xmat[self.site]
+        self.params: _Params | None = None
         self.posture: np.ndarray | None = None
+        self.limits: np.ndarray | None = None
+        self.lo = self.hi = np.zeros(n)
 
     def configure(self, arm: Arm, params: _Params, posture: np.ndarray | None) -> None:
         self.params = params
-        np.multiply(self.eye, params.damping, out=self.eps_eye)
+        # The limits are a public attribute of the arm: follow a new array assigned to it (the
+        # views below see changes made in place).
+        limits = arm.joint_limits
+        if limits is not self.limits:
+            self.limits = limits
+            self.lo, self.hi = limits[:, 0], limits[:, 1]
         if posture is None:
             self.posture = None
         else:
             # A posture outside the limits only pulls joints into them: use the nearest inside.
-            limits = arm.joint_limits
-            np.clip(posture, limits[:, 0], limits[:, 1], out=self.posture_buf)
+            _clip(posture, self.lo, self.hi, out=self.posture_buf)
             self.posture = self.posture_buf
-        # Read the limits per call (they are a public attribute of the arm).
-        limits = arm.joint_limits
-        self.lo, self.hi = limits[:, 0], limits[:, 1]
 
     def set_target(self, target: np.ndarray, orientation: np.ndarray | None) -> None:
         self.target[:] = target
@@ -314,8 +358,7 @@ class _Solver:
     def solve(self, q0: np.ndarray) -> IKResult:
         """Attempt from q0 (clipped into the limits), then seeded random restarts if it fails."""
         p = self.params
-        q = np.minimum(np.maximum(q0, self.lo), self.hi)
-        best = self._attempt(q, p.max_iters)
+        best = self._attempt(q0, p.max_iters)
         iterations = best[3]
         restarts = 0
         if not best[4] and p.restarts:
@@ -333,48 +376,45 @@ class _Solver:
                 if result[4]:
                     break
         _, pos_err, rot_err, _, converged, q_best = best
+        # (positional: ~0.3 us less than keywords for a frozen dataclass)
         return IKResult(
-            q=q_best,
-            converged=converged,
-            error=pos_err,
-            iterations=iterations,
-            rotation_error=rot_err if self.pose else math.nan,
-            restarts=restarts,
+            q_best, converged, pos_err, iterations, rot_err if self.pose else math.nan, restarts
         )
 
     def _attempt(
-        self, q: np.ndarray, max_iters: int
+        self, q0: np.ndarray, max_iters: int
     ) -> tuple[float, float, float, int, bool, np.ndarray]:
-        """Iterate DLS from q (within the limits; updated in place).
+        """Iterate DLS from q0 clipped into the limits (q0 itself is not modified; the iterate
+        lives in the arm's qpos).
 
         Returns (metric, position error, rotation error, iterations, converged, q) of the best
         iterate, where metric = max(error / tol, rotation_error / rot_tol) ranks iterates.
         """
-        # Locals: an attribute look-up costs ~30 ns, an iteration ~8 us.
+        # Locals: an attribute look-up costs ~30 ns, an iteration ~6 us.
         m, d, site = self.model, self.data, self.site
         p = self.params
         tol, rot_tol, max_step = p.tol, p.rot_tol, p.max_step
+        damping, error_damping = p.damping, p.error_damping
         lo, hi = self.lo, self.hi
         jac, jacp, jacr = self.jac, self.jacp, self.jacr
         err, err_pos, err_rot = self.err, self.err_pos, self.err_rot
-        gram, gram_null, eps_eye = self.gram, self.gram_null, self.eps_eye
+        gram, gram_flat, gram_null, eye = self.gram, self.gram_flat, self.gram_null, self.eye
         x, y, dq = self.x, self.y, self.dq
         pose, posture, gain, z, jz = self.pose, self.posture, p.posture_gain, self.z, self.jz
         target, quat_site, quat_target = self.target, self.quat_site, self.quat_target
         rot_local = self.rot_local
-        qpos = d.qpos
-        xpos = d.site_xpos[site]
-        xmat = d.site_xmat[site]
-        best_q, q_free, side, free, grad = self.best_q, self.q_free, self.side, self.free, self.grad
+        q, xpos, xmat = self.qpos, self.xpos, self.xmat  # q: the iterate, in the arm's qpos
+        best_q, q_free, side, grad = self.best_q, self.q_free, self.side, self.grad
+        held, free = self.held, self.free
+        _clip(q0, lo, hi, out=q)
         side.fill(0.0)
         locked = False  # whether some joint is held at a limit (side != 0)
         best = best_pos = best_rot = math.inf
         stall_ref, stall_since = math.inf, 0
         k = 0
         for k in range(max_iters + 1):  # k: the updates taken so far
-            qpos[:] = q
             mujoco.mj_kinematics(m, d)
-            mujoco.mju_sub3(err_pos, target, xpos)
+            np.subtract(target, xpos, out=err_pos)
             pos_err = mujoco.mju_norm3(err_pos)
             if pos_err > _FAR:
                 # Absurdly far (|target| up to 1e308): the exact, overflow-free distance for the
@@ -393,7 +433,7 @@ class _Solver:
                 metric = pos_err / tol
             if metric < best or k == 0:  # (k == 0: the metric may be inf for huge errors)
                 best, best_pos, best_rot = metric, pos_err, rot_err
-                best_q[:] = q
+                best_q[...] = q
             if metric <= 1.0:
                 return best, best_pos, best_rot, k, True, best_q.copy()
             if k == max_iters:
@@ -417,23 +457,27 @@ class _Solver:
                 # Joints held at a limit stay out of the solve while the error gradient J^T e
                 # still pushes them outwards; the rest then take a full step, instead of a step
                 # that clipping cuts short on every iteration (slow, and it stalls).
-                np.dot(jac.T, err, out=grad)
+                mujoco.mju_mulMatTVec(grad, jac, err)
                 grad *= side  # > 0 where a held joint is still pushed outwards
-                np.less_equal(grad, 0.0, out=free)
-                np.copyto(side, 0.0, where=free)  # release the others
-                locked = not free.all()
+                np.greater(grad, 0.0, out=held)
+                side *= held  # release the others
+                locked = np.count_nonzero(held) > 0
                 if locked:
+                    np.subtract(1.0, held, out=free)
                     jac *= free
-            # J J^T + damping I is a small (3x3 or 6x6) SPD system, solved by Cholesky: the same
+            # J J^T + lambda I is a small (3x3 or 6x6) SPD system, solved by Cholesky: the same
             # solve as np.linalg.solve(gram, err), but ~0.5 us instead of ~3.5 us of numpy
-            # overhead per call, which would be half of an iteration.
-            np.dot(jac, jac.T, out=gram)
+            # overhead per call, which would be half of an iteration. (MuJoCo's products of a
+            # matrix with its transpose cost about half of np.dot's with a transposed view.)
+            mujoco.mju_mulMatMatT(gram, jac, jac)
             if posture is not None:
                 gram_null[:] = gram
-            gram += eps_eye
+            # lambda = damping + error_damping |e|^2, with the error the step uses (at most _FAR)
+            squared_error = min(pos_err, _FAR) ** 2 + rot_err * rot_err
+            mujoco.mju_addToScl(gram_flat, eye, damping + error_damping * squared_error)
             mujoco.mju_cholFactor(gram, mujoco.mjMINVAL)
             mujoco.mju_cholSolve(x, gram, err)
-            np.dot(jac.T, x, out=dq)  # dq = J^T (J J^T + damping I)^-1 e
+            mujoco.mju_mulMatTVec(dq, jac, x)  # dq = J^T (J J^T + lambda I)^-1 e
             if posture is not None:
                 # dq += (I - J^+ J) z with z = gain (posture - q). J^+ = J^T (J J^T)^-1 is the
                 # undamped pseudo-inverse: the damped one leaks damping (J J^T)^-1 J z into the
@@ -443,11 +487,12 @@ class _Solver:
                 z *= gain
                 if locked:
                     z *= free
-                np.dot(jac, z, out=jz)
+                mujoco.mju_mulMatVec(jz, jac, z)
                 mujoco.mju_cholFactor(gram_null, _NULL_MINDIAG)
                 mujoco.mju_cholSolve(y, gram_null, jz)
                 dq += z
-                dq -= np.dot(jac.T, y, out=z)
+                mujoco.mju_mulMatTVec(z, jac, y)
+                dq -= z
             # Limit the joint step (Euclidean norm, rad): the linearisation holds only locally,
             # and near a singularity the DLS step can be large.
             step = mujoco.mju_norm(dq)
@@ -456,10 +501,9 @@ class _Solver:
                     break  # overflow with an absurdly small damping: keep the best iterate
                 dq *= max_step / step
             np.add(q, dq, out=q_free)
-            np.minimum(q_free, hi, out=q)
-            np.maximum(q, lo, out=q)
+            _clip(q_free, lo, hi, out=q)
             np.subtract(q_free, q, out=z)  # nonzero where the step was clipped
-            if mujoco.mju_norm(z) > 0.0:
+            if np.count_nonzero(z):
                 # Hold the clipped joints at their limits from the next iteration on.
                 side += np.sign(z)
                 locked = True
@@ -469,16 +513,92 @@ class _Solver:
 _SOLVERS: weakref.WeakKeyDictionary[Arm, dict[bool, _Solver]] = weakref.WeakKeyDictionary()
 
 
-def _solver(arm: Arm, pose: bool, params: _Params, posture: np.ndarray | None) -> _Solver:
-    """The cached solver of `arm` for position-only or full-pose IK, set up for this call."""
-    solvers = _SOLVERS.get(arm)
-    if solvers is None:
-        solvers = _SOLVERS[arm] = {}
+def _configured(
+    solvers: dict[bool, _Solver],
+    arm: Arm,
+    pose: bool,
+    params: _Params,
+    posture: np.ndarray | None,
+) -> _Solver:
+    """The solver in `solvers` for position-only or full-pose IK on `arm`, set up for this call
+    (made or remade when missing or built on another model or MjData)."""
     solver = solvers.get(pose)
     if solver is None or solver.data is not arm.data or solver.model is not arm.model:
         solver = solvers[pose] = _Solver(arm, pose)
     solver.configure(arm, params, posture)
     return solver
+
+
+def _solve(
+    arm: Arm,
+    params: _Params,
+    solvers: dict[bool, _Solver],
+    target: object,
+    q0: object,
+    posture: object,
+    orientation: object,
+) -> IKResult:
+    """One validated solve: `solve_ik` and `IKSolver.solve` (options already validated)."""
+    target_vec = _finite_array(target, (3,), "target", "a position (x, y, z) in metres")
+    start = _default_start(arm) if q0 is None else _joint_vector(arm, q0, "q0")
+    posture_vec = None if posture is None else _joint_vector(arm, posture, "posture")
+    rotation = None if orientation is None else _rotation(orientation, "orientation")
+    solver = _configured(solvers, arm, rotation is not None, params, posture_vec)
+    solver.set_target(target_vec, rotation)
+    return solver.solve(start)
+
+
+def _solve_batch(
+    arm: Arm,
+    params: _Params,
+    solvers: dict[bool, _Solver],
+    targets: object,
+    q0: object,
+    posture: object,
+    orientations: object,
+) -> BatchIKResult:
+    """Validated solves of every row: `solve_ik_batch` and `IKSolver.solve_batch`."""
+    targets_arr = _finite_array(targets, (-1, 3), "targets", "positions in metres")
+    count, n = len(targets_arr), arm.n
+    if q0 is None:
+        starts = np.broadcast_to(_default_start(arm), (count, n))
+    elif _ndim(q0) == 1:
+        # A copy: q0 may be the arm's own qpos, which every row's solve overwrites.
+        starts = np.broadcast_to(_joint_vector(arm, q0, "q0").copy(), (count, n))
+    else:
+        starts = _finite_array(q0, (count, n), "q0", f"joint angles, (n,) or (N, n) with n={n}")
+    posture_vec = None if posture is None else _joint_vector(arm, posture, "posture")
+    rotations = None
+    if orientations is not None:
+        rotations = _finite_array(orientations, (count, 3, 3), "orientations", "rotation matrices")
+        for i, rotation in enumerate(rotations):
+            _rotation(rotation, f"orientations[{i}]")
+
+    solver = _configured(solvers, arm, rotations is not None, params, posture_vec)
+    q_out = np.zeros((count, n))
+    converged = np.zeros(count, dtype=bool)
+    error = np.zeros(count)
+    iterations = np.zeros(count, dtype=np.int64)
+    rotation_error = np.full(count, math.nan)
+    restarts_out = np.zeros(count, dtype=np.int64)
+    for i in range(count):
+        solver.set_target(targets_arr[i], None if rotations is None else rotations[i])
+        result = solver.solve(starts[i])
+        q_out[i] = result.q
+        converged[i] = result.converged
+        error[i] = result.error
+        iterations[i] = result.iterations
+        rotation_error[i] = result.rotation_error
+        restarts_out[i] = result.restarts
+    return BatchIKResult(q_out, converged, error, iterations, rotation_error, restarts_out)
+
+
+def _cached_solvers(arm: Arm) -> dict[bool, _Solver]:
+    """`arm`'s solvers for `solve_ik` / `solve_ik_batch`, kept while the arm lives."""
+    solvers = _SOLVERS.get(arm)
+    if solvers is None:
+        solvers = _SOLVERS[arm] = {}
+    return solvers
 
 
 # ------------------------------------------------------------------------------ public API
@@ -493,6 +613,7 @@ def solve_ik(
     rot_tol: float = 1e-4,
     max_iters: int = 100,
     damping: float = 1e-6,
+    error_damping: float = 0.15,
     max_step: float = 1.5,
     posture_gain: float = 0.5,
     restarts: int = 20,
@@ -500,8 +621,9 @@ def solve_ik(
 ) -> IKResult:
     """Joint angles that put the end-effector site at `target` (and optionally `orientation`).
 
-    Damped least squares, dq = J^T (J J^T + damping I)^-1 e, with the joint step limited to
-    `max_step` (Euclidean norm, rad) and every iterate clipped into `arm.joint_limits`; a joint
+    Damped least squares, dq = J^T (J J^T + lambda I)^-1 e with the damping lambda = damping +
+    error_damping |e|^2 (see the module docstring), the joint step limited to `max_step`
+    (Euclidean norm, rad) and every iterate clipped into `arm.joint_limits`; a joint
     that a step clips is held at its limit (left out of the next solve) for as long as the error
     keeps pushing it outwards. If the attempt from `q0` has not converged after `max_iters`
     updates, or stalls earlier (no 10 % progress in 10 updates), the solve restarts from up to
@@ -525,9 +647,15 @@ def solve_ik(
         tol: the position tolerance, metres.
         rot_tol: the rotation tolerance, rad (only with `orientation`).
         max_iters: DLS updates per attempt.
-        damping: the DLS damping, m^2 (rad^2 for the rotation rows). Small, so that solves near
-            a singularity (a straight elbow) still converge fast: with 1e-4 such full-pose
-            solves crawl, and 0.1 % of random poses failed; with 1e-6, none in 5000.
+        damping: the least damping, m^2 (rad^2 for the rotation rows), which is what remains
+            as the error vanishes. Small, so that solves near a singularity (a straight elbow)
+            still converge fast: with 1e-4 such full-pose solves crawl, and 0.1 % of random
+            poses failed; with 1e-6, none in 5000.
+        error_damping: the damping added per squared error, error_damping |e|^2 (|e| in m,
+            with the rotation rows' rad); 0 gives plain DLS with `damping`. 0.15 took the fewest
+            updates on random targets while keeping the residuals on unreachable ones (0.1: a
+            little fewer updates but ~1 cm farther from targets beyond reach; 0.3 and more:
+            more updates).
         max_step: the largest joint step per update (Euclidean norm over joints), rad.
         posture_gain: the nullspace gain per update (only with `posture`).
         restarts: random restarts after a failed attempt from q0 (0: none).
@@ -545,18 +673,15 @@ def solve_ik(
     Raises:
         TypeError, ValueError: a wrongly shaped or non-finite target, q0, posture or orientation
             (or an orientation that is not a rotation), or a non-positive or non-finite tol,
-            rot_tol, damping, max_step, posture_gain, or a bad max_iters, restarts or seed. The
+            rot_tol, damping, max_step, posture_gain, a negative or non-finite error_damping,
+            or a bad max_iters, restarts or seed. The
             message names the argument, the expected form and what was given.
     """
     arm = _check_arm(arm)
-    params = _params(tol, rot_tol, max_iters, damping, max_step, posture_gain, restarts, seed)
-    target_vec = _finite_array(target, (3,), "target", "a position (x, y, z) in metres")
-    start = _default_start(arm) if q0 is None else _joint_vector(arm, q0, "q0")
-    posture_vec = None if posture is None else _joint_vector(arm, posture, "posture")
-    rotation = None if orientation is None else _rotation(orientation, "orientation")
-    solver = _solver(arm, rotation is not None, params, posture_vec)
-    solver.set_target(target_vec, rotation)
-    return solver.solve(start)
+    params = _params(
+        tol, rot_tol, max_iters, damping, error_damping, max_step, posture_gain, restarts, seed
+    )
+    return _solve(arm, params, _cached_solvers(arm), target, q0, posture, orientation)
 
 
 def _ndim(value: object) -> int:
@@ -578,6 +703,7 @@ def solve_ik_batch(
     rot_tol: float = 1e-4,
     max_iters: int = 100,
     damping: float = 1e-6,
+    error_damping: float = 0.15,
     max_step: float = 1.5,
     posture_gain: float = 0.5,
     restarts: int = 20,
@@ -589,47 +715,77 @@ def solve_ik_batch(
     `orientations` is None or one rotation matrix per row (N, 3, 3); `posture` and the options
     are shared and mean what they mean for `solve_ik`. Every row restarts from the same `seed`,
     so each equals its single solve exactly. Arguments are validated once and the solver's
-    buffers are reused, which saves the per-call overhead of `solve_ik` (~10 us a row).
+    buffers are reused, which saves the per-call overhead of `solve_ik` (~5 us a row).
     """
     arm = _check_arm(arm)
-    params = _params(tol, rot_tol, max_iters, damping, max_step, posture_gain, restarts, seed)
-    targets_arr = _finite_array(targets, (-1, 3), "targets", "positions in metres")
-    count, n = len(targets_arr), arm.n
-    if q0 is None:
-        starts = np.broadcast_to(_default_start(arm), (count, n))
-    elif _ndim(q0) == 1:
-        starts = np.broadcast_to(_joint_vector(arm, q0, "q0"), (count, n))
-    else:
-        starts = _finite_array(q0, (count, n), "q0", f"joint angles, (n,) or (N, n) with n={n}")
-    posture_vec = None if posture is None else _joint_vector(arm, posture, "posture")
-    rotations = None
-    if orientations is not None:
-        rotations = _finite_array(orientations, (count, 3, 3), "orientations", "rotation matrices")
-        for i, rotation in enumerate(rotations):
-            _rotation(rotation, f"orientations[{i}]")
+    params = _params(
+        tol, rot_tol, max_iters, damping, error_damping, max_step, posture_gain, restarts, seed
+    )
+    return _solve_batch(arm, params, _cached_solvers(arm), targets, q0, posture, orientations)
 
-    solver = _solver(arm, rotations is not None, params, posture_vec)
-    q_out = np.zeros((count, n))
-    converged = np.zeros(count, dtype=bool)
-    error = np.zeros(count)
-    iterations = np.zeros(count, dtype=np.int64)
-    rotation_error = np.full(count, math.nan)
-    restarts_out = np.zeros(count, dtype=np.int64)
-    for i in range(count):
-        solver.set_target(targets_arr[i], None if rotations is None else rotations[i])
-        result = solver.solve(starts[i])
-        q_out[i] = result.q
-        converged[i] = result.converged
-        error[i] = result.error
-        iterations[i] = result.iterations
-        rotation_error[i] = result.rotation_error
-        restarts_out[i] = result.restarts
-    return BatchIKResult(q_out, converged, error, iterations, rotation_error, restarts_out)
+
+class IKSolver:
+    """`solve_ik` and `solve_ik_batch` with the arm and the options fixed.
+
+    The options are validated once, here, so that a solve per control step (a controller that
+    re-solves for a moving target) pays only for checking its own target and start:
+    `IKSolver(arm, **options).solve(target, q0, posture, orientation=R)` returns exactly what
+    `solve_ik(arm, target, q0, posture, orientation=R, **options)` returns, and `solve_batch`
+    what `solve_ik_batch` returns. The options mean what they mean for `solve_ik`.
+
+    Like `solve_ik`, it uses the arm's own MjData as scratch space and is not thread-safe for
+    one arm.
+    """
+
+    def __init__(
+        self,
+        arm: Arm,
+        *,
+        tol: float = 1e-4,
+        rot_tol: float = 1e-4,
+        max_iters: int = 100,
+        damping: float = 1e-6,
+        error_damping: float = 0.15,
+        max_step: float = 1.5,
+        posture_gain: float = 0.5,
+        restarts: int = 20,
+        seed: int = 0,
+    ) -> None:
+        self.arm = _check_arm(arm)
+        self.params = _validated_params(
+            tol, rot_tol, max_iters, damping, error_damping, max_step, posture_gain, restarts, seed
+        )
+        # Its own solvers (buffers), set up once for these options.
+        self._solvers: dict[bool, _Solver] = {}
+
+    def solve(
+        self,
+        target: object,
+        q0: object = None,
+        posture: object = None,
+        *,
+        orientation: object = None,
+    ) -> IKResult:
+        """`solve_ik(self.arm, target, q0, posture, orientation=orientation, **options)`."""
+        return _solve(self.arm, self.params, self._solvers, target, q0, posture, orientation)
+
+    def solve_batch(
+        self,
+        targets: object,
+        q0: object = None,
+        posture: object = None,
+        *,
+        orientations: object = None,
+    ) -> BatchIKResult:
+        """`solve_ik_batch(self.arm, targets, q0, posture, orientations=..., **options)`."""
+        return _solve_batch(
+            self.arm, self.params, self._solvers, targets, q0, posture, orientations
+        )
 
 
 def _default_start(arm: Arm) -> np.ndarray:
     # HOME_QPOS is the iiwa's; an arm with another number of joints starts at zero.
-    return HOME_QPOS.copy() if arm.n == len(HOME_QPOS) else np.zeros(arm.n)
+    return HOME_QPOS if arm.n == len(HOME_QPOS) else np.zeros(arm.n)
 
 
 def _joint_vector(arm: Arm, value: object, name: str) -> np.ndarray:

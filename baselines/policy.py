@@ -181,14 +181,15 @@ class ClassicalPolicy(Policy):
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
         obs, rows, batched = self.observation_rows(observation)
         replan = self._rows_to_plan(obs, rows, episode_start)
-        if replan.any():
+        if np.count_nonzero(replan):  # (a third of ndarray.any()'s cost)
             index = np.flatnonzero(replan)
             self.start_episodes(self._state, index, _take(obs, index))
             self._planned[index] = True
             if self._goal_key is not None:
                 self._goals[index] = obs[self._goal_key][index]
         actions = self.act(self._state, obs)
-        if not np.isfinite(actions).all():
+        # The observations' test (see _finite_rows): x . x first, the exact test where it fails.
+        if not math.isfinite(np.vdot(actions, actions)) and not np.isfinite(actions).all():
             bad = ~np.isfinite(actions).reshape(rows, -1).all(axis=1)
             self._planned[bad] = False  # the next call plans afresh rather than carrying NaN on
             row = int(np.argmax(bad))
@@ -203,10 +204,11 @@ class ClassicalPolicy(Policy):
 
     def observation_rows(self, observation: Any) -> tuple[Batch, int, bool]:
         """The observation as a validated `Batch`, with (rows, batched)."""
+        if not self._goal_conditioned:  # a Box: its one array, as _entries would check it
+            array, rows, batched = _entry(observation, self._shapes["observation"], "observation")
+            return _finite_rows(array, batched, "observation"), rows, batched
         arrays, rows, batched = _entries(observation, self.observation_space, self._shapes)
-        if self._goal_conditioned:
-            return {key: _finite_rows(a, batched, key) for key, a in arrays.items()}, rows, batched
-        return _finite_rows(arrays["observation"], batched, "observation"), rows, batched
+        return {key: _finite_rows(a, batched, key) for key, a in arrays.items()}, rows, batched
 
     def _rows_to_plan(self, obs: Batch, rows: int, episode_start: Any) -> np.ndarray:
         """Which rows start an episode now: episode_start, new goals, or never planned."""

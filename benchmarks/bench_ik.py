@@ -18,7 +18,9 @@ Targets are the forward kinematics of `n` joint configurations drawn uniformly w
 
 Success and the error are measured the same way for every method: |p - fk(q).position| and the
 angle of R^T fk(q).rotation. Times are per solve; each solve is timed `--repeat` times and its
-fastest time kept, which removes the noise of other processes without hiding slow targets.
+fastest time kept, which removes the noise of other processes without hiding slow targets. The
+passes go in rounds over all methods (each method warmed up first), so that a slow spell of the
+shared CPU, which lasts seconds, costs a method one of its passes rather than all of them.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import json
 import math
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 import mujoco
@@ -39,6 +42,8 @@ from arm_envs.robot import COURSE_POSTURE, HOME_QPOS, Arm
 POSITION_TOL = 1e-4
 POSE_POSITION_TOL = 1e-5
 ROTATION_TOL = 1e-4
+#: seconds of untimed solves before each method is timed
+WARM_UP_S = 0.5
 
 
 def random_poses(arm: Arm, count: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -75,22 +80,54 @@ def residuals(
     return pos, rot
 
 
-def time_each(count: int, repeat: int, solve: Callable[[int], tuple[np.ndarray, int]]):
-    """Call solve(i) for every i, `repeat` times; per-target fastest time, q and iterations."""
-    for i in range(min(count, 20)):  # warm up (first-call allocations, caches), untimed
-        solve(i)
-    best = np.full(count, math.inf)
-    qs: list[np.ndarray] = [np.empty(0)] * count
-    iterations = np.zeros(count, dtype=np.int64)
+Solve = Callable[[int], tuple[np.ndarray, int]]
+
+
+@dataclass
+class Case:
+    """One method: solve(i) -> (q, iterations) for target i, and its per-target results."""
+
+    name: str
+    solve: Solve
+    rotations: np.ndarray | None  # the orientations it is scored on (None: position only)
+    tol: float
+    seconds: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    qs: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    iterations: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+
+def warm_up(count: int, solve: Solve, seconds: float = 0.0) -> None:
+    """Untimed solves, at least 20 and for at least `seconds`: first-call allocations and
+    caches, and (given seconds) the CPU itself, which runs the first ~0.5 s of work in a process
+    slower (the first method timed after 20 warm-up solves measured ~20 % slower than the same
+    solves timed later in the run)."""
+    warm_until = time.perf_counter() + seconds
+    i = 0
+    while i < 20 or time.perf_counter() < warm_until:
+        solve(i % count)
+        i += 1
+
+
+def time_rounds(cases: list[Case], count: int, repeat: int) -> None:
+    """Every case solves every target `repeat` times, in rounds over the cases; each case keeps
+    its per-target fastest time, and the q and iterations of its last pass."""
+    for index, case in enumerate(cases):
+        warm_up(count, case.solve, WARM_UP_S if index == 0 else 0.0)
+        case.seconds = np.full(count, math.inf)
+        case.iterations = np.zeros(count, dtype=np.int64)
     for _ in range(repeat):
-        for i in range(count):
-            started = time.perf_counter()
-            q, its = solve(i)
-            elapsed = time.perf_counter() - started
-            if elapsed < best[i]:
-                best[i] = elapsed
-            qs[i], iterations[i] = q, its
-    return best, np.array(qs), iterations
+        for case in cases:
+            best, solve = case.seconds, case.solve
+            qs = []
+            for i in range(count):
+                started = time.perf_counter()
+                q, its = solve(i)
+                elapsed = time.perf_counter() - started
+                if elapsed < best[i]:
+                    best[i] = elapsed
+                qs.append(q)
+                case.iterations[i] = its
+            case.qs = np.array(qs)
 
 
 def summarise(
@@ -129,44 +166,22 @@ def summarise(
 
 
 # ------------------------------------------------------------------------------------- ours
-def bench_ours(arm: Arm, positions, rotations, repeat: int) -> tuple[list[dict], dict]:
-    n = len(positions)
-    rows = []
-    extras: dict[str, float] = {}
-
+def cases_ours(arm: Arm, positions, rotations) -> list[Case]:
     def position(i: int) -> tuple[np.ndarray, int]:
         result = solve_ik(arm, positions[i])
         return result.q, result.iterations
-
-    seconds, plain_q, its = time_each(n, repeat, position)
-    rows.append(summarise("position IK", arm, seconds, plain_q, its, positions, None, 1e-4))
 
     def position_first(i: int) -> tuple[np.ndarray, int]:
         result = solve_ik(arm, positions[i], restarts=0)
         return result.q, result.iterations
 
-    seconds, qs, its = time_each(n, repeat, position_first)
-    rows.append(summarise("position IK, restarts=0", arm, seconds, qs, its, positions, None, 1e-4))
-
     def nullspace(i: int) -> tuple[np.ndarray, int]:
         result = solve_ik(arm, positions[i], posture=COURSE_POSTURE)
         return result.q, result.iterations
 
-    seconds, null_q, its = time_each(n, repeat, nullspace)
-    rows.append(summarise("nullspace IK", arm, seconds, null_q, its, positions, None, 1e-4))
-    extras["posture_distance_plain"] = float(
-        np.linalg.norm(plain_q - COURSE_POSTURE, axis=1).mean()
-    )
-    extras["posture_distance_nullspace"] = float(
-        np.linalg.norm(null_q - COURSE_POSTURE, axis=1).mean()
-    )
-
     def pose(i: int) -> tuple[np.ndarray, int]:
         result = solve_ik(arm, positions[i], orientation=rotations[i], tol=POSE_POSITION_TOL)
         return result.q, result.iterations
-
-    seconds, pose_q, its = time_each(n, repeat, pose)
-    rows.append(summarise("full-pose IK", arm, seconds, pose_q, its, positions, rotations, 1e-5))
 
     def pose_first(i: int) -> tuple[np.ndarray, int]:
         result = solve_ik(
@@ -174,29 +189,28 @@ def bench_ours(arm: Arm, positions, rotations, repeat: int) -> tuple[list[dict],
         )
         return result.q, result.iterations
 
-    seconds, qs, its = time_each(n, repeat, pose_first)
-    rows.append(
-        summarise("full-pose IK, restarts=0", arm, seconds, qs, its, positions, rotations, 1e-5)
-    )
+    return [
+        Case("position IK", position, None, POSITION_TOL),
+        Case("position IK, restarts=0", position_first, None, POSITION_TOL),
+        Case("nullspace IK", nullspace, None, POSITION_TOL),
+        Case("full-pose IK", pose, rotations, POSE_POSITION_TOL),
+        Case("full-pose IK, restarts=0", pose_first, rotations, POSE_POSITION_TOL),
+    ]
 
+
+def bench_batch(arm: Arm, positions, repeat: int) -> tuple[float, Any]:
+    """(seconds of the fastest of `repeat` calls, its result) of solve_ik_batch on all targets."""
     solve_ik_batch(arm, positions[:20])  # warm up, untimed
     batch_seconds = math.inf
     for _ in range(repeat):
         started = time.perf_counter()
         batch = solve_ik_batch(arm, positions)
         batch_seconds = min(batch_seconds, time.perf_counter() - started)
-    per_solve = np.full(n, batch_seconds / n)
-    row = summarise(
-        "batched position IK", arm, per_solve, batch.q, batch.iterations, positions, None, 1e-4
-    )
-    row["median_ms"] = row["p95_ms"] = None  # one call: only its mean per solve is measured
-    rows.append(row)
-    extras["batch_equals_single"] = bool(np.array_equal(batch.q, plain_q))
-    return rows, extras
+    return batch_seconds, batch
 
 
 # ------------------------------------------------------------------------------------- mink
-def bench_mink(arm: Arm, positions, rotations, repeat: int, max_iters: int) -> list[dict] | str:
+def cases_mink(arm: Arm, positions, rotations, max_iters: int) -> list[Case] | str:
     """mink + daqp on the same targets; a string saying why when it cannot run."""
     try:
         import mink
@@ -211,8 +225,6 @@ def bench_mink(arm: Arm, positions, rotations, repeat: int, max_iters: int) -> l
     configuration = mink.Configuration(model)
     limits = [mink.ConfigurationLimit(model)]
     site = arm.site_id
-    n = len(positions)
-    rows = []
 
     def make_solve(with_orientation: bool, tol: float) -> Callable[[int], tuple[np.ndarray, int]]:
         task = mink.FrameTask(
@@ -252,11 +264,12 @@ def bench_mink(arm: Arm, positions, rotations, repeat: int, max_iters: int) -> l
 
         return solve
 
-    seconds, qs, its = time_each(n, repeat, make_solve(False, POSITION_TOL))
-    rows.append(summarise("mink position IK", arm, seconds, qs, its, positions, None, 1e-4))
-    seconds, qs, its = time_each(n, repeat, make_solve(True, POSE_POSITION_TOL))
-    rows.append(summarise("mink full-pose IK", arm, seconds, qs, its, positions, rotations, 1e-5))
-    return rows
+    return [
+        Case("mink position IK", make_solve(False, POSITION_TOL), None, POSITION_TOL),
+        Case(
+            "mink full-pose IK", make_solve(True, POSE_POSITION_TOL), rotations, POSE_POSITION_TOL
+        ),
+    ]
 
 
 # ------------------------------------------------------------------------------------- report
@@ -295,19 +308,55 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
     arm = Arm.from_xml()
     _, positions, rotations = random_poses(arm, args.n, args.seed)
-    rows, extras = bench_ours(arm, positions, rotations, args.repeat)
-    mink_rows = "skipped (--no-mink)" if args.no_mink else None
-    if mink_rows is None:
-        mink_rows = bench_mink(arm, positions, rotations, args.repeat, args.mink_iters)
+    ours = cases_ours(arm, positions, rotations)
+    mink_cases = (
+        "skipped (--no-mink)"
+        if args.no_mink
+        else cases_mink(arm, positions, rotations, args.mink_iters)
+    )
+    theirs = mink_cases if isinstance(mink_cases, list) else []
+    time_rounds(ours + theirs, args.n, args.repeat)
+    batch_seconds, batch = bench_batch(arm, positions, args.repeat)
+
+    def row_of(case: Case) -> dict[str, Any]:
+        return summarise(
+            case.name,
+            arm,
+            case.seconds,
+            case.qs,
+            case.iterations,
+            positions,
+            case.rotations,
+            case.tol,
+        )
+
+    by_name = {case.name: case for case in ours}
+    plain_q, null_q = by_name["position IK"].qs, by_name["nullspace IK"].qs
+    row = summarise(
+        "batched position IK",
+        arm,
+        np.full(args.n, batch_seconds / args.n),
+        batch.q,
+        batch.iterations,
+        positions,
+        None,
+        POSITION_TOL,
+    )
+    row["median_ms"] = row["p95_ms"] = None  # one call: only its mean per solve is measured
+    rows = [*map(row_of, ours), row, *map(row_of, theirs)]
+    extras = {
+        "posture_distance_plain": float(np.linalg.norm(plain_q - COURSE_POSTURE, axis=1).mean()),
+        "posture_distance_nullspace": float(np.linalg.norm(null_q - COURSE_POSTURE, axis=1).mean()),
+        "batch_equals_single": bool(np.array_equal(batch.q, plain_q)),
+    }
     ratios: dict[str, float] = {}
-    if isinstance(mink_rows, list):
-        by_name = {row["method"]: row for row in rows}
-        for mink_row, ours in (
-            (mink_rows[0], "position IK"),
-            (mink_rows[1], "full-pose IK"),
+    if theirs:
+        by_method = {row["method"]: row for row in rows}
+        for mink_name, ours in (
+            ("mink position IK", "position IK"),
+            ("mink full-pose IK", "full-pose IK"),
         ):
-            ratios[ours] = mink_row["median_ms"] / by_name[ours]["median_ms"]
-        rows += mink_rows
+            ratios[ours] = by_method[mink_name]["median_ms"] / by_method[ours]["median_ms"]
 
     print(
         f"IK on {args.n} random reachable targets (seed {args.seed}) from HOME_QPOS; "
@@ -322,11 +371,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         f"Batch equals single solves: {extras['batch_equals_single']}. "
         "The batch is one call: its time is the call's total / n (a mean, with restarts)."
     )
-    if isinstance(mink_rows, str):
-        print(f"mink: {mink_rows}")
+    if isinstance(mink_cases, str):
+        print(f"mink: {mink_cases}")
     results = {"args": vars(args), "rows": rows, "ratios": ratios, **extras}
-    if isinstance(mink_rows, str):
-        results["mink"] = mink_rows
+    if isinstance(mink_cases, str):
+        results["mink"] = mink_cases
     if args.json:
         with open(args.json, "w", encoding="utf-8") as handle:
             json.dump(results, handle, indent=2)

@@ -14,7 +14,7 @@ import weakref
 import numpy as np
 import pytest
 
-from arm_envs.ik import BatchIKResult, IKResult, solve_ik, solve_ik_batch
+from arm_envs.ik import BatchIKResult, IKResult, IKSolver, solve_ik, solve_ik_batch
 from arm_envs.robot import COURSE_POSTURE, HOME_QPOS, Arm
 
 COUNT = 300
@@ -134,14 +134,20 @@ def test_orientation_error_handles_half_turns(arm):
 
 
 # ------------------------------------------------------------------------ the DLS update itself
-def test_one_update_is_the_damped_least_squares_step(arm):
+@pytest.mark.parametrize("error_damping", [0.0, 0.15, 2.0])
+def test_one_update_is_the_damped_least_squares_step(arm, error_damping):
     q0 = HOME_QPOS.copy()
     target = arm.fk(q0)[0] + np.array([0.01, -0.02, 0.015])
     damping = 1e-3
-    result = solve_ik(arm, target, q0, max_iters=1, restarts=0, damping=damping)
+    result = solve_ik(
+        arm, target, q0, max_iters=1, restarts=0, damping=damping, error_damping=error_damping
+    )
     position, _, jacobian = arm.fk_jacobian(q0)
     j = jacobian[:3]
-    expected = q0 + j.T @ np.linalg.solve(j @ j.T + damping * np.eye(3), target - position)
+    error = target - position
+    # lambda = damping + error_damping |e|^2 (0: the course's plain DLS step)
+    lam = damping + error_damping * (error @ error)
+    expected = q0 + j.T @ np.linalg.solve(j @ j.T + lam * np.eye(3), error)
     np.testing.assert_allclose(result.q, expected, atol=1e-12)
     assert result.iterations == 1
 
@@ -158,6 +164,7 @@ def test_one_update_with_posture_is_the_course_nullspace_step(arm):
         max_iters=1,
         restarts=0,
         damping=damping,
+        error_damping=0.0,
         posture_gain=gain,
     )
     position, _, jacobian = arm.fk_jacobian(q0)
@@ -229,6 +236,8 @@ def test_extreme_options_still_return_a_valid_answer(arm, poses):
         {"damping": 1e-300, "max_step": 1e300},
         {"tol": 1e-300, "restarts": 1},
         {"damping": 1e3},
+        {"error_damping": 0.0},
+        {"error_damping": 1e300},
         {"max_iters": 1, "restarts": 0},
     ):
         result = solve_ik(arm, target, **options)
@@ -271,6 +280,10 @@ def test_posture_outside_the_limits_is_clipped(arm, poses):
         ({"damping": 0.0}, ValueError, r"damping must be a positive finite number"),
         ({"damping": -1.0}, ValueError, r"damping must be"),
         ({"damping": math.nan}, ValueError, r"damping must be"),
+        ({"error_damping": -0.1}, ValueError, r"error_damping must be a non-negative finite"),
+        ({"error_damping": math.inf}, ValueError, r"error_damping must be .*inf"),
+        ({"error_damping": math.nan}, ValueError, r"error_damping must be"),
+        ({"error_damping": False}, ValueError, r"error_damping must be"),
         ({"max_step": 0.0}, ValueError, r"max_step must be"),
         ({"posture_gain": -0.5}, ValueError, r"posture_gain must be"),
         ({"tol": "1e-4"}, ValueError, r"tol must be .*'1e-4'"),
@@ -393,6 +406,18 @@ def test_batch_with_starts_posture_and_orientations_equals_single(arm, poses):
         np.testing.assert_array_equal(shared.q[i], solve_ik(arm, positions[i], starts[0]).q)
 
 
+def test_the_arms_own_qpos_may_be_the_start(arm, poses):
+    # the solver iterates in arm.data.qpos: a start that is that very array is read first
+    positions = poses[0][:4]
+    arm.data.qpos[:] = HOME_QPOS + 0.2
+    start = arm.data.qpos.copy()
+    single = solve_ik(arm, positions[0], arm.data.qpos)
+    np.testing.assert_array_equal(single.q, solve_ik(arm, positions[0], start).q)
+    arm.data.qpos[:] = start
+    batch = solve_ik_batch(arm, positions, arm.data.qpos)
+    np.testing.assert_array_equal(batch.q, solve_ik_batch(arm, positions, start).q)
+
+
 def test_empty_batch(arm):
     batch = solve_ik_batch(arm, np.zeros((0, 3)))
     assert len(batch) == 0 and batch.q.shape == (0, 7)
@@ -406,3 +431,52 @@ def test_cached_solver_does_not_keep_the_arm_alive():
     del temporary
     gc.collect()
     assert ref() is None
+
+
+# ------------------------------------------------------------------------ the prepared solver
+def test_prepared_solver_equals_solve_ik(arm, poses):
+    positions, rotations = poses[0][:30], poses[1][:30]
+    rng = np.random.default_rng(3)
+    starts = rng.uniform(arm.joint_limits[:, 0], arm.joint_limits[:, 1], size=(30, 7))
+    options = {"tol": 1e-5, "restarts": 2, "seed": 4, "error_damping": 0.1}
+    solver = IKSolver(arm, **options)
+    for i in range(30):
+        for kwargs in ({}, {"orientation": rotations[i]}):
+            # interleaved with solve_ik calls of other options on the same arm
+            solve_ik(arm, positions[-1 - i], restarts=0)
+            mine = solver.solve(positions[i], starts[i], **kwargs)
+            theirs = solve_ik(arm, positions[i], starts[i], **kwargs, **options)
+            np.testing.assert_array_equal(mine.q, theirs.q)
+            assert (mine.converged, mine.error, mine.iterations, mine.restarts) == (
+                theirs.converged,
+                theirs.error,
+                theirs.iterations,
+                theirs.restarts,
+            )
+    batch = solver.solve_batch(positions, starts, COURSE_POSTURE, orientations=rotations)
+    expected = solve_ik_batch(
+        arm, positions, starts, COURSE_POSTURE, orientations=rotations, **options
+    )
+    np.testing.assert_array_equal(batch.q, expected.q)
+    np.testing.assert_array_equal(batch.iterations, expected.iterations)
+
+
+def test_prepared_solver_validates_at_construction_and_per_call(arm):
+    with pytest.raises(ValueError, match=r"tol must be a positive finite number"):
+        IKSolver(arm, tol=0.0)
+    with pytest.raises(TypeError, match=r"arm must be an arm_envs.robot.Arm"):
+        IKSolver("iiwa")
+    solver = IKSolver(arm)
+    with pytest.raises(ValueError, match=r"target .*finite"):
+        solver.solve([0.5, 0.0, math.nan])
+    with pytest.raises(ValueError, match=r"q0 .*7 values"):
+        solver.solve([0.5, 0.0, 0.5], np.zeros(6))
+
+
+def test_prepared_solver_follows_new_joint_limits():
+    arm = Arm.from_xml()
+    solver = IKSolver(arm)
+    solver.solve([0.5, 0.1, 0.6])
+    arm.joint_limits = arm.joint_limits * 0.5  # a new array: narrower limits
+    result = solver.solve([0.5, 0.1, 0.6])
+    assert arm.within_limits(result.q, tol=0.0)

@@ -13,13 +13,13 @@ env of a batch; see `baselines.classical.common`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import gymnasium as gym
 import numpy as np
 
-from arm_envs.ik import solve_ik, solve_ik_batch
-from arm_envs.robot import COURSE_POSTURE, Arm, ArmRows
+from arm_envs.ik import IKSolver
+from arm_envs.robot import COURSE_POSTURE, ArmRows
 from baselines.classical.common import (
     ArmController,
     Measured,
@@ -47,17 +47,17 @@ DEFAULT_KD = 20.0
 
 
 def solve_ik_rows(
-    arm: Arm, targets: np.ndarray, q0: np.ndarray, **options: Any
+    solver: IKSolver, targets: np.ndarray, q0: np.ndarray, posture: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(q, converged) of `solve_ik(arm, targets[i], q0[i], **options)` for every row.
+    """(q, converged) of `solver.solve(targets[i], q0[i], posture)` for every row.
 
-    Several rows go through `solve_ik_batch`, which validates its arguments once and equals
-    solve_ik row by row; one row goes through solve_ik itself, which sets up less.
+    Several rows go through `solve_batch`, which validates its arguments once and equals solve
+    row by row; one row goes through solve itself, which sets up less.
     """
     if len(targets) == 1:
-        result = solve_ik(arm, targets[0], q0=q0[0], **options)
+        result = solver.solve(targets[0], q0[0], posture)
         return result.q[np.newaxis], np.array([result.converged])
-    batch = solve_ik_batch(arm, targets, q0=q0, **options)
+    batch = solver.solve_batch(targets, q0, posture)
     return batch.q, batch.converged
 
 
@@ -176,12 +176,11 @@ class IKController(JointReferenceController):
         super().__init__(env, kp=kp, kd=kd)
         self.posture = None if posture is None else as_posture(posture, self.n)
         self.require_goal_or()
+        self._ik = IKSolver(self.arm)
 
     def start_episodes(self, plans: JointPlans, rows: np.ndarray, obs: Batch) -> None:
         q = self.measure(obs).q
-        q_goal, converged = solve_ik_rows(
-            self.arm, self.read(obs, "target"), q, posture=self.posture
-        )
+        q_goal, converged = solve_ik_rows(self._ik, self.read(obs, "target"), q, self.posture)
         plans.steps[rows] = 0
         plans.q_start[rows] = q
         plans.q_goal[rows] = q_goal
@@ -214,6 +213,7 @@ class JointTrajectoryController(JointReferenceController):
         self.posture = None if posture is None else as_posture(posture, self.n)
         self.observed_reference = "q_ref" in self.layout
         self.require_goal_or("q_ref")
+        self._ik = IKSolver(self.arm)
 
     def trajectory_dims(self) -> int | None:
         return None if self.observed_reference else self.n
@@ -225,9 +225,7 @@ class JointTrajectoryController(JointReferenceController):
         if self.observed_reference:
             plans.q_goal[rows] = q
             return
-        q_goal, converged = solve_ik_rows(
-            self.arm, self.read(obs, "target"), q, posture=self.posture
-        )
+        q_goal, converged = solve_ik_rows(self._ik, self.read(obs, "target"), q, self.posture)
         plans.q_goal[rows] = q_goal
         plans.ik_converged[rows] = converged
         # Slow enough for the joint velocity limits, but done within the episode.
@@ -355,6 +353,9 @@ class StiffJointController(JointReferenceController):
         super().__init__(env, kp=kp, kd=kd)
         self.require_goal_or("ee_pos_ref")
         self._target = "ee_pos_ref" if "ee_pos_ref" in self.layout else "target"
+        # Options validated once for the solve of every step; no restarts: the warm start from
+        # the last solution is the branch to stay on.
+        self._ik = IKSolver(self.arm, restarts=0)
 
     def start_episodes(self, plans: JointPlans, rows: np.ndarray, obs: Batch) -> None:
         q = self.measure(obs).q
@@ -367,13 +368,12 @@ class StiffJointController(JointReferenceController):
     def reference(self, plans, m, arm, obs):
         target = self.read(obs, self._target)
         stale = ~(plans.ik_converged & (target == plans.ik_target).all(axis=1))
-        if stale.any():
-            rows = np.flatnonzero(stale)
-            q_goal, converged = solve_ik_rows(
-                self.arm, target[rows], plans.q_goal[rows], restarts=0
-            )
-            plans.q_goal[rows] = q_goal
-            plans.ik_converged[rows] = converged
-            plans.ik_target[rows] = target[rows]
+        # Row by row, in place: gathering the stale rows for one batched solve and scattering
+        # the results back costs ~5 us of fancy indexing, half of a warm-started solve.
+        for row in stale.nonzero()[0]:  # (~0.7 us less than np.flatnonzero's wrapper)
+            result = self._ik.solve(target[row], plans.q_goal[row])
+            plans.q_goal[row] = result.q
+            plans.ik_converged[row] = result.converged
+            plans.ik_target[row] = target[row]
         zero = np.zeros(plans.q_goal.shape)
         return plans.q_goal.copy(), zero, zero
