@@ -395,11 +395,12 @@ class ArmEnv(gym.Env):
             array = action  # the fast path: what policies and agents send
         else:
             array = self._convert_action(action)
-        # a.a is finite when every entry is (one cheap reduction); squares that overflow (an
-        # entry beyond ~1e19 in float32) take the exact test.
-        if not math.isfinite(array.dot(array)) and not np.isfinite(array).all():
-            raise ValueError(f"action must be finite, got {array.tolist()}")
         clipped = array.astype(np.float64)  # a copy: the caller's array is never written
+        # x.x is finite when every entry is: one C call, which (unlike numpy's) raises no
+        # floating-point warnings; squares that overflow (entries beyond ~1e154) take the exact
+        # test.
+        if not math.isfinite(mujoco.mju_dot(clipped, clipped)) and not np.isfinite(array).all():
+            raise ValueError(f"action must be finite, got {array.tolist()}")
         np.maximum(clipped, -1.0, out=clipped)
         return np.minimum(clipped, 1.0, out=clipped)
 

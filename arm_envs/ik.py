@@ -62,7 +62,10 @@ _FAR = 1e3
 _NULL_MINDIAG = 1e-12
 #: np.clip's ufunc: the same elementwise clip, without np.clip's ~1.5 us of Python dispatch per
 #: call (the solver clips every iterate).
-_clip = np._core.umath.clip
+try:
+    _clip = np._core.umath.clip
+except AttributeError:  # a numpy that keeps it elsewhere: the public function, only slower
+    _clip = np.clip
 
 
 @dataclass(frozen=True)

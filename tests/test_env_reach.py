@@ -1,5 +1,7 @@
 """ArmReach-v0: physics sanity, reset options, goal-conditioned API, determinism, bad input."""
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -354,3 +356,17 @@ def test_set_state_rejects_bad_input(qpos, qvel, match):
     with pytest.raises((TypeError, ValueError), match=match):
         env.set_state(qpos, qvel)
     np.testing.assert_array_equal(env.data.qpos, before)  # nothing written
+
+
+@pytest.mark.parametrize("action", [np.full(7, 1e30, np.float32), np.full(7, 1e300)])
+def test_huge_finite_actions_are_clipped_without_numpy_warnings(action):
+    """Finite actions of any size are clipped to [-1, 1] like any other, silently: the quick
+    finiteness test must not overflow into a RuntimeWarning."""
+    clipped, huge = make().unwrapped, make().unwrapped
+    clipped.reset(seed=0)
+    huge.reset(seed=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = huge.step(action)
+    expected = clipped.step(np.ones(7))
+    assert data_equivalence(got[:4], expected[:4], exact=True)
