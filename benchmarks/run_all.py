@@ -83,7 +83,7 @@ BENCHMARKS: tuple[Benchmark, ...] = (
         "bench_policies.py",
         "Policy predict, single and batched (target 4)",
         # every policy on every env it is compared on (configs/compare.yaml), not reach alone
-        options=(("--all-envs",),),
+        options=(("--all-envs",), ("--repeat", "15")),
         quick_options=(("--steps", "64"), ("--all-envs",)),
     ),
     Benchmark(
