@@ -1,6 +1,6 @@
 """Vector stepping: the native vector env against the physics ceiling and AsyncVectorEnv.
 
-    python benchmarks/bench_vector.py [--envs 1 2 4 8 16] [--steps 300] [--repeat 5]
+    python benchmarks/bench_vector.py [--envs 1 2 4 8 16] [--steps 300] [--repeat 8]
                                       [--json FILE] [--plot PNG]
 
 In one run, on the same arms, frame skip and torque-mode actions:
@@ -159,7 +159,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--envs", type=int, nargs="+", default=[1, 2, 4, 8, 16])
     parser.add_argument("--steps", type=int, default=300)
-    parser.add_argument("--repeat", type=int, default=5, help="rounds; the best of each is kept")
+    parser.add_argument("--repeat", type=int, default=8, help="rounds; the best of each is kept")
     parser.add_argument("--json", default=None)
     parser.add_argument("--plot", default=None)
     args = parser.parse_args()
@@ -177,21 +177,27 @@ def main() -> None:
     for n in args.envs:
         calls = prepare_ceiling(n, args.steps)
         # Rounds alternate the measurements, so that a burst of load elsewhere (this machine is
-        # a shared VM) hits them alike; the best of each is kept.
+        # a shared VM) hits them alike; the best of each is kept. The default configuration is
+        # one of the thread counts measured (its column is that one's), so that every
+        # configuration gets the same number of rounds.
         rounds = [
             (
                 run_ceiling(calls, 2),
-                throughput(native(n, None), args.steps),
                 throughput(native(n, 1), args.steps),
                 throughput(native(n, 2), args.steps),
                 throughput(gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync"), args.steps),
             )
             for _ in range(args.repeat)
         ]
-        ceiling_rate, native_rate, native_1, native_2, sync = (
+        ceiling_rate, native_1, native_2, sync = (
             max(column) for column in zip(*rounds, strict=True)
         )
-        default_threads = native(n, None).num_threads
+        probe = native(n, None)
+        default_threads = probe.num_threads
+        probe.close()
+        if default_threads not in (1, 2):
+            raise RuntimeError(f"the default of {default_threads} threads is not measured here")
+        native_rate = native_1 if default_threads == 1 else native_2
         rows.append(
             {
                 "num_envs": n,
