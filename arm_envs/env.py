@@ -25,8 +25,9 @@ import numpy as np
 from gymnasium import spaces
 
 from arm_envs.control import ControlMode, make_control
+from arm_envs.numeric import clip
 from arm_envs.robot import SCENE_XML, Arm
-from arm_envs.tasks.base import ArmState, Task
+from arm_envs.tasks.base import ArmState, Task, step_scorer
 from arm_envs.tasks.impedance import ImpedanceTask
 from arm_envs.tasks.reach import ReachTask
 from arm_envs.tasks.track import CONTROL_MODES as TRACK_CONTROL_MODES
@@ -193,6 +194,7 @@ class ArmEnv(gym.Env):
             mujoco.mj_fwdActuation if reads == "actuator forces" else _acceleration_stages
         )
         self._task_truncated = getattr(task, "truncated", None)
+        self._score = step_scorer(task)
         self._moving_marker = bool(getattr(task, "moving_marker", False))
 
         self.render_mode = render_mode
@@ -303,12 +305,13 @@ class ArmEnv(gym.Env):
         are part of `mj_step1`, so a diverging state is caught in the step that produced it.
         """
         model, data = self.model, self.data
+        # (nstep positional: pybind's keyword parsing costs ~0.3 us a call)
         if self._stages_current:
             mujoco.mj_step2(model, data)
             if self.frame_skip > 1:
-                mujoco.mj_step(model, data, nstep=self.frame_skip - 1)
+                mujoco.mj_step(model, data, self.frame_skip - 1)
         else:
-            mujoco.mj_step(model, data, nstep=self.frame_skip)
+            mujoco.mj_step(model, data, self.frame_skip)
         mujoco.mj_step1(model, data)
         if self._task_measure is not None:
             self._measure_stages(model, data)
@@ -355,9 +358,7 @@ class ArmEnv(gym.Env):
             self._task_measure(state, data)
         observation = task.observation(state)
         self._last_observation = observation
-        reward, info = task.reward(state, action)
-        info.update(task.info(state))
-        info["is_success"] = task.is_success(state)
+        reward, info = self._score(state, action)
         if self.render_mode == "human":
             self.render()
         truncated = self._task_truncated is not None and self._task_truncated(state)
@@ -401,8 +402,7 @@ class ArmEnv(gym.Env):
         # test.
         if not math.isfinite(mujoco.mju_dot(clipped, clipped)) and not np.isfinite(array).all():
             raise ValueError(f"action must be finite, got {array.tolist()}")
-        np.maximum(clipped, -1.0, out=clipped)
-        return np.minimum(clipped, 1.0, out=clipped)
+        return clip(clipped, -1.0, 1.0, out=clipped)
 
     def _convert_action(self, action: Any) -> np.ndarray:
         """Any real array-like as a float64 array of the action shape, or a clear error."""

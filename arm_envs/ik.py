@@ -45,6 +45,7 @@ from numbers import Integral, Real
 import mujoco
 import numpy as np
 
+from arm_envs.numeric import clip
 from arm_envs.robot import HOME_QPOS, Arm
 
 __all__ = ["BatchIKResult", "IKResult", "IKSolver", "solve_ik", "solve_ik_batch"]
@@ -60,12 +61,6 @@ _STALL_PATIENCE = 10
 _FAR = 1e3
 #: Pivot floor of the Cholesky factor of J J^T (m^2) for the nullspace projector at singularities.
 _NULL_MINDIAG = 1e-12
-#: np.clip's ufunc: the same elementwise clip, without np.clip's ~1.5 us of Python dispatch per
-#: call (the solver clips every iterate).
-try:
-    _clip = np._core.umath.clip
-except AttributeError:  # a numpy that keeps it elsewhere: the public function, only slower
-    _clip = np.clip
 
 
 @dataclass(frozen=True)
@@ -350,7 +345,7 @@ class _Solver:
             self.posture = None
         else:
             # A posture outside the limits only pulls joints into them: use the nearest inside.
-            _clip(posture, self.lo, self.hi, out=self.posture_buf)
+            clip(posture, self.lo, self.hi, out=self.posture_buf)
             self.posture = self.posture_buf
 
     def set_target(self, target: np.ndarray, orientation: np.ndarray | None) -> None:
@@ -409,7 +404,7 @@ class _Solver:
         q, xpos, xmat = self.qpos, self.xpos, self.xmat  # q: the iterate, in the arm's qpos
         best_q, q_free, side, grad = self.best_q, self.q_free, self.side, self.grad
         held, free = self.held, self.free
-        _clip(q0, lo, hi, out=q)
+        clip(q0, lo, hi, out=q)
         side.fill(0.0)
         locked = False  # whether some joint is held at a limit (side != 0)
         best = best_pos = best_rot = math.inf
@@ -504,7 +499,7 @@ class _Solver:
                     break  # overflow with an absurdly small damping: keep the best iterate
                 dq *= max_step / step
             np.add(q, dq, out=q_free)
-            _clip(q_free, lo, hi, out=q)
+            clip(q_free, lo, hi, out=q)
             np.subtract(q_free, q, out=z)  # nonzero where the step was clipped
             if np.count_nonzero(z):
                 # Hold the clipped joints at their limits from the next iteration on.

@@ -44,7 +44,8 @@ from gymnasium.vector.utils import batch_space
 from mujoco import rollout
 
 from arm_envs.env import ArmEnv, ArmImpedanceEnv, ArmReachEnv, ArmTrackEnv, diverging
-from arm_envs.tasks.base import ArmState
+from arm_envs.numeric import clip
+from arm_envs.tasks.base import ArmState, step_scorer
 
 #: The default physics threads: one per this many arms (at most one per CPU).
 ARMS_PER_THREAD = 16
@@ -148,6 +149,7 @@ class ArmVectorEnv(VectorEnv):
             and first._task_truncated is None
         ):
             self._batch_task = copy.copy(task)
+            self._batch_score = step_scorer(self._batch_task)
             self._episode_attributes: dict[str, np.ndarray] = {}
             model = first.model
             self._nstate = mujoco.mj_stateSize(model, _FULL_PHYSICS)
@@ -358,9 +360,7 @@ class ArmVectorEnv(VectorEnv):
         for name, values in self._episode_attributes.items():
             setattr(task, name, values[rows])
         observation = task.observation(state)
-        reward, info = task.reward(state, actions[rows])
-        info.update(task.info(state))
-        info["is_success"] = task.is_success(state)
+        reward, info = self._batch_score(state, actions[rows])
         if self._dict_obs:
             for key, value in observation.items():
                 self._observations[key][rows] = value
@@ -452,8 +452,7 @@ class ArmVectorEnv(VectorEnv):
             raise ValueError(f"actions must be finite; rows {bad.tolist()} are not")
         # The clip every single env applies, once for the batch (the same float64 operations,
         # so the same values).
-        np.maximum(array, -1.0, out=array)
-        return np.minimum(array, 1.0, out=array)
+        return clip(array, -1.0, 1.0, out=array)
 
     def _batch_infos(self, infos: list[tuple[Any, dict[str, Any]]]) -> dict[str, Any]:
         """Gymnasium's vector info layout (`info[key]` an array over envs, `info["_key"]` the

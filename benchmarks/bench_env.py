@@ -69,15 +69,16 @@ def bench(env_id: str, mode: str | None, steps: int, repeat: int = 3) -> dict[st
     starts, controls, forces = record(env, actions, episode)
 
     def raw() -> float:
-        data = mujoco.MjData(env.model)
+        model, frame_skip = env.model, env.frame_skip
+        data = mujoco.MjData(model)
         full = mujoco.mjtState.mjSTATE_FULLPHYSICS
         started = time.perf_counter()
         for i in range(steps):
             if i % episode == 0:
-                mujoco.mj_setState(env.model, data, starts[i // episode], full)
+                mujoco.mj_setState(model, data, starts[i // episode], full)
             data.ctrl[:] = controls[i]
             data.xfrc_applied[:] = forces[i]
-            mujoco.mj_step(env.model, data, nstep=env.frame_skip)
+            mujoco.mj_step(model, data, frame_skip)  # (positional: the cheapest call)
         return (time.perf_counter() - started) / steps
 
     def stepping(target: gym.Env) -> float:

@@ -8,6 +8,7 @@ configuration, external forces, marker positions).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -61,6 +62,26 @@ class ReferenceTable:
     def step(self, time: float) -> int:
         """The row of the env step nearest `time`."""
         return min(round(time / self._dt), self._last)
+
+
+class ComposedScore:
+    """A task's `score` for tasks without one: its `reward`, then `info` and `is_success` added
+    to the reward terms (a class, not a closure, so that an env holding it pickles)."""
+
+    def __init__(self, task: Task) -> None:
+        self.task = task
+
+    def __call__(self, state: ArmState, action: np.ndarray) -> tuple[Any, dict[str, Any]]:
+        reward, info = self.task.reward(state, action)
+        info.update(self.task.info(state))
+        info["is_success"] = self.task.is_success(state)
+        return reward, info
+
+
+def step_scorer(task: Task) -> Callable[[ArmState, np.ndarray], tuple[Any, dict[str, Any]]]:
+    """(reward, info) of a step for `task`: its own `score`, or `ComposedScore`."""
+    score = getattr(task, "score", None)
+    return ComposedScore(task) if score is None else score
 
 
 def check_option_keys(
@@ -120,6 +141,9 @@ class Task(Protocol):
       env then computes for the final state: "actuator forces" (`qfrc_actuator`,
       `actuator_force`) or "constraint forces" (contacts and constraint forces too; the
       default).
+    - `score(state, action) -> (reward, info)`: the step's reward and its whole info (the
+      reward terms, the `info` metrics and `is_success`) in one call, equal to what `reward`,
+      `info` and `is_success` give together; the env calls it instead of those three.
     - `truncated(state) -> bool`: ends the episode as truncated (a task-defined length, such as
       a reference's duration); Gymnasium's TimeLimit still applies on top.
     - `moving_marker: bool` (attribute): when true, the env re-places the target marker at

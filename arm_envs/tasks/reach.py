@@ -185,7 +185,9 @@ class ReachTask:
         return self._distance
 
     def reward(self, state: ArmState, action: np.ndarray) -> tuple[Any, dict[str, Any]]:
-        distance = self.distance(state)
+        return self._reward(self.distance(state), action)
+
+    def _reward(self, distance: Any, action: np.ndarray) -> tuple[Any, dict[str, Any]]:
         ctrl = -sum_of_squares(action)
         if self.reward_type == "dense":
             distance_term = -distance
@@ -193,6 +195,15 @@ class ReachTask:
             distance_term = -np.greater(distance, self.distance_threshold).astype(np.float64)
         terms = {"reward_distance": distance_term, "reward_ctrl": ctrl}
         return distance_term + self.ctrl_cost_weight * ctrl, terms
+
+    def score(self, state: ArmState, action: np.ndarray) -> tuple[Any, dict[str, Any]]:
+        """The reward and the step's info: `reward`'s terms, `info` and `is_success`, from one
+        evaluation of the distance (the env's call every step; a batch as well)."""
+        distance = self.distance(state)
+        reward, info = self._reward(distance, action)
+        info["distance"] = distance
+        info["is_success"] = distance < self.distance_threshold
+        return reward, info
 
     def compute_reward(
         self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any
