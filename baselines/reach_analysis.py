@@ -121,7 +121,7 @@ def analyse(targets: np.ndarray, posture: np.ndarray = COURSE_POSTURE) -> list[d
 def format_records(records: list[dict[str, Any]]) -> str:
     lines = [
         "| # | target (m) | reachable | reason | residual plain / nullspace (m) "
-        "| iterations plain / nullspace | |q - posture| plain / nullspace (rad) |",
+        "| iterations plain / nullspace | distance to the posture plain / nullspace (rad) |",
         "|---|---|---|---|---|---|---|",
     ]
     for r in records:
