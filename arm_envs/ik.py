@@ -164,6 +164,15 @@ def _finite_array(value: object, shape: tuple[int, ...], name: str, form: str) -
 
 
 def _positive_float(value: object, name: str) -> float:
+    return _finite_float(value, name, positive=True)
+
+
+def _non_negative_float(value: object, name: str) -> float:
+    return _finite_float(value, name, positive=False)
+
+
+def _finite_float(value: object, name: str, *, positive: bool) -> float:
+    """`value` as a finite float, > 0 (`positive`) or >= 0, or a ValueError naming `name`."""
     # `type(...) is` first: the numbers.Real ABC check costs ~0.4 us, and this runs per call.
     if (
         type(value) is float
@@ -174,24 +183,10 @@ def _positive_float(value: object, name: str) -> float:
             number = float(value)  # type: ignore[arg-type]
         except OverflowError:  # a Python int beyond float64
             number = math.inf
-        if math.isfinite(number) and number > 0:
+        if math.isfinite(number) and (number > 0 if positive else number >= 0):
             return number
-    raise ValueError(f"{name} must be a positive finite number, got {_show(value)}")
-
-
-def _non_negative_float(value: object, name: str) -> float:
-    if (
-        type(value) is float
-        or type(value) is int
-        or (isinstance(value, Real) and not isinstance(value, bool))
-    ):
-        try:
-            number = float(value)  # type: ignore[arg-type]
-        except OverflowError:  # a Python int beyond float64
-            number = math.inf
-        if math.isfinite(number) and number >= 0:
-            return number
-    raise ValueError(f"{name} must be a non-negative finite number, got {_show(value)}")
+    kind = "positive" if positive else "non-negative"
+    raise ValueError(f"{name} must be a {kind} finite number, got {_show(value)}")
 
 
 def _int_at_least(value: object, low: int, name: str) -> int:
