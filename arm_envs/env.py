@@ -178,7 +178,7 @@ class ArmEnv(gym.Env):
         # the site positions (mj_kinematics), or, for tasks that read forces and contacts,
         # everything at that state (mj_forward). `_step_physics` gets the same as part of its
         # own substeps.
-        self._update_after_physics = (
+        self._adopted_state_stages = (
             mujoco.mj_kinematics if self._task_measure is None else mujoco.mj_forward
         )
         # Whether `data` holds the position and velocity stages (mj_step1) of its current state,
@@ -324,7 +324,7 @@ class ArmEnv(gym.Env):
         mujoco.mj_setState(
             self.model, self.data, physics_state, mujoco.mjtState.mjSTATE_FULLPHYSICS
         )
-        self._update_after_physics(self.model, self.data)
+        self._adopted_state_stages(self.model, self.data)
         self._stages_current = False
 
     # `_set_controls` and `_finish_step` are the two halves of `step` around the physics;

@@ -124,20 +124,22 @@ class ArmVectorEnv(VectorEnv):
         self._models = [env.model for env in self.envs]
         self._frame_skip = first.frame_skip
         self._timestep = float(first.model.opt.timestep)
+        model = first.model
+        self._nstate = nstate = mujoco.mj_stateSize(model, _FULL_PHYSICS)
+        # mj_getState concatenates the parts in the order of their mjtState bits: time, qpos,
+        # qvel, ...; qpos and qvel are also what MuJoCo's state checks look at.
+        start = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME)
+        self._qpos = slice(start, start + model.nq)
+        self._qvel = slice(start + model.nq, start + model.nq + model.nv)
+        self._checked = slice(start, start + model.nq + model.nv)
         self._pool: rollout.Rollout | None = None
         if self.num_threads > 1:
-            model = first.model
-            nstate = mujoco.mj_stateSize(model, _FULL_PHYSICS)
             ncontrol = mujoco.mj_stateSize(model, _CONTROL_SPEC)
             self._pool = rollout.Rollout(nthread=self.num_threads)
             self._scratch = [mujoco.MjData(model) for _ in range(self.num_threads)]
             self._initial = np.zeros((self.num_envs, nstate))
             self._controls = np.zeros((self.num_envs, self._frame_skip, ncontrol))
             self._rolled = np.zeros((self.num_envs, self._frame_skip, nstate))
-            # mj_getState concatenates the parts in the order of their mjtState bits: time,
-            # qpos, qvel, ... (what MuJoCo's qpos and qvel checks look at).
-            start = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME)
-            self._checked = slice(start, start + model.nq + model.nv)
 
         # A task that scores batches (its per-episode attributes stacked over the arms, see
         # ReachTask) is scored for all arms in one call; the others arm by arm.
@@ -151,12 +153,6 @@ class ArmVectorEnv(VectorEnv):
             self._batch_task = copy.copy(task)
             self._batch_score = step_scorer(self._batch_task)
             self._episode_attributes: dict[str, np.ndarray] = {}
-            model = first.model
-            self._nstate = mujoco.mj_stateSize(model, _FULL_PHYSICS)
-            # mj_getState concatenates the parts in the order of their mjtState bits.
-            start = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME)
-            self._qpos = slice(start, start + model.nq)
-            self._qvel = slice(start + model.nq, start + model.nq + model.nv)
             # The arms' last states, batched; a sub-env's own ArmState is rebuilt from its row
             # (`_sync`) only when it is read.
             self._q = np.zeros((self.num_envs, model.nq))

@@ -262,7 +262,6 @@ class TrackTask:
         ee = self._arm.site_positions(pos) if self.reference == "joint" else pos
         phase = np.clip(times / self.duration, 0.0, 1.0)
         self._table = ReferenceTable(np.column_stack((pos, vel, acc, phase)), ee, self._dt)
-        self._ref_size = pos.shape[1]
 
     def _reference_option(self, value: object, arm: Arm) -> dict[str, np.ndarray]:
         if value is None:
@@ -372,7 +371,7 @@ class TrackTask:
             ee_error = math.sqrt(offset.dot(offset))
             joint_error = math.nan
             if self.reference == "joint":
-                offset = state.q - table.rows[k, : self._ref_size]
+                offset = state.q - table.rows[k, : self._arm.n]  # the joint reference's q
                 joint_error = math.sqrt(offset.dot(offset))
             self._errors_state = state
             self._errors_value = (joint_error, ee_error)
