@@ -52,6 +52,8 @@ ARMS_PER_THREAD = 16
 _FULL_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
 #: What the env writes before the physics: the actuator controls and the task's applied forces.
 _CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+#: The part of `_CONTROL_SPEC` after the controls (mj_getState orders the parts by their bits).
+_FORCES = mujoco.mjtState.mjSTATE_XFRC_APPLIED
 
 
 class ArmVectorEnv(VectorEnv):
@@ -98,8 +100,8 @@ class ArmVectorEnv(VectorEnv):
             raise ValueError(
                 f"ArmVectorEnv renders 'rgb_array' only, got render_mode={render_mode!r}"
             )
-        self.envs: list[ArmEnv] = [env_class(**env_kwargs) for _ in range(int(num_envs))]
-        first = self.envs[0]
+        self._envs: list[ArmEnv] = [env_class(**env_kwargs) for _ in range(int(num_envs))]
+        first = self._envs[0]
         self.num_envs = int(num_envs)
         self.max_episode_steps = max_episode_steps
         self.render_mode = render_mode
@@ -112,6 +114,7 @@ class ArmVectorEnv(VectorEnv):
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._all_envs = list(range(self.num_envs))
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
+        self._handed_over = False  # see `_hand_over`
         self._dict_obs = isinstance(self.single_observation_space, gym.spaces.Dict)
         self._observations = self._empty_observations()
 
@@ -121,7 +124,9 @@ class ArmVectorEnv(VectorEnv):
             # machine gives (benchmarks/bench_scaling.py). Ask for more with num_threads.
             num_threads = max(1, min(os.cpu_count() or 1, self.num_envs // ARMS_PER_THREAD))
         self.num_threads = int(min(num_threads, self.num_envs))
-        self._models = [env.model for env in self.envs]
+        self._models = [env.model for env in self._envs]
+        self._control = first.control
+        self._nu = first.model.nu
         self._frame_skip = first.frame_skip
         self._timestep = float(first.model.opt.timestep)
         model = first.model
@@ -137,9 +142,20 @@ class ArmVectorEnv(VectorEnv):
             ncontrol = mujoco.mj_stateSize(model, _CONTROL_SPEC)
             self._pool = rollout.Rollout(nthread=self.num_threads)
             self._scratch = [mujoco.MjData(model) for _ in range(self.num_threads)]
+            # Row i of each array is arm i's (the rollout's own rows, in the order of the
+            # arms that step, are these very arrays on a step of every arm, else copies).
+            # `_initial[i]`: arm i's physics state, its data's, wherever `_known[i]` (see
+            # `_refresh`): the rollout's final state is kept there for the next step.
             self._initial = np.zeros((self.num_envs, nstate))
+            self._initial_rows = list(self._initial)  # row views, for the per-arm C calls
+            self._known = np.zeros(self.num_envs, dtype=bool)
+            # `_controls[i]`: the controls arm i holds over the step's substeps. With batched
+            # controls, the ctrl part (`[..., :nu]`) is written here and not to the arm's data;
+            # `_controls[i, 0, :nu]` is always what its `data.ctrl` holds in a single env, and
+            # goes there when the arm steps on its own data or is handed over (`_hand_over`).
             self._controls = np.zeros((self.num_envs, self._frame_skip, ncontrol))
             self._rolled = np.zeros((self.num_envs, self._frame_skip, nstate))
+            self._adopt = [env.adopt_state for env in self._envs]
 
         # A task that scores batches (its per-episode attributes stacked over the arms, see
         # ReachTask) is scored for all arms in one call; the others arm by arm.
@@ -161,6 +177,9 @@ class ArmVectorEnv(VectorEnv):
             self._ee_vel = np.zeros((self.num_envs, 3))
             self._time = np.zeros(self.num_envs)
             self._stale = np.zeros(self.num_envs, dtype=bool)
+            # The end effector's position in each arm's data (views stay valid for the data's
+            # lifetime, and ArmEnv keeps its data): all arms' read with one numpy call.
+            self._ee_views = [env.data.site_xpos[env._site_id] for env in self._envs]
         # Stateless controls without task inputs before the physics: all arms' controls at once.
         self._batch_controls = (
             self._batch_task is not None
@@ -187,7 +206,7 @@ class ArmVectorEnv(VectorEnv):
             if mask.shape != (self.num_envs,):
                 raise ValueError(f"options['reset_mask'] must have shape ({self.num_envs},)")
         infos: list[tuple[int, dict[str, Any]]] = []
-        for i, env in enumerate(self.envs):
+        for i, env in enumerate(self._envs):
             if mask is not None and not mask[i]:
                 continue
             obs, info = env.reset(seed=seeds[i], options=options)
@@ -198,18 +217,22 @@ class ArmVectorEnv(VectorEnv):
 
     def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         actions = self._validate(actions)
+        if self._handed_over:
+            self._take_back()
         rewards = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
         infos: list[tuple[Any, dict[str, Any]]] = []
-        stepping = []
-        for i, env in enumerate(self.envs):
-            if self._needs_reset[i]:
-                obs, info = env.reset()
-                self._started(i, obs)
-                infos.append((i, info))
-            else:
-                stepping.append(i)
+        stepping = self._all_envs  # the usual step: every arm steps (never mutated)
+        if self._needs_reset.any():
+            stepping = []
+            for i, env in enumerate(self._envs):
+                if self._needs_reset[i]:
+                    obs, info = env.reset()
+                    self._started(i, obs)
+                    infos.append((i, info))
+                else:
+                    stepping.append(i)
         self._set_controls(stepping, actions)
         final, on_own_data = self._physics(stepping)
         one_by_one = stepping
@@ -221,7 +244,7 @@ class ArmVectorEnv(VectorEnv):
         results = []
         for i in one_by_one:
             self._sync(i)
-            env = self.envs[i]
+            env = self._envs[i]
             obs, reward, term, trunc, info = env._finish_step(actions[i])
             self._write(i, obs)
             if self._batch_task is not None and env._state is not None:
@@ -233,50 +256,59 @@ class ArmVectorEnv(VectorEnv):
             rewards[one_by_one] = step_rewards
             terminated[one_by_one] = step_terminated
             truncated[one_by_one] = step_truncated
-        if stepping:
+        if stepping is self._all_envs:
+            self._elapsed += 1
+        elif stepping:
             self._elapsed[stepping] += 1
-            if self.max_episode_steps is not None:
-                truncated |= self._elapsed >= self.max_episode_steps
+        if self.max_episode_steps is not None:
+            truncated |= self._elapsed >= self.max_episode_steps
         self._needs_reset = terminated | truncated
         return self._copy_observations(), rewards, terminated, truncated, self._batch_infos(infos)
 
     def _set_controls(self, stepping: list[int], actions: np.ndarray) -> None:
         """Write the controls (and task inputs) of the arms in `stepping`."""
         if self._batch_controls and stepping:
-            controls = self.envs[0].control.controls(actions[stepping])
-            for row, i in enumerate(stepping):
-                self.envs[i].data.ctrl[:] = controls[row]
+            every = len(stepping) == self.num_envs
+            controls = self._control.controls(actions if every else actions[stepping])
+            if self._pool is None:
+                for row, i in enumerate(stepping):
+                    self._envs[i].data.ctrl[:] = controls[row]
+            elif every:
+                # Straight into the rollout's control array, held over the substeps (the
+                # arms' data.ctrl is written only where it is read: see `_controls`).
+                self._controls[:, :, : self._nu] = controls[:, np.newaxis]
+            else:
+                self._controls[stepping, :, : self._nu] = controls[:, np.newaxis]
             return
         for i in stepping:
             self._sync(i)
-            self.envs[i]._set_controls(actions[i])
+            self._envs[i]._set_controls(actions[i])
 
-    def _physics(self, stepping: list[int]) -> tuple[np.ndarray | None, list[bool]]:
+    def _physics(self, stepping: list[int]) -> tuple[np.ndarray | None, list[bool] | None]:
         """Advance the arms in `stepping` by one env step (frame_skip substeps each).
 
-        Returns their final physics states (mjSTATE_FULLPHYSICS rows, for batched scoring;
-        None when nothing scores in batch), and per arm whether it was stepped by its env's own
-        physics (else its state came from a rollout and no MuJoCo warning reached its data).
+        Returns their final physics states (mjSTATE_FULLPHYSICS rows in the order of
+        `stepping`, for batched scoring; None when nothing scores in batch: only read before the
+        next step), and per arm whether it was stepped by its env's own physics (else its state
+        came from a rollout and no MuJoCo warning reached its data); None: no arm was.
         """
         count = len(stepping)
         want_final = self._batch_task is not None
         if self._pool is None or count < 2:
-            final = np.empty((count, self._nstate)) if want_final else None
-            for row, i in enumerate(stepping):
-                env = self.envs[i]
-                env._step_physics()
-                if final is not None:
-                    mujoco.mj_getState(env.model, env.data, final[row], _FULL_PHYSICS)
-            return final, [True] * count
+            return self._own_physics(stepping, want_final), [True] * count
+        every = count == self.num_envs
+        if not every or not self._known.all():
+            self._refresh(stepping)
         initial, controls, rolled = self._initial, self._controls, self._rolled
-        if count < self.num_envs:  # some arms reset this step: roll out only the others
-            initial, controls, rolled = initial[:count], controls[:count], rolled[:count]
-        for row, i in enumerate(stepping):
-            env = self.envs[i]
-            mujoco.mj_getState(env.model, env.data, initial[row], _FULL_PHYSICS)
-            mujoco.mj_getState(env.model, env.data, controls[row, 0], _CONTROL_SPEC)
-        controls[:, 1:] = controls[:, :1]  # the controls hold over the env step's substeps
-        models = self._models if count == self.num_envs else [self._models[i] for i in stepping]
+        models = self._models
+        if not every:  # some arms reset this step: roll out only the others
+            models = [models[i] for i in stepping]
+            initial, controls, rolled = initial[stepping], controls[stepping], rolled[:count]
+        if not self._batch_controls:  # the controls each env wrote into its data
+            for row, i in enumerate(stepping):
+                env = self._envs[i]
+                mujoco.mj_getState(env.model, env.data, controls[row, 0], _CONTROL_SPEC)
+            controls[:, 1:] = controls[:, :1]  # the controls hold over the env step's substeps
         self._pool.rollout(
             models,
             self._scratch,
@@ -302,22 +334,77 @@ class ArmVectorEnv(VectorEnv):
         accepted = (last[:, 0] == expected_time) & (
             np.abs(last[:, self._checked]) <= mujoco.mjMAXVAL
         ).all(axis=1)
-        final = last.copy() if want_final else None
+        rows = self._initial_rows
+        if every and accepted.all():  # the usual step
+            np.copyto(self._initial, last)
+            for adopt, state in zip(self._adopt, rows, strict=True):
+                adopt(state)  # mj_setState and the kinematics that scoring reads
+            return self._initial, None
         for row, i in enumerate(stepping):
-            env = self.envs[i]
             if accepted[row]:
-                env.adopt_state(last[row])
+                rows[i][:] = last[row]
+                self._adopt[i](rows[i])
             else:
-                env._step_physics()
-                if final is not None:
-                    mujoco.mj_getState(env.model, env.data, final[row], _FULL_PHYSICS)
-        return final, (~accepted).tolist()
+                self._step_own_data(i)
+                env = self._envs[i]
+                mujoco.mj_getState(env.model, env.data, rows[i], _FULL_PHYSICS)
+        final = self._initial if every else self._initial[stepping]
+        return (final if want_final else None), (~accepted).tolist()
+
+    def _own_physics(self, stepping: list[int], want_final: bool) -> np.ndarray | None:
+        """Step each arm in `stepping` with its env's own physics, on its own data; return their
+        final physics states if `want_final`."""
+        final = np.empty((len(stepping), self._nstate)) if want_final else None
+        for row, i in enumerate(stepping):
+            self._step_own_data(i)
+            if final is not None:
+                env = self._envs[i]
+                mujoco.mj_getState(env.model, env.data, final[row], _FULL_PHYSICS)
+        if self._pool is not None:
+            self._known[stepping] = False  # `_initial` holds their states before the step
+        return final
+
+    def _step_own_data(self, i: int) -> None:
+        """Arm i's env's own physics step, on its data (which holds its state before the
+        step, as the rollout path keeps it)."""
+        env = self._envs[i]
+        if self._pool is not None and self._batch_controls:
+            held = self._controls[i, 0, : self._nu]
+            env.data.ctrl[:] = held  # the batched controls went to the rollout only
+            env._step_physics()
+            held[:] = env.data.ctrl  # what MuJoCo left there (it zeroes a diverging arm's)
+        else:
+            env._step_physics()
+
+    def _refresh(self, stepping: list[int]) -> None:
+        """Read the physics state (and, with batched controls, the applied forces) of the arms
+        in `stepping` whose `_initial` row is not known to be their data's.
+
+        The rule: after a rollout step, `_initial[i]` is the state just set into arm i's data
+        (or read from it after its own step), and nothing else changes that data between
+        steps, except what `_started` (a reset) and `_hand_over` (the sub-envs handed out
+        through `envs`, `call` or `get_attr`) mark unknown, and an arm's own physics step
+        (`_own_physics`). Those rows are read back here, from the data, before the rollout.
+        """
+        known = self._known
+        for i in stepping:
+            if known[i]:
+                continue
+            env = self._envs[i]
+            mujoco.mj_getState(env.model, env.data, self._initial_rows[i], _FULL_PHYSICS)
+            if self._batch_controls:
+                # ctrl comes from the actions; the rest of the control spec (the applied forces,
+                # which nothing in the step writes) from the data, held over the substeps.
+                forces = self._controls[i, 0, self._nu :]
+                mujoco.mj_getState(env.model, env.data, forces, _FORCES)
+                self._controls[i, 1:, self._nu :] = forces
+            known[i] = True
 
     def _score_batch(
         self,
         stepping: list[int],
         final: np.ndarray,
-        on_own_data: list[bool],
+        on_own_data: list[bool] | None,
         actions: np.ndarray,
         rewards: np.ndarray,
         terminated: np.ndarray,
@@ -327,10 +414,10 @@ class ArmVectorEnv(VectorEnv):
         `ArmEnv._finish_step` does for one arm; return the arms left to score one by one (those
         whose own mj_step raised a MuJoCo warning: their env handles the divergence)."""
         rows, kept, left = stepping, None, []
-        if any(on_own_data):
+        if on_own_data is not None and any(on_own_data):
             rows, kept = [], []
             for row, (i, own) in enumerate(zip(stepping, on_own_data, strict=True)):
-                if own and diverging(self.envs[i].data):
+                if own and diverging(self._envs[i].data):
                     left.append(i)
                     continue
                 rows.append(i)
@@ -338,17 +425,18 @@ class ArmVectorEnv(VectorEnv):
             if not rows:
                 return left
         physics = final if kept is None or len(kept) == len(stepping) else final[kept]
-        ee_pos = np.empty((len(rows), 3))
-        for row, i in enumerate(rows):
-            env = self.envs[i]  # its physics (own or adopted) left the kinematics current
-            ee_pos[row] = env.data.site_xpos[env._site_id]
+        # Every arm's physics (own or adopted) left its kinematics current.
+        views = self._ee_views if rows is stepping is self._all_envs else None
+        if views is None:
+            views = [self._ee_views[i] for i in rows]
+        ee_pos = np.concatenate(views).reshape(len(rows), 3)
         infos.append((rows, {}))  # the info entries of these arms, filled in below
         # Index the batch arrays by a slice when every arm is scored (the usual step): the same
         # rows as the index list, without numpy's fancy indexing per array.
         if rows == self._all_envs:
             rows = slice(None)
         ee_vel = ee_pos - self._ee_pos[rows]
-        ee_vel *= self.envs[0]._inverse_dt
+        ee_vel *= self._envs[0]._inverse_dt
         state = ArmState(
             physics[:, self._qpos], physics[:, self._qvel], ee_pos, ee_vel, physics[:, 0]
         )
@@ -372,15 +460,23 @@ class ArmVectorEnv(VectorEnv):
         """Sub-env i has just been reset to `obs`."""
         self._write(i, obs)
         self._elapsed[i] = 0
+        if self._pool is not None:
+            self._known[i] = False  # the reset wrote its data
+            if self._batch_controls:
+                self._controls[i, 0, : self._nu] = self._envs[i].data.ctrl
         if self._batch_task is not None:
-            env = self.envs[i]
-            for name in self._batch_task.batch_attributes:
-                value = np.asarray(getattr(env.task, name))
-                if name not in self._episode_attributes:
-                    shape = (self.num_envs, *value.shape)
-                    self._episode_attributes[name] = np.zeros(shape, dtype=value.dtype)
-                self._episode_attributes[name][i] = value
-            self._remember(i, env._state, stale=False)
+            self._read_back(i)
+
+    def _read_back(self, i: int) -> None:
+        """Take sub-env i's per-episode task attributes and last state into the batch arrays."""
+        env = self._envs[i]
+        for name in self._batch_task.batch_attributes:
+            value = np.asarray(getattr(env.task, name))
+            if name not in self._episode_attributes:
+                shape = (self.num_envs, *value.shape)
+                self._episode_attributes[name] = np.zeros(shape, dtype=value.dtype)
+            self._episode_attributes[name][i] = value
+        self._remember(i, env._state, stale=False)
 
     def _remember(self, rows: Any, state: ArmState, stale: bool) -> None:
         """Keep `state` as the last state of `rows` (an env index, or an index list or slice
@@ -393,7 +489,7 @@ class ArmVectorEnv(VectorEnv):
         """Bring sub-env i's own last state and observation up to date after batched steps."""
         if self._batch_task is None or not self._stale[i]:
             return
-        env = self.envs[i]
+        env = self._envs[i]
         env._state = ArmState(
             self._q[i].copy(),
             self._dq[i].copy(),
@@ -411,29 +507,58 @@ class ArmVectorEnv(VectorEnv):
         if self.render_mode is None:
             gym.logger.warn("render() called without render_mode='rgb_array'")
             return None
-        return tuple(env.render() for env in self.envs)
+        return tuple(env.render() for env in self._envs)
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._pool is not None:
             self._pool.close()
             self._pool = None
-        for env in self.envs:
+        for env in self._envs:
             env.close()
+
+    @property
+    def envs(self) -> list[ArmEnv]:
+        """The sub-envs, handed over (`_hand_over`): what is done to them before the next step
+        (`set_state`, writes to their data) reaches it. A sub-env or its data kept across steps
+        is not handed over again: take them from `envs` (or use `call`) after every step."""
+        self._hand_over()
+        return self._envs
+
+    def _hand_over(self) -> None:
+        """The sub-envs go out of the vector env's hands until the next step: bring their own
+        state up to date (`_sync`, `data.ctrl`), and at the next step take their states back
+        (`_take_back`) and read their data again (`_refresh`), whatever was done in between."""
+        for i in range(self.num_envs):
+            self._sync(i)
+        self._handed_over = True
+        if self._pool is not None:
+            if self._batch_controls:
+                for env, held in zip(self._envs, self._controls[:, 0, : self._nu], strict=True):
+                    env.data.ctrl[:] = held
+            self._known[:] = False
+
+    def _take_back(self) -> None:
+        """At the first step after a hand-over: the sub-envs' own states and task attributes
+        (which `set_state` or a call may have changed) are the batch's again."""
+        self._handed_over = False
+        if self._batch_task is None:
+            return
+        for i, env in enumerate(self._envs):
+            if env._state is not None:  # else a diverged arm, reset at this step
+                self._read_back(i)
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
         """Call a method (or read an attribute) of every sub-env."""
-        for i in range(self.num_envs):
-            self._sync(i)
+        self._hand_over()
         results = []
-        for env in self.envs:
+        for env in self._envs:
             attribute = getattr(env, name)
             results.append(attribute(*args, **kwargs) if callable(attribute) else attribute)
         return tuple(results)
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
-        for i in range(self.num_envs):
-            self._sync(i)
-        return tuple(getattr(env, name) for env in self.envs)
+        self._hand_over()
+        return tuple(getattr(env, name) for env in self._envs)
 
     # -------------------------------------------------------------- helpers
     def _validate(self, actions: Any) -> np.ndarray:

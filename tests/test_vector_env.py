@@ -286,3 +286,51 @@ def test_matches_single_envs_through_masked_resets_and_extreme_actions(kwargs):
             got = {key: value[i] for key, value in vec_obs.items()}
             assert data_equivalence(got, single_obs[i], exact=True)
         autoreset = terminated | truncated
+
+
+@pytest.mark.parametrize("num_threads", [1, 2])
+def test_sub_envs_changed_between_steps_match_single_envs_changed_alike(num_threads):
+    """The vector env keeps each arm's physics state and held controls between steps (with 2
+    threads, the rollout's next initial state is the last one's final state) and reads a sub-env's
+    data again only after it was handed out (`call`, `get_attr`, `envs`) or reset. Changes made
+    that way (set_state through call or envs, an applied force written into the data) reach the
+    physics as in a single env, and the data of a sub-env (its ctrl included) reads as a single
+    env's, through autoresets."""
+    n, length = 3, 25
+    vec = make_vec("ArmReach-v0", n, max_episode_steps=length, num_threads=num_threads)
+    singles = [gym.make("ArmReach-v0").unwrapped for _ in range(n)]
+    vec.reset(seed=11)
+    for i, env in enumerate(singles):
+        env.reset(seed=11 + i)
+    rng = np.random.default_rng(5)
+    autoreset = np.zeros(n, dtype=bool)
+    for t in range(70):
+        if t == 10:  # through call: every sub-env
+            qpos, qvel = rng.uniform(-0.5, 0.5, size=7), rng.uniform(-1, 1, size=7)
+            vec.call("set_state", qpos, qvel)
+            for env in singles:
+                env.set_state(qpos, qvel)
+        if t == 20:  # through envs: one sub-env
+            qpos, qvel = rng.uniform(-0.5, 0.5, size=7), rng.uniform(-1, 1, size=7)
+            vec.envs[1].set_state(qpos, qvel)
+            singles[1].set_state(qpos, qvel)
+        if t == 30:  # an applied force written into the data: it acts on every later step
+            force = np.array([0.0, 0.0, 80.0, 0.0, 5.0, 0.0])
+            vec.envs[2].data.xfrc_applied[3] = force
+            singles[2].data.xfrc_applied[3] = force
+        if t in (15, 26, 27, 45):  # after batched steps, and around an autoreset (t = 25)
+            for env, single in zip(vec.envs, singles, strict=True):
+                np.testing.assert_array_equal(env.data.ctrl, single.data.ctrl)
+                np.testing.assert_array_equal(env.data.qpos, single.data.qpos)
+                np.testing.assert_array_equal(env.data.qvel, single.data.qvel)
+        actions = rng.uniform(-1, 1, size=(n, 7))
+        obs, rewards, terminated, truncated, _ = vec.step(actions)
+        for i, env in enumerate(singles):
+            if autoreset[i]:
+                expected = env.reset()[0]
+            else:
+                expected, reward, term, trunc, _ = env.step(actions[i])
+                assert (rewards[i], terminated[i]) == (reward, term)
+            got = {key: value[i] for key, value in obs.items()}
+            assert data_equivalence(got, expected, exact=True), (t, i)
+        autoreset = terminated | truncated
