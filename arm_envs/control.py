@@ -71,7 +71,7 @@ class TorqueControl:
         """Stateless."""
 
     def apply(self, action: np.ndarray, q: np.ndarray) -> None:
-        np.multiply(action, self._scale, out=self._data.ctrl)
+        np.multiply(action, self._scale, self._data.ctrl)  # out positional: cheaper to parse
 
     def controls(self, actions: np.ndarray) -> np.ndarray:
         """`data.ctrl` for a batch of actions (N, n), row by row what `apply` writes."""

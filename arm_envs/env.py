@@ -63,6 +63,45 @@ def diverging(data: mujoco.MjData) -> bool:
     return bool(warnings[_BAD_QPOS] or warnings[_BAD_QVEL] or warnings[_BAD_QACC])
 
 
+class StateReader:
+    """Copies an arm's measured state out of `data` into one fresh array per call:
+    [qpos, qvel, site_xpos[site_id]] followed by `spare` unset entries (room for what the env
+    derives from them, the end-effector velocity).
+
+    One numpy gather (`take`) on a flat view of MjData's memory, instead of three copies and a
+    concatenation: the per-step cost of the env is Python calls, each ~0.3 us here. The view is
+    bookkeeping only: the gather reads exactly the elements of `data.qpos`, `data.qvel` and
+    `data.site_xpos[site_id]`, at their own addresses, which MuJoCo keeps for the data's
+    lifetime (its arrays live in one buffer allocated with it). Pickling rebuilds the reader on
+    the unpickled data.
+    """
+
+    def __init__(self, data: mujoco.MjData, site_id: int, spare: int = 0) -> None:
+        self._data, self._site_id, self._spare = data, int(site_id), int(spare)
+        parts = (data.qpos, data.qvel, data.site_xpos[site_id])
+        addresses = [part.__array_interface__["data"][0] for part in parts]
+        base = parts[int(np.argmin(addresses))]
+        offsets = [(address - min(addresses)) // 8 for address in addresses]
+        span = max(offset + part.size for offset, part in zip(offsets, parts, strict=True))
+        self._flat = np.lib.stride_tricks.as_strided(
+            base, shape=(span,), strides=(8,), writeable=False
+        )
+        index = [offset + np.arange(part.size) for offset, part in zip(offsets, parts, strict=True)]
+        # The spare entries gather the first element again: any valid address will do.
+        self._index = np.concatenate([*index, np.zeros(spare, dtype=np.int64)]).astype(np.intp)
+        if any((address - min(addresses)) % 8 for address in addresses) or not np.array_equal(
+            self.read()[: self._index.size - spare], np.concatenate(parts)
+        ):
+            raise RuntimeError("MjData's arrays are not float64-aligned in one buffer")
+
+    def read(self) -> np.ndarray:
+        """A fresh float64 array: qpos, qvel, the site position, then the spare entries."""
+        return self._flat.take(self._index)
+
+    def __reduce__(self) -> tuple[type, tuple[mujoco.MjData, int, int]]:
+        return (StateReader, (self._data, self._site_id, self._spare))
+
+
 class ArmEnv(gym.Env):
     """A task on the torque-controlled arm. Use the registered ids (`ArmReach-v0`, ...).
 
@@ -167,6 +206,12 @@ class ArmEnv(gym.Env):
         self.observation_space = self.task.observation_space
         self._action_shape = self.action_space.shape
         self._site_id = self.arm.site_id
+        # The measured state, [q, dq, ee_pos, ee_vel], gathered in one array per step.
+        nq, nv = self.model.nq, self.model.nv
+        self._reader = StateReader(self.data, self._site_id, spare=3)
+        self._q_slice, self._qvel_slice = slice(0, nq), slice(nq, nq + nv)
+        self._ee_slice = slice(nq + nv, nq + nv + 3)
+        self._ee_vel_slice = slice(nq + nv + 3, nq + nv + 6)
         marker_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "target")
         self._marker_mocap = int(self.model.body_mocapid[marker_body]) if marker_body >= 0 else -1
         self._state: ArmState | None = None
@@ -195,6 +240,8 @@ class ArmEnv(gym.Env):
         )
         self._task_truncated = getattr(task, "truncated", None)
         self._score = step_scorer(task)
+        # The target marker is visual only (no collision, no mass): a marker that follows the
+        # task's reference is placed when a frame is drawn, not at every step.
         self._moving_marker = bool(getattr(task, "moving_marker", False))
 
         self.render_mode = render_mode
@@ -233,13 +280,7 @@ class ArmEnv(gym.Env):
         self._place_marker()
         mujoco.mj_forward(self.model, self.data)
         self._stages_current = True
-        self._state = ArmState(
-            q=self.data.qpos.copy(),
-            dq=self.data.qvel.copy(),
-            ee_pos=self.data.site_xpos[self._site_id].copy(),
-            ee_vel=np.zeros(3),
-            time=float(self.data.time),
-        )
+        self._state = self._measured_state(np.zeros(3), float(self.data.time))
         if self._task_measure is not None:
             self._task_measure(self._state, self.data)
         self._last_observation = self.task.observation(self._state)
@@ -274,13 +315,7 @@ class ArmEnv(gym.Env):
         self._stages_current = False
         velocity = np.zeros(6)  # [angular; linear] in the world frame
         mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_SITE, self._site_id, velocity, 0)
-        self._state = ArmState(
-            data.qpos.copy(),
-            data.qvel.copy(),
-            data.site_xpos[self._site_id].copy(),
-            velocity[3:].copy(),
-            self._state.time,
-        )
+        self._state = self._measured_state(velocity[3:], self._state.time)
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         """Gymnasium's step. (To change the arm's state between steps, use `set_state`.)"""
@@ -335,8 +370,6 @@ class ArmEnv(gym.Env):
         self.control.apply(action, previous.q)
         if self._task_before_step is not None:
             self._task_before_step(previous, self.data)
-        if self._moving_marker:
-            self._place_marker()
 
     def _finish_step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         """Measure the state after the physics (`_step_physics` or `adopt_state`), score it."""
@@ -348,10 +381,13 @@ class ArmEnv(gym.Env):
         # shows it at once. The warning counts settle the first step, which starts at t = 0.
         if time <= previous.time or (previous.time == 0.0 and diverging(data)):
             return self._diverged(self._divergence_reason())
-        ee_pos = data.site_xpos[self._site_id].copy()
-        ee_vel = ee_pos - previous.ee_pos
+        vector = self._reader.read()  # [q, dq, ee_pos, room for ee_vel]
+        ee_pos, ee_vel = vector[self._ee_slice], vector[self._ee_vel_slice]
+        np.subtract(ee_pos, previous.ee_pos, ee_vel)  # (out positional: cheaper to parse)
         ee_vel *= self._inverse_dt
-        state = ArmState(data.qpos.copy(), data.qvel.copy(), ee_pos, ee_vel, time)
+        state = ArmState(
+            vector[self._q_slice], vector[self._qvel_slice], ee_pos, ee_vel, time, vector
+        )
         self._state = state
         task = self.task
         if self._task_measure is not None:
@@ -373,6 +409,11 @@ class ArmEnv(gym.Env):
                 "render_mode='human' opens a window and needs a display (DISPLAY or "
                 "WAYLAND_DISPLAY is unset); use render_mode='rgb_array' or 'depth_array' offscreen"
             )
+        if self._moving_marker and self._state is not None:
+            self._place_marker()
+            # The marker body's pose for the frame; the arm's kinematics come out bit for bit
+            # the same (mj_kinematics is a function of qpos and the mocap poses only).
+            mujoco.mj_kinematics(self.model, self.data)
         if self._renderer is None:
             from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
 
@@ -402,7 +443,7 @@ class ArmEnv(gym.Env):
         # test.
         if not math.isfinite(mujoco.mju_dot(clipped, clipped)) and not np.isfinite(array).all():
             raise ValueError(f"action must be finite, got {array.tolist()}")
-        return clip(clipped, -1.0, 1.0, out=clipped)
+        return clip(clipped, -1.0, 1.0, clipped)  # (out positional: cheaper to parse)
 
     def _convert_action(self, action: Any) -> np.ndarray:
         """Any real array-like as a float64 array of the action shape, or a clear error."""
@@ -419,6 +460,19 @@ class ArmEnv(gym.Env):
                 f"{self.control_mode!r}, got shape {array.shape}"
             )
         return array
+
+    def _measured_state(self, ee_vel: np.ndarray, time: float) -> ArmState:
+        """The ArmState of `data` now (its kinematics current), with the given ee velocity."""
+        vector = self._reader.read()
+        vector[self._ee_vel_slice] = ee_vel
+        return ArmState(
+            vector[self._q_slice],
+            vector[self._qvel_slice],
+            vector[self._ee_slice],
+            vector[self._ee_vel_slice],
+            time,
+            vector,
+        )
 
     def _place_marker(self) -> None:
         if self._marker_mocap < 0:

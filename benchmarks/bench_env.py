@@ -7,6 +7,7 @@ env step, replaying the very controls, applied forces and start states of an env
 `env.unwrapped.step` (the env itself); `gym.make(...)` with its default wrappers (TimeLimit,
 OrderEnforcing, PassiveEnvChecker); the Python overhead per step (unwrapped minus raw); and
 `reset` cost. Gymnasium's Reacher-v5 is measured the same way in the same run, for scale.
+Episodes run to their registered length; only the steps are timed (resets are reported apart).
 Actions are pre-sampled so that sampling is not timed. Raw and env timings alternate in
 `--repeat` short rounds of `--steps` steps and the best round of each is kept: the noise of a
 shared VM comes in bursts, which many short rounds leave out and a few long ones average in.
@@ -68,27 +69,37 @@ def bench(env_id: str, mode: str | None, steps: int, repeat: int = 3) -> dict[st
     # physics than the env really runs.
     starts, controls, forces = record(env, actions, episode)
 
+    # Only the steps are timed: resets (and the raw loop's state restores) happen between the
+    # timed blocks, since `reset` is reported on its own ("reset_us") and is not part of the
+    # per-step overhead the issue asks for.
     def raw() -> float:
         model, frame_skip = env.model, env.frame_skip
         data = mujoco.MjData(model)
         full = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        started = time.perf_counter()
-        for i in range(steps):
-            if i % episode == 0:
-                mujoco.mj_setState(model, data, starts[i // episode], full)
-            data.ctrl[:] = controls[i]
-            data.xfrc_applied[:] = forces[i]
-            mujoco.mj_step(model, data, frame_skip)  # (positional: the cheapest call)
-        return (time.perf_counter() - started) / steps
+        elapsed = 0.0
+        for first in range(0, steps, episode):
+            mujoco.mj_setState(model, data, starts[first // episode], full)
+            started = time.perf_counter()
+            for i in range(first, min(first + episode, steps)):
+                data.ctrl[:] = controls[i]
+                data.xfrc_applied[:] = forces[i]
+                mujoco.mj_step(model, data, frame_skip)  # (positional: the cheapest call)
+            elapsed += time.perf_counter() - started
+        return elapsed / steps
 
     def stepping(target: gym.Env) -> float:
-        target.reset(seed=0)
-        started = time.perf_counter()
-        for i in range(steps):
-            _, _, terminated, truncated, _ = target.step(actions[i])
-            if terminated or truncated or (i + 1) % episode == 0:
-                target.reset()
-        return (time.perf_counter() - started) / steps
+        elapsed = 0.0
+        for first in range(0, steps, episode):
+            target.reset(seed=0 if first == 0 else None)
+            end = min(first + episode, steps)
+            started = time.perf_counter()
+            for i in range(first, end):
+                _, _, terminated, truncated, _ = target.step(actions[i])
+                if (terminated or truncated) and i + 1 < end:
+                    # The raw loop replays whole episodes: an early end would time other physics.
+                    raise RuntimeError(f"{target} ended its episode early, at step {i}")
+            elapsed += time.perf_counter() - started
+        return elapsed / steps
 
     def resetting() -> float:
         started = time.perf_counter()

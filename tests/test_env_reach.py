@@ -397,3 +397,24 @@ def test_score_equals_reward_info_and_is_success(kwargs):
     assert data_equivalence(
         task.score(stacked, actions), ComposedScore(task)(stacked, actions), exact=True
     )
+
+
+@pytest.mark.parametrize("method", ["pickle", "deepcopy"])
+def test_the_measured_state_is_read_from_the_envs_own_data(method: str) -> None:
+    """The env gathers q, dq and the ee position out of its MjData in one read
+    (`arm_envs.env.StateReader`); a copied env must read its own data, not the original's."""
+    import copy
+    import pickle
+
+    original = gym.make("ArmReach-v0").unwrapped
+    original.reset(seed=0)
+    duplicate = (
+        pickle.loads(pickle.dumps(original)) if method == "pickle" else copy.deepcopy(original)
+    )
+    action = np.full(7, 0.3, dtype=np.float32)
+    for _ in range(3):
+        observation = duplicate.step(action)[0]["observation"]
+    data = duplicate.data
+    expected = np.concatenate((data.qpos, data.qvel, data.site_xpos[duplicate._site_id]))
+    np.testing.assert_array_equal(observation[:17], expected)
+    assert not np.array_equal(original.data.qpos, data.qpos)  # the original has not moved

@@ -303,12 +303,18 @@ def test_divergence_truncates_and_reset_is_clean():
 
 
 def test_marker_follows_the_reference():
-    env = make()
+    """The marker (visual only) is placed when a frame is drawn, at the current reference;
+    placing it leaves the episode bit for bit as it is without rendering."""
+    env = make(render_mode="rgb_array", width=64, height=48)
+    plain = make()
     env.reset(seed=2)
+    plain.reset(seed=2)
     unwrapped = env.unwrapped
     body = mujoco.mj_name2id(unwrapped.model, mujoco.mjtObj.mjOBJ_BODY, "target")
     for _ in range(40):
-        env.step(np.zeros(7))
+        observation = env.step(np.zeros(7))[0]
+        env.render()
+        np.testing.assert_array_equal(observation, plain.step(np.zeros(7))[0])
     task = unwrapped.task
     q_ref = task.motion(unwrapped.data.time)[0]
     expected = unwrapped.arm.fk(q_ref)[0]

@@ -21,10 +21,14 @@ from arm_envs.robot import Arm
 
 @dataclass(slots=True)
 class ArmState:
-    """The measured state after an env step (all arrays are fresh copies).
+    """The measured state after an env step (all arrays are fresh copies, never written after).
 
     ee_vel is the end-effector velocity averaged over the last control period (the displacement
     divided by the period), which is what a controller running at the env's rate can see.
+
+    `vector`, when given, is [q, dq, ee_pos, ee_vel] in one array, of which the four fields are
+    views: the env measures them so (one gather), and tasks whose observation starts with these
+    four copy it rather than concatenate them again. A batch of states may leave it None.
     """
 
     q: np.ndarray
@@ -32,6 +36,7 @@ class ArmState:
     ee_pos: np.ndarray
     ee_vel: np.ndarray
     time: float
+    vector: np.ndarray | None = None
 
 
 class ReferenceTable:

@@ -171,7 +171,7 @@ class ImpedanceTask:
     """
 
     option_keys = ("reference", "disturbance", "qpos")
-    #: ArmEnv moves the target marker along p0 every step.
+    #: The target marker follows p0 (ArmEnv places it whenever a frame is drawn).
     moving_marker = True
 
     def __init__(
@@ -297,6 +297,8 @@ class ImpedanceTask:
         self._flange = int(model.site_bodyid[arm.site_id])
         root = int(model.body_rootid[self._flange])
         self._arm_geom = model.body_rootid[model.geom_bodyid] == root
+        self._arm_geoms = frozenset(np.flatnonzero(self._arm_geom).tolist())
+        self._inverse_torque_limits = 1.0 / arm.torque_limits
         self._surface_geom = (
             -1
             if self.surface_name is None
@@ -314,8 +316,9 @@ class ImpedanceTask:
         self._contact_force = 0.0
         self._max_contact_force = 0.0
         self._external_force = 0.0
-        self._recovered: list[bool] = []
-        self._marker_time = 0.0
+        self._pulses_checked = 0
+        self._pulses_recovered = 0
+        self._marker_step = 0
         self._metrics_state: ArmState | None = None
 
     # ---------------------------------------------------------------- episode
@@ -334,6 +337,8 @@ class ImpedanceTask:
         phase = np.clip(times / self.duration, 0.0, 1.0)
         self._table = ReferenceTable(np.column_stack((pos, vel, phase)), pos, self._dt)
         self._free = self._free_mask()
+        self._free_steps = self._free.tolist()  # Python bools, as info reports them
+        self._phases = phase.tolist()
         disturbance = options.get("disturbance", True)
         if disturbance is True:
             self.pulses = self._sample_pulses(rng)
@@ -341,13 +346,30 @@ class ImpedanceTask:
             self.pulses = []
         else:
             self.pulses = self._given_pulses(disturbance)
-        self._schedule = np.zeros((self.episode_steps + 1, 3))
-        for pulse in self.pulses:
-            self._schedule[pulse.start : pulse.stop] += pulse.force
+        self._tabulate_pulses()
         self._reset_statistics()
         if "qpos" in options:
             return validate_qpos(options["qpos"], arm, "options['qpos']")
         return start_qpos.copy()
+
+    def _tabulate_pulses(self) -> None:
+        """The episode's pulses as per-step lookups: the force to write where it changes (the
+        step's force holds until the next change), the magnitude the arm felt during the step
+        that ended at each step, and how many recovery checks fall on each step."""
+        steps = self.episode_steps + 1
+        # One row per step, and a zero row after the last: no force beyond the schedule.
+        schedule = np.zeros((steps + 1, 3))
+        for pulse in self.pulses:
+            schedule[pulse.start : min(pulse.stop, steps)] += pulse.force
+        before = np.vstack((np.zeros((1, 3)), schedule[:-1]))  # data.xfrc_applied is 0 at reset
+        changed = np.flatnonzero((schedule != before).any(axis=1))
+        self._force_changes = {int(k): schedule[k].copy() for k in changed}
+        # The step that ends at step k ran under the force of step k - 1 (none before step 0).
+        felt = np.vstack((np.zeros((1, 3)), schedule[:-1]))
+        self._felt_force = np.sqrt(np.vecdot(felt, felt)).tolist()
+        self._checks: dict[int, int] = {}
+        for pulse in self.pulses:
+            self._checks[pulse.check] = self._checks.get(pulse.check, 0) + 1
 
     def _reference_option(self, value: object, arm: Arm) -> dict[str, np.ndarray]:
         if value is None:
@@ -490,91 +512,116 @@ class ImpedanceTask:
         return sorted(pulses, key=lambda pulse: pulse.start)
 
     # --------------------------------------------------------------- per step
+    # The env calls `before_step`, then (after the physics) `measure`, `observation`, `score`
+    # and `truncated`: `_metrics` computes the state's errors once, and the rest reads them.
     def _step_index(self, time: float) -> int:
         return round(time / self._dt)
 
-    def _is_free(self, time: float) -> bool:
-        k = self._step_index(time)
-        return bool(self._free[min(k, self._free.size - 1)])
-
     def before_step(self, state: ArmState, data: mujoco.MjData) -> None:
-        """Apply this step's pulse force to the flange body; move the marker with p0."""
-        k = self._step_index(state.time)
-        force = self._schedule[k] if k < self._schedule.shape[0] else 0.0
-        data.xfrc_applied[self._flange, :3] = force
-        self._marker_time = state.time + self._dt
+        """Apply the pulse force of this step to the flange body (written where it changes)."""
+        force = self._force_changes.get(self._step_index(state.time))
+        if force is not None:
+            data.xfrc_applied[self._flange, :3] = force
 
     def measure(self, state: ArmState, data: mujoco.MjData) -> None:
         """Contact force arm-surface (mj_contactForce), external force, torques, pulse checks."""
         self._contact_force = self._measure_contact(data)
-        self._max_contact_force = max(self._max_contact_force, self._contact_force)
-        external = data.xfrc_applied[self._flange, :3]
-        self._external_force = math.sqrt(float(external @ external))
-        torque = data.qfrc_actuator / self._arm.torque_limits
-        self._effort = float(torque @ torque)
-        k = self._step_index(state.time)
-        for pulse in self.pulses:
-            if pulse.check == k:
-                self._recovered.append(self._position_error(state) <= self.return_tolerance)
+        if self._contact_force > self._max_contact_force:
+            self._max_contact_force = self._contact_force
+        torque = data.qfrc_actuator * self._inverse_torque_limits
+        self._effort = float(torque.dot(torque))
+        k = min(self._step_index(state.time), len(self._felt_force) - 1)
+        self._external_force = self._felt_force[k]
+        checks = self._checks.get(k)
+        if checks:
+            recovered = self._metrics(state)[0] <= self.return_tolerance
+            self._pulses_checked += checks
+            self._pulses_recovered += checks * recovered
 
     def _measure_contact(self, data: mujoco.MjData) -> float:
         """The norm of the total force between the arm's geoms and the surface (N)."""
-        if self._surface_geom < 0 or data.ncon == 0:
+        ncon = data.ncon
+        if self._surface_geom < 0 or ncon == 0:
             return 0.0
         contacts = data.contact
-        geoms = contacts.geom
-        total = np.zeros(3)
-        for i in range(data.ncon):
-            g1, g2 = int(geoms[i, 0]), int(geoms[i, 1])
-            if contacts.efc_address[i] < 0:
+        surface, arm = self._surface_geom, self._arm_geoms
+        total = None
+        pairs = contacts.geom[:ncon].tolist()
+        addresses = contacts.efc_address[:ncon].tolist()
+        for i, ((g1, g2), address) in enumerate(zip(pairs, addresses, strict=True)):
+            if address < 0:  # not in the constraint solver: no force
                 continue
-            if (g1 == self._surface_geom and self._arm_geom[g2]) or (
-                g2 == self._surface_geom and self._arm_geom[g1]
-            ):
+            if (g1 == surface and g2 in arm) or (g2 == surface and g1 in arm):
                 mujoco.mj_contactForce(self._model, data, i, self._contact)
                 # The first three entries are in the contact frame (rows: normal, tangents).
-                total += contacts.frame[i].reshape(3, 3).T @ self._contact[:3]
-        return math.sqrt(float(total @ total))
+                force = contacts.frame[i].reshape(3, 3).T @ self._contact[:3]
+                total = force if total is None else total + force
+        return 0.0 if total is None else math.sqrt(float(total @ total))
 
-    def _position_error(self, state: ArmState) -> float:
-        offset = state.ee_pos - self._table.ee[self._table.step(state.time)]
-        return math.sqrt(offset.dot(offset))
-
-    def _metrics(self, state: ArmState) -> tuple[float, float, bool]:
-        """(position error, the error the reward uses, free motion), cached per state."""
+    def _metrics(self, state: ArmState) -> tuple[float, float, bool, int]:
+        """(position error, the error the reward uses, free motion, the state's row of the
+        reference table), cached per state."""
         if state is not self._metrics_state:
-            offset = state.ee_pos - self._table.ee[self._table.step(state.time)]
-            error = math.sqrt(offset.dot(offset))
-            free = self._is_free(state.time)
+            table = self._table
+            k = table.step(state.time)
+            free = self._free_steps[min(k, len(self._free_steps) - 1)]
             if free:
-                scored = error
+                error = scored = mujoco.mju_dist3(state.ee_pos, table.ee[k])
             else:  # in or near the surface: only the error along it counts
+                offset = state.ee_pos - table.ee[k]
+                error = math.sqrt(offset.dot(offset))
                 tangential = offset - (offset @ self.surface.normal) * self.surface.normal
                 scored = math.sqrt(float(tangential @ tangential))
             self._metrics_state = state
-            self._metrics_value = (error, scored, free)
+            self._metrics_value = (error, scored, free, k)
+            self._marker_step = k
         return self._metrics_value
 
     def observation(self, state: ArmState) -> np.ndarray:
-        reference = self._table.rows[self._table.step(state.time)]
+        reference = self._table.rows[self._metrics(state)[3]]
+        if state.vector is not None:  # [q, dq, ee_pos, ee_vel], measured in one array
+            return np.concatenate((state.vector, reference))
         return np.concatenate((state.q, state.dq, state.ee_pos, state.ee_vel, reference))
 
-    def reward(self, state: ArmState, action: np.ndarray) -> tuple[float, dict[str, float]]:
-        _, scored, _ = self._metrics(state)
-        terms = {
+    def _terms(self, scored: float) -> dict[str, float]:
+        return {
             "reward_position": -scored,
             "reward_force": -max(0.0, self._contact_force - self.force_limit),
             "reward_effort": -self._effort,
         }
-        reward = (
+
+    def _weighted(self, terms: dict[str, float]) -> float:
+        return (
             self.position_weight * terms["reward_position"]
             + self.force_weight * terms["reward_force"]
             + self.effort_weight * terms["reward_effort"]
         )
-        return reward, terms
+
+    def reward(self, state: ArmState, action: np.ndarray) -> tuple[float, dict[str, float]]:
+        terms = self._terms(self._metrics(state)[1])
+        return self._weighted(terms), terms
+
+    def score(self, state: ArmState, action: np.ndarray) -> tuple[float, dict[str, Any]]:
+        """`reward`, `info` and `is_success` of a step in one call (the env's, every step)."""
+        error, scored, free, k = self._metrics(state)
+        info: dict[str, Any] = self._terms(scored)
+        reward = self._weighted(info)
+        info["position_error"] = error
+        info["contact_force"] = self._contact_force
+        info["max_contact_force"] = self._max_contact_force
+        info["external_force"] = self._external_force
+        info["free_motion"] = free
+        info["pulses_recovered"] = self._pulses_recovered
+        info["pulses_checked"] = self._pulses_checked
+        info["phase"] = self._phases[k]
+        info["is_success"] = self.is_success(state)
+        return reward, info
 
     def is_success(self, state: ArmState) -> bool:
-        return bool(self._max_contact_force <= self.force_limit and all(self._recovered))
+        return (
+            self._max_contact_force <= self.force_limit
+            and self._pulses_recovered == self._pulses_checked
+        )
 
     def terminated(self, state: ArmState) -> bool:
         return False
@@ -584,19 +631,20 @@ class ImpedanceTask:
         return self._step_index(state.time) >= self.episode_steps
 
     def info(self, state: ArmState) -> dict[str, Any]:
-        error, _, free = self._metrics(state)
+        error, _, free, k = self._metrics(state)
         return {
             "position_error": error,
             "contact_force": self._contact_force,
             "max_contact_force": self._max_contact_force,
             "external_force": self._external_force,
             "free_motion": free,
-            "pulses_recovered": int(sum(self._recovered)),
-            "pulses_checked": len(self._recovered),
-            "phase": float(self._table.rows[self._table.step(state.time), -1]),
+            "pulses_recovered": self._pulses_recovered,
+            "pulses_checked": self._pulses_checked,
+            "phase": self._phases[k],
         }
 
     def marker_position(self) -> np.ndarray | None:
+        """p0 at the last measured state (drawn beside the arm)."""
         if self.path is None:
             return None
-        return self._table.ee[self._table.step(self._marker_time)]
+        return self._table.ee[self._marker_step]

@@ -164,8 +164,13 @@ class ReachTask:
     batch_attributes = ("target",)
 
     def observation(self, state: ArmState) -> dict[str, np.ndarray]:
+        vector = state.vector
         return {
-            "observation": np.concatenate((state.q, state.dq, state.ee_pos, state.ee_vel), axis=-1),
+            "observation": (
+                np.concatenate((state.q, state.dq, state.ee_pos, state.ee_vel), axis=-1)
+                if vector is None
+                else vector.copy()
+            ),
             "achieved_goal": state.ee_pos.copy(),
             "desired_goal": self.target.copy(),
         }

@@ -184,6 +184,9 @@ class TrackTask:
         self.observation_space: spaces.Box | None = None
         self.observation_layout: dict[str, slice] = {}
         self.motion: MinJerk | None = None
+        self._success_rms = self.success_joint_rms if reference == "joint" else self.success_ee_rms
+        self._q_ref: np.ndarray | None = None
+        self._phases: list[float] = []
         self._arm: Arm | None = None
         self._dt = 0.02
         self.episode_steps = 0
@@ -217,6 +220,7 @@ class TrackTask:
         high[self.observation_layout["phase"]] = 1.0
         self.observation_space = spaces.Box(low, high, dtype=np.float64)
         self._arm = arm
+        self._inverse_torque_limits = 1.0 / arm.torque_limits
         self._links = arm_link_bodies(model, arm)
         self._dt = float(control_dt)
         self.episode_steps = max(1, round((self.duration + self.hold) / self._dt))
@@ -231,7 +235,7 @@ class TrackTask:
         self._samples = 0
         self._effort = 0.0
         self._errors_state: ArmState | None = None
-        self._marker_time = 0.0
+        self._marker_step = 0
 
     # ---------------------------------------------------------------- episode
     def reset(
@@ -262,6 +266,8 @@ class TrackTask:
         ee = self._arm.site_positions(pos) if self.reference == "joint" else pos
         phase = np.clip(times / self.duration, 0.0, 1.0)
         self._table = ReferenceTable(np.column_stack((pos, vel, acc, phase)), ee, self._dt)
+        self._q_ref = pos if self.reference == "joint" else None
+        self._phases = phase.tolist()  # Python floats, as info reports them
 
     def _reference_option(self, value: object, arm: Arm) -> dict[str, np.ndarray]:
         if value is None:
@@ -362,23 +368,26 @@ class TrackTask:
         )
 
     # --------------------------------------------------------------- per step
-    def _errors(self, state: ArmState) -> tuple[float, float]:
-        """(joint error in rad, or nan for a task reference; ee error in m), cached per state."""
+    # The env calls `measure` once per state, then `observation`, `score` and `truncated`:
+    # `_errors` computes the state's errors and reference row once, and the rest reads them.
+    def _errors(self, state: ArmState) -> tuple[float, float, int]:
+        """(joint error in rad, or nan for a task reference; ee error in m; the state's row of
+        the reference table), cached per state."""
         if state is not self._errors_state:
             table = self._table
             k = table.step(state.time)
-            offset = state.ee_pos - table.ee[k]
-            ee_error = math.sqrt(offset.dot(offset))
+            ee_error = mujoco.mju_dist3(state.ee_pos, table.ee[k])
             joint_error = math.nan
-            if self.reference == "joint":
-                offset = state.q - table.rows[k, : self._arm.n]  # the joint reference's q
+            if self._q_ref is not None:
+                offset = state.q - self._q_ref[k]
                 joint_error = math.sqrt(offset.dot(offset))
             self._errors_state = state
-            self._errors_value = (joint_error, ee_error)
+            self._errors_value = (joint_error, ee_error, k)
+            self._marker_step = k
         return self._errors_value
 
     def _tracking_error(self, state: ArmState) -> float:
-        joint_error, ee_error = self._errors(state)
+        joint_error, ee_error, _ = self._errors(state)
         return joint_error if self.reference == "joint" else ee_error
 
     def measure(self, state: ArmState, data: mujoco.MjData) -> None:
@@ -386,15 +395,13 @@ class TrackTask:
         error = self._tracking_error(state)
         self._squared_error_sum += error * error
         self._samples += 1
-        torque = data.qfrc_actuator / self._arm.torque_limits
-        self._effort = float(torque @ torque)
-
-    def before_step(self, state: ArmState, data: mujoco.MjData) -> None:
-        """Only the marker moves: ask for the reference at the end of this step."""
-        self._marker_time = state.time + self._dt
+        torque = data.qfrc_actuator * self._inverse_torque_limits
+        self._effort = float(torque.dot(torque))
 
     def observation(self, state: ArmState) -> np.ndarray:
-        reference = self._table.rows[self._table.step(state.time)]
+        reference = self._table.rows[self._errors(state)[2]]
+        if state.vector is not None:  # [q, dq, ee_pos, ee_vel], measured in one array
+            return np.concatenate((state.vector, reference))
         return np.concatenate((state.q, state.dq, state.ee_pos, state.ee_vel, reference))
 
     def reward(self, state: ArmState, action: np.ndarray) -> tuple[float, dict[str, float]]:
@@ -405,6 +412,24 @@ class TrackTask:
         )
         return reward, terms
 
+    def score(self, state: ArmState, action: np.ndarray) -> tuple[float, dict[str, Any]]:
+        """`reward`, `info` and `is_success` of a step in one call (the env's, every step)."""
+        joint_error, ee_error, k = self._errors(state)
+        tracking = joint_error if self.reference == "joint" else ee_error
+        rms = math.sqrt(self._squared_error_sum / self._samples) if self._samples else tracking
+        info: dict[str, Any] = {
+            "reward_tracking": -tracking,
+            "reward_effort": -self._effort,
+            "ee_error": ee_error,
+            "tracking_rms": rms,
+            "phase": self._phases[k],
+        }
+        if self.reference == "joint":
+            info["joint_error"] = joint_error
+        info["is_success"] = rms < self._success_rms
+        reward = self.tracking_weight * -tracking + self.effort_weight * -self._effort
+        return reward, info
+
     def tracking_rms(self, state: ArmState) -> float:
         """RMS tracking error over the episode so far (the current error before any sample)."""
         if self._samples == 0:
@@ -412,8 +437,7 @@ class TrackTask:
         return math.sqrt(self._squared_error_sum / self._samples)
 
     def is_success(self, state: ArmState) -> bool:
-        threshold = self.success_joint_rms if self.reference == "joint" else self.success_ee_rms
-        return bool(self.tracking_rms(state) < threshold)
+        return bool(self.tracking_rms(state) < self._success_rms)
 
     def terminated(self, state: ArmState) -> bool:
         return False
@@ -423,17 +447,18 @@ class TrackTask:
         return round(state.time / self._dt) >= self.episode_steps
 
     def info(self, state: ArmState) -> dict[str, Any]:
-        joint_error, ee_error = self._errors(state)
+        joint_error, ee_error, k = self._errors(state)
         info: dict[str, Any] = {
             "ee_error": ee_error,
             "tracking_rms": self.tracking_rms(state),
-            "phase": float(self._table.rows[self._table.step(state.time), -1]),
+            "phase": self._phases[k],
         }
         if self.reference == "joint":
             info["joint_error"] = joint_error
         return info
 
     def marker_position(self) -> np.ndarray | None:
+        """The end-effector reference at the last measured state (drawn beside the arm)."""
         if self.motion is None:
             return None
-        return self._table.ee[self._table.step(self._marker_time)]
+        return self._table.ee[self._marker_step]
