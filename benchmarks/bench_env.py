@@ -5,8 +5,11 @@
 For every registered env id and control mode: raw `mj_step(model, data, nstep=frame_skip)` per
 env step, replaying the very controls, applied forces and start states of an env run;
 `env.unwrapped.step` (the env itself); `gym.make(...)` with its default wrappers (TimeLimit,
-OrderEnforcing, PassiveEnvChecker); the Python overhead per step (unwrapped minus raw); and
-`reset` cost. Gymnasium's Reacher-v5 is measured the same way in the same run, for scale.
+OrderEnforcing, PassiveEnvChecker); the overhead per step (unwrapped minus raw mj_step: the
+issue's figure); the env's own MuJoCo calls replayed alone (its split physics, plus the final
+state's force stages for track and impedance) and so the Python work alone (unwrapped minus
+those); and `reset` cost. Gymnasium's Reacher-v5 is measured the same way in the same run,
+for scale.
 Episodes run to their registered length; only the steps are timed (resets are reported apart).
 Actions are pre-sampled so that sampling is not timed. Raw and env timings alternate in
 `--repeat` short rounds of `--steps` steps and the best round of each is kept: the noise of a
@@ -87,6 +90,34 @@ def bench(env_id: str, mode: str | None, steps: int, repeat: int = 3) -> dict[st
             elapsed += time.perf_counter() - started
         return elapsed / steps
 
+    def same_calls() -> float:
+        """The env's own MuJoCo calls per step, replayed without its Python: the split physics
+        (mj_step2, frame_skip - 1 mj_steps, mj_step1) and, for tasks that measure forces, the
+        final state's force stages. env.step minus this is the Python work alone."""
+        model, frame_skip = env.model, env.frame_skip
+        data = mujoco.MjData(model)
+        full = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        measure_stages = env._measure_stages if env._task_measure is not None else None
+        elapsed = 0.0
+        for first in range(0, steps, episode):
+            mujoco.mj_setState(model, data, starts[first // episode], full)
+            mujoco.mj_forward(model, data)  # as reset leaves the env's data
+            started = time.perf_counter()
+            for i in range(first, min(first + episode, steps)):
+                data.ctrl[:] = controls[i]
+                data.xfrc_applied[:] = forces[i]
+                mujoco.mj_step2(model, data)
+                if frame_skip > 1:
+                    mujoco.mj_step(model, data, frame_skip - 1)
+                mujoco.mj_step1(model, data)
+                if measure_stages is not None:
+                    measure_stages(model, data)
+            elapsed += time.perf_counter() - started
+        return elapsed / steps
+
+    if not hasattr(env, "_measure_stages"):  # Reacher-v5: its own calls are plain mj_steps
+        same_calls = raw
+
     def stepping(target: gym.Env) -> float:
         elapsed = 0.0
         for first in range(0, steps, episode):
@@ -107,14 +138,16 @@ def bench(env_id: str, mode: str | None, steps: int, repeat: int = 3) -> dict[st
             env.reset(seed=seed)
         return (time.perf_counter() - started) / 200
 
-    # Alternate the three, so that a burst of load elsewhere hits them alike.
-    rounds = [(raw(), stepping(env), stepping(wrapped)) for _ in range(repeat)]
-    raw_s, env_s, wrapped_s = (min(column) for column in zip(*rounds, strict=True))
+    # Alternate the four, so that a burst of load elsewhere hits them alike.
+    rounds = [(raw(), same_calls(), stepping(env), stepping(wrapped)) for _ in range(repeat)]
+    raw_s, same_s, env_s, wrapped_s = (min(column) for column in zip(*rounds, strict=True))
     return {
         "raw_mj_step_us": raw_s * 1e6,
         "env_step_us": env_s * 1e6,
         "wrapped_step_us": wrapped_s * 1e6,
         "overhead_us": (env_s - raw_s) * 1e6,
+        "mujoco_calls_us": same_s * 1e6,
+        "python_us": (env_s - same_s) * 1e6,
         "env_steps_per_s": 1.0 / env_s,
         "raw_steps_per_s": 1.0 / raw_s,
         "reset_us": min(resetting() for _ in range(repeat)) * 1e6,
@@ -130,9 +163,10 @@ def main() -> None:
     rows = []
     print(
         "| env | mode | raw mj_step (us/step) | env.step (us) | wrapped step (us) | overhead (us) "
-        "| env steps/s | raw steps/s | reset (us) |"
+        "| the env's MuJoCo calls (us) | Python alone (us) | env steps/s | raw steps/s "
+        "| reset (us) |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     cases = [(env_id, mode) for env_id in ENV_IDS for mode in MODES]
     for env_id, mode in [*cases, (REFERENCE_ENV, None)]:
         result = bench(env_id, mode, args.steps, args.repeat)
@@ -143,6 +177,7 @@ def main() -> None:
             f"| {env_id} | {mode or '(its own)'} | {result['raw_mj_step_us']:.1f} "
             f"| {result['env_step_us']:.1f} "
             f"| {result['wrapped_step_us']:.1f} | {result['overhead_us']:.1f} "
+            f"| {result['mujoco_calls_us']:.1f} | {result['python_us']:.1f} "
             f"| {result['env_steps_per_s']:.0f} | {result['raw_steps_per_s']:.0f} "
             f"| {result['reset_us']:.0f} |",
             flush=True,

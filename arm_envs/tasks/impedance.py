@@ -305,7 +305,9 @@ class ImpedanceTask:
             else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, _SURFACE_GEOM)
         )
         self._scratch = mujoco.MjData(model)
-        self._contact = np.zeros(6)
+        self._contact = np.zeros(6)  # scratch: a contact's wrench, in its frame
+        self._world_force = np.zeros(3)  # ... its force in the world frame
+        self._total_force = np.zeros(3)  # ... their sum over the arm-surface contacts
         if arm.n != self.surface.posture.size:
             raise ValueError(
                 f"ImpedanceTask's start postures are for a 7-joint arm; this one has {arm.n}"
@@ -545,18 +547,22 @@ class ImpedanceTask:
             return 0.0
         contacts = data.contact
         surface, arm = self._surface_geom, self._arm_geoms
-        total = None
+        wrench, world, total = self._contact, self._world_force, self._total_force
+        frames = None
         pairs = contacts.geom[:ncon].tolist()
         addresses = contacts.efc_address[:ncon].tolist()
         for i, ((g1, g2), address) in enumerate(zip(pairs, addresses, strict=True)):
             if address < 0:  # not in the constraint solver: no force
                 continue
             if (g1 == surface and g2 in arm) or (g2 == surface and g1 in arm):
-                mujoco.mj_contactForce(self._model, data, i, self._contact)
+                if frames is None:
+                    frames = contacts.frame
+                    total[:] = 0.0
+                mujoco.mj_contactForce(self._model, data, i, wrench)
                 # The first three entries are in the contact frame (rows: normal, tangents).
-                force = contacts.frame[i].reshape(3, 3).T @ self._contact[:3]
-                total = force if total is None else total + force
-        return 0.0 if total is None else math.sqrt(float(total @ total))
+                mujoco.mju_mulMatTVec3(world, frames[i], wrench[:3])
+                mujoco.mju_addTo3(total, world)
+        return 0.0 if frames is None else math.sqrt(mujoco.mju_dot3(total, total))
 
     def _metrics(self, state: ArmState) -> tuple[float, float, bool, int]:
         """(position error, the error the reward uses, free motion, the state's row of the
