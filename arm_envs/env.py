@@ -54,6 +54,9 @@ _DIVERGENCE_WARNINGS = (
 _BAD_QPOS, _BAD_QVEL, _BAD_QACC = (int(kind) for kind in _DIVERGENCE_WARNINGS)
 #: What a task's `measure` may read of the final state (see `arm_envs.tasks.base.Task`).
 MEASURE_READS = ("actuator forces", "constraint forces")
+# The action bounds as 0-d arrays: a ufunc converts a Python float operand anew on every call
+# (~0.12 us each here), an array it takes as is. The values are the same.
+_MINUS_ONE, _ONE = np.array(-1.0), np.array(1.0)
 
 
 def diverging(data: mujoco.MjData) -> bool:
@@ -193,6 +196,7 @@ class ArmEnv(gym.Env):
         self.model = spec.compile()
         self._dt = float(self.model.opt.timestep) * self.frame_skip
         self._inverse_dt = 1.0 / self._dt
+        self._inverse_dt_operand = np.array(self._inverse_dt)  # (0-d: see _MINUS_ONE)
         self.data = mujoco.MjData(self.model)
         self.arm = Arm(self.model, ee_site=ee_site)
         if self.model.nu != self.arm.n:
@@ -384,7 +388,7 @@ class ArmEnv(gym.Env):
         vector = self._reader.read()  # [q, dq, ee_pos, room for ee_vel]
         ee_pos, ee_vel = vector[self._ee_slice], vector[self._ee_vel_slice]
         np.subtract(ee_pos, previous.ee_pos, ee_vel)  # (out positional: cheaper to parse)
-        ee_vel *= self._inverse_dt
+        np.multiply(ee_vel, self._inverse_dt_operand, ee_vel)
         state = ArmState(
             vector[self._q_slice], vector[self._qvel_slice], ee_pos, ee_vel, time, vector
         )
@@ -443,7 +447,7 @@ class ArmEnv(gym.Env):
         # test.
         if not math.isfinite(mujoco.mju_dot(clipped, clipped)) and not np.isfinite(array).all():
             raise ValueError(f"action must be finite, got {array.tolist()}")
-        return clip(clipped, -1.0, 1.0, clipped)  # (out positional: cheaper to parse)
+        return clip(clipped, _MINUS_ONE, _ONE, clipped)  # (out positional: cheaper to parse)
 
     def _convert_action(self, action: Any) -> np.ndarray:
         """Any real array-like as a float64 array of the action shape, or a clear error."""

@@ -154,10 +154,14 @@ def check_env_overhead(results: Mapping[str, Any]) -> list[TargetResult]:
     out = []
     for row in torque:
         overhead = _number(row, "overhead_us", "env")
+        measured = f"{overhead:.1f} us"
+        python = row.get("python_us")  # beside it: the Python alone (not the env's extra C)
+        if isinstance(python, (int, float)) and math.isfinite(python):
+            measured += f" (Python alone {python:.1f} us)"
         out.append(
             TargetResult(
                 f"1. env.step overhead, {row.get('env', '?')} (torque)",
-                f"{overhead:.1f} us",
+                measured,
                 "<= 10 us",
                 _status(overhead <= 10.0),
                 "env",
