@@ -114,6 +114,7 @@ class ArmVectorEnv(VectorEnv):
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._all_envs = list(range(self.num_envs))
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
+        self._every = np.ones(self.num_envs, dtype=bool)  # an info mask, copied for each key
         self._handed_over = False  # see `_hand_over`
         self._dict_obs = isinstance(self.single_observation_space, gym.spaces.Dict)
         self._observations = self._empty_observations()
@@ -125,6 +126,7 @@ class ArmVectorEnv(VectorEnv):
             num_threads = max(1, min(os.cpu_count() or 1, self.num_envs // ARMS_PER_THREAD))
         self.num_threads = int(min(num_threads, self.num_envs))
         self._models = [env.model for env in self._envs]
+        self._inverse_dt = first._inverse_dt
         self._control = first.control
         self._nu = first.model.nu
         self._frame_skip = first.frame_skip
@@ -156,6 +158,12 @@ class ArmVectorEnv(VectorEnv):
             self._controls = np.zeros((self.num_envs, self._frame_skip, ncontrol))
             self._rolled = np.zeros((self.num_envs, self._frame_skip, nstate))
             self._adopt = [env.adopt_state for env in self._envs]
+            # Batched scoring reads the end-effector positions only (its tasks measure nothing
+            # else in the data, see `_batch_task`): the usual step sets each arm's state and
+            # computes its kinematics with the C calls directly. That skips what adopt_state
+            # also does, telling the env that its data has no mj_step1 stages for its next own
+            # step: `_env_takes_data` tells it, through adopt_state, before any such step.
+            self._adopt_pairs: list[tuple[mujoco.MjModel, mujoco.MjData]] | None = None
 
         # A task that scores batches (its per-episode attributes stacked over the arms, see
         # ReachTask) is scored for all arms in one call; the others arm by arm.
@@ -171,15 +179,16 @@ class ArmVectorEnv(VectorEnv):
             self._episode_attributes: dict[str, np.ndarray] = {}
             # The arms' last states, batched; a sub-env's own ArmState is rebuilt from its row
             # (`_sync`) only when it is read.
-            self._q = np.zeros((self.num_envs, model.nq))
-            self._dq = np.zeros((self.num_envs, model.nv))
+            self._phys = np.zeros((self.num_envs, nstate))  # time, qpos, qvel (mj_getState's)
             self._ee_pos = np.zeros((self.num_envs, 3))
             self._ee_vel = np.zeros((self.num_envs, 3))
-            self._time = np.zeros(self.num_envs)
+            self._memory_shared = False  # see `_remember`
             self._stale = np.zeros(self.num_envs, dtype=bool)
             # The end effector's position in each arm's data (views stay valid for the data's
             # lifetime, and ArmEnv keeps its data): all arms' read with one numpy call.
             self._ee_views = [env.data.site_xpos[env._site_id] for env in self._envs]
+        if self._pool is not None and self._batch_task is not None:
+            self._adopt_pairs = [(env.model, env.data) for env in self._envs]
         # Stateless controls without task inputs before the physics: all arms' controls at once.
         self._batch_controls = (
             self._batch_task is not None
@@ -233,6 +242,14 @@ class ArmVectorEnv(VectorEnv):
                     infos.append((i, info))
                 else:
                     stepping.append(i)
+        # The time limit before the physics (it does not depend on it): fewer numpy calls after
+        # the rollout, whose threads leave the caches cold (see `_physics`).
+        if stepping is self._all_envs:
+            self._elapsed += 1
+        elif stepping:
+            self._elapsed[stepping] += 1
+        if self.max_episode_steps is not None:
+            np.greater_equal(self._elapsed, self.max_episode_steps, truncated)
         self._set_controls(stepping, actions)
         final, on_own_data = self._physics(stepping)
         one_by_one = stepping
@@ -248,20 +265,14 @@ class ArmVectorEnv(VectorEnv):
             obs, reward, term, trunc, info = env._finish_step(actions[i])
             self._write(i, obs)
             if self._batch_task is not None and env._state is not None:
-                self._remember(i, env._state, stale=False)
+                self._remember_env(i)
             results.append((reward, term, trunc))
             infos.append((i, info))
         if results:
             step_rewards, step_terminated, step_truncated = zip(*results, strict=True)
             rewards[one_by_one] = step_rewards
             terminated[one_by_one] = step_terminated
-            truncated[one_by_one] = step_truncated
-        if stepping is self._all_envs:
-            self._elapsed += 1
-        elif stepping:
-            self._elapsed[stepping] += 1
-        if self.max_episode_steps is not None:
-            truncated |= self._elapsed >= self.max_episode_steps
+            truncated[one_by_one] |= step_truncated  # or the time limit's, set above
         self._needs_reset = terminated | truncated
         return self._copy_observations(), rewards, terminated, truncated, self._batch_infos(infos)
 
@@ -309,6 +320,12 @@ class ArmVectorEnv(VectorEnv):
                 env = self._envs[i]
                 mujoco.mj_getState(env.model, env.data, controls[row, 0], _CONTROL_SPEC)
             controls[:, 1:] = controls[:, :1]  # the controls hold over the env step's substeps
+        # The clocks a rollout without a MuJoCo warning ends at (see below): the same float
+        # additions as mj_step's. Computed before the rollout, whose threads leave the caches
+        # cold for the calling thread: what follows it is kept to few numpy calls.
+        expected_time = initial[:, 0].copy()
+        for _ in range(self._frame_skip):
+            expected_time += self._timestep
         self._pool.rollout(
             models,
             self._scratch,
@@ -320,26 +337,33 @@ class ArmVectorEnv(VectorEnv):
             state=rolled,
         )
         # A rollout that meets a MuJoCo warning (a diverging arm, which MuJoCo resets to t = 0)
-        # stops stepping, so the arm's clock misses the time that frame_skip substeps add (the
-        # same float additions as mj_step's). A final state that MuJoCo's qpos/qvel checks
+        # stops stepping, so the arm's clock misses the time that frame_skip substeps add
+        # (`expected_time`). A final state that MuJoCo's qpos/qvel checks
         # would reject (NaN or beyond mjMAXVAL) passes the rollout, since those checks run at
         # the start of a substep, but its env checks it at the end of its step. Both kinds of
         # arm step again on their own data, which still holds the state before the step, where
         # their env sees MuJoCo's warning as a single env does. (Blind spot: frame_skip = 1 and
         # a divergence in the first substep at t = 0.)
-        expected_time = initial[:, 0].copy()
-        for _ in range(self._frame_skip):
-            expected_time += self._timestep
         last = rolled[:, -1]
+        rows = self._initial_rows
+        # (The maximum is NaN where any entry is: that fails the test as it should.)
+        if (
+            every
+            and (last[:, 0] == expected_time).all()
+            and np.abs(last[:, self._checked]).max() <= mujoco.mjMAXVAL
+        ):  # the usual step
+            np.copyto(self._initial, last)
+            if self._adopt_pairs is None:
+                for adopt, state in zip(self._adopt, rows, strict=True):
+                    adopt(state)
+            else:  # `ArmEnv.adopt_state`'s C calls, in one loop (see `_adopt_pairs`)
+                for (model, data), state in zip(self._adopt_pairs, rows, strict=True):
+                    mujoco.mj_setState(model, data, state, _FULL_PHYSICS)
+                    mujoco.mj_kinematics(model, data)
+            return self._initial, None
         accepted = (last[:, 0] == expected_time) & (
             np.abs(last[:, self._checked]) <= mujoco.mjMAXVAL
         ).all(axis=1)
-        rows = self._initial_rows
-        if every and accepted.all():  # the usual step
-            np.copyto(self._initial, last)
-            for adopt, state in zip(self._adopt, rows, strict=True):
-                adopt(state)  # mj_setState and the kinematics that scoring reads
-            return self._initial, None
         for row, i in enumerate(stepping):
             if accepted[row]:
                 rows[i][:] = last[row]
@@ -368,6 +392,7 @@ class ArmVectorEnv(VectorEnv):
         """Arm i's env's own physics step, on its data (which holds its state before the
         step, as the rollout path keeps it)."""
         env = self._envs[i]
+        self._env_takes_data(i)
         if self._pool is not None and self._batch_controls:
             held = self._controls[i, 0, : self._nu]
             env.data.ctrl[:] = held  # the batched controls went to the rollout only
@@ -375,6 +400,13 @@ class ArmVectorEnv(VectorEnv):
             held[:] = env.data.ctrl  # what MuJoCo left there (it zeroes a diverging arm's)
         else:
             env._step_physics()
+
+    def _env_takes_data(self, i: int) -> None:
+        """Before arm i's env works on its data itself (its own physics step, a hand-over):
+        a state set there by the usual rollout step is set again through `adopt_state`, so that
+        the env knows what its data holds (the same state and kinematics, recomputed)."""
+        if self._pool is not None and self._adopt_pairs is not None and self._known[i]:
+            self._envs[i].adopt_state(self._initial_rows[i])
 
     def _refresh(self, stepping: list[int]) -> None:
         """Read the physics state (and, with batched controls, the applied forces) of the arms
@@ -425,35 +457,47 @@ class ArmVectorEnv(VectorEnv):
             if not rows:
                 return left
         physics = final if kept is None or len(kept) == len(stepping) else final[kept]
-        # Every arm's physics (own or adopted) left its kinematics current.
-        views = self._ee_views if rows is stepping is self._all_envs else None
-        if views is None:
-            views = [self._ee_views[i] for i in rows]
-        ee_pos = np.concatenate(views).reshape(len(rows), 3)
+        # Fresh arrays for the batched state, as a single env's are: a task may keep them.
+        physics = physics.copy()
+        task = self._batch_task
+        if len(rows) == self.num_envs:  # the usual step: as below, in fewer numpy calls
+            # Every arm's physics (own or adopted) left its kinematics current.
+            ee_pos = np.concatenate(self._ee_views).reshape(self.num_envs, 3)
+            ee_vel = np.subtract(ee_pos, self._ee_pos)
+            ee_vel *= self._inverse_dt
+            state = ArmState(
+                physics[:, self._qpos], physics[:, self._qvel], ee_pos, ee_vel, physics[:, 0]
+            )
+            for name, values in self._episode_attributes.items():
+                setattr(task, name, values)
+            observation = task.observation(state)
+            reward, info = self._batch_score(state, actions)
+            self._write(slice(None), observation)
+            rewards[:] = reward
+            terminated[:] = task.terminated(state)
+            infos.append((self._all_envs, info))
+            # The batch's last states are these fresh arrays, kept as they are (no copy):
+            # `_remember` copies them before it writes any row.
+            self._phys, self._ee_pos, self._ee_vel = physics, ee_pos, ee_vel
+            self._memory_shared = True
+            self._stale[:] = True
+            return left
+        ee_pos = np.concatenate([self._ee_views[i] for i in rows]).reshape(len(rows), 3)
         infos.append((rows, {}))  # the info entries of these arms, filled in below
-        # Index the batch arrays by a slice when every arm is scored (the usual step): the same
-        # rows as the index list, without numpy's fancy indexing per array.
-        if rows == self._all_envs:
-            rows = slice(None)
         ee_vel = ee_pos - self._ee_pos[rows]
-        ee_vel *= self._envs[0]._inverse_dt
+        ee_vel *= self._inverse_dt
         state = ArmState(
             physics[:, self._qpos], physics[:, self._qvel], ee_pos, ee_vel, physics[:, 0]
         )
-        task = self._batch_task
         for name, values in self._episode_attributes.items():
             setattr(task, name, values[rows])
         observation = task.observation(state)
         reward, info = self._batch_score(state, actions[rows])
-        if self._dict_obs:
-            for key, value in observation.items():
-                self._observations[key][rows] = value
-        else:
-            self._observations[rows] = observation
+        self._write(rows, observation)
         rewards[rows] = reward
         terminated[rows] = task.terminated(state)
         infos[-1][1].update(info)
-        self._remember(rows, state, stale=True)
+        self._remember(rows, physics, ee_pos, ee_vel, stale=True)
         return left
 
     def _started(self, i: int, obs: Any) -> None:
@@ -476,14 +520,28 @@ class ArmVectorEnv(VectorEnv):
                 shape = (self.num_envs, *value.shape)
                 self._episode_attributes[name] = np.zeros(shape, dtype=value.dtype)
             self._episode_attributes[name][i] = value
-        self._remember(i, env._state, stale=False)
+        self._remember_env(i)
 
-    def _remember(self, rows: Any, state: ArmState, stale: bool) -> None:
-        """Keep `state` as the last state of `rows` (an env index, or an index list or slice
-        with a batched state); `stale`: the envs' own states are not this one yet."""
-        self._q[rows], self._dq[rows], self._time[rows] = state.q, state.dq, state.time
-        self._ee_pos[rows], self._ee_vel[rows] = state.ee_pos, state.ee_vel
+    def _remember(
+        self, rows: Any, physics: np.ndarray, ee_pos: np.ndarray, ee_vel: np.ndarray, stale: bool
+    ) -> None:
+        """Keep the physics state(s) and end-effector position(s) and velocity(s) as the last
+        state of `rows` (an env index, or an index list with batched values); `stale`: the
+        envs' own states are not this one yet."""
+        if self._memory_shared:  # the arrays of a batched state (see `_score_batch`)
+            self._phys, self._ee_pos = self._phys.copy(), self._ee_pos.copy()
+            self._ee_vel = self._ee_vel.copy()
+            self._memory_shared = False
+        self._phys[rows] = physics
+        self._ee_pos[rows], self._ee_vel[rows] = ee_pos, ee_vel
         self._stale[rows] = stale
+
+    def _remember_env(self, i: int) -> None:
+        """Keep sub-env i's own last state (after its reset or own step) as the batch's."""
+        state = self._envs[i]._state
+        physics = np.empty(self._nstate)
+        physics[0], physics[self._qpos], physics[self._qvel] = state.time, state.q, state.dq
+        self._remember(i, physics, state.ee_pos, state.ee_vel, stale=False)
 
     def _sync(self, i: int) -> None:
         """Bring sub-env i's own last state and observation up to date after batched steps."""
@@ -491,11 +549,11 @@ class ArmVectorEnv(VectorEnv):
             return
         env = self._envs[i]
         env._state = ArmState(
-            self._q[i].copy(),
-            self._dq[i].copy(),
+            self._phys[i, self._qpos].copy(),
+            self._phys[i, self._qvel].copy(),
             self._ee_pos[i].copy(),
             self._ee_vel[i].copy(),
-            float(self._time[i]),
+            float(self._phys[i, 0]),
         )
         if self._dict_obs:
             env._last_observation = {k: v[i].copy() for k, v in self._observations.items()}
@@ -531,6 +589,8 @@ class ArmVectorEnv(VectorEnv):
         for i in range(self.num_envs):
             self._sync(i)
         self._handed_over = True
+        for i in range(self.num_envs):
+            self._env_takes_data(i)
         if self._pool is not None:
             if self._batch_controls:
                 for env, held in zip(self._envs, self._controls[:, 0, : self._nu], strict=True):
@@ -589,7 +649,7 @@ class ArmVectorEnv(VectorEnv):
             for key, value in infos[0][1].items():
                 values = np.asarray(value)
                 if values.shape == (self.num_envs,) and _is_number(values.dtype.type):
-                    batched[key], batched[f"_{key}"] = values, np.ones(self.num_envs, dtype=bool)
+                    batched[key], batched[f"_{key}"] = values, self._every.copy()
                 else:
                     for i, item in self._per_env(self._all_envs, value):
                         batched = self._add_info(batched, {key: item}, i)
@@ -632,7 +692,8 @@ class ArmVectorEnv(VectorEnv):
             }
         return np.zeros((self.num_envs, *space.shape), dtype=space.dtype)
 
-    def _write(self, i: int, obs: Any) -> None:
+    def _write(self, i: Any, obs: Any) -> None:
+        """Sub-env(s) i's observation(s) into the batch (i: an index, index list or slice)."""
         if self._dict_obs:
             for key, value in obs.items():
                 self._observations[key][i] = value

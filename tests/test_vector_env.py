@@ -329,7 +329,7 @@ def test_sub_envs_changed_between_steps_match_single_envs_changed_alike(num_thre
             if autoreset[i]:
                 expected = env.reset()[0]
             else:
-                expected, reward, term, trunc, _ = env.step(actions[i])
+                expected, reward, term, _, _ = env.step(actions[i])
                 assert (rewards[i], terminated[i]) == (reward, term)
             got = {key: value[i] for key, value in obs.items()}
             assert data_equivalence(got, expected, exact=True), (t, i)
