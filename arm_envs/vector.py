@@ -8,14 +8,25 @@ validation of the (N, ...) action batch, no wrapper stack, no inter-process roun
 observations written straight into preallocated batch arrays, infos batched per key at once.
 
 Physics: all stepping arms advance in one `mujoco.rollout` call on `num_threads` threads
-(MuJoCo's own thread pool, which releases the GIL; `mj_step` called from Python does not). Each
-arm's state and controls go in with `mj_getState`; its final state comes back with
-`mj_setState` (`ArmEnv.adopt_state`). Rollouts start the constraint solver cold, and so does
-`ArmEnv` (warm start is off in its model), so an arm reaches the state a single env's physics
-reaches, bit for bit. An arm whose physics diverges (MuJoCo resets it mid-rollout, or its final
-state would fail MuJoCo's checks) steps again on its own data, where its env sees MuJoCo's
-warning as a single env does. With `num_threads=1` every arm steps with its env's own physics
-(`ArmEnv._step_physics`) on its own data.
+(MuJoCo's own thread pool, which releases the GIL; `mj_step` called from Python does not). The
+rollout's inputs are kept between steps, row i for arm i: its initial state is the final state
+of the arm's last step (read from its data with `mj_getState` only after a reset, an own physics
+step or a hand-over, see `ArmVectorEnv._refresh`), and batched controls are written straight
+into its control array (the sub-envs' `data.ctrl` gets them only where it is read). Each final
+state goes back into the arm's data with `mj_setState` and `mj_kinematics` (what
+`ArmEnv.adopt_state` does): its data holds the arm's state and the kinematics scoring reads.
+Rollouts start the constraint solver cold, and so does `ArmEnv` (warm start is off in its
+model), so an arm reaches the state a single env's physics reaches, bit for bit. An arm whose
+physics diverges (MuJoCo resets it mid-rollout, or its final state would fail MuJoCo's checks)
+steps again on its own data, where its env sees MuJoCo's warning as a single env does. With
+`num_threads=1` every arm steps with its env's own physics (`ArmEnv._step_physics`) on its own
+data. The rollout's threads leave the calling thread's caches cold, so the Python after it is
+kept to few calls.
+
+Sub-envs between steps: `envs`, `call` and `get_attr` hand them over (their own state brought up
+to date, their data read again at the next step), so that `set_state`, or a write to their data,
+made through them reaches the physics. A sub-env or its data kept from before a step is not
+handed over again: take it from `envs` again.
 
 Scoring: tasks that can score a batch (`batch_attributes`, see `arm_envs.tasks.base`; reach) are
 scored for all arms with one call of each task method, and stateless control modes (torque,
@@ -47,8 +58,8 @@ from arm_envs.env import ArmEnv, ArmImpedanceEnv, ArmReachEnv, ArmTrackEnv, dive
 from arm_envs.numeric import clip
 from arm_envs.tasks.base import ArmState, step_scorer
 
-#: The default physics threads: one per this many arms (at most one per CPU).
-ARMS_PER_THREAD = 16
+#: The default physics threads: one per this many arms (at least one, at most one per CPU).
+ARMS_PER_THREAD = 8
 _FULL_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
 #: What the env writes before the physics: the actuator controls and the task's applied forces.
 _CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
@@ -120,9 +131,11 @@ class ArmVectorEnv(VectorEnv):
         self._observations = self._empty_observations()
 
         if num_threads is None:
-            # A physics thread pays off with 16 arms or more of its own to step: with fewer, the
-            # pool's hand-offs per call cost more than the second core of the 2-core benchmark
-            # machine gives (benchmarks/bench_scaling.py). Ask for more with num_threads.
+            # The pool pays off from 16 arms on (2 threads of 8 arms each): with fewer, its
+            # hand-offs per call and the caches it leaves cold cost more than the second core
+            # of the 2-core benchmark machine gives (benchmarks/bench_vector.py: 1 thread is
+            # ahead at N = 8, 2 threads at N = 16, best of rounds). Ask for more with
+            # num_threads.
             num_threads = max(1, min(os.cpu_count() or 1, self.num_envs // ARMS_PER_THREAD))
         self.num_threads = int(min(num_threads, self.num_envs))
         self._models = [env.model for env in self._envs]

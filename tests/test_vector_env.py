@@ -1,5 +1,7 @@
 """The native vector env: Gymnasium's vector checks, autoreset, seeding, and N single envs."""
 
+import os
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -206,6 +208,8 @@ def test_bad_num_threads(num_threads):
 
 def test_default_physics_threads():
     assert make_vec("ArmReach-v0", 3).num_threads == 1  # too few arms to pay for a pool
+    assert make_vec("ArmReach-v0", 8).num_threads == 1
+    assert make_vec("ArmReach-v0", 16).num_threads == min(2, os.cpu_count() or 1)
     assert make_vec("ArmReach-v0", 3, num_threads=2).num_threads == 2
     assert make_vec("ArmReach-v0", 1, num_threads=4).num_threads == 1  # never more than arms
 
