@@ -179,6 +179,8 @@ class ArmEnv(gym.Env):
             raise FileNotFoundError(f"xml_file not found: {xml}")
 
         self.task: Task = task
+        #: The scene MJCF the model was compiled from (before the task's and control's edits).
+        self.xml_file = xml
         self.frame_skip = int(frame_skip)
         self.control_mode = control_mode
         spec = mujoco.MjSpec.from_file(str(xml))
@@ -299,8 +301,10 @@ class ArmEnv(gym.Env):
 
         Use this rather than writing `env.unwrapped.data` directly: the next step starts from
         what `data` computed for the current state (see `_step_physics`), which a direct write
-        leaves stale. The values only need to be finite: MuJoCo's own checks in the next step
-        judge whether the simulation can go on from them.
+        leaves stale. The same holds for a change of `model` mid-episode (a link, a mass): it
+        acts from the second substep of the next step unless `set_state(data.qpos, data.qvel)`
+        follows it. (A reset computes everything anew.) The values only need to be finite:
+        MuJoCo's own checks in the next step judge whether the simulation can go on from them.
         """
         if self._state is None:
             raise gym.error.ResetNeeded("call reset() before set_state()")

@@ -7,21 +7,23 @@ seed s + i plays, bit for bit. What the vector env saves is everything around th
 validation of the (N, ...) action batch, no wrapper stack, no inter-process round trips,
 observations written straight into preallocated batch arrays, infos batched per key at once.
 
-Physics: all stepping arms advance in one `mujoco.rollout` call on `num_threads` threads
-(MuJoCo's own thread pool, which releases the GIL; `mj_step` called from Python does not). The
+Physics: all stepping arms advance in one `mujoco.rollout` call, on `num_threads` threads of
+MuJoCo's pool (which releases the GIL; `mj_step` called from Python does not) or, with one
+thread and a task scored in batch (reach), on the calling thread (`Rollout(nthread=0)`). The
 rollout's inputs are kept between steps, row i for arm i: its initial state is the final state
 of the arm's last step (read from its data with `mj_getState` only after a reset, an own physics
 step or a hand-over, see `ArmVectorEnv._refresh`), and batched controls are written straight
-into its control array (the sub-envs' `data.ctrl` gets them only where it is read). Each final
-state goes back into the arm's data with `mj_setState` and `mj_kinematics` (what
-`ArmEnv.adopt_state` does): its data holds the arm's state and the kinematics scoring reads.
-Rollouts start the constraint solver cold, and so does `ArmEnv` (warm start is off in its
-model), so an arm reaches the state a single env's physics reaches, bit for bit. An arm whose
-physics diverges (MuJoCo resets it mid-rollout, or its final state would fail MuJoCo's checks)
-steps again on its own data, where its env sees MuJoCo's warning as a single env does. With
-`num_threads=1` every arm steps with its env's own physics (`ArmEnv._step_physics`) on its own
-data. The rollout's threads leave the calling thread's caches cold, so the Python after it is
-kept to few calls.
+into its control array (the sub-envs' `data.ctrl` gets them only where it is read). For reach,
+the end-effector positions of all final states come from one forward-kinematics call over
+copies of the arm (`BatchKinematics`), and each arm's data gets its final state
+(`ArmEnv.adopt_state`) only when its env works on it itself; for the other tasks every final
+state goes back into the arm's data at once, with what the task measures there. Rollouts start
+the constraint solver cold, and so does `ArmEnv` (warm start is off in its model), so an arm
+reaches the state a single env's physics reaches, bit for bit. An arm whose physics diverges
+(MuJoCo resets it mid-rollout, or its final state would fail MuJoCo's checks) steps again on its
+own data, where its env sees MuJoCo's warning as a single env does. Tasks scored arm by arm on
+one thread step each arm with its env's own physics (`ArmEnv._step_physics`) on its own data.
+A rollout leaves the calling thread's caches cold, so the Python after it is kept to few calls.
 
 Sub-envs between steps: `envs`, `call` and `get_attr` hand them over (their own state brought up
 to date, their data read again at the next step), so that `set_state`, or a write to their data,
@@ -59,12 +61,67 @@ from arm_envs.numeric import clip
 from arm_envs.tasks.base import ArmState, step_scorer
 
 #: The default physics threads: one per this many arms (at least one, at most one per CPU).
-ARMS_PER_THREAD = 8
+ARMS_PER_THREAD = 16
 _FULL_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
 #: What the env writes before the physics: the actuator controls and the task's applied forces.
 _CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
 #: The part of `_CONTROL_SPEC` after the controls (mj_getState orders the parts by their bits).
 _FORCES = mujoco.mjtState.mjSTATE_XFRC_APPLIED
+
+
+class BatchKinematics:
+    """The end-effector positions of `count` arms in one MuJoCo call.
+
+    A model with `count` copies of the arm's kinematic tree (its root body and everything below,
+    attached from the env's own MJCF), on one MjData: one `mj_kinematics` computes every copy's
+    forward kinematics, bit for bit what each arm's own model gives (the same bodies, the same
+    arithmetic), where one call per arm from Python would cost several times more. Used only for
+    positions; the physics stays on each arm's own model.
+    """
+
+    def __init__(self, env: ArmEnv, count: int) -> None:
+        model = env.model
+        site_body = int(model.site_bodyid[env._site_id])
+        root = model.body(int(model.body_rootid[site_body])).name
+        site = model.site(env._site_id).name
+        spec = mujoco.MjSpec()
+        for i in range(count):
+            arm = mujoco.MjSpec.from_file(str(env.xml_file))
+            spec.option.integrator = arm.option.integrator  # (attach warns where they differ)
+            spec.worldbody.add_frame().attach_body(arm.body(root), f"arm{i}/", "")
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        if self.model.nq != count * model.nq:
+            raise ValueError(f"the arm's tree has {self.model.nq // count} of the {model.nq} qpos")
+        self._qpos = self.data.qpos.reshape(count, model.nq)  # a view: row i is copy i's
+        self._sites = np.array(
+            [
+                mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, f"arm{i}/{site}")
+                for i in range(count)
+            ]
+        )
+        self._site_id = env._site_id
+
+    def positions(self, qpos: np.ndarray) -> np.ndarray:
+        """The site position of each arm (a fresh (count, 3) array) at joint positions `qpos`
+        (count, nq)."""
+        np.copyto(self._qpos, qpos)
+        mujoco.mj_kinematics(self.model, self.data)
+        return self.data.site_xpos[self._sites]
+
+    def matches(self, models: list[mujoco.MjModel], scratch: mujoco.MjData, seed: int = 0) -> bool:
+        """Whether each arm's own model (row i: `models[i]`) gives the very positions at a few
+        random configurations: false once a model's kinematics were changed."""
+        rng = np.random.default_rng(seed)
+        for _ in range(3):
+            qpos = rng.uniform(-np.pi, np.pi, size=self._qpos.shape)
+            expected = self.positions(qpos)
+            for model, row, position in zip(models, qpos, expected, strict=True):
+                scratch.qpos[:] = row
+                mujoco.mj_kinematics(model, scratch)
+                if not np.array_equal(scratch.site_xpos[self._site_id], position):
+                    return False
+        return True
 
 
 class ArmVectorEnv(VectorEnv):
@@ -131,11 +188,11 @@ class ArmVectorEnv(VectorEnv):
         self._observations = self._empty_observations()
 
         if num_threads is None:
-            # The pool pays off from 16 arms on (2 threads of 8 arms each): with fewer, its
+            # The pool pays off from 32 arms on (2 threads of 16 arms each): with fewer, its
             # hand-offs per call and the caches it leaves cold cost more than the second core
-            # of the 2-core benchmark machine gives (benchmarks/bench_vector.py: 1 thread is
-            # ahead at N = 8, 2 threads at N = 16, best of rounds). Ask for more with
-            # num_threads.
+            # of the 2-core benchmark machine gives over a rollout on the calling thread
+            # (benchmarks/bench_vector.py, best of rounds: 1 thread is ahead at N = 8 and 16,
+            # the two are even at N = 32). Ask for more with num_threads.
             num_threads = max(1, min(os.cpu_count() or 1, self.num_envs // ARMS_PER_THREAD))
         self.num_threads = int(min(num_threads, self.num_envs))
         self._models = [env.model for env in self._envs]
@@ -152,10 +209,22 @@ class ArmVectorEnv(VectorEnv):
         self._qpos = slice(start, start + model.nq)
         self._qvel = slice(start + model.nq, start + model.nq + model.nv)
         self._checked = slice(start, start + model.nq + model.nv)
+        task = first.task
+        scores_in_batch = bool(
+            getattr(task, "batch_attributes", None)
+            and first._task_measure is None
+            and first._task_truncated is None
+        )
+        # The rollout path: MuJoCo's pool with 2 threads or more; with one thread, for tasks
+        # scored in batch, a rollout on the calling thread (nthread=0: no pool, no hand-offs),
+        # which steps all arms in one call and keeps their inputs between steps (faster than
+        # each arm's own physics from Python: bench_vector). Tasks scored arm by arm step each
+        # arm with its env's own physics on one thread, which also computes what they measure
+        # at the final state (a rollout's final state would need one more mj_forward per arm).
         self._pool: rollout.Rollout | None = None
-        if self.num_threads > 1:
+        if self.num_threads > 1 or scores_in_batch:
             ncontrol = mujoco.mj_stateSize(model, _CONTROL_SPEC)
-            self._pool = rollout.Rollout(nthread=self.num_threads)
+            self._pool = rollout.Rollout(nthread=self.num_threads if self.num_threads > 1 else 0)
             self._scratch = [mujoco.MjData(model) for _ in range(self.num_threads)]
             # Row i of each array is arm i's (the rollout's own rows, in the order of the
             # arms that step, are these very arrays on a step of every arm, else copies).
@@ -180,13 +249,8 @@ class ArmVectorEnv(VectorEnv):
 
         # A task that scores batches (its per-episode attributes stacked over the arms, see
         # ReachTask) is scored for all arms in one call; the others arm by arm.
-        task = first.task
         self._batch_task = None
-        if (
-            getattr(task, "batch_attributes", None)
-            and first._task_measure is None
-            and first._task_truncated is None
-        ):
+        if scores_in_batch:
             self._batch_task = copy.copy(task)
             self._batch_score = step_scorer(self._batch_task)
             self._episode_attributes: dict[str, np.ndarray] = {}
@@ -202,6 +266,23 @@ class ArmVectorEnv(VectorEnv):
             self._ee_views = [env.data.site_xpos[env._site_id] for env in self._envs]
         if self._pool is not None and self._batch_task is not None:
             self._adopt_pairs = [(env.model, env.data) for env in self._envs]
+        # With batched scoring on the rollout path, the usual step reads all end-effector
+        # positions from one forward-kinematics call (`BatchKinematics`) instead of setting
+        # each arm's state into its data and computing its kinematics there (two C calls per
+        # arm, on 16 MjData the rollout threads have left cold in the caches: ~80 us per step
+        # at N = 16, against ~25 us warm). An arm's data then keeps its state from before the
+        # step until its env works on it itself (`_env_takes_data`). The batch model is checked
+        # against every arm's own model, at construction and after every hand-over (a sub-env's
+        # model may have been changed); where it differs, the arms are adopted one by one.
+        self._kinematics: BatchKinematics | None = None
+        self._batch_ee: np.ndarray | None = None  # the usual step's positions, for scoring
+        if self._pool is not None and self._adopt_pairs is not None:
+            try:
+                kinematics = BatchKinematics(first, self.num_envs)
+            except (ValueError, KeyError, AttributeError, TypeError, OSError):
+                kinematics = None  # a scene the copies cannot be built from: one by one
+            if kinematics is not None and kinematics.matches(self._models, self._scratch[0]):
+                self._kinematics = kinematics
         # Stateless controls without task inputs before the physics: all arms' controls at once.
         self._batch_controls = (
             self._batch_task is not None
@@ -318,6 +399,7 @@ class ArmVectorEnv(VectorEnv):
         """
         count = len(stepping)
         want_final = self._batch_task is not None
+        self._batch_ee = None
         if self._pool is None or count < 2:
             return self._own_physics(stepping, want_final), [True] * count
         every = count == self.num_envs
@@ -366,7 +448,9 @@ class ArmVectorEnv(VectorEnv):
             and np.abs(last[:, self._checked]).max() <= mujoco.mjMAXVAL
         ):  # the usual step
             np.copyto(self._initial, last)
-            if self._adopt_pairs is None:
+            if self._kinematics is not None:  # (see `_kinematics`)
+                self._batch_ee = self._kinematics.positions(last[:, self._qpos])
+            elif self._adopt_pairs is None:
                 for adopt, state in zip(self._adopt, rows, strict=True):
                     adopt(state)
             else:  # `ArmEnv.adopt_state`'s C calls, in one loop (see `_adopt_pairs`)
@@ -475,7 +559,9 @@ class ArmVectorEnv(VectorEnv):
         task = self._batch_task
         if len(rows) == self.num_envs:  # the usual step: as below, in fewer numpy calls
             # Every arm's physics (own or adopted) left its kinematics current.
-            ee_pos = np.concatenate(self._ee_views).reshape(self.num_envs, 3)
+            ee_pos = self._batch_ee
+            if ee_pos is None:
+                ee_pos = np.concatenate(self._ee_views).reshape(self.num_envs, 3)
             ee_vel = np.subtract(ee_pos, self._ee_pos)
             ee_vel *= self._inverse_dt
             state = ArmState(
@@ -578,7 +664,7 @@ class ArmVectorEnv(VectorEnv):
         if self.render_mode is None:
             gym.logger.warn("render() called without render_mode='rgb_array'")
             return None
-        return tuple(env.render() for env in self._envs)
+        return tuple(env.render() for env in self.envs)  # (handed over: their data current)
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._pool is not None:
@@ -614,6 +700,10 @@ class ArmVectorEnv(VectorEnv):
         """At the first step after a hand-over: the sub-envs' own states and task attributes
         (which `set_state` or a call may have changed) are the batch's again."""
         self._handed_over = False
+        if self._kinematics is not None and not self._kinematics.matches(
+            self._models, self._scratch[0]
+        ):
+            self._kinematics = None  # a sub-env's model changed: its own kinematics from now on
         if self._batch_task is None:
             return
         for i, env in enumerate(self._envs):

@@ -3,6 +3,7 @@
 import os
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import data_equivalence
@@ -209,7 +210,8 @@ def test_bad_num_threads(num_threads):
 def test_default_physics_threads():
     assert make_vec("ArmReach-v0", 3).num_threads == 1  # too few arms to pay for a pool
     assert make_vec("ArmReach-v0", 8).num_threads == 1
-    assert make_vec("ArmReach-v0", 16).num_threads == min(2, os.cpu_count() or 1)
+    assert make_vec("ArmReach-v0", 16).num_threads == 1
+    assert make_vec("ArmReach-v0", 32).num_threads == min(2, os.cpu_count() or 1)
     assert make_vec("ArmReach-v0", 3, num_threads=2).num_threads == 2
     assert make_vec("ArmReach-v0", 1, num_threads=4).num_threads == 1  # never more than arms
 
@@ -229,8 +231,9 @@ def test_one_and_two_physics_threads_give_the_same_episodes():
 
 
 def test_physics_runs_in_the_rollout_not_arm_by_arm(monkeypatch):
-    """With 2 threads no arm falls back to its env's own physics unless it diverges (the
-    fallback would still match single envs, only slowly, so the equality tests cannot see it)."""
+    """On the rollout path (2 threads; 1 thread for reach) no arm falls back to its env's own
+    physics unless it diverges (the fallback would still match single envs, only slowly, so the
+    equality tests cannot see it)."""
     from arm_envs.env import ArmEnv
 
     calls = []
@@ -248,11 +251,17 @@ def test_physics_runs_in_the_rollout_not_arm_by_arm(monkeypatch):
         for _ in range(30):
             vec.step(rng.uniform(-1, 1, size=(3, 7)))
         vec.close()
-    assert calls == []
+    # One thread: reach (scored in batch) rolls out on the calling thread, too ...
     vec = make_vec("ArmReach-v0", 3, num_threads=1)
     vec.reset(seed=0)
+    for _ in range(5):
+        vec.step(np.zeros((3, 7)))
+    assert calls == []
+    # ... and a task scored arm by arm steps each arm on its data (the counter itself works).
+    vec = make_vec("ArmTrack-v0", 3, num_threads=1)
+    vec.reset(seed=0)
     vec.step(np.zeros((3, 7)))
-    assert len(calls) == 3  # the counter itself works: one thread steps each arm on its data
+    assert len(calls) == 3
 
 
 @pytest.mark.parametrize("kwargs", [{}, {"num_threads": 2}, {"control_mode": "ee_delta"}])
@@ -338,3 +347,49 @@ def test_sub_envs_changed_between_steps_match_single_envs_changed_alike(num_thre
             got = {key: value[i] for key, value in obs.items()}
             assert data_equivalence(got, expected, exact=True), (t, i)
         autoreset = terminated | truncated
+
+
+def test_batch_kinematics_gives_each_arms_own_positions():
+    """On the rollout path, reach's end-effector positions come from one forward-kinematics call
+    over copies of the arm (`BatchKinematics`): bit for bit each arm's own model's."""
+    from arm_envs.vector import BatchKinematics
+
+    vec = make_vec("ArmReach-v0", 4, num_threads=2)
+    assert vec._kinematics is not None  # the path the usual rollout step takes
+    envs = vec.envs
+    kinematics = BatchKinematics(envs[0], 4)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        qpos = rng.uniform(-2.5, 2.5, size=(4, 7))
+        positions = kinematics.positions(qpos)
+        for env, row, position in zip(envs, qpos, positions, strict=True):
+            env.unwrapped.data.qpos[:] = row
+            mujoco.mj_kinematics(env.model, env.data)
+            np.testing.assert_array_equal(position, env.data.site_xpos[env._site_id])
+
+
+def test_a_sub_env_model_changed_through_envs_is_scored_with_its_own_kinematics():
+    """A link moved in one sub-env's model (through `envs`) no longer matches the batch
+    kinematics: the vector env notices at the next step and scores every arm with its own
+    model, as single envs changed alike (`set_state` after the change, as `ArmEnv.set_state`
+    asks)."""
+    n = 3
+    vec = make_vec("ArmReach-v0", n, num_threads=2)
+    singles = [gym.make("ArmReach-v0").unwrapped for _ in range(n)]
+    vec.reset(seed=4)
+    for i, env in enumerate(singles):
+        env.reset(seed=4 + i)
+    rng = np.random.default_rng(9)
+    for t in range(12):
+        if t == 5:  # a model change, then set_state so that it acts from the next substep
+            for env in (vec.envs[1], singles[1]):
+                env.model.body_pos[env.model.body("link4").id] += [0.0, 0.0, 0.05]
+                env.set_state(env.data.qpos.copy(), env.data.qvel.copy())
+        actions = rng.uniform(-1, 1, size=(n, 7))
+        obs, rewards, _, _, _ = vec.step(actions)
+        for i, env in enumerate(singles):
+            expected, reward, _, _, _ = env.step(actions[i])
+            assert rewards[i] == reward, (t, i)
+            got = {key: value[i] for key, value in obs.items()}
+            assert data_equivalence(got, expected, exact=True), (t, i)
+    assert vec._kinematics is None
