@@ -7,23 +7,24 @@ seed s + i plays, bit for bit. What the vector env saves is everything around th
 validation of the (N, ...) action batch, no wrapper stack, no inter-process round trips,
 observations written straight into preallocated batch arrays, infos batched per key at once.
 
-Physics: all stepping arms advance in one `mujoco.rollout` call, on `num_threads` threads of
-MuJoCo's pool (which releases the GIL; `mj_step` called from Python does not) or, with one
-thread and a task scored in batch (reach), on the calling thread (`Rollout(nthread=0)`). The
-rollout's inputs are kept between steps, row i for arm i: its initial state is the final state
-of the arm's last step (read from its data with `mj_getState` only after a reset, an own physics
-step or a hand-over, see `ArmVectorEnv._refresh`), and batched controls are written straight
-into its control array (the sub-envs' `data.ctrl` gets them only where it is read). For reach,
-the end-effector positions of all final states come from one forward-kinematics call over
-copies of the arm (`BatchKinematics`), and each arm's data gets its final state
+Physics: all stepping arms advance in one call of MuJoCo's `batch` (`mujoco.batch.Batch`,
+each arm on its own model, on `num_threads` threads that include the calling thread; where
+MuJoCo has no batch module, `mujoco.rollout` on its pool, or on the calling thread for one
+thread), which releases the GIL (`mj_step` called from Python does not). Tasks scored arm by
+arm on one thread step each arm with its env's own physics instead. The physics' inputs are
+kept between steps, row i for arm i: its initial state is the final state of the arm's last
+step (read from its data with `mj_getState` only after a reset, an own physics step or a
+hand-over, see `ArmVectorEnv._refresh`), and batched controls are written straight into its
+control row (the sub-envs' `data.ctrl` gets them only where it is read). For reach, the
+end-effector positions of all final states come from one forward-kinematics call over copies
+of the arm (`BatchKinematics`), and each arm's data gets its final state
 (`ArmEnv.adopt_state`) only when its env works on it itself; for the other tasks every final
-state goes back into the arm's data at once, with what the task measures there. Rollouts start
-the constraint solver cold, and so does `ArmEnv` (warm start is off in its model), so an arm
-reaches the state a single env's physics reaches, bit for bit. An arm whose physics diverges
-(MuJoCo resets it mid-rollout, or its final state would fail MuJoCo's checks) steps again on its
-own data, where its env sees MuJoCo's warning as a single env does. Tasks scored arm by arm on
-one thread step each arm with its env's own physics (`ArmEnv._step_physics`) on its own data.
-A rollout leaves the calling thread's caches cold, so the Python after it is kept to few calls.
+state goes back into the arm's data at once, with what the task measures there. The physics
+starts the constraint solver cold, and so does `ArmEnv` (warm start is off in its model), so an
+arm reaches the state a single env's physics reaches, bit for bit. An arm whose physics
+diverges (MuJoCo resets it mid-step, or its final state would fail MuJoCo's checks) steps again
+on its own data, where its env sees MuJoCo's warning as a single env does. The physics leaves
+the calling thread's caches cold, so the Python after it is kept to few calls.
 
 Sub-envs between steps: `envs`, `call` and `get_attr` hand them over (their own state brought up
 to date, their data read again at the next step), so that `set_state`, or a write to their data,
@@ -56,12 +57,17 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from mujoco import rollout
 
+try:  # MuJoCo's batch of simulations (mujoco >= 4): threads that include the caller's
+    from mujoco import batch as mujoco_batch
+except ImportError:  # an older MuJoCo: mujoco.rollout's pool alone
+    mujoco_batch = None
+
 from arm_envs.env import ArmEnv, ArmImpedanceEnv, ArmReachEnv, ArmTrackEnv, diverging
 from arm_envs.numeric import clip
 from arm_envs.tasks.base import ArmState, step_scorer
 
 #: The default physics threads: one per this many arms (at least one, at most one per CPU).
-ARMS_PER_THREAD = 16
+ARMS_PER_THREAD = 8
 _FULL_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
 #: What the env writes before the physics: the actuator controls and the task's applied forces.
 _CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
@@ -188,11 +194,11 @@ class ArmVectorEnv(VectorEnv):
         self._observations = self._empty_observations()
 
         if num_threads is None:
-            # The pool pays off from 32 arms on (2 threads of 16 arms each): with fewer, its
-            # hand-offs per call and the caches it leaves cold cost more than the second core
-            # of the 2-core benchmark machine gives over a rollout on the calling thread
-            # (benchmarks/bench_vector.py, best of rounds: 1 thread is ahead at N = 8 and 16,
-            # the two are even at N = 32). Ask for more with num_threads.
+            # A second thread pays off from 16 arms on (2 threads of 8 arms each): with fewer,
+            # handing work to the other core costs more than it gives on the 2-core benchmark
+            # machine (benchmarks/bench_vector.py, best of rounds, with MuJoCo's batch: at
+            # N = 16, 2 threads are ahead for every task; at N = 8, for reach only, and by less
+            # than track and impedance lose). Ask for more with num_threads.
             num_threads = max(1, min(os.cpu_count() or 1, self.num_envs // ARMS_PER_THREAD))
         self.num_threads = int(min(num_threads, self.num_envs))
         self._models = [env.model for env in self._envs]
@@ -224,7 +230,17 @@ class ArmVectorEnv(VectorEnv):
         self._pool: rollout.Rollout | None = None
         if self.num_threads > 1 or scores_in_batch:
             ncontrol = mujoco.mj_stateSize(model, _CONTROL_SPEC)
-            self._pool = rollout.Rollout(nthread=self.num_threads if self.num_threads > 1 else 0)
+            # `_pool` steps all arms in one call. With MuJoCo's `batch` the physics runs there
+            # rather than in `mujoco.rollout`: its threads include the calling thread, which
+            # starts at once, where the rollout pool's workers are woken for every call (50-100
+            # us a hand-off on the 2-core benchmark VM, which made 2 rollout threads slower than
+            # 1 at N = 16); and it holds the controls over the substeps without copying them.
+            self._batch = self._make_batch(model, nstate)
+            self._pool = (
+                self._batch
+                if self._batch is not None
+                else rollout.Rollout(nthread=self.num_threads if self.num_threads > 1 else 0)
+            )
             self._scratch = [mujoco.MjData(model) for _ in range(self.num_threads)]
             # Row i of each array is arm i's (the rollout's own rows, in the order of the
             # arms that step, are these very arrays on a step of every arm, else copies).
@@ -389,6 +405,43 @@ class ArmVectorEnv(VectorEnv):
             self._sync(i)
             self._envs[i]._set_controls(actions[i])
 
+    def _make_batch(self, model: mujoco.MjModel, nstate: int) -> Any:
+        """A `mujoco.batch.Batch` of the arms (each on its own model), or None where MuJoCo has
+        none or its state rows do not start with the mjSTATE_FULLPHYSICS part (a model with
+        actuator activations, history or plugin state: `mujoco.rollout` steps those)."""
+        if mujoco_batch is None or nstate != 1 + model.nq + model.nv:
+            return None
+        physics = mujoco_batch.Batch(model, nsim=self.num_envs, nthread=self.num_threads)
+        physics.set_models(self._models)
+        # Views of the state rows (mjSTATE_INTEGRATION: time, qpos, qvel, ..., ctrl,
+        # qfrc_applied, xfrc_applied, ...): what the env writes before the physics.
+        self._batch_state = physics.state
+        self._batch_ctrl = physics.bind("ctrl")
+        self._batch_forces = physics.bind("xfrc_applied").reshape(self.num_envs, -1)
+        return physics
+
+    def _batch_step(
+        self, stepping: list[int], every: bool, initial: np.ndarray, controls: np.ndarray
+    ) -> np.ndarray:
+        """The arms in `stepping` through frame_skip `mj_step`s in `mujoco.batch`, from their
+        states `initial` (mjSTATE_FULLPHYSICS rows, in the order of `stepping`) under
+        `controls` (their first substep's); returns their final states, the same rows."""
+        nu, full = self._nu, initial.shape[1]
+        if every:
+            state, ids = self._batch_state, None
+            self._batch_ctrl[:] = controls[:, 0, :nu]
+            self._batch_forces[:] = controls[:, 0, nu:]
+            state[:, :full] = initial
+        else:
+            ids = np.array(stepping, dtype=np.int32)
+            self._batch_ctrl[ids] = controls[:, 0, :nu]
+            self._batch_forces[ids] = controls[:, 0, nu:]
+            self._batch_state[ids, :full] = initial
+        self._batch.step(ids, nstep=self._frame_skip)
+        if every:
+            return self._batch_state[:, :full]
+        return self._batch_state[ids, :full]
+
     def _physics(self, stepping: list[int]) -> tuple[np.ndarray | None, list[bool] | None]:
         """Advance the arms in `stepping` by one env step (frame_skip substeps each).
 
@@ -414,23 +467,28 @@ class ArmVectorEnv(VectorEnv):
             for row, i in enumerate(stepping):
                 env = self._envs[i]
                 mujoco.mj_getState(env.model, env.data, controls[row, 0], _CONTROL_SPEC)
-            controls[:, 1:] = controls[:, :1]  # the controls hold over the env step's substeps
+            if self._batch is None:  # the controls hold over the env step's substeps
+                controls[:, 1:] = controls[:, :1]
         # The clocks a rollout without a MuJoCo warning ends at (see below): the same float
         # additions as mj_step's. Computed before the rollout, whose threads leave the caches
         # cold for the calling thread: what follows it is kept to few numpy calls.
         expected_time = initial[:, 0].copy()
         for _ in range(self._frame_skip):
             expected_time += self._timestep
-        self._pool.rollout(
-            models,
-            self._scratch,
-            initial,
-            controls,
-            control_spec=_CONTROL_SPEC,
-            skip_checks=True,  # shapes and dtypes are ours, fixed at construction
-            nstep=self._frame_skip,
-            state=rolled,
-        )
+        if self._batch is not None:
+            last = self._batch_step(stepping, every, initial, controls)
+        else:
+            self._pool.rollout(
+                models,
+                self._scratch,
+                initial,
+                controls,
+                control_spec=_CONTROL_SPEC,
+                skip_checks=True,  # shapes and dtypes are ours, fixed at construction
+                nstep=self._frame_skip,
+                state=rolled,
+            )
+            last = rolled[:, -1]
         # A rollout that meets a MuJoCo warning (a diverging arm, which MuJoCo resets to t = 0)
         # stops stepping, so the arm's clock misses the time that frame_skip substeps add
         # (`expected_time`). A final state that MuJoCo's qpos/qvel checks
@@ -439,7 +497,6 @@ class ArmVectorEnv(VectorEnv):
         # arm step again on their own data, which still holds the state before the step, where
         # their env sees MuJoCo's warning as a single env does. (Blind spot: frame_skip = 1 and
         # a divergence in the first substep at t = 0.)
-        last = rolled[:, -1]
         rows = self._initial_rows
         # (The maximum is NaN where any entry is: that fails the test as it should.)
         if (
@@ -668,8 +725,9 @@ class ArmVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._pool is not None:
-            self._pool.close()
-            self._pool = None
+            if self._batch is None:
+                self._pool.close()  # the rollout pool's threads (a batch frees its own)
+            self._pool = self._batch = None
         for env in self._envs:
             env.close()
 

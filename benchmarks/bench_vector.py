@@ -10,7 +10,10 @@ In one run, on the same arms, frame skip and torque-mode actions:
 - native: `gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")` with its
   default physics threads, and with num_threads=1 and 2;
 - sync: Gymnasium's SyncVectorEnv over N single envs;
-- async: Gymnasium's AsyncVectorEnv with 2 worker processes (one env each), the issue's yardstick.
+- async: Gymnasium's AsyncVectorEnv with 2 worker processes (one env each), the issue's yardstick;
+- beside the ceiling, the same physics through `mujoco.batch` on 2 threads (the calling thread
+  included), which the native env steps its arms in where MuJoCo has it: the physics alone as
+  fast as the native env's own engine call goes.
 Reports total env steps per second for each, and the ratios.
 """
 
@@ -124,6 +127,31 @@ def run_ceiling(calls: list[RolloutCall], nthread: int) -> float:
     return sum(len(call[0]) for call in calls) / elapsed
 
 
+def run_batch_ceiling(calls: list[RolloutCall], nthread: int) -> float | None:
+    """Env steps/s of the same `calls` through `mujoco.batch` on `nthread` threads (the
+    caller's included), as the native env steps them where MuJoCo has a batch; None without."""
+    try:
+        from mujoco import batch as mujoco_batch
+    except ImportError:
+        return None
+    model = calls[0][0][0]
+    nsim = max(len(call[0]) for call in calls)
+    physics = mujoco_batch.Batch(model, nsim=nsim, nthread=nthread)
+    state, ctrl = physics.state, physics.bind("ctrl")
+    forces = physics.bind("xfrc_applied").reshape(nsim, -1)
+    full, nu, frame_skip = calls[0][1].shape[1], model.nu, calls[0][2].shape[1]
+    started = time.perf_counter()
+    for models, initial, held, _ in calls:
+        k = len(models)
+        ids = None if k == nsim else np.arange(k, dtype=np.int32)
+        state[:k, :full] = initial
+        ctrl[:k] = held[:, 0, :nu]
+        forces[:k] = held[:, 0, nu:]
+        physics.step(ids, nstep=frame_skip)
+    elapsed = time.perf_counter() - started
+    return sum(len(call[0]) for call in calls) / elapsed
+
+
 def ceiling(num_envs: int, steps: int, nthread: int = 2) -> float:
     """Env steps/s of the physics alone: the very steps of the native env's run (same arms,
     states, controls, autoresets left out as the native env leaves them out) through
@@ -171,9 +199,10 @@ def main() -> None:
     print(f"AsyncVectorEnv, 2 workers: {async_rate:.0f} env steps/s (best of rounds)\n")
     print(
         "| N | ceiling (rollout, 2 threads) | native (default threads) | native / ceiling "
-        "| native / async(2) | native, num_threads=1 | native, num_threads=2 | SyncVectorEnv |"
+        "| native / async(2) | native, num_threads=1 | native, num_threads=2 | SyncVectorEnv "
+        "| physics through mujoco.batch, 2 threads | native / that |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for n in args.envs:
         calls = prepare_ceiling(n, args.steps)
         # Rounds alternate the measurements, so that a burst of load elsewhere (this machine is
@@ -183,13 +212,14 @@ def main() -> None:
         rounds = [
             (
                 run_ceiling(calls, 2),
+                run_batch_ceiling(calls, 2) or 0.0,
                 throughput(native(n, 1), args.steps),
                 throughput(native(n, 2), args.steps),
                 throughput(gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync"), args.steps),
             )
             for _ in range(args.repeat)
         ]
-        ceiling_rate, native_1, native_2, sync = (
+        ceiling_rate, batch_rate, native_1, native_2, sync = (
             max(column) for column in zip(*rounds, strict=True)
         )
         probe = native(n, None)
@@ -202,6 +232,7 @@ def main() -> None:
             {
                 "num_envs": n,
                 "ceiling": ceiling_rate,
+                "batch_ceiling": batch_rate or None,
                 "native": native_rate,
                 "native_threads": default_threads,
                 "native_1_thread": native_1,
@@ -213,7 +244,12 @@ def main() -> None:
         print(
             f"| {n} | {ceiling_rate:.0f} | {native_rate:.0f} ({default_threads}) "
             f"| {native_rate / ceiling_rate:.2f} | {native_rate / async_rate:.2f} "
-            f"| {native_1:.0f} | {native_2:.0f} | {sync:.0f} |",
+            f"| {native_1:.0f} | {native_2:.0f} | {sync:.0f} "
+            + (
+                f"| {batch_rate:.0f} | {native_rate / batch_rate:.2f} |"
+                if batch_rate
+                else "| - | - |"
+            ),
             flush=True,
         )
     if args.json:

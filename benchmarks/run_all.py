@@ -180,10 +180,14 @@ def check_vector(results: Mapping[str, Any]) -> list[TargetResult]:
     of_ceiling = native / _number(row, "ceiling", "vector")
     over_async = native / _number(row, "async2", "vector")
     rate = f"{native:.0f} env steps/s"
+    measured = f"{of_ceiling:.3f} ({rate}, ceiling {row['ceiling']:.0f})"
+    batch = row.get("batch_ceiling")  # the same physics through mujoco.batch, for the reading
+    if isinstance(batch, (int, float)) and batch > 0:
+        measured += f"; {native / batch:.3f} of the same physics through mujoco.batch ({batch:.0f})"
     return [
         TargetResult(
             "2. vector env N=16 vs physics ceiling (rollout, 2 threads)",
-            f"{of_ceiling:.3f} ({rate}, ceiling {row['ceiling']:.0f})",
+            measured,
             ">= 0.8",
             _status(of_ceiling >= 0.8),
             "vector",

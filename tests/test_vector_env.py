@@ -210,8 +210,7 @@ def test_bad_num_threads(num_threads):
 def test_default_physics_threads():
     assert make_vec("ArmReach-v0", 3).num_threads == 1  # too few arms to pay for a pool
     assert make_vec("ArmReach-v0", 8).num_threads == 1
-    assert make_vec("ArmReach-v0", 16).num_threads == 1
-    assert make_vec("ArmReach-v0", 32).num_threads == min(2, os.cpu_count() or 1)
+    assert make_vec("ArmReach-v0", 16).num_threads == min(2, os.cpu_count() or 1)
     assert make_vec("ArmReach-v0", 3, num_threads=2).num_threads == 2
     assert make_vec("ArmReach-v0", 1, num_threads=4).num_threads == 1  # never more than arms
 
@@ -393,3 +392,39 @@ def test_a_sub_env_model_changed_through_envs_is_scored_with_its_own_kinematics(
             got = {key: value[i] for key, value in obs.items()}
             assert data_equivalence(got, expected, exact=True), (t, i)
     assert vec._kinematics is None
+
+
+@pytest.mark.parametrize("env_id", ["ArmReach-v0", "ArmImpedance-v0"])
+def test_the_rollout_path_matches_single_envs_too(env_id, monkeypatch):
+    """Where MuJoCo has no `batch` module (before 4.0), the arms step in `mujoco.rollout`'s
+    pool instead: the same episodes as single envs, bit for bit."""
+    import arm_envs.vector as vector
+
+    monkeypatch.setattr(vector, "mujoco_batch", None)
+    n = 3
+    vec = make_vec(env_id, n, num_threads=2)
+    assert vec._batch is None and vec._pool is not None
+    singles = [gym.make(env_id) for _ in range(n)]
+    vec_obs, _ = vec.reset(seed=21)
+    for i, env in enumerate(singles):
+        env.reset(seed=21 + i)
+    rng = np.random.default_rng(2)
+    for _ in range(30):
+        actions = rng.uniform(-1, 1, size=(n, 7))
+        vec_obs, rewards, _, _, _ = vec.step(actions)
+        for i, env in enumerate(singles):
+            expected, reward, _, _, _ = env.step(actions[i])
+            assert rewards[i] == reward
+            got = {k: v[i] for k, v in vec_obs.items()} if isinstance(vec_obs, dict) else vec_obs[i]
+            assert data_equivalence(got, expected, exact=True)
+    vec.close()
+
+
+def test_the_arms_step_in_mujocos_batch_where_it_has_one():
+    import arm_envs.vector as vector
+
+    if vector.mujoco_batch is None:
+        pytest.skip("this MuJoCo has no batch module")
+    assert make_vec("ArmReach-v0", 3, num_threads=2)._batch is not None
+    assert make_vec("ArmReach-v0", 3, num_threads=1)._batch is not None  # the calling thread
+    assert make_vec("ArmTrack-v0", 3, num_threads=1)._pool is None  # each arm's own physics
