@@ -227,7 +227,8 @@ class ArmVectorEnv(VectorEnv):
         # each arm's own physics from Python: bench_vector). Tasks scored arm by arm step each
         # arm with its env's own physics on one thread, which also computes what they measure
         # at the final state (a rollout's final state would need one more mj_forward per arm).
-        self._pool: rollout.Rollout | None = None
+        self._pool: rollout.Rollout | Any | None = None
+        self._batch: Any = None  # a mujoco.batch.Batch, when `_pool` is one
         if self.num_threads > 1 or scores_in_batch:
             ncontrol = mujoco.mj_stateSize(model, _CONTROL_SPEC)
             # `_pool` steps all arms in one call. With MuJoCo's `batch` the physics runs there
@@ -758,6 +759,10 @@ class ArmVectorEnv(VectorEnv):
         """At the first step after a hand-over: the sub-envs' own states and task attributes
         (which `set_state` or a call may have changed) are the batch's again."""
         self._handed_over = False
+        if self._batch is not None:
+            # MuJoCo's batch reads the arms' models as they were set: set them again, since a
+            # sub-env's model may have been edited (as mujoco.batch.Batch.set_models asks).
+            self._batch.set_models(self._models)
         if self._kinematics is not None and not self._kinematics.matches(
             self._models, self._scratch[0]
         ):

@@ -428,3 +428,28 @@ def test_the_arms_step_in_mujocos_batch_where_it_has_one():
     assert make_vec("ArmReach-v0", 3, num_threads=2)._batch is not None
     assert make_vec("ArmReach-v0", 3, num_threads=1)._batch is not None  # the calling thread
     assert make_vec("ArmTrack-v0", 3, num_threads=1)._pool is None  # each arm's own physics
+
+
+@pytest.mark.parametrize("num_threads", [1, 2])
+def test_a_hand_over_of_arms_scored_one_by_one_reaches_the_physics(num_threads):
+    """`set_state` through `call` on a task scored arm by arm (track): on one thread each arm
+    steps on its own data, on two in MuJoCo's batch; either way as single envs changed alike."""
+    n = 2
+    vec = make_vec("ArmTrack-v0", n, num_threads=num_threads)
+    singles = [gym.make("ArmTrack-v0").unwrapped for _ in range(n)]
+    vec.reset(seed=6)
+    for i, env in enumerate(singles):
+        env.reset(seed=6 + i)
+    rng = np.random.default_rng(4)
+    for t in range(8):
+        if t == 3:
+            qpos, qvel = rng.uniform(-0.5, 0.5, size=7), rng.uniform(-1, 1, size=7)
+            vec.call("set_state", qpos, qvel)
+            for env in singles:
+                env.set_state(qpos, qvel)
+        actions = rng.uniform(-0.3, 0.3, size=(n, 7))
+        obs, rewards, _, _, _ = vec.step(actions)
+        for i, env in enumerate(singles):
+            expected, reward, _, _, _ = env.step(actions[i])
+            assert rewards[i] == reward, (t, i)
+            np.testing.assert_array_equal(obs[i], expected)
