@@ -303,7 +303,8 @@ class ArmEnv(gym.Env):
         what `data` computed for the current state (see `_step_physics`), which a direct write
         leaves stale. The same holds for a change of `model` mid-episode (a link, a mass): it
         acts from the second substep of the next step unless `set_state(data.qpos, data.qvel)`
-        follows it. (A reset computes everything anew.) The values only need to be finite:
+        follows it (an `ArmVectorEnv` arm takes it from the first substep either way). (A
+        reset computes everything anew.) The values only need to be finite:
         MuJoCo's own checks in the next step judge whether the simulation can go on from them.
         """
         if self._state is None:

@@ -23,7 +23,8 @@ state goes back into the arm's data at once, with what the task measures there. 
 starts the constraint solver cold, and so does `ArmEnv` (warm start is off in its model), so an
 arm reaches the state a single env's physics reaches, bit for bit. An arm whose physics
 diverges (MuJoCo resets it mid-step, or its final state would fail MuJoCo's checks) steps again
-on its own data, where its env sees MuJoCo's warning as a single env does. The physics leaves
+on its own data, where its env sees MuJoCo's warning as a single env does; so does every arm in
+the first step of its episode, where such a reset would not show in the clock. The physics leaves
 the calling thread's caches cold, so the Python after it is kept to few calls.
 
 Sub-envs between steps: `envs`, `call` and `get_attr` hand them over (their own state brought up
@@ -70,9 +71,12 @@ from arm_envs.tasks.base import ArmState, step_scorer
 ARMS_PER_THREAD = 8
 _FULL_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
 #: What the env writes before the physics: the actuator controls and the task's applied forces.
-_CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
-#: The part of `_CONTROL_SPEC` after the controls (mj_getState orders the parts by their bits).
-_FORCES = mujoco.mjtState.mjSTATE_XFRC_APPLIED
+#: What is written into the data before the physics: the actuator controls, then the rest of the
+#: user inputs (applied forces, equality activations, mocap poses, userdata), which the task or a
+#: user may write (mj_getState orders the parts by their bits, ctrl first).
+_CONTROL_SPEC = mujoco.mjtState.mjSTATE_USER
+#: The part of `_CONTROL_SPEC` after the controls.
+_FORCES = int(mujoco.mjtState.mjSTATE_USER) & ~int(mujoco.mjtState.mjSTATE_CTRL)
 
 
 class BatchKinematics:
@@ -414,11 +418,17 @@ class ArmVectorEnv(VectorEnv):
             return None
         physics = mujoco_batch.Batch(model, nsim=self.num_envs, nthread=self.num_threads)
         physics.set_models(self._models)
-        # Views of the state rows (mjSTATE_INTEGRATION: time, qpos, qvel, ..., ctrl,
-        # qfrc_applied, xfrc_applied, ...): what the env writes before the physics.
-        self._batch_state = physics.state
-        self._batch_ctrl = physics.bind("ctrl")
-        self._batch_forces = physics.bind("xfrc_applied").reshape(self.num_envs, -1)
+        # The state rows are mjSTATE_INTEGRATION: time, qpos, qvel, ..., then the user inputs
+        # (`_CONTROL_SPEC`, ctrl first) in one block, which is written from `_controls`.
+        state = physics.state
+        start = (
+            physics.bind("ctrl").__array_interface__["data"][0]
+            - state.__array_interface__["data"][0]
+        ) // state.itemsize
+        size = mujoco.mj_stateSize(model, _CONTROL_SPEC)
+        if start + size > state.shape[1]:  # not the layout assumed: the rollout instead
+            return None
+        self._batch_state, self._batch_inputs = state, state[:, start : start + size]
         return physics
 
     def _batch_step(
@@ -427,16 +437,14 @@ class ArmVectorEnv(VectorEnv):
         """The arms in `stepping` through frame_skip `mj_step`s in `mujoco.batch`, from their
         states `initial` (mjSTATE_FULLPHYSICS rows, in the order of `stepping`) under
         `controls` (their first substep's); returns their final states, the same rows."""
-        nu, full = self._nu, initial.shape[1]
+        full = initial.shape[1]
         if every:
-            state, ids = self._batch_state, None
-            self._batch_ctrl[:] = controls[:, 0, :nu]
-            self._batch_forces[:] = controls[:, 0, nu:]
-            state[:, :full] = initial
+            ids = None
+            self._batch_inputs[...] = controls[:, 0]
+            self._batch_state[:, :full] = initial
         else:
             ids = np.array(stepping, dtype=np.int32)
-            self._batch_ctrl[ids] = controls[:, 0, :nu]
-            self._batch_forces[ids] = controls[:, 0, nu:]
+            self._batch_inputs[ids] = controls[:, 0]
             self._batch_state[ids, :full] = initial
         self._batch.step(ids, nstep=self._frame_skip)
         if every:
@@ -474,6 +482,7 @@ class ArmVectorEnv(VectorEnv):
         # additions as mj_step's. Computed before the rollout, whose threads leave the caches
         # cold for the calling thread: what follows it is kept to few numpy calls.
         expected_time = initial[:, 0].copy()
+        fresh = expected_time == 0.0  # an episode's first step (see below)
         for _ in range(self._frame_skip):
             expected_time += self._timestep
         if self._batch is not None:
@@ -496,12 +505,15 @@ class ArmVectorEnv(VectorEnv):
         # would reject (NaN or beyond mjMAXVAL) passes the rollout, since those checks run at
         # the start of a substep, but its env checks it at the end of its step. Both kinds of
         # arm step again on their own data, which still holds the state before the step, where
-        # their env sees MuJoCo's warning as a single env does. (Blind spot: frame_skip = 1 and
-        # a divergence in the first substep at t = 0.)
+        # their env sees MuJoCo's warning as a single env does. A divergence reset in the first
+        # substep of a step that starts at t = 0 (an episode's first) ends at the clock of a
+        # good step, though (MuJoCo's batch steps on after a reset, and neither it nor the
+        # rollout counts that warning per arm): those steps are taken on the arms' own data.
         rows = self._initial_rows
         # (The maximum is NaN where any entry is: that fails the test as it should.)
         if (
             every
+            and not fresh.any()
             and (last[:, 0] == expected_time).all()
             and np.abs(last[:, self._checked]).max() <= mujoco.mjMAXVAL
         ):  # the usual step
@@ -519,6 +531,7 @@ class ArmVectorEnv(VectorEnv):
         accepted = (last[:, 0] == expected_time) & (
             np.abs(last[:, self._checked]) <= mujoco.mjMAXVAL
         ).all(axis=1)
+        accepted &= ~fresh
         for row, i in enumerate(stepping):
             if accepted[row]:
                 rows[i][:] = last[row]
@@ -556,12 +569,17 @@ class ArmVectorEnv(VectorEnv):
         else:
             env._step_physics()
 
-    def _env_takes_data(self, i: int) -> None:
+    def _env_takes_data(self, i: int, everything: bool = False) -> None:
         """Before arm i's env works on its data itself (its own physics step, a hand-over):
-        a state set there by the usual rollout step is set again through `adopt_state`, so that
-        the env knows what its data holds (the same state and kinematics, recomputed)."""
+        a state the usual step kept for it (its data may still hold the one before the step)
+        is set there through `adopt_state`, so that the env knows what its data holds. For a
+        hand-over (`everything`), all that `mj_forward` computes is brought up to date too, as
+        anything may be read there."""
         if self._pool is not None and self._adopt_pairs is not None and self._known[i]:
-            self._envs[i].adopt_state(self._initial_rows[i])
+            env = self._envs[i]
+            env.adopt_state(self._initial_rows[i])
+            if everything:
+                mujoco.mj_forward(env.model, env.data)
 
     def _refresh(self, stepping: list[int]) -> None:
         """Read the physics state (and, with batched controls, the applied forces) of the arms
@@ -726,8 +744,11 @@ class ArmVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._pool is not None:
+            self._hand_over()  # the sub-envs' data as the last step left them
             if self._batch is None:
                 self._pool.close()  # the rollout pool's threads (a batch frees its own)
+            # (The views of the batch's rows would keep it, and its threads, alive.)
+            self._batch_state = self._batch_inputs = None
             self._pool = self._batch = None
         for env in self._envs:
             env.close()
@@ -748,7 +769,7 @@ class ArmVectorEnv(VectorEnv):
             self._sync(i)
         self._handed_over = True
         for i in range(self.num_envs):
-            self._env_takes_data(i)
+            self._env_takes_data(i, everything=True)
         if self._pool is not None:
             if self._batch_controls:
                 for env, held in zip(self._envs, self._controls[:, 0, : self._nu], strict=True):

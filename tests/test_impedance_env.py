@@ -377,3 +377,19 @@ def test_rgb_frames_render_and_show_the_surface():
     assert np.abs(frames["table"].astype(int) - frames[None].astype(int)).mean() > 1.0
     # the wall gets a side view, since the default camera would look at the arm through it
     assert make(surface="wall").unwrapped._render_kwargs["default_cam_config"]["azimuth"] == 90.0
+
+
+def test_stepped_past_its_end_the_episode_counts_each_recovery_check_once():
+    """A raw env stepped on past truncation: a recovery check counts once, and no pulse is
+    felt once the schedule has ended."""
+    from arm_envs.env import ArmImpedanceEnv
+
+    env = ArmImpedanceEnv()
+    pulse = {"time": 4.32, "duration": 0.2, "force": [5.0, 0.0, 0.0]}
+    env.reset(seed=3, options={"disturbance": [pulse]})
+    checked = []
+    for _ in range(env.task.episode_steps + 5):
+        info = env.step(np.zeros(7))[4]
+        checked.append(info["pulses_checked"])
+    assert checked[-1] == 1
+    assert info["external_force"] == 0.0

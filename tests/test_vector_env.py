@@ -230,9 +230,9 @@ def test_one_and_two_physics_threads_give_the_same_episodes():
 
 
 def test_physics_runs_in_the_rollout_not_arm_by_arm(monkeypatch):
-    """On the rollout path (2 threads; 1 thread for reach) no arm falls back to its env's own
-    physics unless it diverges (the fallback would still match single envs, only slowly, so the
-    equality tests cannot see it)."""
+    """On the batched path (2 threads; 1 thread for reach) no arm falls back to its env's own
+    physics after an episode's first step unless it diverges (the fallback would still match
+    single envs, only slowly, so the equality tests cannot see it)."""
     from arm_envs.env import ArmEnv
 
     calls = []
@@ -247,12 +247,17 @@ def test_physics_runs_in_the_rollout_not_arm_by_arm(monkeypatch):
         vec = make_vec(env_id, 3, num_threads=2)
         vec.reset(seed=0)
         rng = np.random.default_rng(0)
+        vec.step(rng.uniform(-1, 1, size=(3, 7)))  # an episode's first: on the arms' own data
+        assert len(calls) == 3
+        calls.clear()
         for _ in range(30):
             vec.step(rng.uniform(-1, 1, size=(3, 7)))
         vec.close()
-    # One thread: reach (scored in batch) rolls out on the calling thread, too ...
+    # One thread: reach (scored in batch) steps in the batch on the calling thread, too ...
     vec = make_vec("ArmReach-v0", 3, num_threads=1)
     vec.reset(seed=0)
+    vec.step(np.zeros((3, 7)))
+    calls.clear()
     for _ in range(5):
         vec.step(np.zeros((3, 7)))
     assert calls == []
@@ -453,3 +458,61 @@ def test_a_hand_over_of_arms_scored_one_by_one_reaches_the_physics(num_threads):
             expected, reward, _, _, _ = env.step(actions[i])
             assert rewards[i] == reward, (t, i)
             np.testing.assert_array_equal(obs[i], expected)
+
+
+@pytest.mark.parametrize("num_threads", [1, 2])
+def test_a_divergence_in_an_episodes_first_substep_is_reported_as_by_a_single_env(num_threads):
+    """MuJoCo resets a diverging arm to t = 0 and steps on, so a divergence in the first
+    substep of an episode ends at the clock of a good step; the vector env steps an episode's
+    first step on each arm's own data, where its env sees MuJoCo's warning."""
+    vec = make_vec("ArmReach-v0", 2, num_threads=num_threads)
+    single = gym.make("ArmReach-v0").unwrapped
+    vec.reset(seed=0)
+    single.reset(seed=0)
+    for env in (vec.envs[0], single):
+        env.set_state(env.data.qpos.copy(), np.full(7, 1e11))  # beyond mjMAXVAL
+    obs, _, _, truncated, info = vec.step(np.zeros((2, 7)))
+    expected, _, _, single_truncated, single_info = single.step(np.zeros(7))
+    assert truncated[0] and single_truncated
+    assert info["divergence"][0] == single_info["divergence"]
+    assert data_equivalence({k: v[0] for k, v in obs.items()}, expected, exact=True)
+    assert not truncated[1]
+
+
+@pytest.mark.parametrize("num_threads", [1, 2])
+def test_inputs_written_into_a_sub_envs_data_reach_its_physics(num_threads):
+    """All of MuJoCo's user inputs written into a sub-env's data through `envs` (here joint
+    forces, `qfrc_applied`) act as in a single env."""
+    vec = make_vec("ArmReach-v0", 2, num_threads=num_threads)
+    singles = [gym.make("ArmReach-v0").unwrapped for _ in range(2)]
+    vec.reset(seed=8)
+    for i, env in enumerate(singles):
+        env.reset(seed=8 + i)
+    for env in (vec.envs[0], singles[0]):
+        env.data.qfrc_applied[:] = 5.0
+    for _ in range(3):
+        obs, _, _, _, _ = vec.step(np.zeros((2, 7)))
+        for i, env in enumerate(singles):
+            expected = env.step(np.zeros(7))[0]
+            assert data_equivalence({k: v[i] for k, v in obs.items()}, expected, exact=True)
+
+
+def test_sub_envs_data_are_current_after_a_hand_over_and_after_close():
+    """Handed over (`envs`), a sub-env's data hold its last state and what mj_step1 computes
+    there (not only its kinematics), as a single env's do; so after `close()`."""
+    vec = make_vec("ArmReach-v0", 2, num_threads=2)
+    single = gym.make("ArmReach-v0").unwrapped
+    vec.reset(seed=5)
+    single.reset(seed=5)
+    rng = np.random.default_rng(0)
+    for _ in range(4):
+        actions = rng.uniform(-1, 1, size=(2, 7))
+        vec.step(actions)
+        single.step(actions[0])
+    data = vec.envs[0].data
+    for field in ("qpos", "qvel", "site_xpos", "subtree_com", "cvel", "cdof"):
+        np.testing.assert_array_equal(getattr(data, field), getattr(single.data, field), field)
+    actions = rng.uniform(-1, 1, size=(2, 7))
+    obs = vec.step(actions)[0]
+    vec.close()
+    np.testing.assert_array_equal(vec.envs[0].data.qpos, obs["observation"][0, :7])

@@ -520,7 +520,9 @@ class ImpedanceTask:
         return round(time / self._dt)
 
     def before_step(self, state: ArmState, data: mujoco.MjData) -> None:
-        """Apply the pulse force of this step to the flange body (written where it changes)."""
+        """Apply the pulse force of this step to the flange body, written where the schedule
+        changes (the task owns `data.xfrc_applied[flange, :3]`; a value written there by
+        anyone else holds until the schedule's next change)."""
         force = self._force_changes.get(self._step_index(state.time))
         if force is not None:
             data.xfrc_applied[self._flange, :3] = force
@@ -532,8 +534,9 @@ class ImpedanceTask:
             self._max_contact_force = self._contact_force
         torque = data.qfrc_actuator * self._inverse_torque_limits
         self._effort = float(torque.dot(torque))
-        k = min(self._step_index(state.time), len(self._felt_force) - 1)
-        self._external_force = self._felt_force[k]
+        k = self._step_index(state.time)
+        # (Stepped past the episode's end, the arm feels no pulse: the schedule has ended.)
+        self._external_force = self._felt_force[k] if k < len(self._felt_force) else 0.0
         checks = self._checks.get(k)
         if checks:
             recovered = self._metrics(state)[0] <= self.return_tolerance
