@@ -17,6 +17,16 @@ def make_vec(env_id: str, n: int, **kwargs) -> ArmVectorEnv:
     return gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
 
 
+def vec_and_singles(env_id: str, n: int, seed: int, **kwargs) -> tuple[ArmVectorEnv, list]:
+    """A vector env of n arms and n single (unwrapped) envs reset alike: arm i with seed + i."""
+    vec = make_vec(env_id, n, **kwargs)
+    singles = [gym.make(env_id).unwrapped for _ in range(n)]
+    vec.reset(seed=seed)
+    for i, env in enumerate(singles):
+        env.reset(seed=seed + i)
+    return vec, singles
+
+
 @pytest.mark.parametrize("env_id", list(ENV_IDS))
 def test_spaces_and_shapes(env_id):
     vec = make_vec(env_id, 3)
@@ -378,11 +388,7 @@ def test_a_sub_env_model_changed_through_envs_is_scored_with_its_own_kinematics(
     model, as single envs changed alike (`set_state` after the change, as `ArmEnv.set_state`
     asks)."""
     n = 3
-    vec = make_vec("ArmReach-v0", n, num_threads=2)
-    singles = [gym.make("ArmReach-v0").unwrapped for _ in range(n)]
-    vec.reset(seed=4)
-    for i, env in enumerate(singles):
-        env.reset(seed=4 + i)
+    vec, singles = vec_and_singles("ArmReach-v0", n, seed=4, num_threads=2)
     rng = np.random.default_rng(9)
     for t in range(12):
         if t == 5:  # a model change, then set_state so that it acts from the next substep
@@ -440,11 +446,7 @@ def test_a_hand_over_of_arms_scored_one_by_one_reaches_the_physics(num_threads):
     """`set_state` through `call` on a task scored arm by arm (track): on one thread each arm
     steps on its own data, on two in MuJoCo's batch; either way as single envs changed alike."""
     n = 2
-    vec = make_vec("ArmTrack-v0", n, num_threads=num_threads)
-    singles = [gym.make("ArmTrack-v0").unwrapped for _ in range(n)]
-    vec.reset(seed=6)
-    for i, env in enumerate(singles):
-        env.reset(seed=6 + i)
+    vec, singles = vec_and_singles("ArmTrack-v0", n, seed=6, num_threads=num_threads)
     rng = np.random.default_rng(4)
     for t in range(8):
         if t == 3:
@@ -483,11 +485,7 @@ def test_a_divergence_in_an_episodes_first_substep_is_reported_as_by_a_single_en
 def test_inputs_written_into_a_sub_envs_data_reach_its_physics(num_threads):
     """All of MuJoCo's user inputs written into a sub-env's data through `envs` (here joint
     forces, `qfrc_applied`) act as in a single env."""
-    vec = make_vec("ArmReach-v0", 2, num_threads=num_threads)
-    singles = [gym.make("ArmReach-v0").unwrapped for _ in range(2)]
-    vec.reset(seed=8)
-    for i, env in enumerate(singles):
-        env.reset(seed=8 + i)
+    vec, singles = vec_and_singles("ArmReach-v0", 2, seed=8, num_threads=num_threads)
     for env in (vec.envs[0], singles[0]):
         env.data.qfrc_applied[:] = 5.0
     for _ in range(3):
