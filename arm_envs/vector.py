@@ -67,6 +67,8 @@ from arm_envs.env import ArmEnv, ArmImpedanceEnv, ArmReachEnv, ArmTrackEnv, dive
 from arm_envs.numeric import clip
 from arm_envs.tasks.base import ArmState, step_scorer
 
+#: The most copies of the arm in `BatchKinematics`' model (more arms go through it in chunks).
+KINEMATICS_COPIES = 32
 #: The default physics threads: one per this many arms (at least one, at most one per CPU).
 ARMS_PER_THREAD = 8
 _FULL_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -80,13 +82,15 @@ _FORCES = int(mujoco.mjtState.mjSTATE_USER) & ~int(mujoco.mjtState.mjSTATE_CTRL)
 
 
 class BatchKinematics:
-    """The end-effector positions of `count` arms in one MuJoCo call.
+    """The end-effector positions of `count` arms in few MuJoCo calls.
 
-    A model with `count` copies of the arm's kinematic tree (its root body and everything below,
-    attached from the env's own MJCF), on one MjData: one `mj_kinematics` computes every copy's
-    forward kinematics, bit for bit what each arm's own model gives (the same bodies, the same
-    arithmetic), where one call per arm from Python would cost several times more. Used only for
-    positions; the physics stays on each arm's own model.
+    A model with up to `KINEMATICS_COPIES` copies of the arm's kinematic tree (its root body and
+    everything below, attached from the env's own MJCF), on one MjData: one `mj_kinematics`
+    computes every copy's forward kinematics, bit for bit what each arm's own model gives (the
+    same bodies, the same arithmetic), where one call per arm from Python would cost several
+    times more. More arms go through it in chunks (MuJoCo's compile time grows faster than the
+    copies: 0.4 s for 16, 7 s for 256 here). Used only for positions; the physics stays on each
+    arm's own model.
     """
 
     def __init__(self, env: ArmEnv, count: int) -> None:
@@ -94,20 +98,23 @@ class BatchKinematics:
         site_body = int(model.site_bodyid[env._site_id])
         root = model.body(int(model.body_rootid[site_body])).name
         site = model.site(env._site_id).name
+        copies = min(count, KINEMATICS_COPIES)
+        arm = mujoco.MjSpec.from_file(str(env.xml_file))
         spec = mujoco.MjSpec()
-        for i in range(count):
-            arm = mujoco.MjSpec.from_file(str(env.xml_file))
-            spec.option.integrator = arm.option.integrator  # (attach warns where they differ)
+        spec.copy_during_attach = True  # the same body, attached again and again
+        spec.option.integrator = arm.option.integrator  # (attach warns where they differ)
+        for i in range(copies):
             spec.worldbody.add_frame().attach_body(arm.body(root), f"arm{i}/", "")
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
-        if self.model.nq != count * model.nq:
-            raise ValueError(f"the arm's tree has {self.model.nq // count} of the {model.nq} qpos")
-        self._qpos = self.data.qpos.reshape(count, model.nq)  # a view: row i is copy i's
+        if self.model.nq != copies * model.nq:
+            raise ValueError(f"the arm's tree has {self.model.nq // copies} of the {model.nq} qpos")
+        self._count, self._copies = count, copies
+        self._qpos = self.data.qpos.reshape(copies, model.nq)  # a view: row i is copy i's
         self._sites = np.array(
             [
                 mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, f"arm{i}/{site}")
-                for i in range(count)
+                for i in range(copies)
             ]
         )
         self._site_id = env._site_id
@@ -115,16 +122,24 @@ class BatchKinematics:
     def positions(self, qpos: np.ndarray) -> np.ndarray:
         """The site position of each arm (a fresh (count, 3) array) at joint positions `qpos`
         (count, nq)."""
-        np.copyto(self._qpos, qpos)
-        mujoco.mj_kinematics(self.model, self.data)
-        return self.data.site_xpos[self._sites]
+        if self._count == self._copies:  # the usual case: one call
+            np.copyto(self._qpos, qpos)
+            mujoco.mj_kinematics(self.model, self.data)
+            return self.data.site_xpos[self._sites]
+        out = np.empty((self._count, 3))
+        for start in range(0, self._count, self._copies):
+            rows = qpos[start : start + self._copies]
+            self._qpos[: len(rows)] = rows
+            mujoco.mj_kinematics(self.model, self.data)
+            out[start : start + len(rows)] = self.data.site_xpos[self._sites[: len(rows)]]
+        return out
 
     def matches(self, models: list[mujoco.MjModel], scratch: mujoco.MjData, seed: int = 0) -> bool:
         """Whether each arm's own model (row i: `models[i]`) gives the very positions at a few
         random configurations: false once a model's kinematics were changed."""
         rng = np.random.default_rng(seed)
         for _ in range(3):
-            qpos = rng.uniform(-np.pi, np.pi, size=self._qpos.shape)
+            qpos = rng.uniform(-np.pi, np.pi, size=(self._count, self._qpos.shape[1]))
             expected = self.positions(qpos)
             for model, row, position in zip(models, qpos, expected, strict=True):
                 scratch.qpos[:] = row

@@ -514,3 +514,21 @@ def test_sub_envs_data_are_current_after_a_hand_over_and_after_close():
     obs = vec.step(actions)[0]
     vec.close()
     np.testing.assert_array_equal(vec.envs[0].data.qpos, obs["observation"][0, :7])
+
+
+def test_batch_kinematics_in_chunks_gives_each_arms_own_positions(monkeypatch):
+    """More arms than `KINEMATICS_COPIES` go through the batch model in chunks, a last partial
+    one included: still bit for bit each arm's own positions, and the vector env uses it."""
+    import arm_envs.vector as vector
+
+    monkeypatch.setattr(vector, "KINEMATICS_COPIES", 2)
+    vec, singles = vec_and_singles("ArmReach-v0", 5, seed=3, num_threads=2)
+    assert vec._kinematics is not None and vec._kinematics.model.nq == 2 * 7
+    rng = np.random.default_rng(1)
+    for _ in range(6):
+        actions = rng.uniform(-1, 1, size=(5, 7))
+        obs, rewards, _, _, _ = vec.step(actions)
+        for i, env in enumerate(singles):
+            expected, reward, _, _, _ = env.step(actions[i])
+            assert rewards[i] == reward
+            assert data_equivalence({k: v[i] for k, v in obs.items()}, expected, exact=True)
