@@ -390,13 +390,10 @@ class ArmEnv(gym.Env):
         # shows it at once. The warning counts settle the first step, which starts at t = 0.
         if time <= previous.time or (previous.time == 0.0 and diverging(data)):
             return self._diverged(self._divergence_reason())
-        vector = self._reader.read()  # [q, dq, ee_pos, room for ee_vel]
-        ee_pos, ee_vel = vector[self._ee_slice], vector[self._ee_vel_slice]
-        np.subtract(ee_pos, previous.ee_pos, ee_vel)  # (out positional: cheaper to parse)
+        state = self._state_of(self._reader.read(), time)  # (ee_vel: filled in here)
+        ee_vel = state.ee_vel
+        np.subtract(state.ee_pos, previous.ee_pos, ee_vel)  # (out positional: cheaper to parse)
         np.multiply(ee_vel, self._inverse_dt_operand, ee_vel)
-        state = ArmState(
-            vector[self._q_slice], vector[self._qvel_slice], ee_pos, ee_vel, time, vector
-        )
         self._state = state
         task = self.task
         if self._task_measure is not None:
@@ -472,8 +469,12 @@ class ArmEnv(gym.Env):
 
     def _measured_state(self, ee_vel: np.ndarray, time: float) -> ArmState:
         """The ArmState of `data` now (its kinematics current), with the given ee velocity."""
-        vector = self._reader.read()
-        vector[self._ee_vel_slice] = ee_vel
+        state = self._state_of(self._reader.read(), time)
+        state.ee_vel[:] = ee_vel
+        return state
+
+    def _state_of(self, vector: np.ndarray, time: float) -> ArmState:
+        """The ArmState over `vector` ([q, dq, ee_pos, ee_vel], `StateReader`'s): views of it."""
         return ArmState(
             vector[self._q_slice],
             vector[self._qvel_slice],

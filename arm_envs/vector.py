@@ -72,13 +72,12 @@ KINEMATICS_COPIES = 32
 #: The default physics threads: one per this many arms (at least one, at most one per CPU).
 ARMS_PER_THREAD = 8
 _FULL_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
-#: What the env writes before the physics: the actuator controls and the task's applied forces.
 #: What is written into the data before the physics: the actuator controls, then the rest of the
 #: user inputs (applied forces, equality activations, mocap poses, userdata), which the task or a
 #: user may write (mj_getState orders the parts by their bits, ctrl first).
 _CONTROL_SPEC = mujoco.mjtState.mjSTATE_USER
-#: The part of `_CONTROL_SPEC` after the controls.
-_FORCES = int(mujoco.mjtState.mjSTATE_USER) & ~int(mujoco.mjtState.mjSTATE_CTRL)
+#: The part of `_CONTROL_SPEC` after the controls: the other user inputs.
+_OTHER_INPUTS = int(mujoco.mjtState.mjSTATE_USER) & ~int(mujoco.mjtState.mjSTATE_CTRL)
 
 
 class BatchKinematics:
@@ -597,7 +596,7 @@ class ArmVectorEnv(VectorEnv):
                 mujoco.mj_forward(env.model, env.data)
 
     def _refresh(self, stepping: list[int]) -> None:
-        """Read the physics state (and, with batched controls, the applied forces) of the arms
+        """Read the physics state (and, with batched controls, the other user inputs) of the arms
         in `stepping` whose `_initial` row is not known to be their data's.
 
         The rule: after a rollout step, `_initial[i]` is the state just set into arm i's data
@@ -613,11 +612,12 @@ class ArmVectorEnv(VectorEnv):
             env = self._envs[i]
             mujoco.mj_getState(env.model, env.data, self._initial_rows[i], _FULL_PHYSICS)
             if self._batch_controls:
-                # ctrl comes from the actions; the rest of the control spec (the applied forces,
-                # which nothing in the step writes) from the data, held over the substeps.
-                forces = self._controls[i, 0, self._nu :]
-                mujoco.mj_getState(env.model, env.data, forces, _FORCES)
-                self._controls[i, 1:, self._nu :] = forces
+                # ctrl comes from the actions; the rest of the control spec (applied forces and
+                # the other user inputs, which nothing in the step writes) from the data, held
+                # over the substeps.
+                inputs = self._controls[i, 0, self._nu :]
+                mujoco.mj_getState(env.model, env.data, inputs, _OTHER_INPUTS)
+                self._controls[i, 1:, self._nu :] = inputs
             known[i] = True
 
     def _score_batch(

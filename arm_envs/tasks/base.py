@@ -83,6 +83,31 @@ class ComposedScore:
         return reward, info
 
 
+class ScoreViews:
+    """`reward`, `info` and `is_success` for a task whose `score` is its one implementation of
+    them (the env's call at every step): views of one evaluation, so that the three cannot
+    drift from it. The task names its reward terms in `reward_terms`; its `score` must not
+    need the action beyond them (`info` and `is_success` pass None)."""
+
+    reward_terms: tuple[str, ...] = ()
+
+    def score(self, state: ArmState, action: np.ndarray | None) -> tuple[Any, dict[str, Any]]:
+        raise NotImplementedError
+
+    def reward(self, state: ArmState, action: np.ndarray) -> tuple[Any, dict[str, Any]]:
+        reward, info = self.score(state, action)
+        return reward, {key: info[key] for key in self.reward_terms}
+
+    def info(self, state: ArmState) -> dict[str, Any]:
+        info = self.score(state, None)[1]
+        for key in (*self.reward_terms, "is_success"):
+            del info[key]
+        return info
+
+    def is_success(self, state: ArmState) -> bool:
+        return self.score(state, None)[1]["is_success"]
+
+
 def step_scorer(task: Task) -> Callable[[ArmState, np.ndarray], tuple[Any, dict[str, Any]]]:
     """(reward, info) of a step for `task`: its own `score`, or `ComposedScore`."""
     score = getattr(task, "score", None)

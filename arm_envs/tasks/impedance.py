@@ -45,6 +45,7 @@ from arm_envs.robot import Arm
 from arm_envs.tasks.base import (
     ArmState,
     ReferenceTable,
+    ScoreViews,
     check_option_keys,
     non_negative_float,
     positive_float,
@@ -139,7 +140,7 @@ def _as_range(name: str, value: object, positive: bool) -> tuple[float, float]:
     return low, high
 
 
-class ImpedanceTask:
+class ImpedanceTask(ScoreViews):
     """Track p0(t) under force pulses; press into a surface without exceeding a force limit.
 
     Sampling: the start configuration is the surface's nominal posture plus uniform noise of
@@ -173,6 +174,7 @@ class ImpedanceTask:
     option_keys = ("reference", "disturbance", "qpos")
     #: The target marker follows p0 (ArmEnv places it whenever a frame is drawn).
     moving_marker = True
+    reward_terms = ("reward_position", "reward_force", "reward_effort")
 
     def __init__(
         self,
@@ -515,7 +517,8 @@ class ImpedanceTask:
 
     # --------------------------------------------------------------- per step
     # The env calls `before_step`, then (after the physics) `measure`, `observation`, `score`
-    # and `truncated`: `_metrics` computes the state's errors once, and the rest reads them.
+    # and `truncated` (`reward`, `info` and `is_success` are views of `score`, see
+    # `ScoreViews`): `_metrics` computes the state's errors once, and the rest reads them.
     def _step_index(self, time: float) -> int:
         return round(time / self._dt)
 
@@ -592,56 +595,14 @@ class ImpedanceTask:
             return np.concatenate((state.vector, reference))
         return np.concatenate((state.q, state.dq, state.ee_pos, state.ee_vel, reference))
 
-    def _terms(self, scored: float) -> dict[str, float]:
-        return {
+    def score(self, state: ArmState, action: np.ndarray | None) -> tuple[float, dict[str, Any]]:
+        """The step's reward and info, `is_success` included (`ScoreViews` derives `reward`,
+        `info` and `is_success` from it)."""
+        error, scored, free, k = self._metrics(state)
+        info: dict[str, Any] = {
             "reward_position": -scored,
             "reward_force": -max(0.0, self._contact_force - self.force_limit),
             "reward_effort": -self._effort,
-        }
-
-    def _weighted(self, terms: dict[str, float]) -> float:
-        return (
-            self.position_weight * terms["reward_position"]
-            + self.force_weight * terms["reward_force"]
-            + self.effort_weight * terms["reward_effort"]
-        )
-
-    def reward(self, state: ArmState, action: np.ndarray) -> tuple[float, dict[str, float]]:
-        terms = self._terms(self._metrics(state)[1])
-        return self._weighted(terms), terms
-
-    def score(self, state: ArmState, action: np.ndarray) -> tuple[float, dict[str, Any]]:
-        """`reward`, `info` and `is_success` of a step in one call (the env's, every step)."""
-        error, scored, free, k = self._metrics(state)
-        info: dict[str, Any] = self._terms(scored)
-        reward = self._weighted(info)
-        info["position_error"] = error
-        info["contact_force"] = self._contact_force
-        info["max_contact_force"] = self._max_contact_force
-        info["external_force"] = self._external_force
-        info["free_motion"] = free
-        info["pulses_recovered"] = self._pulses_recovered
-        info["pulses_checked"] = self._pulses_checked
-        info["phase"] = self._phases[k]
-        info["is_success"] = self.is_success(state)
-        return reward, info
-
-    def is_success(self, state: ArmState) -> bool:
-        return (
-            self._max_contact_force <= self.force_limit
-            and self._pulses_recovered == self._pulses_checked
-        )
-
-    def terminated(self, state: ArmState) -> bool:
-        return False
-
-    def truncated(self, state: ArmState) -> bool:
-        """The episode ends `hold` seconds after the reference's last segment."""
-        return self._step_index(state.time) >= self.episode_steps
-
-    def info(self, state: ArmState) -> dict[str, Any]:
-        error, _, free, k = self._metrics(state)
-        return {
             "position_error": error,
             "contact_force": self._contact_force,
             "max_contact_force": self._max_contact_force,
@@ -650,7 +611,24 @@ class ImpedanceTask:
             "pulses_recovered": self._pulses_recovered,
             "pulses_checked": self._pulses_checked,
             "phase": self._phases[k],
+            "is_success": (
+                self._max_contact_force <= self.force_limit
+                and self._pulses_recovered == self._pulses_checked
+            ),
         }
+        reward = (
+            self.position_weight * info["reward_position"]
+            + self.force_weight * info["reward_force"]
+            + self.effort_weight * info["reward_effort"]
+        )
+        return reward, info
+
+    def terminated(self, state: ArmState) -> bool:
+        return False
+
+    def truncated(self, state: ArmState) -> bool:
+        """The episode ends `hold` seconds after the reference's last segment."""
+        return self._step_index(state.time) >= self.episode_steps
 
     def marker_position(self) -> np.ndarray | None:
         """p0 at the last measured state (drawn beside the arm)."""

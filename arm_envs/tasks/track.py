@@ -24,6 +24,7 @@ from arm_envs.robot import Arm, as_joint_vector
 from arm_envs.tasks.base import (
     ArmState,
     ReferenceTable,
+    ScoreViews,
     check_option_keys,
     is_number,
     non_negative_float,
@@ -104,7 +105,7 @@ def segment_axis_distance(start: np.ndarray, goal: np.ndarray) -> float:
     return float(np.linalg.norm(a + s * d))
 
 
-class TrackTask:
+class TrackTask(ScoreViews):
     """Follow a minimum-jerk reference (joint or task space) for `duration` s, then hold `hold` s.
 
     Sampling (all from the env's seeded generator):
@@ -137,6 +138,7 @@ class TrackTask:
     moving_marker = True
     #: `measure` reads the actuators' joint torques only.
     measure_reads = "actuator forces"
+    reward_terms = ("reward_tracking", "reward_effort")
 
     def __init__(
         self,
@@ -368,7 +370,8 @@ class TrackTask:
         )
 
     # --------------------------------------------------------------- per step
-    # The env calls `measure` once per state, then `observation`, `score` and `truncated`:
+    # The env calls `measure` once per state, then `observation`, `score` and `truncated`
+    # (`reward`, `info` and `is_success` are views of `score`, see `ScoreViews`):
     # `_errors` computes the state's errors and reference row once, and the rest reads them.
     def _errors(self, state: ArmState) -> tuple[float, float, int]:
         """(joint error in rad, or nan for a task reference; ee error in m; the state's row of
@@ -404,19 +407,12 @@ class TrackTask:
             return np.concatenate((state.vector, reference))
         return np.concatenate((state.q, state.dq, state.ee_pos, state.ee_vel, reference))
 
-    def reward(self, state: ArmState, action: np.ndarray) -> tuple[float, dict[str, float]]:
-        terms = {"reward_tracking": -self._tracking_error(state), "reward_effort": -self._effort}
-        reward = (
-            self.tracking_weight * terms["reward_tracking"]
-            + self.effort_weight * terms["reward_effort"]
-        )
-        return reward, terms
-
-    def score(self, state: ArmState, action: np.ndarray) -> tuple[float, dict[str, Any]]:
-        """`reward`, `info` and `is_success` of a step in one call (the env's, every step)."""
+    def score(self, state: ArmState, action: np.ndarray | None) -> tuple[float, dict[str, Any]]:
+        """The step's reward and info, `is_success` included (`ScoreViews` derives `reward`,
+        `info` and `is_success` from it)."""
         joint_error, ee_error, k = self._errors(state)
         tracking = joint_error if self.reference == "joint" else ee_error
-        rms = math.sqrt(self._squared_error_sum / self._samples) if self._samples else tracking
+        rms = self.tracking_rms(state)
         info: dict[str, Any] = {
             "reward_tracking": -tracking,
             "reward_effort": -self._effort,
@@ -427,7 +423,10 @@ class TrackTask:
         if self.reference == "joint":
             info["joint_error"] = joint_error
         info["is_success"] = rms < self._success_rms
-        reward = self.tracking_weight * -tracking + self.effort_weight * -self._effort
+        reward = (
+            self.tracking_weight * info["reward_tracking"]
+            + self.effort_weight * info["reward_effort"]
+        )
         return reward, info
 
     def tracking_rms(self, state: ArmState) -> float:
@@ -436,26 +435,12 @@ class TrackTask:
             return self._tracking_error(state)
         return math.sqrt(self._squared_error_sum / self._samples)
 
-    def is_success(self, state: ArmState) -> bool:
-        return bool(self.tracking_rms(state) < self._success_rms)
-
     def terminated(self, state: ArmState) -> bool:
         return False
 
     def truncated(self, state: ArmState) -> bool:
         """The episode ends `hold` seconds after the motion."""
         return round(state.time / self._dt) >= self.episode_steps
-
-    def info(self, state: ArmState) -> dict[str, Any]:
-        joint_error, ee_error, k = self._errors(state)
-        info: dict[str, Any] = {
-            "ee_error": ee_error,
-            "tracking_rms": self.tracking_rms(state),
-            "phase": self._phases[k],
-        }
-        if self.reference == "joint":
-            info["joint_error"] = joint_error
-        return info
 
     def marker_position(self) -> np.ndarray | None:
         """The end-effector reference at the last measured state (drawn beside the arm)."""
