@@ -53,7 +53,7 @@ _DIVERGENCE_WARNINGS = (
 )
 _BAD_QPOS, _BAD_QVEL, _BAD_QACC = (int(kind) for kind in _DIVERGENCE_WARNINGS)
 #: What a task's `measure` may read of the final state (see `arm_envs.tasks.base.Task`).
-MEASURE_READS = ("actuator forces", "constraint forces")
+MEASURE_READS = ("actuator forces", "contact forces", "constraint forces")
 # The action bounds as 0-d arrays: a ufunc converts a Python float operand anew on every call
 # (~0.12 us each here), an array it takes as is. The values are the same.
 _MINUS_ONE, _ONE = np.array(-1.0), np.array(1.0)
@@ -236,14 +236,16 @@ class ArmEnv(gym.Env):
         # so that the next substep can start at mj_step2 (see `_step_physics`).
         self._stages_current = False
         # What a measuring task reads at the final state beyond mj_step1: the actuator forces
-        # only (mj_fwdActuation), or the contact and constraint forces too (all of mj_step2's
-        # stages but the integration).
+        # only (mj_fwdActuation), the contact forces where there are contacts, or the contact
+        # and constraint forces always (all of mj_step2's stages but the integration).
         reads = getattr(task, "measure_reads", "constraint forces")
         if reads not in MEASURE_READS:
             raise ValueError(f"task.measure_reads must be one of {MEASURE_READS}, got {reads!r}")
-        self._measure_stages = (
-            mujoco.mj_fwdActuation if reads == "actuator forces" else _acceleration_stages
-        )
+        self._measure_stages = {
+            "actuator forces": mujoco.mj_fwdActuation,
+            "contact forces": _contact_force_stages,
+            "constraint forces": _acceleration_stages,
+        }[reads]
         self._task_truncated = getattr(task, "truncated", None)
         self._score = step_scorer(task)
         # The target marker is visual only (no collision, no mass): a marker that follows the
@@ -345,7 +347,8 @@ class ArmEnv(gym.Env):
         forces) are written in between. That is exactly frame_skip `mj_step`s of work, states
         bit for bit the same, and no extra `mj_kinematics` per step. Tasks that read forces
         (`measure`) also get what they read of the final state (`measure_reads`): the actuator
-        forces, or all that `mj_forward` would compute. MuJoCo's checks for bad qpos and qvel
+        forces, the contact forces where there are contacts, or all that `mj_forward` would
+        compute. MuJoCo's checks for bad qpos and qvel
         are part of `mj_step1`, so a diverging state is caught in the step that produced it.
         """
         model, data = self.model, self.data
@@ -515,6 +518,21 @@ class ArmEnv(gym.Env):
 def _acceleration_stages(model: mujoco.MjModel, data: mujoco.MjData) -> None:
     """mj_forward's stages after mj_step1's: actuation, acceleration, constraint forces."""
     mujoco.mj_forwardSkip(model, data, mujoco.mjtStage.mjSTAGE_VEL, 0)
+
+
+def _contact_force_stages(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """What the contact forces and actuator forces of the final state need (mj_step1 done): all
+    of `_acceleration_stages` where mj_step1 found contacts, else the actuator forces alone.
+
+    Without contacts every contact force is zero and only the actuation stage is read. It saves
+    the acceleration and constraint stages (~3 us) in the steps without contact: most of an
+    impedance episode. The next substep (mj_step2) computes all those stages again, so the
+    states stepped are bit for bit the same either way.
+    """
+    if data.ncon:
+        mujoco.mj_forwardSkip(model, data, mujoco.mjtStage.mjSTAGE_VEL, 0)
+    else:
+        mujoco.mj_fwdActuation(model, data)
 
 
 def _as_real_array(value: Any, name: str) -> np.ndarray:

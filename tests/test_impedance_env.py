@@ -12,7 +12,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import arm_envs  # noqa: F401  (registers the ids)
 from arm_envs.env import ArmImpedanceEnv
-from arm_envs.tasks.impedance import CLEARANCE, FREE_MARGIN, STANDOFF
+from arm_envs.tasks.impedance import CLEARANCE, FREE_MARGIN, STANDOFF, ImpedanceTask
 
 MODES = ["torque", "joint_position", "ee_delta"]
 START = np.array([0.05, 0.5, 0.0, -1.5, 0.0, 1.14, 0.0])
@@ -189,6 +189,29 @@ def test_contact_force_is_measured_when_pushed_into_the_table():
     # far beyond the 30 N limit: penalised and not a success
     assert info["max_contact_force"] > 30.0 and not info["is_success"]
     assert info["reward_force"] == pytest.approx(30.0 - info["contact_force"])
+
+
+def test_contact_stages_only_where_there_are_contacts_measure_what_full_stages_do(monkeypatch):
+    """measure_reads="contact forces" skips the constraint stages in steps without contacts:
+    an episode (free motion, touch-down, pressing) measures bit for bit what the same episode
+    measures with every stage computed at every final state."""
+    lazy = make()
+    assert lazy.unwrapped.task.measure_reads == "contact forces"
+    with monkeypatch.context() as patch:
+        patch.setattr(ImpedanceTask, "measure_reads", "constraint forces")
+        full = make()
+    obs_full, _ = full.reset(seed=2)
+    obs_lazy, _ = lazy.reset(seed=2)
+    with_contacts = without = 0
+    for _ in range(150):
+        action = impedance(full, obs_full, 4000.0, 200.0)  # stiff: it presses hard
+        obs_full, reward_full, _, _, info_full = full.step(action)
+        obs_lazy, reward_lazy, _, _, info_lazy = lazy.step(action)
+        assert obs_full.tobytes() == obs_lazy.tobytes() and reward_full == reward_lazy
+        assert info_full == info_lazy
+        with_contacts += lazy.unwrapped.data.ncon > 0
+        without += lazy.unwrapped.data.ncon == 0
+    assert with_contacts > 10 and without > 10 and info_lazy["max_contact_force"] > 100.0
 
 
 def test_floor_contacts_are_not_surface_contacts():

@@ -169,8 +169,10 @@ class Task(Protocol):
       carry (contact forces via `mj_contactForce`, actuator torques). It must not write `data`.
     - `measure_reads: str` (attribute): what `measure` reads beyond the kinematics, which the
       env then computes for the final state: "actuator forces" (`qfrc_actuator`,
-      `actuator_force`) or "constraint forces" (contacts and constraint forces too; the
-      default).
+      `actuator_force`), "contact forces" (the actuator forces, and the contact and constraint
+      forces where the final state has contacts: `mj_contactForce` reads zero for every contact
+      of a state without any) or "constraint forces" (contacts and constraint forces always;
+      the default).
     - `score(state, action) -> (reward, info)`: the step's reward and its whole info (the
       reward terms, the `info` metrics and `is_success`) in one call, equal to what `reward`,
       `info` and `is_success` give together; the env calls it instead of those three.

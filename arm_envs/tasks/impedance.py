@@ -174,6 +174,8 @@ class ImpedanceTask(ScoreViews):
     option_keys = ("reference", "disturbance", "qpos")
     #: The target marker follows p0 (ArmEnv places it whenever a frame is drawn).
     moving_marker = True
+    #: `measure` reads the actuators' joint torques and the contact forces (zero without contacts).
+    measure_reads = "contact forces"
     reward_terms = ("reward_position", "reward_force", "reward_effort")
 
     def __init__(
