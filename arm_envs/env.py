@@ -27,7 +27,7 @@ from gymnasium import spaces
 from arm_envs.control import ControlMode, make_control
 from arm_envs.numeric import clip
 from arm_envs.robot import SCENE_XML, Arm
-from arm_envs.tasks.base import ArmState, Task, step_scorer
+from arm_envs.tasks.base import ArmState, StepOutcome, Task, step_scorer
 from arm_envs.tasks.impedance import ImpedanceTask
 from arm_envs.tasks.reach import ReachTask
 from arm_envs.tasks.track import CONTROL_MODES as TRACK_CONTROL_MODES
@@ -248,6 +248,7 @@ class ArmEnv(gym.Env):
         }[reads]
         self._task_truncated = getattr(task, "truncated", None)
         self._score = step_scorer(task)
+        self._task_outcome = getattr(task, "outcome", None)
         # The target marker is visual only (no collision, no mass): a marker that follows the
         # task's reference is placed when a frame is drawn, not at every step.
         self._moving_marker = bool(getattr(task, "moving_marker", False))
@@ -328,7 +329,7 @@ class ArmEnv(gym.Env):
         mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_SITE, self._site_id, velocity, 0)
         self._state = self._measured_state(velocity[3:], self._state.time)
 
-    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+    def step(self, action: Any) -> StepOutcome:
         """Gymnasium's step. (To change the arm's state between steps, use `set_state`.)"""
         if self._state is None:
             raise gym.error.ResetNeeded("call reset() before step()")
@@ -383,7 +384,7 @@ class ArmEnv(gym.Env):
         if self._task_before_step is not None:
             self._task_before_step(previous, self.data)
 
-    def _finish_step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+    def _finish_step(self, action: np.ndarray) -> StepOutcome:
         """Measure the state after the physics (`_step_physics` or `adopt_state`), score it."""
         data = self.data
         previous = self._state
@@ -398,16 +399,20 @@ class ArmEnv(gym.Env):
         np.subtract(state.ee_pos, previous.ee_pos, ee_vel)  # (out positional: cheaper to parse)
         np.multiply(ee_vel, self._inverse_dt_operand, ee_vel)
         self._state = state
-        task = self.task
-        if self._task_measure is not None:
-            self._task_measure(state, data)
-        observation = task.observation(state)
-        self._last_observation = observation
-        reward, info = self._score(state, action)
+        if self._task_outcome is not None:  # the task's one call (see `OutcomeViews`)
+            outcome = self._task_outcome(state, data, action)
+        else:
+            task = self.task
+            if self._task_measure is not None:
+                self._task_measure(state, data)
+            observation = task.observation(state)
+            reward, info = self._score(state, action)
+            truncated = self._task_truncated is not None and self._task_truncated(state)
+            outcome = (observation, reward, task.terminated(state), truncated, info)
+        self._last_observation = outcome[0]
         if self.render_mode == "human":
             self.render()
-        truncated = self._task_truncated is not None and self._task_truncated(state)
-        return observation, reward, task.terminated(state), truncated, info
+        return outcome
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -502,7 +507,7 @@ class ArmEnv(gym.Env):
         fired = [kind.name for kind in _DIVERGENCE_WARNINGS if self.data.warning[kind].number]
         return f"MuJoCo warning {', '.join(fired)} by t={self.data.time:.3f} s"
 
-    def _diverged(self, reason: str) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+    def _diverged(self, reason: str) -> StepOutcome:
         """End the episode as truncated; the last finite observation stands in for the broken."""
         self._state = None  # step() now needs a reset
         info = {"diverged": True, "divergence": reason, "is_success": False}

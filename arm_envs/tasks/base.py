@@ -83,18 +83,54 @@ class ComposedScore:
         return reward, info
 
 
-class ScoreViews:
-    """`reward`, `info` and `is_success` for a task whose `score` is its one implementation of
-    them (the env's call at every step): views of one evaluation, so that the three cannot
-    drift from it. The task names its reward terms in `reward_terms`; its `score` must not
-    need the action beyond them (`info` and `is_success` pass None)."""
+#: A step's outcome as `ArmEnv.step` returns it: (observation, reward, terminated, truncated, info).
+StepOutcome = tuple[Any, float, bool, bool, dict[str, Any]]
+
+
+class OutcomeViews:
+    """The per-step hooks of a task whose `outcome` is their one implementation.
+
+    `outcome(state, data, action)` measures the state (what `measure` does: it reads `data` and
+    updates the episode's statistics) and returns the step's whole outcome, `StepOutcome`, with
+    `is_success` in its info. `ArmEnv` calls it once per step instead of `measure`,
+    `observation`, `score`, `terminated` and `truncated`: each of those is a Python call, and
+    the per-step Python is most of what the env costs beyond the physics. The other hooks are
+    views of the last outcome, so that they cannot drift from it: `measure` evaluates it (for
+    the state after a reset), and `observation`, `score`, `reward`, `info`, `is_success`,
+    `terminated` and `truncated` read it for the state it was evaluated at.
+
+    A subclass's `outcome` keeps what it returns in `_outcome` (and the state in
+    `_outcome_state`) for the views, names its reward terms in `reward_terms`, and must not need
+    the action beyond them (`measure` passes None).
+    """
 
     reward_terms: tuple[str, ...] = ()
+    _outcome_state: ArmState | None = None
+    _outcome: StepOutcome
 
-    def score(self, state: ArmState, action: np.ndarray | None) -> tuple[Any, dict[str, Any]]:
+    def outcome(self, state: ArmState, data: mujoco.MjData, action: Any) -> StepOutcome:
         raise NotImplementedError
 
-    def reward(self, state: ArmState, action: np.ndarray) -> tuple[Any, dict[str, Any]]:
+    def measure(self, state: ArmState, data: mujoco.MjData) -> None:
+        self.outcome(state, data, None)
+
+    def _last_outcome(self, state: ArmState) -> StepOutcome:
+        if state is not self._outcome_state:
+            raise ValueError(
+                f"{type(self).__name__} has not measured this state: call measure(state, data) "
+                "(or outcome) for it first"
+            )
+        return self._outcome
+
+    def observation(self, state: ArmState) -> Any:
+        return self._last_outcome(state)[0]
+
+    def score(self, state: ArmState, action: Any) -> tuple[float, dict[str, Any]]:
+        """The reward and the whole info (reward terms, metrics, `is_success`), a fresh dict."""
+        outcome = self._last_outcome(state)
+        return outcome[1], dict(outcome[4])
+
+    def reward(self, state: ArmState, action: Any) -> tuple[float, dict[str, Any]]:
         reward, info = self.score(state, action)
         return reward, {key: info[key] for key in self.reward_terms}
 
@@ -105,7 +141,13 @@ class ScoreViews:
         return info
 
     def is_success(self, state: ArmState) -> bool:
-        return self.score(state, None)[1]["is_success"]
+        return self._last_outcome(state)[4]["is_success"]
+
+    def terminated(self, state: ArmState) -> bool:
+        return self._last_outcome(state)[2]
+
+    def truncated(self, state: ArmState) -> bool:
+        return self._last_outcome(state)[3]
 
 
 def step_scorer(task: Task) -> Callable[[ArmState, np.ndarray], tuple[Any, dict[str, Any]]]:
@@ -176,6 +218,10 @@ class Task(Protocol):
     - `score(state, action) -> (reward, info)`: the step's reward and its whole info (the
       reward terms, the `info` metrics and `is_success`) in one call, equal to what `reward`,
       `info` and `is_success` give together; the env calls it instead of those three.
+    - `outcome(state, data, action) -> StepOutcome`: everything a step returns in one call,
+      equal to `measure`, then `observation`, `score`, `terminated` and `truncated`; the env
+      calls it after every step's physics instead of those (reset still calls them; see
+      `OutcomeViews`).
     - `truncated(state) -> bool`: ends the episode as truncated (a task-defined length, such as
       a reference's duration); Gymnasium's TimeLimit still applies on top.
     - `moving_marker: bool` (attribute): when true, the env re-places the target marker at

@@ -44,8 +44,9 @@ from gymnasium import spaces
 from arm_envs.robot import Arm
 from arm_envs.tasks.base import (
     ArmState,
+    OutcomeViews,
     ReferenceTable,
-    ScoreViews,
+    StepOutcome,
     check_option_keys,
     non_negative_float,
     positive_float,
@@ -140,7 +141,7 @@ def _as_range(name: str, value: object, positive: bool) -> tuple[float, float]:
     return low, high
 
 
-class ImpedanceTask(ScoreViews):
+class ImpedanceTask(OutcomeViews):
     """Track p0(t) under force pulses; press into a surface without exceeding a force limit.
 
     Sampling: the start configuration is the surface's nominal posture plus uniform noise of
@@ -318,14 +319,11 @@ class ImpedanceTask(ScoreViews):
             )
 
     def _reset_statistics(self) -> None:
-        self._effort = 0.0
-        self._contact_force = 0.0
         self._max_contact_force = 0.0
-        self._external_force = 0.0
         self._pulses_checked = 0
         self._pulses_recovered = 0
         self._marker_step = 0
-        self._metrics_state: ArmState | None = None
+        self._outcome_state = None
 
     # ---------------------------------------------------------------- episode
     def reset(
@@ -518,9 +516,8 @@ class ImpedanceTask(ScoreViews):
         return sorted(pulses, key=lambda pulse: pulse.start)
 
     # --------------------------------------------------------------- per step
-    # The env calls `before_step`, then (after the physics) `measure`, `observation`, `score`
-    # and `truncated` (`reward`, `info` and `is_success` are views of `score`, see
-    # `ScoreViews`): `_metrics` computes the state's errors once, and the rest reads them.
+    # The env calls `before_step`, then (after the physics) `outcome` (the other hooks are
+    # views of it, see `OutcomeViews`).
     def _step_index(self, time: float) -> int:
         return round(time / self._dt)
 
@@ -532,21 +529,66 @@ class ImpedanceTask(ScoreViews):
         if force is not None:
             data.xfrc_applied[self._flange, :3] = force
 
-    def measure(self, state: ArmState, data: mujoco.MjData) -> None:
-        """Contact force arm-surface (mj_contactForce), external force, torques, pulse checks."""
-        self._contact_force = self._measure_contact(data)
-        if self._contact_force > self._max_contact_force:
-            self._max_contact_force = self._contact_force
+    def outcome(self, state: ArmState, data: mujoco.MjData, action: Any) -> StepOutcome:
+        """Measure `state` (the contact force between the arm and the surface, the external
+        force felt during the step, the joint torques, the pulses' recovery checks) and score
+        it: the step's observation, reward, terminated, truncated (`hold` seconds after the
+        reference's last segment) and info. The env's one call per step; the other hooks are
+        views of it (see `OutcomeViews`)."""
+        contact = self._measure_contact(data)
+        if contact > self._max_contact_force:
+            self._max_contact_force = contact
         torque = data.qfrc_actuator * self._inverse_torque_limits
-        self._effort = float(torque.dot(torque))
-        k = self._step_index(state.time)
+        effort = float(torque.dot(torque))
+        table = self._table
+        step = self._step_index(state.time)
+        k = table.step(state.time)  # the reference's row (its last past the episode's end)
+        free = self._free_steps[min(k, len(self._free_steps) - 1)]
+        if free:
+            error = scored = mujoco.mju_dist3(state.ee_pos, table.ee[k])
+        else:  # in or near the surface: only the error along it counts
+            offset = state.ee_pos - table.ee[k]
+            error = math.sqrt(offset.dot(offset))
+            tangential = offset - (offset @ self.surface.normal) * self.surface.normal
+            scored = math.sqrt(float(tangential @ tangential))
         # (Stepped past the episode's end, the arm feels no pulse: the schedule has ended.)
-        self._external_force = self._felt_force[k] if k < len(self._felt_force) else 0.0
-        checks = self._checks.get(k)
+        external = self._felt_force[step] if step < len(self._felt_force) else 0.0
+        checks = self._checks.get(step)
         if checks:
-            recovered = self._metrics(state)[0] <= self.return_tolerance
             self._pulses_checked += checks
-            self._pulses_recovered += checks * recovered
+            self._pulses_recovered += checks * (error <= self.return_tolerance)
+        info: dict[str, Any] = {
+            "reward_position": -scored,
+            "reward_force": -max(0.0, contact - self.force_limit),
+            "reward_effort": -effort,
+            "position_error": error,
+            "contact_force": contact,
+            "max_contact_force": self._max_contact_force,
+            "external_force": external,
+            "free_motion": free,
+            "pulses_recovered": self._pulses_recovered,
+            "pulses_checked": self._pulses_checked,
+            "phase": self._phases[k],
+            "is_success": (
+                self._max_contact_force <= self.force_limit
+                and self._pulses_recovered == self._pulses_checked
+            ),
+        }
+        reward = (
+            self.position_weight * info["reward_position"]
+            + self.force_weight * info["reward_force"]
+            + self.effort_weight * info["reward_effort"]
+        )
+        if state.vector is not None:  # [q, dq, ee_pos, ee_vel], measured in one array
+            observation = np.concatenate((state.vector, table.rows[k]))
+        else:
+            observation = np.concatenate(
+                (state.q, state.dq, state.ee_pos, state.ee_vel, table.rows[k])
+            )
+        self._marker_step = k
+        self._outcome_state = state
+        self._outcome = (observation, reward, False, step >= self.episode_steps, info)
+        return self._outcome
 
     def _measure_contact(self, data: mujoco.MjData) -> float:
         """The norm of the total force between the arm's geoms and the surface (N)."""
@@ -571,66 +613,6 @@ class ImpedanceTask(ScoreViews):
                 mujoco.mju_mulMatTVec3(world, frames[i], wrench[:3])
                 mujoco.mju_addTo3(total, world)
         return 0.0 if frames is None else math.sqrt(mujoco.mju_dot3(total, total))
-
-    def _metrics(self, state: ArmState) -> tuple[float, float, bool, int]:
-        """(position error, the error the reward uses, free motion, the state's row of the
-        reference table), cached per state."""
-        if state is not self._metrics_state:
-            table = self._table
-            k = table.step(state.time)
-            free = self._free_steps[min(k, len(self._free_steps) - 1)]
-            if free:
-                error = scored = mujoco.mju_dist3(state.ee_pos, table.ee[k])
-            else:  # in or near the surface: only the error along it counts
-                offset = state.ee_pos - table.ee[k]
-                error = math.sqrt(offset.dot(offset))
-                tangential = offset - (offset @ self.surface.normal) * self.surface.normal
-                scored = math.sqrt(float(tangential @ tangential))
-            self._metrics_state = state
-            self._metrics_value = (error, scored, free, k)
-            self._marker_step = k
-        return self._metrics_value
-
-    def observation(self, state: ArmState) -> np.ndarray:
-        reference = self._table.rows[self._metrics(state)[3]]
-        if state.vector is not None:  # [q, dq, ee_pos, ee_vel], measured in one array
-            return np.concatenate((state.vector, reference))
-        return np.concatenate((state.q, state.dq, state.ee_pos, state.ee_vel, reference))
-
-    def score(self, state: ArmState, action: np.ndarray | None) -> tuple[float, dict[str, Any]]:
-        """The step's reward and info, `is_success` included (`ScoreViews` derives `reward`,
-        `info` and `is_success` from it)."""
-        error, scored, free, k = self._metrics(state)
-        info: dict[str, Any] = {
-            "reward_position": -scored,
-            "reward_force": -max(0.0, self._contact_force - self.force_limit),
-            "reward_effort": -self._effort,
-            "position_error": error,
-            "contact_force": self._contact_force,
-            "max_contact_force": self._max_contact_force,
-            "external_force": self._external_force,
-            "free_motion": free,
-            "pulses_recovered": self._pulses_recovered,
-            "pulses_checked": self._pulses_checked,
-            "phase": self._phases[k],
-            "is_success": (
-                self._max_contact_force <= self.force_limit
-                and self._pulses_recovered == self._pulses_checked
-            ),
-        }
-        reward = (
-            self.position_weight * info["reward_position"]
-            + self.force_weight * info["reward_force"]
-            + self.effort_weight * info["reward_effort"]
-        )
-        return reward, info
-
-    def terminated(self, state: ArmState) -> bool:
-        return False
-
-    def truncated(self, state: ArmState) -> bool:
-        """The episode ends `hold` seconds after the reference's last segment."""
-        return self._step_index(state.time) >= self.episode_steps
 
     def marker_position(self) -> np.ndarray | None:
         """p0 at the last measured state (drawn beside the arm)."""

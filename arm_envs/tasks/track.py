@@ -23,8 +23,9 @@ from gymnasium import spaces
 from arm_envs.robot import Arm, as_joint_vector
 from arm_envs.tasks.base import (
     ArmState,
+    OutcomeViews,
     ReferenceTable,
-    ScoreViews,
+    StepOutcome,
     check_option_keys,
     is_number,
     non_negative_float,
@@ -105,7 +106,7 @@ def segment_axis_distance(start: np.ndarray, goal: np.ndarray) -> float:
     return float(np.linalg.norm(a + s * d))
 
 
-class TrackTask(ScoreViews):
+class TrackTask(OutcomeViews):
     """Follow a minimum-jerk reference (joint or task space) for `duration` s, then hold `hold` s.
 
     Sampling (all from the env's seeded generator):
@@ -236,7 +237,7 @@ class TrackTask(ScoreViews):
         self._squared_error_sum = 0.0
         self._samples = 0
         self._effort = 0.0
-        self._errors_state: ArmState | None = None
+        self._outcome_state = None
         self._marker_step = 0
 
     # ---------------------------------------------------------------- episode
@@ -370,77 +371,45 @@ class TrackTask(ScoreViews):
         )
 
     # --------------------------------------------------------------- per step
-    # The env calls `measure` once per state, then `observation`, `score` and `truncated`
-    # (`reward`, `info` and `is_success` are views of `score`, see `ScoreViews`):
-    # `_errors` computes the state's errors and reference row once, and the rest reads them.
-    def _errors(self, state: ArmState) -> tuple[float, float, int]:
-        """(joint error in rad, or nan for a task reference; ee error in m; the state's row of
-        the reference table), cached per state."""
-        if state is not self._errors_state:
-            table = self._table
-            k = table.step(state.time)
-            ee_error = mujoco.mju_dist3(state.ee_pos, table.ee[k])
-            joint_error = math.nan
-            if self._q_ref is not None:
-                offset = state.q - self._q_ref[k]
-                joint_error = math.sqrt(offset.dot(offset))
-            self._errors_state = state
-            self._errors_value = (joint_error, ee_error, k)
-            self._marker_step = k
-        return self._errors_value
-
-    def _tracking_error(self, state: ArmState) -> float:
-        joint_error, ee_error, _ = self._errors(state)
-        return joint_error if self.reference == "joint" else ee_error
-
-    def measure(self, state: ArmState, data: mujoco.MjData) -> None:
-        """Accumulate the tracking error and read the joint torques the actuators produced."""
-        error = self._tracking_error(state)
-        self._squared_error_sum += error * error
+    def outcome(self, state: ArmState, data: mujoco.MjData, action: Any) -> StepOutcome:
+        """Measure `state` (accumulate its tracking error, read the joint torques the actuators
+        produced) and score it: the step's observation, reward, terminated, truncated (`hold`
+        seconds after the motion) and info. The env's one call per step; the other hooks are
+        views of it (see `OutcomeViews`)."""
+        table = self._table
+        k = table.step(state.time)
+        ee_error = mujoco.mju_dist3(state.ee_pos, table.ee[k])
+        if self._q_ref is not None:
+            offset = state.q - self._q_ref[k]
+            joint_error = tracking = math.sqrt(offset.dot(offset))
+        else:
+            tracking = ee_error
+        self._squared_error_sum += tracking * tracking
         self._samples += 1
         torque = data.qfrc_actuator * self._inverse_torque_limits
-        self._effort = float(torque.dot(torque))
-
-    def observation(self, state: ArmState) -> np.ndarray:
-        reference = self._table.rows[self._errors(state)[2]]
-        if state.vector is not None:  # [q, dq, ee_pos, ee_vel], measured in one array
-            return np.concatenate((state.vector, reference))
-        return np.concatenate((state.q, state.dq, state.ee_pos, state.ee_vel, reference))
-
-    def score(self, state: ArmState, action: np.ndarray | None) -> tuple[float, dict[str, Any]]:
-        """The step's reward and info, `is_success` included (`ScoreViews` derives `reward`,
-        `info` and `is_success` from it)."""
-        joint_error, ee_error, k = self._errors(state)
-        tracking = joint_error if self.reference == "joint" else ee_error
-        rms = self.tracking_rms(state)
+        effort = float(torque.dot(torque))
+        rms = math.sqrt(self._squared_error_sum / self._samples)
         info: dict[str, Any] = {
             "reward_tracking": -tracking,
-            "reward_effort": -self._effort,
+            "reward_effort": -effort,
             "ee_error": ee_error,
             "tracking_rms": rms,
             "phase": self._phases[k],
         }
-        if self.reference == "joint":
+        if self._q_ref is not None:
             info["joint_error"] = joint_error
         info["is_success"] = rms < self._success_rms
-        reward = (
-            self.tracking_weight * info["reward_tracking"]
-            + self.effort_weight * info["reward_effort"]
-        )
-        return reward, info
-
-    def tracking_rms(self, state: ArmState) -> float:
-        """RMS tracking error over the episode so far (the current error before any sample)."""
-        if self._samples == 0:
-            return self._tracking_error(state)
-        return math.sqrt(self._squared_error_sum / self._samples)
-
-    def terminated(self, state: ArmState) -> bool:
-        return False
-
-    def truncated(self, state: ArmState) -> bool:
-        """The episode ends `hold` seconds after the motion."""
-        return round(state.time / self._dt) >= self.episode_steps
+        reward = self.tracking_weight * -tracking + self.effort_weight * -effort
+        if state.vector is not None:  # [q, dq, ee_pos, ee_vel], measured in one array
+            observation = np.concatenate((state.vector, table.rows[k]))
+        else:
+            observation = np.concatenate(
+                (state.q, state.dq, state.ee_pos, state.ee_vel, table.rows[k])
+            )
+        self._marker_step = k
+        self._outcome_state = state
+        self._outcome = (observation, reward, False, k >= self.episode_steps, info)
+        return self._outcome
 
     def marker_position(self) -> np.ndarray | None:
         """The end-effector reference at the last measured state (drawn beside the arm)."""
