@@ -225,13 +225,6 @@ class ArmEnv(gym.Env):
         # them (reach) pay one `is None` test per step.
         self._task_before_step = getattr(task, "before_step", None)
         self._task_measure = getattr(task, "measure", None)
-        # What a state computed elsewhere (`adopt_state`, a rollout's) needs before it is scored:
-        # the site positions (mj_kinematics), or, for tasks that read forces and contacts,
-        # everything at that state (mj_forward). `_step_physics` gets the same as part of its
-        # own substeps.
-        self._adopted_state_stages = (
-            mujoco.mj_kinematics if self._task_measure is None else mujoco.mj_forward
-        )
         # Whether `data` holds the position and velocity stages (mj_step1) of its current state,
         # so that the next substep can start at mj_step2 (see `_step_physics`).
         self._stages_current = False
@@ -368,12 +361,18 @@ class ArmEnv(gym.Env):
     def adopt_state(self, physics_state: np.ndarray) -> None:
         """Set `data` to a full physics state (`mjSTATE_FULLPHYSICS`) stepped elsewhere (by
         `ArmVectorEnv`'s rollouts) and compute what scoring it reads, so that `_finish_step`
-        scores it as it scores its own step."""
-        mujoco.mj_setState(
-            self.model, self.data, physics_state, mujoco.mjtState.mjSTATE_FULLPHYSICS
-        )
-        self._adopted_state_stages(self.model, self.data)
-        self._stages_current = False
+        scores it as it scores its own step: the site positions (`mj_kinematics`), or, for
+        tasks that measure, what the env's own step computes at its final state (`mj_step1`,
+        then the task's `measure_reads`), from which its next own step goes on at `mj_step2`."""
+        model, data = self.model, self.data
+        mujoco.mj_setState(model, data, physics_state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        if self._task_measure is None:
+            mujoco.mj_kinematics(model, data)
+            self._stages_current = False
+        else:
+            mujoco.mj_step1(model, data)
+            self._measure_stages(model, data)
+            self._stages_current = True
 
     # `_set_controls` and `_finish_step` are the two halves of `step` around the physics;
     # `ArmVectorEnv` runs the physics of many envs between them.

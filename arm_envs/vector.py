@@ -856,6 +856,17 @@ class ArmVectorEnv(VectorEnv):
                     for i, item in self._per_env(self._all_envs, value):
                         batched = self._add_info(batched, {key: item}, i)
             return batched
+        if self._same_keys_from_every_arm(infos):  # the usual step of tasks scored arm by arm
+            keys = tuple(infos[0][1])
+            columns = zip(*(info.values() for _, info in infos), strict=True)
+            for key, column in zip(keys, columns, strict=True):
+                kind = type(column[0])
+                if key != "final_obs" and _is_number(kind):
+                    batched[key], batched[f"_{key}"] = np.array(column, kind), self._every.copy()
+                else:
+                    for i, value in enumerate(column):
+                        batched = self._add_info(batched, {key: value}, i)
+            return batched
         for key in dict.fromkeys(key for _, info in infos for key in info):
             rows = [(index, info[key]) for index, info in infos if key in info]
             first_index, first = rows[0]
@@ -878,6 +889,14 @@ class ArmVectorEnv(VectorEnv):
                     mask[index] = True
             batched[key], batched[f"_{key}"] = values, mask
         return batched
+
+    def _same_keys_from_every_arm(self, infos: list[tuple[Any, dict[str, Any]]]) -> bool:
+        """Whether `infos` holds one info per arm, in the order of the arms, all with the same
+        keys in the same order: then each key's values are one column, batched at once."""
+        if len(infos) != self.num_envs or [index for index, _ in infos] != self._all_envs:
+            return False
+        keys = tuple(infos[0][1])
+        return all(tuple(info) == keys for _, info in infos)
 
     @staticmethod
     def _per_env(index: Any, value: Any) -> list[tuple[int, Any]]:

@@ -51,6 +51,8 @@ STEP_FOR_STEP_CASES = [
     ("ArmReach-v0", {"control_mode": "ee_delta", "num_threads": 2}),
     ("ArmReach-v0", {"reward_type": "sparse", "ctrl_cost_weight": 0.1, "num_threads": 2}),
     ("ArmTrack-v0", {"reference": "task", "control_mode": "ee_delta", "num_threads": 2}),
+    # the measured forces of state-dependent actuators (PD servos) at a rolled-out final state
+    ("ArmImpedance-v0", {"control_mode": "joint_position", "num_threads": 2}),
 ]
 
 
