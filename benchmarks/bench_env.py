@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections.abc import Callable
 
 import gymnasium as gym
 import mujoco
@@ -54,14 +55,23 @@ def record(
 REFERENCE_ENV = "Reacher-v5"
 
 
-def bench(env_id: str, mode: str | None, steps: int, repeat: int = 3) -> dict[str, float] | None:
+def bench(
+    env_id: str,
+    mode: str | None,
+    steps: int,
+    repeat: int = 3,
+    prepare: Callable[[gym.Env], None] | None = None,
+) -> dict[str, float] | None:
     """Timings of `env_id` in control `mode` (None: the env's only mode), or None if the env
-    does not offer the mode."""
+    does not offer the mode. `prepare`, if given, is called with the unwrapped env before
+    anything is recorded or timed (`bench_step_parts` changes what its step does so)."""
     try:
         wrapped = gym.make(env_id) if mode is None else gym.make(env_id, control_mode=mode)
     except ValueError:
         return None
     env = wrapped.unwrapped
+    if prepare is not None:
+        prepare(env)
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, size=(steps, *env.action_space.shape)).astype(np.float32)
     episode = wrapped.spec.max_episode_steps
