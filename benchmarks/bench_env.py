@@ -14,6 +14,8 @@ Episodes run to their registered length; only the steps are timed (resets are re
 Actions are pre-sampled so that sampling is not timed. Raw and env timings alternate in
 `--repeat` short rounds of `--steps` steps and the best round of each is kept: the noise of a
 shared VM comes in bursts, which many short rounds leave out and a few long ones average in.
+The rounds go over every case in turn (the first round of every env and mode, then the second,
+...), so that a burst lasting seconds costs each case a round, not all of its rounds.
 """
 
 from __future__ import annotations
@@ -55,6 +57,11 @@ def record(
 REFERENCE_ENV = "Reacher-v5"
 
 
+#: One round's timings, seconds: raw mj_step, the env's MuJoCo calls, env.step and the wrapped
+#: env's step (each per step), and reset.
+Round = tuple[float, float, float, float, float]
+
+
 def bench(
     env_id: str,
     mode: str | None,
@@ -62,9 +69,22 @@ def bench(
     repeat: int = 3,
     prepare: Callable[[gym.Env], None] | None = None,
 ) -> dict[str, float] | None:
-    """Timings of `env_id` in control `mode` (None: the env's only mode), or None if the env
-    does not offer the mode. `prepare`, if given, is called with the unwrapped env before
-    anything is recorded or timed (`bench_step_parts` changes what its step does so)."""
+    """Timings of `env_id` in control `mode` (None: the env's only mode), the best of `repeat`
+    rounds, or None if the env does not offer the mode (see `round_timer`)."""
+    one_round = round_timer(env_id, mode, steps, prepare)
+    return None if one_round is None else summary([one_round() for _ in range(repeat)])
+
+
+def round_timer(
+    env_id: str,
+    mode: str | None,
+    steps: int,
+    prepare: Callable[[gym.Env], None] | None = None,
+) -> Callable[[], Round] | None:
+    """A function that times one round of `env_id` in control `mode` (None: the env's only
+    mode), or None if the env does not offer the mode. `prepare`, if given, is called with the
+    unwrapped env before anything is recorded or timed (`bench_step_parts` changes what its
+    step does so)."""
     try:
         wrapped = gym.make(env_id) if mode is None else gym.make(env_id, control_mode=mode)
     except ValueError:
@@ -148,9 +168,16 @@ def bench(
             env.reset(seed=seed)
         return (time.perf_counter() - started) / 200
 
-    # Alternate the four, so that a burst of load elsewhere hits them alike.
-    rounds = [(raw(), same_calls(), stepping(env), stepping(wrapped)) for _ in range(repeat)]
-    raw_s, same_s, env_s, wrapped_s = (min(column) for column in zip(*rounds, strict=True))
+    def one_round() -> Round:
+        # The four alternate, so that a burst of load elsewhere hits them alike.
+        return raw(), same_calls(), stepping(env), stepping(wrapped), resetting()
+
+    return one_round
+
+
+def summary(rounds: list[Round]) -> dict[str, float]:
+    """The best of the rounds, column by column, as the benchmark reports it."""
+    raw_s, same_s, env_s, wrapped_s, reset_s = (min(column) for column in zip(*rounds, strict=True))
     return {
         "raw_mj_step_us": raw_s * 1e6,
         "env_step_us": env_s * 1e6,
@@ -160,7 +187,7 @@ def bench(
         "python_us": (env_s - same_s) * 1e6,
         "env_steps_per_s": 1.0 / env_s,
         "raw_steps_per_s": 1.0 / raw_s,
-        "reset_us": min(resetting() for _ in range(repeat)) * 1e6,
+        "reset_us": reset_s * 1e6,
     }
 
 
@@ -178,10 +205,20 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     cases = [(env_id, mode) for env_id in ENV_IDS for mode in MODES]
+    timers = {}
     for env_id, mode in [*cases, (REFERENCE_ENV, None)]:
-        result = bench(env_id, mode, args.steps, args.repeat)
-        if result is None:
-            continue
+        one_round = round_timer(env_id, mode, args.steps)
+        if one_round is not None:
+            timers[env_id, mode] = one_round
+    # Round by round over every case, so that each case's rounds spread over the whole run: a
+    # burst of load (they last seconds on a shared VM) then costs each case a round or two, not
+    # all of them.
+    rounds: dict[tuple[str, str | None], list[Round]] = {case: [] for case in timers}
+    for _ in range(args.repeat):
+        for case, one_round in timers.items():
+            rounds[case].append(one_round())
+    for (env_id, mode), case_rounds in rounds.items():
+        result = summary(case_rounds)
         rows.append({"env": env_id, "mode": mode or "(its own)", **result})
         print(
             f"| {env_id} | {mode or '(its own)'} | {result['raw_mj_step_us']:.1f} "

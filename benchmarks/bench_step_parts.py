@@ -3,12 +3,13 @@
     python benchmarks/bench_step_parts.py [--steps 1500] [--repeat 10] [--json FILE]
 
 For every registered env id, `bench_env`'s overhead (env.step minus raw `mj_step` on the same
-physics, best of `--repeat` rounds) twice in one run: as the env is, and with the task's
-per-step scoring replaced by a constant outcome (the reset's observation, reward 0, an empty
-info). What is left then is the env's own work per step: validating and applying the action,
-the task's inputs before the physics (impedance's pulses), the split physics with the force
-stages the task reads at the final state, and the measured state. The difference is what the
-task's observation, reward, info and flags cost at every step, on top of the physics.
+physics, best of `--repeat` rounds, which go over every case in turn) twice in one run: as the
+env is, and with the task's per-step scoring replaced by a constant outcome (the reset's
+observation, reward 0, an empty info). What is left then is the env's own work per step:
+validating and applying the action, the task's inputs before the physics (impedance's pulses),
+the split physics with the force stages the task reads at the final state, and the measured
+state. The difference is what the task's observation, reward, info and flags cost at every
+step, on top of the physics.
 """
 
 from __future__ import annotations
@@ -19,7 +20,9 @@ import warnings
 from typing import Any
 
 import gymnasium as gym
-from bench_env import bench  # a sibling script (benchmarks/ is on sys.path when run)
+
+# (bench_env: a sibling script; benchmarks/ is on sys.path when run)
+from bench_env import round_timer, summary
 
 from arm_envs import ENV_IDS
 
@@ -48,11 +51,20 @@ def main() -> None:
         "| the env's MuJoCo calls beyond raw mj_step (us) |"
     )
     print("|---|---|---|---|---|")
+    timers = {}
     for env_id in ENV_IDS:
-        whole = bench(env_id, "torque", args.steps, args.repeat)
-        with warnings.catch_warnings():  # the wrapped env's checker sees the constant outcome
-            warnings.simplefilter("ignore")
-            alone = bench(env_id, "torque", args.steps, args.repeat, without_task_scoring)
+        timers[env_id, "whole"] = round_timer(env_id, "torque", args.steps)
+        timers[env_id, "alone"] = round_timer(env_id, "torque", args.steps, without_task_scoring)
+    # Round by round over every case (as bench_env does), so that a burst of load costs each
+    # case a round, not all of them.
+    rounds: dict[tuple[str, str], list] = {case: [] for case in timers}
+    with warnings.catch_warnings():  # the wrapped env's checker sees the constant outcome
+        warnings.simplefilter("ignore")
+        for _ in range(args.repeat):
+            for case, one_round in timers.items():
+                rounds[case].append(one_round())
+    for env_id in ENV_IDS:
+        whole, alone = summary(rounds[env_id, "whole"]), summary(rounds[env_id, "alone"])
         row = {
             "env": env_id,
             "overhead_us": whole["overhead_us"],
