@@ -244,7 +244,8 @@ class ArmVectorEnv(VectorEnv):
         # which steps all arms in one call and keeps their inputs between steps (faster than
         # each arm's own physics from Python: bench_vector). Tasks scored arm by arm step each
         # arm with its env's own physics on one thread, which also computes what they measure
-        # at the final state (a rollout's final state would need one more mj_forward per arm).
+        # at the final state (a rollout's final state would need mj_step1 and those stages once
+        # more per arm, see `ArmEnv.adopt_state`).
         self._pool: rollout.Rollout | Any | None = None
         self._batch: Any = None  # a mujoco.batch.Batch, when `_pool` is one
         if self.num_threads > 1 or scores_in_batch:
@@ -785,6 +786,10 @@ class ArmVectorEnv(VectorEnv):
         self._handed_over = True
         for i in range(self.num_envs):
             self._env_takes_data(i, everything=True)
+            # Anything may change an arm's data or model while it is handed out: its next own
+            # physics step (one by one, or after a divergence) computes mj_step1's stages anew,
+            # so that such a change acts from the first substep, as in the rollout's steps.
+            self._envs[i]._stages_current = False
         if self._pool is not None:
             if self._batch_controls:
                 for env, held in zip(self._envs, self._controls[:, 0, : self._nu], strict=True):

@@ -25,15 +25,16 @@ import gymnasium as gym
 from bench_env import round_timer, summary
 
 from arm_envs import ENV_IDS
+from arm_envs.tasks.base import StepOutcome
 
 
 def without_task_scoring(env: gym.Env) -> None:
     """Make `env`'s steps return a constant outcome instead of the task's (see ArmEnv's
     `_task_outcome`, which every step calls where it is set)."""
     observation, _ = env.reset(seed=0)
-    outcome = (observation, 0.0, False, False, {})
+    outcome: StepOutcome = (observation, 0.0, False, False, {})
 
-    def constant(state: Any, data: Any, action: Any) -> tuple:
+    def constant(state: Any, data: Any, action: Any) -> StepOutcome:
         return outcome
 
     env._task_outcome = constant

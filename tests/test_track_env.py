@@ -204,7 +204,7 @@ def test_task_hooks_are_views_of_the_step_outcome(env_id):
         assert task.truncated(state) == truncated
     assert truncated
     other = ArmState(state.q.copy(), state.dq.copy(), state.ee_pos.copy(), state.ee_vel.copy(), 0)
-    with pytest.raises(ValueError, match="has not measured this state: call measure"):
+    with pytest.raises(ValueError, match="has not measured this state: its views answer for"):
         task.observation(other)
 
 

@@ -365,6 +365,37 @@ def test_sub_envs_changed_between_steps_match_single_envs_changed_alike(num_thre
         autoreset = terminated | truncated
 
 
+@pytest.mark.parametrize("num_threads", [1, 2])
+@pytest.mark.parametrize("env_id", ["ArmTrack-v0", "ArmImpedance-v0"])
+def test_a_model_changed_through_envs_acts_from_the_first_substep(env_id, num_threads):
+    """A change of a sub-env's model made through `envs` reaches the next step's first substep
+    (as a single env's does with set_state after it): in the rollout's steps, and for arms that
+    step on their own data (one thread, or an arm stepping alone while the other resets)."""
+    n, length = 2, 10
+    vec = make_vec(env_id, n, num_threads=num_threads, max_episode_steps=length)
+    singles = [gym.make(env_id).unwrapped for _ in range(n)]
+    obs, _ = vec.reset(seed=3)
+    for i, env in enumerate(singles):
+        env.reset(seed=3 + i)
+    rng = np.random.default_rng(1)
+    autoreset = np.zeros(n, dtype=bool)
+    for t in range(16):
+        if t == 3:  # arm 1's episode restarts: arm 0's ends first, then arm 1 steps alone
+            obs, _ = vec.reset(options={"reset_mask": np.array([False, True])})
+            singles[1].reset()
+        if t in (5, 10):  # at t = 10 arm 0 resets and arm 1 steps alone, on its own data
+            for env in (vec.envs[1], singles[1]):
+                env.model.dof_damping[:] += 5.0
+            singles[1].set_state(singles[1].data.qpos, singles[1].data.qvel)
+        actions = rng.uniform(-0.5, 0.5, size=(n, 7))
+        obs, _, terminated, truncated, _ = vec.step(actions)
+        for i, env in enumerate(singles):
+            expected = env.reset()[0] if autoreset[i] else env.step(actions[i])[0]
+            np.testing.assert_array_equal(obs[i], expected, err_msg=f"t={t}, arm {i}")
+        autoreset = terminated | truncated
+    assert autoreset.tolist() == [False, False]  # both arms went through an autoreset
+
+
 def test_batch_kinematics_gives_each_arms_own_positions():
     """On the rollout path, reach's end-effector positions come from one forward-kinematics call
     over copies of the arm (`BatchKinematics`): bit for bit each arm's own model's."""

@@ -101,7 +101,9 @@ class OutcomeViews:
 
     A subclass's `outcome` keeps what it returns in `_outcome` (and the state in
     `_outcome_state`) for the views, names its reward terms in `reward_terms`, and must not need
-    the action beyond them (`measure` passes None).
+    the action beyond them (`measure` passes None). The views read the very observation and
+    info the env returned for the step (`score` and `info` copy the dict), so what a wrapper
+    adds to that info in place shows in them too.
     """
 
     reward_terms: tuple[str, ...] = ()
@@ -117,8 +119,8 @@ class OutcomeViews:
     def _last_outcome(self, state: ArmState) -> StepOutcome:
         if state is not self._outcome_state:
             raise ValueError(
-                f"{type(self).__name__} has not measured this state: call measure(state, data) "
-                "(or outcome) for it first"
+                f"{type(self).__name__} has not measured this state: its views answer for the "
+                "state of the env's last reset or step only"
             )
         return self._outcome
 
@@ -206,7 +208,8 @@ class Task(Protocol):
 
     - `before_step(state, data) -> None`: called before every step's physics with the state
       the step starts from, to apply time-dependent inputs (external forces on `data`).
-    - `measure(state, data) -> None`: called after every reset and every step, before
+    - `measure(state, data) -> None`: called after every reset and every step (for a task with
+      `outcome`, after every reset only: a step calls `outcome`), before
       `observation`/`reward`/`info`, with the env's `MjData` to read what `ArmState` does not
       carry (contact forces via `mj_contactForce`, actuator torques). It must not write `data`.
     - `measure_reads: str` (attribute): what `measure` reads beyond the kinematics, which the

@@ -236,7 +236,6 @@ class TrackTask(OutcomeViews):
     def _reset_statistics(self) -> None:
         self._squared_error_sum = 0.0
         self._samples = 0
-        self._effort = 0.0
         self._outcome_state = None
         self._marker_step = 0
 
@@ -383,7 +382,7 @@ class TrackTask(OutcomeViews):
             offset = state.q - self._q_ref[k]
             joint_error = tracking = math.sqrt(offset.dot(offset))
         else:
-            tracking = ee_error
+            joint_error, tracking = math.nan, ee_error
         self._squared_error_sum += tracking * tracking
         self._samples += 1
         torque = data.qfrc_actuator * self._inverse_torque_limits
