@@ -342,8 +342,8 @@ class ArmEnv(gym.Env):
         bit for bit the same, and no extra `mj_kinematics` per step. Tasks that read forces
         (`measure`) also get what they read of the final state (`measure_reads`): the actuator
         forces, the contact forces where there are contacts, or all that `mj_forward` would
-        compute. MuJoCo's checks for bad qpos and qvel
-        are part of `mj_step1`, so a diverging state is caught in the step that produced it.
+        compute. MuJoCo's checks for bad qpos and qvel are part of `mj_step1`, so a diverging
+        state is caught in the step that produced it.
         """
         model, data = self.model, self.data
         # (nstep positional: pybind's keyword parsing costs ~0.3 us a call)
@@ -534,7 +534,7 @@ def _contact_force_stages(model: mujoco.MjModel, data: mujoco.MjData) -> None:
     states stepped are bit for bit the same either way.
     """
     if data.ncon:
-        mujoco.mj_forwardSkip(model, data, mujoco.mjtStage.mjSTAGE_VEL, 0)
+        _acceleration_stages(model, data)
     else:
         mujoco.mj_fwdActuation(model, data)
 

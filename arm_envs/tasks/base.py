@@ -68,6 +68,13 @@ class ReferenceTable:
         """The row of the env step nearest `time`."""
         return min(round(time / self._dt), self._last)
 
+    def observation(self, state: ArmState, k: int) -> np.ndarray:
+        """The observation of a reference task: the measured state [q, dq, ee_pos, ee_vel],
+        then row k (one concatenation of the state's own array where it has one)."""
+        if state.vector is not None:
+            return np.concatenate((state.vector, self.rows[k]))
+        return np.concatenate((state.q, state.dq, state.ee_pos, state.ee_vel, self.rows[k]))
+
 
 class ComposedScore:
     """A task's `score` for tasks without one: its `reward`, then `info` and `is_success` added

@@ -579,12 +579,7 @@ class ImpedanceTask(OutcomeViews):
             + self.force_weight * info["reward_force"]
             + self.effort_weight * info["reward_effort"]
         )
-        if state.vector is not None:  # [q, dq, ee_pos, ee_vel], measured in one array
-            observation = np.concatenate((state.vector, table.rows[k]))
-        else:
-            observation = np.concatenate(
-                (state.q, state.dq, state.ee_pos, state.ee_vel, table.rows[k])
-            )
+        observation = table.observation(state, k)
         self._marker_step = k
         self._outcome_state = state
         self._outcome = (observation, reward, False, step >= self.episode_steps, info)

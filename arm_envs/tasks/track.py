@@ -399,12 +399,7 @@ class TrackTask(OutcomeViews):
             info["joint_error"] = joint_error
         info["is_success"] = rms < self._success_rms
         reward = self.tracking_weight * -tracking + self.effort_weight * -effort
-        if state.vector is not None:  # [q, dq, ee_pos, ee_vel], measured in one array
-            observation = np.concatenate((state.vector, table.rows[k]))
-        else:
-            observation = np.concatenate(
-                (state.q, state.dq, state.ee_pos, state.ee_vel, table.rows[k])
-            )
+        observation = table.observation(state, k)
         self._marker_step = k
         self._outcome_state = state
         self._outcome = (observation, reward, False, k >= self.episode_steps, info)
