@@ -27,9 +27,53 @@ from baselines.evaluate import evaluate, format_table
 AGENTS_DIR = Path(__file__).resolve().parent.parent / "data" / "agents"
 COMPARE_YAML = CONFIG_DIR / "compare.yaml"
 ENTRY_KEYS = ("env", "env_kwargs", "policies", "episodes", "seed", "metrics")
-#: The columns of the tables (those an env reports), in this order.
+#: The safety columns every env's table shows: the fraction of steps with each violation, the
+#: fraction of episodes with any, and the largest joint speed over its limit.
+VIOLATION_COLUMNS = (
+    "joint_velocity_violation_rate",
+    "joint_limit_violation_rate",
+    "torque_saturation_rate",
+    "episodes_with_violation_rate",
+    "peak_joint_speed_ratio_max",
+)
+#: The columns of each env's table (those its results report), in this order; every metric stays
+#: in the JSON. An entry's `metrics` replaces them.
+TABLE_METRICS: dict[str, tuple[str, ...]] = {
+    "ArmReach-v0": (
+        "success_rate",
+        "success_rate_at_1cm",
+        "success_rate_at_1mm",
+        "final_distance_mean",
+        "final_distance_p95",
+        *VIOLATION_COLUMNS,
+        "torque_rms_nm_mean",
+        "predict_us_median",
+    ),
+    "ArmTrack-v0": (
+        "success_rate",
+        "success_rate_at_1cm",
+        "success_rate_at_1mm",
+        "joint_error_rms_mean",
+        "ee_error_rms_mean",
+        "joint_error_peak_max",
+        "ee_error_peak_max",
+        *VIOLATION_COLUMNS,
+    ),
+    "ArmImpedance-v0": (
+        "success_rate",
+        "success_rate_at_1cm",
+        "peak_contact_force_max",
+        "peak_contact_force_final_substep_max",
+        "tilt_at_contact_deg_mean",
+        "tilt_at_contact_deg_max",
+        *VIOLATION_COLUMNS,
+    ),
+}
+#: The columns for an env id not in TABLE_METRICS (those it reports), in this order.
 DEFAULT_METRICS = (
     "success_rate",
+    "success_rate_at_1cm",
+    "success_rate_at_1mm",
     "final_distance_mean",
     "final_distance_p95",
     "time_to_success_mean",
@@ -39,7 +83,10 @@ DEFAULT_METRICS = (
     "joint_error_peak_max",
     "ee_error_peak_max",
     "peak_contact_force_max",
+    "peak_contact_force_final_substep_max",
+    "tilt_at_contact_deg_mean",
     "settle_time_mean",
+    *VIOLATION_COLUMNS,
     "torque_rms_nm_mean",
     "peak_joint_velocity_max",
     "predict_us_median",
@@ -64,7 +111,40 @@ def load_entries(path: str | Path) -> list[dict[str, Any]]:
             )
         if "env" not in entry:
             raise ConfigError(f"{path}: comparisons[{i}] needs an 'env'")
+        metrics = entry.get("metrics")
+        if metrics is not None and not (
+            isinstance(metrics, list) and all(isinstance(m, str) for m in metrics)
+        ):
+            raise ConfigError(
+                f"{path}: comparisons[{i}]: 'metrics' must be a list of metric names "
+                f"(e.g. [success_rate, success_rate_at_1cm]), got {metrics!r}"
+            )
     return entries
+
+
+def table_columns(entry: dict[str, Any], results: list[dict[str, Any]]) -> list[str]:
+    """The table's columns for `entry`: its `metrics`, else its env's TABLE_METRICS (else
+    DEFAULT_METRICS), plus `safety_stop_rate` where the entry runs with `safety_stop`; only
+    those that some result reports."""
+    wanted = list(entry.get("metrics") or TABLE_METRICS.get(entry["env"], DEFAULT_METRICS))
+    if (entry.get("env_kwargs") or {}).get("safety_stop") and "safety_stop_rate" not in wanted:
+        wanted.append("safety_stop_rate")
+    return [m for m in wanted if any(m in r["metrics"] for r in results)]
+
+
+def entry_slug(env_id: str, env_kwargs: dict[str, Any]) -> str:
+    """The file name stem of an entry's outputs: the env id, then each string kwarg's value
+    (ArmTrack-v0_torque_task), each true flag's name and each other kwarg as name-value
+    (ArmReach-v0_torque_safety_stop), so that entries differing in any kwarg get their own."""
+    parts = [env_id]
+    for key, value in env_kwargs.items():
+        if isinstance(value, str):
+            parts.append(value)
+        elif value is True:
+            parts.append(str(key))
+        else:
+            parts.append(f"{key}-{value}")
+    return "_".join(parts)
 
 
 def shipped_agents(env_id: str) -> list[tuple[str, dict[str, Any]]]:
@@ -84,7 +164,7 @@ def run_entry(entry: dict[str, Any], episodes: int | None, out: Path) -> tuple[s
     count = int(episodes or entry.get("episodes", 50))
     seed = int(entry.get("seed", 0))
     title = env_id + (f" {json.dumps(env_kwargs)}" if env_kwargs else "")
-    slug = env_id + "".join(f"_{v}" for v in env_kwargs.values() if isinstance(v, str))
+    slug = entry_slug(env_id, env_kwargs)
     results = []
     jobs = [(name, env_kwargs) for name in entry.get("policies", [])]
     for spec, agent_kwargs in shipped_agents(env_id):
@@ -103,9 +183,7 @@ def run_entry(entry: dict[str, Any], episodes: int | None, out: Path) -> tuple[s
             result["policy"] = f"{spec.split(':')[0]} ({kwargs.get('control_mode', 'torque')})"
         results.append(result)
         print(f"  {result['policy']}: {result['wall_seconds']:.1f} s", file=sys.stderr)
-    columns = [
-        m for m in entry.get("metrics", DEFAULT_METRICS) if any(m in r["metrics"] for r in results)
-    ]
+    columns = table_columns(entry, results)
     for result in results:
         result["table_metrics"] = {m: result["metrics"].get(m, float("nan")) for m in columns}
     table = format_table([{**r, "metrics": r["table_metrics"]} for r in results])
@@ -120,9 +198,16 @@ def _bar_chart(results: list[dict], columns: list[str], path: Path, title: str) 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    if not columns:
+        return
     names = [r["policy"] for r in results]
-    fig, axes = plt.subplots(1, len(columns), figsize=(2.6 * len(columns), 3.8), squeeze=False)
-    for ax, column in zip(axes[0], columns, strict=True):
+    per_row = min(len(columns), 6)
+    rows = -(-len(columns) // per_row)
+    fig, axes = plt.subplots(rows, per_row, figsize=(2.6 * per_row, 3.8 * rows), squeeze=False)
+    flat = axes.ravel()
+    for ax in flat[len(columns) :]:
+        ax.axis("off")
+    for ax, column in zip(flat, columns, strict=False):
         values = [r["table_metrics"][column] for r in results]
         ax.bar(range(len(names)), np.nan_to_num(values), color="tab:blue")
         ax.set_xticks(range(len(names)), names, rotation=70, ha="right", fontsize=7)

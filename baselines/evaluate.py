@@ -6,7 +6,23 @@
 
 Episode i is reset with seed + i, so every policy meets the same targets and disturbances.
 Metrics are computed by the evaluator from `info` and the simulation's actuator forces; the policy
-sees only observations.
+sees only observations. A metric whose `info` key an env does not report is left out (no column),
+never guessed. Besides the env's own `success_rate`:
+
+- `success_rate_at_1cm`, `success_rate_at_1mm`: the fraction of episodes whose end-effector error
+  (`distance` on ArmReach, `ee_error` on ArmTrack, `position_error` on ArmImpedance) is within
+  the threshold (<=) at every step whose end time lies within the last 0.5 s of the episode
+  (with 0.02 s steps: the last 26 step ends, T - 0.5 s ... T). An episode shorter than 0.5 s
+  never counts.
+- `peak_contact_force_max` / `_mean`: the largest arm-surface force over every physics substep
+  (`contact_force_peak`); `peak_contact_force_final_substep_max` / `_mean`: the same from the
+  force at each step's final substep (`contact_force`, what the evaluator reported before).
+- `tilt_at_contact_deg_mean` / `_max`: the tool's tilt from the surface normal (`tool_tilt`),
+  over every step with contact (`contact_force_peak` > 0) of every episode.
+- `joint_velocity_violation_rate`, `joint_limit_violation_rate`, `torque_saturation_rate`: the
+  fraction of all steps (of all episodes) with that flag; `episodes_with_violation_rate`: the
+  fraction of episodes with any of the three at any step; `peak_joint_speed_ratio_max`: the
+  largest |dq_i| / limit_i; `safety_stop_rate`: the fraction of episodes a safety stop ended.
 """
 
 from __future__ import annotations
@@ -25,6 +41,18 @@ import numpy as np
 import arm_envs  # noqa: F401  (registers the env ids)
 from baselines.policy import Policy
 
+#: The per-step end-effector error (m) the strict success rates read, by the first key present:
+#: ArmReach-v0's `distance`, ArmTrack-v0's `ee_error`, ArmImpedance-v0's `position_error`.
+ERROR_KEYS = ("distance", "ee_error", "position_error")
+#: Strict success: the error stays within each threshold (m) over the episode's last
+#: `STRICT_WINDOW_SECONDS`.
+STRICT_THRESHOLDS = {"1cm": 0.01, "1mm": 0.001}
+STRICT_WINDOW_SECONDS = 0.5
+#: The per-step safety flags (bool); each gives `<key>_rate`, the fraction of steps with it.
+VIOLATION_KEYS = ("joint_velocity_violation", "joint_limit_violation", "torque_saturation")
+#: Step rates pooled over every step of every episode in `summarise` (weighted by steps).
+STEP_RATE_KEYS = tuple(f"{key}_rate" for key in VIOLATION_KEYS)
+
 
 @dataclass
 class EpisodeTrace:
@@ -41,6 +69,10 @@ class EpisodeTrace:
     predict_seconds: list[float] = field(default_factory=list)
     success_steps: list[int] = field(default_factory=list)
     rewards: list[float] = field(default_factory=list)
+    #: the env step (s), the physics substep (s), and the task's force limit (N) if it has one
+    dt: float = 0.0
+    substep_seconds: float = 0.0
+    force_limit: float | None = None
 
 
 def parse_json_arg(text: str | None, name: str) -> dict[str, Any]:
@@ -78,7 +110,11 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, record: bool = True) ->
     """One episode of `policy` on `env` from reset(seed=seed)."""
     base = env.unwrapped
     layout = base.task.observation_layout
-    trace = EpisodeTrace()
+    trace = EpisodeTrace(
+        dt=float(base.dt),
+        substep_seconds=float(base.model.opt.timestep),
+        force_limit=_optional_float(getattr(base.task, "force_limit", None)),
+    )
     obs, info = env.reset(seed=seed)
     episode_start = np.ones(1, dtype=bool)
     policy_reset = getattr(policy, "reset", None)
@@ -102,6 +138,8 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, record: bool = True) ->
         step += 1
         trace.rewards.append(float(reward))
         trace.tau.append(base.data.qfrc_actuator.copy())
+        if "contact_force_substeps" in info:  # own copy: an env may reuse its buffer
+            info = {**info, "contact_force_substeps": np.array(info["contact_force_substeps"])}
         trace.infos.append(info)
         if info.get("is_success"):
             trace.success_steps.append(step)
@@ -116,6 +154,13 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, record: bool = True) ->
         trace.ee_vel.append(vector[layout["ee_vel"]].copy())
         trace.desired.append(trace.desired[-1])
     return trace
+
+
+def _optional_float(value: Any) -> float | None:
+    try:
+        return None if value is None else float(value)
+    except (TypeError, ValueError):
+        return None
 
 
 def desired_reference(policy: Policy, obs: Any, layout: dict[str, slice]) -> dict[str, np.ndarray]:
@@ -137,6 +182,8 @@ def desired_reference(policy: Policy, obs: Any, layout: dict[str, slice]) -> dic
 def episode_metrics(
     trace: EpisodeTrace, dt: float, torque_limits: np.ndarray, tolerance: float = 0.03
 ) -> dict[str, float]:
+    """One episode's numbers (see the module docstring for the definitions); keys whose `info`
+    keys the env does not report are left out."""
     infos = trace.infos
     final = infos[-1]
     tau = np.array(trace.tau)
@@ -149,7 +196,13 @@ def episode_metrics(
         "peak_joint_velocity": float(np.max(np.abs(dq))),
         "predict_us": float(np.median(trace.predict_seconds) * 1e6),
         "diverged": float(any(info.get("diverged", False) for info in infos)),
+        "episode_steps": float(len(infos)),
     }
+    error_key = next((key for key in ERROR_KEYS if key in final), None)
+    if error_key is not None:
+        errors = np.array([info.get(error_key, np.nan) for info in infos], dtype=np.float64)
+        for name, threshold in STRICT_THRESHOLDS.items():
+            metrics[f"success_at_{name}"] = float(held_within(errors, dt, threshold))
     if "distance" in final:
         metrics["final_distance"] = float(final["distance"])
         metrics["time_to_success"] = (
@@ -160,12 +213,84 @@ def episode_metrics(
             values = np.array([info[key] for info in infos if key in info])
             metrics[f"{key}_rms"] = float(np.sqrt(np.mean(values**2)))
             metrics[f"{key}_peak"] = float(np.max(values))
-    if "contact_force" in final:
-        metrics["peak_contact_force"] = float(max(info.get("contact_force", 0.0) for info in infos))
+    metrics.update(contact_metrics(infos))
+    metrics.update(violation_metrics(infos))
     if "external_force" in final and "position_error" in final:
         settle = settle_times(infos, dt, tolerance)
         metrics["settle_time"] = float(np.mean(settle)) if settle else float("nan")
         metrics["pulses_recovered"] = float(final.get("pulses_recovered", 0))
+    return metrics
+
+
+def held_within(
+    errors: np.ndarray, dt: float, threshold: float, window: float = STRICT_WINDOW_SECONDS
+) -> bool:
+    """Whether `errors` (one per step, step k ending at (k + 1) * dt) is <= `threshold` at every
+    step whose end time lies within `window` s of the episode's end (inclusive: with dt = 0.02
+    and window = 0.5, the last 26 steps). An episode shorter than `window` has not held the
+    error that long and gives False; so does a NaN error in the window."""
+    count = len(errors)
+    if count == 0 or count * dt < window * (1 - 1e-9):
+        return False
+    steps_back = int(np.floor(window / dt + 1e-9))  # step ends at T - m * dt, m = 0..steps_back
+    tail = np.asarray(errors[max(0, count - 1 - steps_back) :], dtype=np.float64)
+    return bool(np.all(tail <= threshold))
+
+
+def _reports(infos: list[dict[str, Any]], key: str) -> bool:
+    return any(key in info for info in infos)
+
+
+def contact_metrics(infos: list[dict[str, Any]]) -> dict[str, float]:
+    """Peak contact force over every substep and at the final substeps, and the tool's tilt
+    over the steps with contact; {} for an env without contact forces."""
+    metrics: dict[str, float] = {}
+    if not _reports(infos, "contact_force"):
+        return metrics
+    final_substep = np.array([float(info.get("contact_force", 0.0)) for info in infos])
+    if _reports(infos, "contact_force_peak"):
+        peak = np.array([float(info.get("contact_force_peak", 0.0)) for info in infos])
+    elif _reports(infos, "contact_force_substeps"):
+        peak = np.array(
+            [
+                float(np.max(info.get("contact_force_substeps", [0.0]), initial=0.0))
+                for info in infos
+            ]
+        )
+    else:  # an env that reports only the final substep: the peak as it was reported before
+        peak = final_substep
+    metrics["peak_contact_force"] = float(peak.max())
+    metrics["peak_contact_force_final_substep"] = float(final_substep.max())
+    if _reports(infos, "tool_tilt"):
+        tilt = np.degrees([float(info.get("tool_tilt", np.nan)) for info in infos])
+        in_contact = tilt[peak > 0.0]
+        metrics["contact_steps"] = float(in_contact.size)
+        metrics["tilt_at_contact_deg_mean"] = (
+            float(np.mean(in_contact)) if in_contact.size else float("nan")
+        )
+        metrics["tilt_at_contact_deg_max"] = (
+            float(np.max(in_contact)) if in_contact.size else float("nan")
+        )
+    return metrics
+
+
+def violation_metrics(infos: list[dict[str, Any]]) -> dict[str, float]:
+    """The fraction of steps with each safety flag, whether any flag was raised, the peak joint
+    speed ratio and whether a safety stop ended the episode; {} for an env without them."""
+    metrics: dict[str, float] = {}
+    present = [key for key in VIOLATION_KEYS if _reports(infos, key)]
+    violated = np.zeros(len(infos), dtype=bool)
+    for key in present:
+        flags = np.array([bool(info.get(key, False)) for info in infos])
+        metrics[f"{key}_rate"] = float(flags.mean())
+        violated |= flags
+    if present:
+        metrics["violation"] = float(violated.any())
+        metrics["safety_stop"] = float(any(bool(info.get("safety_stop")) for info in infos))
+    if _reports(infos, "peak_joint_speed_ratio"):
+        metrics["peak_joint_speed_ratio"] = float(
+            max(float(info.get("peak_joint_speed_ratio", 0.0)) for info in infos)
+        )
     return metrics
 
 
@@ -184,14 +309,26 @@ def settle_times(infos: list[dict[str, Any]], dt: float, tolerance: float) -> li
 
 
 def summarise(per_episode: list[dict[str, float]]) -> dict[str, float]:
-    """Episode metrics -> the table's numbers (means, and the 95th percentile where it matters)."""
-    keys = per_episode[0].keys()
+    """Episode metrics -> the table's numbers (means, and the 95th percentile where it matters).
+
+    Rates of steps (the violation rates) and the tilt at contact are pooled over every step of
+    every episode (weighted by `episode_steps` and `contact_steps`), not averaged per episode:
+    an episode a safety stop cut short weighs by the steps it had. A key missing from some
+    episodes counts as NaN there.
+    """
+    keys: list[str] = []
+    for metrics in per_episode:
+        keys.extend(key for key in metrics if key not in keys)
+    steps = _column(per_episode, "episode_steps")
+    contact_steps = _column(per_episode, "contact_steps")
     summary: dict[str, float] = {}
     for key in keys:
-        values = np.array([m[key] for m in per_episode], dtype=np.float64)
+        values = _column(per_episode, key)
         finite = values[np.isfinite(values)]
         if key == "success":
             summary["success_rate"] = float(values.mean())
+        elif key.startswith("success_at_"):
+            summary[f"success_rate_at_{key.removeprefix('success_at_')}"] = float(values.mean())
         elif key == "final_distance":
             summary["final_distance_mean"] = float(values.mean())
             summary["final_distance_p95"] = float(np.percentile(values, 95))
@@ -203,7 +340,21 @@ def summarise(per_episode: list[dict[str, float]]) -> dict[str, float]:
             summary["predict_us_median"] = float(np.median(values))
         elif key == "diverged":
             summary["diverged_episodes"] = float(values.sum())
-        elif key.endswith("_peak") or key == "peak_contact_force":
+        elif key in STEP_RATE_KEYS:
+            summary[key] = _weighted_mean(values, steps)
+        elif key == "violation":
+            summary["episodes_with_violation_rate"] = float(values.mean())
+        elif key == "safety_stop":
+            summary["safety_stop_rate"] = float(values.mean())
+        elif key == "tilt_at_contact_deg_mean":
+            summary[key] = _weighted_mean(values, contact_steps)
+        elif key == "tilt_at_contact_deg_max":
+            summary[key] = float(finite.max()) if finite.size else float("nan")
+        elif (
+            key.endswith("_peak")
+            or key.startswith("peak_contact_force")
+            or key == "peak_joint_speed_ratio"
+        ):
             summary[f"{key}_max"] = float(values.max())
             summary[f"{key}_mean"] = float(values.mean())
         else:
@@ -211,6 +362,20 @@ def summarise(per_episode: list[dict[str, float]]) -> dict[str, float]:
                 finite.mean() if finite.size else np.nan
             )
     return summary
+
+
+def _column(per_episode: list[dict[str, float]], key: str) -> np.ndarray:
+    return np.array([m.get(key, np.nan) for m in per_episode], dtype=np.float64)
+
+
+def _weighted_mean(values: np.ndarray, weights: np.ndarray) -> float:
+    """sum(values * weights) / sum(weights) over the episodes where both are finite and the
+    weight positive (the plain mean of the finite values where no weights are known)."""
+    usable = np.isfinite(values) & np.isfinite(weights) & (weights > 0)
+    if usable.any():
+        return float(np.sum(values[usable] * weights[usable]) / np.sum(weights[usable]))
+    finite = values[np.isfinite(values)]
+    return float(finite.mean()) if finite.size and not np.isfinite(weights).any() else float("nan")
 
 
 def evaluate(
@@ -235,12 +400,16 @@ def evaluate(
     base = env.unwrapped
     per_episode = []
     first_trace = None
+    stops: dict[str, int] = {}
     for i in range(episodes):
         trace = run_episode(env, policy, seed=seed + i, record=(i == 0))
         if i == 0:
             first_trace = trace
         tolerance = float(getattr(base.task, "return_tolerance", 0.03))
         per_episode.append(episode_metrics(trace, base.dt, base.arm.torque_limits, tolerance))
+        reason = trace.infos[-1].get("safety_stop")
+        if reason:
+            stops[str(reason)] = stops.get(str(reason), 0) + 1
     env.close()
     result = {
         "env": env_id,
@@ -250,6 +419,8 @@ def evaluate(
         "env_kwargs": env_kwargs,
         "metrics": summarise(per_episode),
     }
+    if stops:  # which joint and limit stopped how many episodes
+        result["safety_stops"] = stops
     if plot_dir is not None and first_trace is not None:
         from baselines.plots import plot_episode
 

@@ -38,6 +38,14 @@ def test_evaluate_cli_writes_json_and_plots(tmp_path, capsys):
     assert result["episodes"] == 3 and result["seed"] == 5
     for key in (
         "success_rate",
+        "success_rate_at_1cm",
+        "success_rate_at_1mm",
+        "joint_velocity_violation_rate",
+        "joint_limit_violation_rate",
+        "torque_saturation_rate",
+        "episodes_with_violation_rate",
+        "peak_joint_speed_ratio_max",
+        "safety_stop_rate",
         "final_distance_mean",
         "final_distance_p95",
         "time_to_success_mean",
@@ -53,6 +61,42 @@ def test_evaluate_cli_writes_json_and_plots(tmp_path, capsys):
         assert path.stat().st_size > 20_000
         pixels = np.asarray(Image.open(path).convert("L"), dtype=float)
         assert pixels.std() > 10  # lines and labels, not a blank canvas
+    assert not (plots / "contact_force.png").exists()  # reaching has no contact forces
+    for key in ("peak_contact_force_max", "tilt_at_contact_deg_mean"):
+        assert key not in result["metrics"]
+
+
+def test_evaluate_impedance_contact_metrics_and_force_plot(tmp_path, capsys):
+    out = tmp_path / "result.json"
+    plots = tmp_path / "plots"
+    code = evaluate_cli.main(
+        [
+            "--env",
+            "ArmImpedance-v0",
+            "--policy",
+            "impedance",
+            "--episodes",
+            "2",
+            "--json",
+            str(out),
+            "--plot",
+            str(plots),
+        ]
+    )
+    assert code == 0
+    assert "peak_contact_force_final_substep_max" in capsys.readouterr().out
+    metrics = json.loads(out.read_text())["metrics"]
+    # the peak over every substep is at least the peak over the steps' final substeps
+    assert metrics["peak_contact_force_max"] >= metrics["peak_contact_force_final_substep_max"]
+    assert metrics["peak_contact_force_final_substep_max"] > 1.0  # the episode presses
+    assert 0.0 <= metrics["tilt_at_contact_deg_mean"] <= metrics["tilt_at_contact_deg_max"] < 90
+    for key in ("success_rate_at_1cm", "torque_saturation_rate", "position_error_rms_mean"):
+        assert metrics[key] >= 0.0
+    from PIL import Image
+
+    path = plots / "contact_force.png"
+    assert path.stat().st_size > 20_000
+    assert np.asarray(Image.open(path).convert("L"), dtype=float).std() > 10
 
 
 def test_evaluate_cli_errors(capsys):
