@@ -25,6 +25,7 @@ import numpy as np
 from gymnasium import spaces
 
 from arm_envs.control import ControlMode, make_control
+from arm_envs.limits import LimitMonitor
 from arm_envs.numeric import clip
 from arm_envs.robot import SCENE_XML, Arm
 from arm_envs.tasks.base import ArmState, StepOutcome, Task, step_scorer
@@ -53,7 +54,7 @@ _DIVERGENCE_WARNINGS = (
 )
 _BAD_QPOS, _BAD_QVEL, _BAD_QACC = (int(kind) for kind in _DIVERGENCE_WARNINGS)
 #: What a task's `measure` may read of the final state (see `arm_envs.tasks.base.Task`).
-MEASURE_READS = ("actuator forces", "contact forces", "constraint forces")
+MEASURE_READS = ("actuator forces", "constraint forces")
 # The action bounds as 0-d arrays: a ufunc converts a Python float operand anew on every call
 # (~0.12 us each here), an array it takes as is. The values are the same.
 _MINUS_ONE, _ONE = np.array(-1.0), np.array(1.0)
@@ -117,6 +118,10 @@ class ArmEnv(gym.Env):
         frame_skip: physics steps per env step.
         kp, kd: PD gains of the position modes (a number or one per joint).
         ee_max_step: the largest end-effector displacement per step in `ee_delta` mode (m).
+        safety_stop: end the episode (`terminated`, with `info["safety_stop"]` naming the joint
+            and the limit) when a joint leaves its range or exceeds its velocity limit at any
+            physics substep, as the robot's own safety controller would. Either way every
+            step's info reports the violations (`arm_envs.limits`).
         render_mode: "human", "rgb_array" or "depth_array".
         width, height, camera_name, default_camera_config: offscreen rendering settings.
     """
@@ -136,12 +141,15 @@ class ArmEnv(gym.Env):
         kp: object = None,
         kd: object = None,
         ee_max_step: float = 0.02,
+        safety_stop: bool = False,
         render_mode: str | None = None,
         width: int = 480,
         height: int = 480,
         camera_name: str | None = None,
         default_camera_config: dict[str, Any] | None = None,
     ) -> None:
+        if not isinstance(safety_stop, (bool, np.bool_)):
+            raise TypeError(f"safety_stop must be True or False, got {safety_stop!r}")
         if not (isinstance(frame_skip, (int, np.integer)) and 1 <= frame_skip <= 10_000):
             raise ValueError(f"frame_skip must be an int in [1, 10000], got {frame_skip!r}")
         if xml_file is not None and not isinstance(xml_file, (str, Path)):
@@ -207,6 +215,8 @@ class ArmEnv(gym.Env):
             )
         self.control.bind(self.arm, self.data)
         self.task.bind(self.model, self.arm, self.dt)
+        self.safety_stop = bool(safety_stop)
+        self._limits = LimitMonitor(self.model, self.data, self.arm, self.frame_skip)
 
         self.action_space: spaces.Box = self.control.action_space
         self.observation_space = self.task.observation_space
@@ -225,18 +235,18 @@ class ArmEnv(gym.Env):
         # them (reach) pay one `is None` test per step.
         self._task_before_step = getattr(task, "before_step", None)
         self._task_measure = getattr(task, "measure", None)
+        self._task_after_substep = getattr(task, "after_substep", None)
         # Whether `data` holds the position and velocity stages (mj_step1) of its current state,
         # so that the next substep can start at mj_step2 (see `_step_physics`).
         self._stages_current = False
         # What a measuring task reads at the final state beyond mj_step1: the actuator forces
-        # only (mj_fwdActuation), the contact forces where there are contacts, or the contact
-        # and constraint forces always (all of mj_step2's stages but the integration).
+        # only (mj_fwdActuation), or the contact and constraint forces too (all of mj_step2's
+        # stages but the integration).
         reads = getattr(task, "measure_reads", "constraint forces")
         if reads not in MEASURE_READS:
             raise ValueError(f"task.measure_reads must be one of {MEASURE_READS}, got {reads!r}")
         self._measure_stages = {
             "actuator forces": mujoco.mj_fwdActuation,
-            "contact forces": _contact_force_stages,
             "constraint forces": _acceleration_stages,
         }[reads]
         self._task_truncated = getattr(task, "truncated", None)
@@ -332,50 +342,39 @@ class ArmEnv(gym.Env):
         return self._finish_step(action)
 
     def _step_physics(self) -> None:
-        """frame_skip physics substeps, ending with what the task reads at the final state.
+        """frame_skip physics substeps, each watched, ending with what the task reads at the
+        final state.
 
         `mj_step` is `mj_step1` (the position and velocity stages: kinematics, collisions,
         inertia) followed by `mj_step2` (actuation, constraint forces, integration). The env
         runs the final state's `mj_step1` at the end of each step, where the task needs the
         kinematics, and starts the next step at `mj_step2`, whose inputs (the controls, applied
-        forces) are written in between. That is exactly frame_skip `mj_step`s of work, states
-        bit for bit the same, and no extra `mj_kinematics` per step. Tasks that read forces
-        (`measure`) also get what they read of the final state (`measure_reads`): the actuator
-        forces, the contact forces where there are contacts, or all that `mj_forward` would
-        compute. MuJoCo's checks for bad qpos and qvel are part of `mj_step1`, so a diverging
-        state is caught in the step that produced it.
+        forces) are written in between: exactly frame_skip `mj_step`s of work, states bit for
+        bit the same. After every substep the limit monitor records the state it produced and
+        the actuator forces that acted in it, and a task with `after_substep` reads what it
+        needs at physics resolution (MuJoCo's derived fields then still describe the state the
+        substep started from: its contacts and constraint forces are those that acted during
+        it). Tasks that read forces at the final state (`measure`) also get what they read
+        there (`measure_reads`). MuJoCo's checks for bad qpos and qvel are part of `mj_step1`,
+        so a diverging state is caught in the step that produced it.
         """
-        model, data = self.model, self.data
-        # (nstep positional: pybind's keyword parsing costs ~0.3 us a call)
-        if self._stages_current:
-            mujoco.mj_step2(model, data)
-            if self.frame_skip > 1:
-                mujoco.mj_step(model, data, self.frame_skip - 1)
-        else:
-            mujoco.mj_step(model, data, self.frame_skip)
+        model, data, limits = self.model, self.data, self._limits
+        after_substep = self._task_after_substep
+        limits.start()
+        for substep in range(self.frame_skip):
+            if substep == 0 and self._stages_current:
+                mujoco.mj_step2(model, data)
+            else:
+                mujoco.mj_step(model, data)
+            limits.record()
+            if after_substep is not None:
+                after_substep(data)
         mujoco.mj_step1(model, data)
         if self._task_measure is not None:
             self._measure_stages(model, data)
         self._stages_current = True
 
-    def adopt_state(self, physics_state: np.ndarray) -> None:
-        """Set `data` to a full physics state (`mjSTATE_FULLPHYSICS`) stepped elsewhere (by
-        `ArmVectorEnv`'s rollouts) and compute what scoring it reads, so that `_finish_step`
-        scores it as it scores its own step: the site positions (`mj_kinematics`), or, for
-        tasks that measure, what the env's own step computes at its final state (`mj_step1`,
-        then the task's `measure_reads`), from which its next own step goes on at `mj_step2`."""
-        model, data = self.model, self.data
-        mujoco.mj_setState(model, data, physics_state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-        if self._task_measure is None:
-            mujoco.mj_kinematics(model, data)
-            self._stages_current = False
-        else:
-            mujoco.mj_step1(model, data)
-            self._measure_stages(model, data)
-            self._stages_current = True
-
-    # `_set_controls` and `_finish_step` are the two halves of `step` around the physics;
-    # `ArmVectorEnv` runs the physics of many envs between them.
+    # `_set_controls` and `_finish_step` are the two halves of `step` around the physics.
     def _set_controls(self, action: np.ndarray) -> None:
         """Write the controls (and task inputs) for a validated, clipped float64 `action`."""
         previous = self._state
@@ -384,7 +383,7 @@ class ArmEnv(gym.Env):
             self._task_before_step(previous, self.data)
 
     def _finish_step(self, action: np.ndarray) -> StepOutcome:
-        """Measure the state after the physics (`_step_physics` or `adopt_state`), score it."""
+        """Measure the state after the physics (`_step_physics`), score it."""
         data = self.data
         previous = self._state
         time = data.time
@@ -408,10 +407,22 @@ class ArmEnv(gym.Env):
             reward, info = self._score(state, action)
             truncated = self._task_truncated is not None and self._task_truncated(state)
             outcome = (observation, reward, task.terminated(state), truncated, info)
+        outcome = self._judge_limits(outcome, time)
         self._last_observation = outcome[0]
         if self.render_mode == "human":
             self.render()
         return outcome
+
+    def _judge_limits(self, outcome: StepOutcome, time: float) -> StepOutcome:
+        """The task's outcome with the step's limit report in its info, and the episode ended
+        by a safety stop where `safety_stop` asks for one."""
+        observation, reward, terminated, truncated, info = outcome
+        report, violation = self._limits.report(time)
+        info.update(report)
+        if violation is not None and self.safety_stop:
+            info["safety_stop"] = violation
+            terminated = True
+        return observation, reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -524,21 +535,6 @@ def _acceleration_stages(model: mujoco.MjModel, data: mujoco.MjData) -> None:
     mujoco.mj_forwardSkip(model, data, mujoco.mjtStage.mjSTAGE_VEL, 0)
 
 
-def _contact_force_stages(model: mujoco.MjModel, data: mujoco.MjData) -> None:
-    """What the contact forces and actuator forces of the final state need (mj_step1 done): all
-    of `_acceleration_stages` where mj_step1 found contacts, else the actuator forces alone.
-
-    Without contacts every contact force is zero and only the actuation stage is read. It saves
-    the acceleration and constraint stages (~3 us) in the steps without contact: most of an
-    impedance episode. The next substep (mj_step2) computes all those stages again, so the
-    states stepped are bit for bit the same either way.
-    """
-    if data.ncon:
-        _acceleration_stages(model, data)
-    else:
-        mujoco.mj_fwdActuation(model, data)
-
-
 def _as_real_array(value: Any, name: str) -> np.ndarray:
     """`value` as an array of real numbers (ints or floats), or a TypeError/ValueError naming
     `name`: strings, bools, complex numbers, objects and ragged nesting are refused rather than
@@ -593,6 +589,7 @@ class ArmReachEnv(ArmEnv):
         kp: object = None,
         kd: object = None,
         ee_max_step: float = 0.02,
+        safety_stop: bool = False,
         render_mode: str | None = None,
         width: int = 480,
         height: int = 480,
@@ -617,6 +614,7 @@ class ArmReachEnv(ArmEnv):
             kp=kp,
             kd=kd,
             ee_max_step=ee_max_step,
+            safety_stop=safety_stop,
             render_mode=render_mode,
             width=width,
             height=height,
@@ -677,6 +675,7 @@ class ArmTrackEnv(ArmEnv):
         kp: object = None,
         kd: object = None,
         ee_max_step: float = 0.02,
+        safety_stop: bool = False,
         render_mode: str | None = None,
         width: int = 480,
         height: int = 480,
@@ -716,6 +715,7 @@ class ArmTrackEnv(ArmEnv):
             kp=kp,
             kd=kd,
             ee_max_step=ee_max_step,
+            safety_stop=safety_stop,
             render_mode=render_mode,
             width=width,
             height=height,
@@ -745,13 +745,17 @@ class ArmImpedanceEnv(ArmEnv):
     [q, dq, ee_pos, ee_vel, ee_pos_ref, ee_vel_ref, phase] (27 numbers); `observation_layout`
     maps names to slices.
 
-    Reward: `position_weight` * -(position error in free motion, tangential error near the
-    surface, m) + `force_weight` * -(contact force above `force_limit`, N) + `effort_weight` *
-    -(sum of squared torques / torque limits); terms in `info` with `position_error`,
-    `contact_force` (arm-surface, via mj_contactForce), `max_contact_force`, `external_force`
-    (the pulse, N), `free_motion`, `pulses_recovered`, `pulses_checked`, `phase`. `is_success`
-    (so far): the contact force never exceeded `force_limit` and the arm was back within
-    `return_tolerance` m of p0 `recovery_time` s after every pulse.
+    Contact forces are judged at every physics substep. Reward: `position_weight` * -(position
+    error in free motion, tangential error near the surface, m) + `force_weight` * -(the step's
+    peak contact force above `force_limit`, N) + `effort_weight` * -(sum of squared torques /
+    torque limits); terms in `info` with `position_error`, `contact_force` (arm-surface, via
+    mj_contactForce, at the step's last substep), `contact_force_peak` (the largest over the
+    step's substeps), `contact_force_substeps` (each substep's, after a step), `max_contact_force`
+    (the episode's largest peak), `tool_tilt` (rad, the tool axis against the surface normal),
+    `external_force` (the pulse, N), `free_motion`, `pulses_recovered`, `pulses_checked`,
+    `phase`. `is_success` (so far): the contact force never exceeded `force_limit` at any
+    substep, and after every pulse the arm was back within `return_tolerance` m of p0 within
+    `recovery_time` s and stayed there for `recovery_hold` s.
 
     Episode: sum(segment_durations) + hold = 5.0 s, 250 steps by default (the registered
     max_episode_steps); the task truncates there, so for longer references also pass
@@ -774,6 +778,7 @@ class ArmImpedanceEnv(ArmEnv):
         pulse_force: tuple[float, float] = (20.0, 60.0),
         pulse_duration: tuple[float, float] = (0.1, 0.3),
         recovery_time: float = 0.5,
+        recovery_hold: float = 0.2,
         return_tolerance: float = 0.03,
         force_limit: float = 30.0,
         surface_friction: float = 0.1,
@@ -787,6 +792,7 @@ class ArmImpedanceEnv(ArmEnv):
         kp: object = None,
         kd: object = None,
         ee_max_step: float = 0.02,
+        safety_stop: bool = False,
         render_mode: str | None = None,
         width: int = 480,
         height: int = 480,
@@ -805,6 +811,7 @@ class ArmImpedanceEnv(ArmEnv):
             pulse_force=pulse_force,
             pulse_duration=pulse_duration,
             recovery_time=recovery_time,
+            recovery_hold=recovery_hold,
             return_tolerance=return_tolerance,
             force_limit=force_limit,
             surface_friction=surface_friction,
@@ -824,6 +831,7 @@ class ArmImpedanceEnv(ArmEnv):
             kp=kp,
             kd=kd,
             ee_max_step=ee_max_step,
+            safety_stop=safety_stop,
             render_mode=render_mode,
             width=width,
             height=height,

@@ -23,10 +23,7 @@ import numpy as np
 
 from arm_envs.ik import solve_ik
 from arm_envs.robot import COURSE_POSTURE, HOME_QPOS, SCENE_XML, Arm
-from arm_envs.tasks.reach import MAX_REACH, SHOULDER_HEIGHT
-
-BASE_RADIUS = 0.11
-BASE_HEIGHT = 0.1575
+from arm_envs.workspace import Workspace
 
 
 def load_targets(path: str | Path) -> np.ndarray:
@@ -64,7 +61,7 @@ def analyse(targets: np.ndarray, posture: np.ndarray = COURSE_POSTURE) -> list[d
     model = mujoco.MjModel.from_xml_path(str(SCENE_XML))
     arm = Arm(model)
     data = mujoco.MjData(model)
-    shoulder = np.array([0.0, 0.0, SHOULDER_HEIGHT])
+    workspace = Workspace.of(arm)
     records = []
     for index, target in enumerate(targets):
         solves = {}
@@ -78,18 +75,11 @@ def analyse(targets: np.ndarray, posture: np.ndarray = COURSE_POSTURE) -> list[d
                 "iterations": int(result.iterations),
                 "collides_with": _collisions(model, data, result.q),
             }
-        distance = float(np.linalg.norm(target - shoulder))
-        radius = float(np.hypot(target[0], target[1]))
+        distance = float(np.linalg.norm(target - workspace.shoulder))
         free = [s for s in solves.values() if s["converged"] and not s["collides_with"]]
-        if target[2] < 0.0:
-            reachable, reason = False, f"below the floor (z = {target[2]:.3f} m)"
-        elif radius < BASE_RADIUS and target[2] < BASE_HEIGHT:
-            reachable, reason = False, "inside the base"
-        elif distance > MAX_REACH:
-            reachable = False
-            reason = (
-                f"beyond the arm's reach: {distance:.3f} m from the shoulder, reach {MAX_REACH} m"
-            )
+        outside = workspace.unreachable(target)
+        if outside is not None:
+            reachable, reason = False, outside
         elif free:
             reachable, reason = True, "IK converged to a collision-free configuration"
         elif any(s["converged"] for s in solves.values()):

@@ -66,7 +66,8 @@ def test_targets_reachable_above_floor():
     targets = np.array([env.reset(seed=s)[0]["desired_goal"] for s in range(200)])
     assert targets[:, 2].min() >= 0.1
     assert np.hypot(targets[:, 0], targets[:, 1]).min() >= 0.3
-    assert np.linalg.norm(targets - [0, 0, 0.36], axis=1).max() <= 0.946
+    workspace = env.unwrapped.task.workspace
+    assert all(workspace.unreachable(target) is None for target in targets)
     assert targets.std(axis=0).min() > 0.2  # spread over the workspace
 
 
@@ -252,7 +253,7 @@ def test_out_of_range_action_is_clipped():
         ({"control_mode": "joint_position", "kd": -1.0}, "kd must be finite and non-negative"),
         ({"control_mode": "torque", "kp": 100.0}, "kp and kd apply to the position modes"),
         ({"camera_name": "nope"}, r"camera 'nope' not found; available: \['front', 'side'\]"),
-        ({"ee_site": "gripper"}, r"site 'gripper' not found; available: \['ee'\]"),
+        ({"ee_site": "gripper"}, r"site 'gripper' not found; available: \['ee', 'flange'\]"),
         ({"xml_file": "missing.xml"}, "xml_file not found: missing"),
     ],
 )
@@ -276,7 +277,10 @@ def test_unknown_kwarg_is_a_type_error():
         ({"target": [0.5, 0.0]}, r"options\['target'\] must have shape \(3,\)"),
         ({"target": [0.5, np.nan, 0.3]}, r"options\['target'\] must be finite"),
         ({"target": [3.0, 0.0, 0.5]}, r"options\['target'\] .* is out of reach"),
-        ({"target": [0.5, 0.0, -0.2]}, "above the floor"),
+        ({"target": [0.5, 0.0, -0.2]}, "below the floor"),
+        ({"target": [0.05, 0.0, 0.1]}, "inside the base"),
+        ({"target": [0.0, 0.25, 0.4]}, "inside the workspace's inner hollow"),
+        ({"target": [1.5, 0.0, 0.4]}, "beyond the arm's reach"),
         ({"qpos": np.zeros(6)}, r"options\['qpos'\] must have shape \(7,\)"),
         ({"qpos": [0, 0, 0, np.inf, 0, 0, 0]}, r"options\['qpos'\] must be finite"),
         ({"qpos": [0, 3.0, 0, 0, 0, 0, 0]}, "within the joint limits"),

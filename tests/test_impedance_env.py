@@ -1,21 +1,24 @@
 """ArmImpedance-v0: checkers, surfaces, force pulses, measured contact force, success, options."""
 
 import copy
+import itertools
 import warnings
 
 import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
+from gymnasium.utils.env_checker import check_env, data_equivalence
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import arm_envs  # noqa: F401  (registers the ids)
 from arm_envs.env import ArmImpedanceEnv
-from arm_envs.tasks.impedance import CLEARANCE, FREE_MARGIN, STANDOFF, ImpedanceTask
+from arm_envs.tasks.impedance import CLEARANCE, FREE_MARGIN, STANDOFF
 
 MODES = ["torque", "joint_position", "ee_delta"]
 START = np.array([0.05, 0.5, 0.0, -1.5, 0.0, 1.14, 0.0])
+#: A compliant impedance (stiffness N/m, damping N s/m) that stays under the 30 N limit.
+SOFT = (300.0, 60.0)
 
 
 def make(**kwargs) -> gym.Env:
@@ -132,18 +135,20 @@ def test_sampled_pulses_are_in_free_motion_and_within_ranges():
     for seed in range(10):
         env.reset(seed=seed)
         task = env.unwrapped.task
-        assert len(task.pulses) == 2
+        # (a pulse that finds no free stretch for its window is left out)
+        assert 1 <= len(task.pulses) <= 2
         windows = []
         for pulse in task.pulses:
             assert 20.0 <= np.linalg.norm(pulse.force) <= 60.0
             assert 5 <= pulse.stop - pulse.start <= 15  # 0.1-0.3 s at 50 Hz
             assert pulse.check == pulse.stop + 25  # recovery_time 0.5 s
-            times = np.arange(pulse.start, pulse.check + 1) * 0.02
+            assert pulse.until == pulse.check + 10  # recovery_hold 0.2 s
+            times = np.arange(pulse.start, pulse.until + 1) * 0.02
             depth = (task.path.sample(times)[0] - task.surface.point) @ task.surface.normal
             assert np.all(depth < -FREE_MARGIN)
-            windows.append((pulse.start, pulse.check))
-        first, second = sorted(windows)
-        assert first[1] < second[0]
+            windows.append((pulse.start, pulse.until))
+        windows.sort()
+        assert all(a[1] < b[0] for a, b in itertools.pairwise(windows))
 
 
 def test_no_disturbance():
@@ -178,40 +183,74 @@ def test_contact_force_is_measured_when_pushed_into_the_table():
         q, dq = obs[layout["q"]], obs[layout["dq"]]
         torque = 100.0 * (goal - q) - 20.0 * dq + arm.gravity(q)
         obs, _, _, _, info = env.step(np.clip(torque / arm.torque_limits, -1, 1))
-    assert info["contact_force"] > info["max_contact_force"] / 10 > 0.0
+    assert info["max_contact_force"] >= info["contact_force_peak"] > 0.0
+    assert info["contact_force_peak"] == max(info["contact_force_substeps"])
+    assert info["contact_force"] == info["contact_force_substeps"][-1]
     assert obs[layout["ee_pos"]][2] > 0.24  # the table stops the arm
-    # the same force from MuJoCo's own bookkeeping: the external forces on the arm's bodies
-    data = copy.copy(unwrapped.data)
-    mujoco.mj_rnePostConstraint(unwrapped.model, data)
-    bodies = np.flatnonzero(unwrapped.model.body_rootid == unwrapped.model.body("base").id)
-    total = data.cfrc_ext[bodies, 3:].sum(axis=0)
-    assert np.linalg.norm(total) == pytest.approx(info["contact_force"], rel=1e-9)
     # far beyond the 30 N limit: penalised and not a success
     assert info["max_contact_force"] > 30.0 and not info["is_success"]
-    assert info["reward_force"] == pytest.approx(30.0 - info["contact_force"])
+    assert info["reward_force"] == pytest.approx(min(0.0, 30.0 - info["contact_force_peak"]))
 
 
-def test_contact_stages_only_where_there_are_contacts_measure_what_full_stages_do(monkeypatch):
-    """measure_reads="contact forces" skips the constraint stages in steps without contacts:
-    an episode (free motion, touch-down, pressing) measures bit for bit what the same episode
-    measures with every stage computed at every final state."""
-    lazy = make()
-    assert lazy.unwrapped.task.measure_reads == "contact forces"
-    with monkeypatch.context() as patch:
-        patch.setattr(ImpedanceTask, "measure_reads", "constraint forces")
-        full = make()
-    obs_full, _ = full.reset(seed=2)
-    obs_lazy, _ = lazy.reset(seed=2)
-    with_contacts = without = 0
-    for _ in range(150):
-        action = impedance(full, obs_full, 4000.0, 200.0)  # stiff: it presses hard
-        obs_full, reward_full, _, _, info_full = full.step(action)
-        obs_lazy, reward_lazy, _, _, info_lazy = lazy.step(action)
-        assert obs_full.tobytes() == obs_lazy.tobytes() and reward_full == reward_lazy
-        assert info_full == info_lazy
-        with_contacts += lazy.unwrapped.data.ncon > 0
-        without += lazy.unwrapped.data.ncon == 0
-    assert with_contacts > 10 and without > 10 and info_lazy["max_contact_force"] > 100.0
+def replay_contact_forces(env: gym.Env, seed: int, actions) -> list[list[float]]:
+    """The arm-surface contact force during every physics substep of an episode, from an
+    independent replay: the env's recorded physics states and inputs before each step, stepped
+    with plain `mj_step`s on a fresh MjData, the force read from MuJoCo's own bookkeeping of the
+    external forces on the arm's bodies (`mj_rnePostConstraint`'s cfrc_ext) rather than from
+    the contacts."""
+    unwrapped = env.unwrapped
+    model = unwrapped.model
+    full, inputs = mujoco.mjtState.mjSTATE_FULLPHYSICS, mujoco.mjtState.mjSTATE_USER
+    env.reset(seed=seed, options={"disturbance": False})
+    records = []
+    for action in actions:
+        before = np.empty(mujoco.mj_stateSize(model, full))
+        mujoco.mj_getState(model, unwrapped.data, before, full)
+        unwrapped._set_controls(unwrapped._validate_action(action))  # the step's inputs ...
+        held = np.empty(mujoco.mj_stateSize(model, inputs))
+        mujoco.mj_getState(model, unwrapped.data, held, inputs)
+        unwrapped._step_physics()  # ... and its physics, as env.step runs them
+        unwrapped._finish_step(unwrapped._validate_action(action))
+        records.append((before, held))
+    data = mujoco.MjData(model)
+    bodies = np.flatnonzero(model.body_rootid == model.body("base").id)
+    forces = []
+    for before, held in records:
+        mujoco.mj_setState(model, data, before, full)
+        mujoco.mj_setState(model, data, held, inputs)
+        step = []
+        for _ in range(unwrapped.frame_skip):
+            mujoco.mj_step(model, data)  # its forces: those at the state it started from
+            probe = copy.copy(data)
+            mujoco.mj_rnePostConstraint(model, probe)
+            step.append(float(np.linalg.norm(probe.cfrc_ext[bodies, 3:].sum(axis=0))))
+        forces.append(step)
+    return forces
+
+
+def test_substep_contact_forces_equal_an_independent_substep_replay():
+    """A stiff impedance presses and bounces on the table: every substep's contact force the
+    env reports (and so its peaks and the episode's maximum) equals the force an independent
+    substep-by-substep replay of the same physics finds."""
+    env = make(num_pulses=0)
+    obs, _ = env.reset(seed=2, options={"disturbance": False})
+    actions = []
+    for _ in range(160):
+        action = impedance(env, obs, 4000.0, 200.0)
+        actions.append(action)
+        obs, *_ = env.step(action)
+    replayed = replay_contact_forces(env, 2, actions)
+    env.reset(seed=2, options={"disturbance": False})
+    largest, peaks_differ = 0.0, 0
+    for action, expected in zip(actions, replayed, strict=True):
+        *_, info = env.step(action)
+        np.testing.assert_allclose(info["contact_force_substeps"], expected, rtol=1e-9, atol=1e-9)
+        assert info["contact_force_peak"] == max(info["contact_force_substeps"])
+        largest = max(largest, info["contact_force_peak"])
+        assert info["max_contact_force"] == largest
+        peaks_differ += info["contact_force_peak"] > info["contact_force"] + 1.0
+    assert largest > 100.0  # it pressed hard
+    assert peaks_differ > 5  # steps whose peak the final substep alone would miss
 
 
 def test_floor_contacts_are_not_surface_contacts():
@@ -224,7 +263,7 @@ def test_floor_contacts_are_not_surface_contacts():
 
 def test_compliant_controller_passes_and_a_stiff_one_exceeds_the_limit():
     env = make()
-    soft = run_episode(env, seed=2, stiffness=400.0, damping=60.0)
+    soft = run_episode(env, seed=2, stiffness=SOFT[0], damping=SOFT[1])
     stiff = run_episode(env, seed=2, stiffness=4000.0, damping=200.0)
     assert 5.0 < soft["max_contact_force"] < 30.0 and soft["is_success"]
     assert stiff["max_contact_force"] > 100.0 and not stiff["is_success"]
@@ -288,7 +327,7 @@ def test_same_seed_same_episode(mode):
     np.testing.assert_array_equal(first[0][0], second[0][0])
     for a, b in zip(first[1:], second[1:], strict=True):
         np.testing.assert_array_equal(a[0], b[0])
-        assert a[1:4] == b[1:4] and a[4] == b[4]
+        assert a[1:4] == b[1:4] and data_equivalence(a[4], b[4], exact=True)
     other, _ = trace(6)
     assert not np.array_equal(other[0][0], first[0][0])
 
@@ -411,7 +450,7 @@ def test_stepped_past_its_end_the_episode_counts_each_recovery_check_once():
     pulse = {"time": 4.32, "duration": 0.2, "force": [5.0, 0.0, 0.0]}
     env.reset(seed=3, options={"disturbance": [pulse]})
     checked = []
-    for _ in range(env.task.episode_steps + 5):
+    for _ in range(env.task.episode_steps + 20):  # past the recovery window's end
         info = env.step(np.zeros(7))[4]
         checked.append(info["pulses_checked"])
     assert checked[-1] == 1

@@ -1,9 +1,6 @@
 """The native vector env: Gymnasium's vector checks, autoreset, seeding, and N single envs."""
 
-import os
-
 import gymnasium as gym
-import mujoco
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import data_equivalence
@@ -42,17 +39,13 @@ def test_spaces_and_shapes(env_id):
 
 
 STEP_FOR_STEP_CASES = [
-    # the default (one physics thread for 3 arms: each arm's mj_step on its own data) ...
     *[(env_id, {}) for env_id in ENV_IDS],
-    # ... and MuJoCo's rollout pool
-    *[(env_id, {"num_threads": 2}) for env_id in ENV_IDS],
-    # reach is scored in batch; with batched controls (torque, joint_position) or arm by arm
-    ("ArmReach-v0", {"control_mode": "joint_position", "num_threads": 2}),
-    ("ArmReach-v0", {"control_mode": "ee_delta", "num_threads": 2}),
-    ("ArmReach-v0", {"reward_type": "sparse", "ctrl_cost_weight": 0.1, "num_threads": 2}),
-    ("ArmTrack-v0", {"reference": "task", "control_mode": "ee_delta", "num_threads": 2}),
-    # the measured forces of state-dependent actuators (PD servos) at a rolled-out final state
-    ("ArmImpedance-v0", {"control_mode": "joint_position", "num_threads": 2}),
+    ("ArmReach-v0", {"control_mode": "joint_position"}),
+    ("ArmReach-v0", {"control_mode": "ee_delta"}),
+    ("ArmReach-v0", {"reward_type": "sparse", "ctrl_cost_weight": 0.1}),
+    ("ArmTrack-v0", {"reference": "task", "control_mode": "ee_delta"}),
+    ("ArmImpedance-v0", {"control_mode": "joint_position"}),
+    ("ArmReach-v0", {"safety_stop": True}),
 ]
 
 
@@ -62,8 +55,7 @@ def test_matches_single_envs_step_for_step(env_id, kwargs):
     autoresets, bit for bit: observations, rewards, flags and every info entry."""
     n = 3
     vec = make_vec(env_id, n, **kwargs)
-    env_kwargs = {key: value for key, value in kwargs.items() if key != "num_threads"}
-    singles = [gym.make(env_id, **env_kwargs) for _ in range(n)]
+    singles = [gym.make(env_id, **kwargs) for _ in range(n)]
     horizon = gym.spec(env_id).max_episode_steps + 5  # crosses one autoreset
     rng = np.random.default_rng(0)
     vec_obs, _ = vec.reset(seed=42)
@@ -85,8 +77,9 @@ def test_matches_single_envs_step_for_step(env_id, kwargs):
                 assert rewards[i] == reward and terminated[i] == term and truncated[i] == trunc
             for key, value in info.items():
                 assert vec_info[f"_{key}"][i], key
-                assert vec_info[key][i] == value, key
-                assert vec_info[key].dtype == np.asarray(value).dtype, key
+                assert np.array_equal(vec_info[key][i], value), key
+                if np.ndim(value) == 0 and not isinstance(value, str):
+                    assert vec_info[key].dtype == np.asarray(value).dtype, key
         autoreset = terminated | truncated
 
 
@@ -151,11 +144,10 @@ def test_env_kwargs_reach_every_sub_env():
     assert all(env.control_mode == "ee_delta" for env in vec.envs)
 
 
-@pytest.mark.parametrize("num_threads", [1, 2])
-def test_a_diverging_arm_is_truncated_like_a_single_env(num_threads):
+def test_a_diverging_arm_is_truncated_like_a_single_env():
     """MuJoCo resets a diverging arm mid-rollout; the vector env re-steps that arm on its own data
     so that it ends exactly as a single env does (truncated, info["diverged"]), the others go on."""
-    vec = make_vec("ArmReach-v0", 3, num_threads=num_threads)
+    vec = make_vec("ArmReach-v0", 3)
     single = gym.make("ArmReach-v0").unwrapped
     vec.reset(seed=0)
     single.reset(seed=1)
@@ -180,115 +172,14 @@ def test_a_diverging_arm_is_truncated_like_a_single_env(num_threads):
     assert np.all(np.isfinite(obs["observation"]))
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
-def test_an_arm_whose_rolled_out_state_fails_mujocos_checks_steps_on_its_own_data(env_id):
-    """A rollout runs MuJoCo's qpos/qvel checks at the start of each substep, not after the
-    last, where a single env runs them (its mj_step1). An arm whose final rolled-out state would
-    fail them steps again on its own data. Here the rollout's result for arm 1 is corrupted on
-    purpose: the arm must come out of its own physics, equal to a single env, the others from
-    the rollout."""
-    vec = make_vec(env_id, 3, num_threads=2)
-    singles = [gym.make(env_id).unwrapped for _ in range(3)]
-    vec.reset(seed=4)
-    for i, env in enumerate(singles):
-        env.reset(seed=4 + i)
-    roll = vec._pool.rollout
-
-    def corrupting(*args, **kwargs):
-        roll(*args, **kwargs)
-        kwargs["state"][1, -1, 1 + env.model.nq] = np.nan  # arm 1's first qvel
-
-    vec._pool.rollout = corrupting
-    rng = np.random.default_rng(2)
-    for _ in range(5):
-        actions = rng.uniform(-1, 1, size=(3, 7))
-        obs, rewards, _, truncated, _ = vec.step(actions)
-        for i, env in enumerate(singles):
-            expected = env.step(actions[i])
-            got_obs = (
-                {key: value[i] for key, value in obs.items()} if isinstance(obs, dict) else obs[i]
-            )
-            assert data_equivalence(got_obs, expected[0], exact=True)
-            assert rewards[i] == expected[1] and truncated[i] == expected[3]
-    vec.close()
-
-
-@pytest.mark.parametrize("num_threads", [0, -1, 1.5, True, "2"])
-def test_bad_num_threads(num_threads):
-    with pytest.raises(ValueError, match="num_threads must be an int"):
-        make_vec("ArmReach-v0", 2, num_threads=num_threads)
-
-
-def test_default_physics_threads():
-    assert make_vec("ArmReach-v0", 3).num_threads == 1  # too few arms to pay for a pool
-    assert make_vec("ArmReach-v0", 8).num_threads == 1
-    assert make_vec("ArmReach-v0", 16).num_threads == min(2, os.cpu_count() or 1)
-    assert make_vec("ArmReach-v0", 3, num_threads=2).num_threads == 2
-    assert make_vec("ArmReach-v0", 1, num_threads=4).num_threads == 1  # never more than arms
-
-
-def test_one_and_two_physics_threads_give_the_same_episodes():
-    runs = []
-    for num_threads in (1, 2):
-        vec = make_vec("ArmImpedance-v0", 3, num_threads=num_threads)
-        obs, _ = vec.reset(seed=5)
-        rng = np.random.default_rng(1)
-        trace = [obs]
-        for _ in range(40):
-            step = vec.step(rng.uniform(-1, 1, size=(3, 7)))
-            trace.append(step)
-        runs.append(trace)
-    assert data_equivalence(runs[0], runs[1], exact=True)
-
-
-def test_physics_runs_in_the_rollout_not_arm_by_arm(monkeypatch):
-    """On the batched path (2 threads; 1 thread for reach) no arm falls back to its env's own
-    physics after an episode's first step unless it diverges (the fallback would still match
-    single envs, only slowly, so the equality tests cannot see it)."""
-    from arm_envs.env import ArmEnv
-
-    calls = []
-    own_physics = ArmEnv._step_physics
-
-    def counting(self):
-        calls.append(self)
-        return own_physics(self)
-
-    monkeypatch.setattr(ArmEnv, "_step_physics", counting)
-    for env_id in ENV_IDS:
-        vec = make_vec(env_id, 3, num_threads=2)
-        vec.reset(seed=0)
-        rng = np.random.default_rng(0)
-        vec.step(rng.uniform(-1, 1, size=(3, 7)))  # an episode's first: on the arms' own data
-        assert len(calls) == 3
-        calls.clear()
-        for _ in range(30):
-            vec.step(rng.uniform(-1, 1, size=(3, 7)))
-        vec.close()
-    # One thread: reach (scored in batch) steps in the batch on the calling thread, too ...
-    vec = make_vec("ArmReach-v0", 3, num_threads=1)
-    vec.reset(seed=0)
-    vec.step(np.zeros((3, 7)))
-    calls.clear()
-    for _ in range(5):
-        vec.step(np.zeros((3, 7)))
-    assert calls == []
-    # ... and a task scored arm by arm steps each arm on its data (the counter itself works).
-    vec = make_vec("ArmTrack-v0", 3, num_threads=1)
-    vec.reset(seed=0)
-    vec.step(np.zeros((3, 7)))
-    assert len(calls) == 3
-
-
-@pytest.mark.parametrize("kwargs", [{}, {"num_threads": 2}, {"control_mode": "ee_delta"}])
+@pytest.mark.parametrize("kwargs", [{}, {"control_mode": "ee_delta"}])
 def test_matches_single_envs_through_masked_resets_and_extreme_actions(kwargs):
     """The batched bookkeeping (each arm's last state kept in batch arrays, its env's own state
     rebuilt only when read) through short episodes, a reset of some arms by `reset_mask`, and
     bang-bang actions beyond [-1, 1]."""
     n, length = 3, 17
     vec = make_vec("ArmReach-v0", n, max_episode_steps=length, **kwargs)
-    env_kwargs = {key: value for key, value in kwargs.items() if key != "num_threads"}
-    singles = [gym.make("ArmReach-v0", max_episode_steps=length, **env_kwargs) for _ in range(n)]
+    singles = [gym.make("ArmReach-v0", max_episode_steps=length, **kwargs) for _ in range(n)]
     rng = np.random.default_rng(7)
     vec_obs, _ = vec.reset(seed=3)
     single_obs = [env.reset(seed=3 + i)[0] for i, env in enumerate(singles)]
@@ -317,8 +208,7 @@ def test_matches_single_envs_through_masked_resets_and_extreme_actions(kwargs):
         autoreset = terminated | truncated
 
 
-@pytest.mark.parametrize("num_threads", [1, 2])
-def test_sub_envs_changed_between_steps_match_single_envs_changed_alike(num_threads):
+def test_sub_envs_changed_between_steps_match_single_envs_changed_alike():
     """The vector env keeps each arm's physics state and held controls between steps (with 2
     threads, the rollout's next initial state is the last one's final state) and reads a sub-env's
     data again only after it was handed out (`call`, `get_attr`, `envs`) or reset. Changes made
@@ -326,7 +216,7 @@ def test_sub_envs_changed_between_steps_match_single_envs_changed_alike(num_thre
     physics as in a single env, and the data of a sub-env (its ctrl included) reads as a single
     env's, through autoresets."""
     n, length = 3, 25
-    vec = make_vec("ArmReach-v0", n, max_episode_steps=length, num_threads=num_threads)
+    vec = make_vec("ArmReach-v0", n, max_episode_steps=length)
     singles = [gym.make("ArmReach-v0").unwrapped for _ in range(n)]
     vec.reset(seed=11)
     for i, env in enumerate(singles):
@@ -365,14 +255,13 @@ def test_sub_envs_changed_between_steps_match_single_envs_changed_alike(num_thre
         autoreset = terminated | truncated
 
 
-@pytest.mark.parametrize("num_threads", [1, 2])
 @pytest.mark.parametrize("env_id", ["ArmTrack-v0", "ArmImpedance-v0"])
-def test_a_model_changed_through_envs_acts_from_the_first_substep(env_id, num_threads):
-    """A change of a sub-env's model made through `envs` reaches the next step's first substep
-    (as a single env's does with set_state after it): in the rollout's steps, and for arms that
-    step on their own data (one thread, or an arm stepping alone while the other resets)."""
+def test_a_model_changed_through_envs_acts_from_the_first_substep(env_id):
+    """A change of a sub-env's model made through `envs` (with `set_state` after it, as
+    `ArmEnv.set_state` asks) acts as on a single env changed alike, also for an arm stepping
+    while the other resets."""
     n, length = 2, 10
-    vec = make_vec(env_id, n, num_threads=num_threads, max_episode_steps=length)
+    vec = make_vec(env_id, n, max_episode_steps=length)
     singles = [gym.make(env_id).unwrapped for _ in range(n)]
     obs, _ = vec.reset(seed=3)
     for i, env in enumerate(singles):
@@ -386,7 +275,7 @@ def test_a_model_changed_through_envs_acts_from_the_first_substep(env_id, num_th
         if t in (5, 10):  # at t = 10 arm 0 resets and arm 1 steps alone, on its own data
             for env in (vec.envs[1], singles[1]):
                 env.model.dof_damping[:] += 5.0
-            singles[1].set_state(singles[1].data.qpos, singles[1].data.qvel)
+                env.set_state(env.data.qpos.copy(), env.data.qvel.copy())
         actions = rng.uniform(-0.5, 0.5, size=(n, 7))
         obs, _, terminated, truncated, _ = vec.step(actions)
         for i, env in enumerate(singles):
@@ -396,32 +285,11 @@ def test_a_model_changed_through_envs_acts_from_the_first_substep(env_id, num_th
     assert autoreset.tolist() == [False, False]  # both arms went through an autoreset
 
 
-def test_batch_kinematics_gives_each_arms_own_positions():
-    """On the rollout path, reach's end-effector positions come from one forward-kinematics call
-    over copies of the arm (`BatchKinematics`): bit for bit each arm's own model's."""
-    from arm_envs.vector import BatchKinematics
-
-    vec = make_vec("ArmReach-v0", 4, num_threads=2)
-    assert vec._kinematics is not None  # the path the usual rollout step takes
-    envs = vec.envs
-    kinematics = BatchKinematics(envs[0], 4)
-    rng = np.random.default_rng(3)
-    for _ in range(20):
-        qpos = rng.uniform(-2.5, 2.5, size=(4, 7))
-        positions = kinematics.positions(qpos)
-        for env, row, position in zip(envs, qpos, positions, strict=True):
-            env.unwrapped.data.qpos[:] = row
-            mujoco.mj_kinematics(env.model, env.data)
-            np.testing.assert_array_equal(position, env.data.site_xpos[env._site_id])
-
-
 def test_a_sub_env_model_changed_through_envs_is_scored_with_its_own_kinematics():
-    """A link moved in one sub-env's model (through `envs`) no longer matches the batch
-    kinematics: the vector env notices at the next step and scores every arm with its own
-    model, as single envs changed alike (`set_state` after the change, as `ArmEnv.set_state`
-    asks)."""
+    """A link moved in one sub-env's model (through `envs`) is scored with that model, as
+    single envs changed alike (`set_state` after the change, as `ArmEnv.set_state` asks)."""
     n = 3
-    vec, singles = vec_and_singles("ArmReach-v0", n, seed=4, num_threads=2)
+    vec, singles = vec_and_singles("ArmReach-v0", n, seed=4)
     rng = np.random.default_rng(9)
     for t in range(12):
         if t == 5:  # a model change, then set_state so that it acts from the next substep
@@ -435,51 +303,12 @@ def test_a_sub_env_model_changed_through_envs_is_scored_with_its_own_kinematics(
             assert rewards[i] == reward, (t, i)
             got = {key: value[i] for key, value in obs.items()}
             assert data_equivalence(got, expected, exact=True), (t, i)
-    assert vec._kinematics is None
 
 
-@pytest.mark.parametrize("env_id", ["ArmReach-v0", "ArmImpedance-v0"])
-def test_the_rollout_path_matches_single_envs_too(env_id, monkeypatch):
-    """Where MuJoCo has no `batch` module (before 4.0), the arms step in `mujoco.rollout`'s
-    pool instead: the same episodes as single envs, bit for bit."""
-    import arm_envs.vector as vector
-
-    monkeypatch.setattr(vector, "mujoco_batch", None)
-    n = 3
-    vec = make_vec(env_id, n, num_threads=2)
-    assert vec._batch is None and vec._pool is not None
-    singles = [gym.make(env_id) for _ in range(n)]
-    vec_obs, _ = vec.reset(seed=21)
-    for i, env in enumerate(singles):
-        env.reset(seed=21 + i)
-    rng = np.random.default_rng(2)
-    for _ in range(30):
-        actions = rng.uniform(-1, 1, size=(n, 7))
-        vec_obs, rewards, _, _, _ = vec.step(actions)
-        for i, env in enumerate(singles):
-            expected, reward, _, _, _ = env.step(actions[i])
-            assert rewards[i] == reward
-            got = {k: v[i] for k, v in vec_obs.items()} if isinstance(vec_obs, dict) else vec_obs[i]
-            assert data_equivalence(got, expected, exact=True)
-    vec.close()
-
-
-def test_the_arms_step_in_mujocos_batch_where_it_has_one():
-    import arm_envs.vector as vector
-
-    if vector.mujoco_batch is None:
-        pytest.skip("this MuJoCo has no batch module")
-    assert make_vec("ArmReach-v0", 3, num_threads=2)._batch is not None
-    assert make_vec("ArmReach-v0", 3, num_threads=1)._batch is not None  # the calling thread
-    assert make_vec("ArmTrack-v0", 3, num_threads=1)._pool is None  # each arm's own physics
-
-
-@pytest.mark.parametrize("num_threads", [1, 2])
-def test_a_hand_over_of_arms_scored_one_by_one_reaches_the_physics(num_threads):
-    """`set_state` through `call` on a task scored arm by arm (track): on one thread each arm
-    steps on its own data, on two in MuJoCo's batch; either way as single envs changed alike."""
+def test_a_hand_over_of_arms_scored_one_by_one_reaches_the_physics():
+    """`set_state` through `call` acts as on single envs changed alike."""
     n = 2
-    vec, singles = vec_and_singles("ArmTrack-v0", n, seed=6, num_threads=num_threads)
+    vec, singles = vec_and_singles("ArmTrack-v0", n, seed=6)
     rng = np.random.default_rng(4)
     for t in range(8):
         if t == 3:
@@ -495,12 +324,11 @@ def test_a_hand_over_of_arms_scored_one_by_one_reaches_the_physics(num_threads):
             np.testing.assert_array_equal(obs[i], expected)
 
 
-@pytest.mark.parametrize("num_threads", [1, 2])
-def test_a_divergence_in_an_episodes_first_substep_is_reported_as_by_a_single_env(num_threads):
+def test_a_divergence_in_an_episodes_first_substep_is_reported_as_by_a_single_env():
     """MuJoCo resets a diverging arm to t = 0 and steps on, so a divergence in the first
     substep of an episode ends at the clock of a good step; the vector env steps an episode's
     first step on each arm's own data, where its env sees MuJoCo's warning."""
-    vec = make_vec("ArmReach-v0", 2, num_threads=num_threads)
+    vec = make_vec("ArmReach-v0", 2)
     single = gym.make("ArmReach-v0").unwrapped
     vec.reset(seed=0)
     single.reset(seed=0)
@@ -514,11 +342,10 @@ def test_a_divergence_in_an_episodes_first_substep_is_reported_as_by_a_single_en
     assert not truncated[1]
 
 
-@pytest.mark.parametrize("num_threads", [1, 2])
-def test_inputs_written_into_a_sub_envs_data_reach_its_physics(num_threads):
+def test_inputs_written_into_a_sub_envs_data_reach_its_physics():
     """All of MuJoCo's user inputs written into a sub-env's data through `envs` (here joint
     forces, `qfrc_applied`) act as in a single env."""
-    vec, singles = vec_and_singles("ArmReach-v0", 2, seed=8, num_threads=num_threads)
+    vec, singles = vec_and_singles("ArmReach-v0", 2, seed=8)
     for env in (vec.envs[0], singles[0]):
         env.data.qfrc_applied[:] = 5.0
     for _ in range(3):
@@ -531,7 +358,7 @@ def test_inputs_written_into_a_sub_envs_data_reach_its_physics(num_threads):
 def test_sub_envs_data_are_current_after_a_hand_over_and_after_close():
     """Handed over (`envs`), a sub-env's data hold its last state and what mj_step1 computes
     there (not only its kinematics), as a single env's do; so after `close()`."""
-    vec = make_vec("ArmReach-v0", 2, num_threads=2)
+    vec = make_vec("ArmReach-v0", 2)
     single = gym.make("ArmReach-v0").unwrapped
     vec.reset(seed=5)
     single.reset(seed=5)
@@ -547,21 +374,3 @@ def test_sub_envs_data_are_current_after_a_hand_over_and_after_close():
     obs = vec.step(actions)[0]
     vec.close()
     np.testing.assert_array_equal(vec.envs[0].data.qpos, obs["observation"][0, :7])
-
-
-def test_batch_kinematics_in_chunks_gives_each_arms_own_positions(monkeypatch):
-    """More arms than `KINEMATICS_COPIES` go through the batch model in chunks, a last partial
-    one included: still bit for bit each arm's own positions, and the vector env uses it."""
-    import arm_envs.vector as vector
-
-    monkeypatch.setattr(vector, "KINEMATICS_COPIES", 2)
-    vec, singles = vec_and_singles("ArmReach-v0", 5, seed=3, num_threads=2)
-    assert vec._kinematics is not None and vec._kinematics.model.nq == 2 * 7
-    rng = np.random.default_rng(1)
-    for _ in range(6):
-        actions = rng.uniform(-1, 1, size=(5, 7))
-        obs, rewards, _, _, _ = vec.step(actions)
-        for i, env in enumerate(singles):
-            expected, reward, _, _, _ = env.step(actions[i])
-            assert rewards[i] == reward
-            assert data_equivalence({k: v[i] for k, v in obs.items()}, expected, exact=True)

@@ -221,10 +221,12 @@ class Task(Protocol):
       carry (contact forces via `mj_contactForce`, actuator torques). It must not write `data`.
     - `measure_reads: str` (attribute): what `measure` reads beyond the kinematics, which the
       env then computes for the final state: "actuator forces" (`qfrc_actuator`,
-      `actuator_force`), "contact forces" (the actuator forces, and the contact and constraint
-      forces where the final state has contacts: `mj_contactForce` reads zero for every contact
-      of a state without any) or "constraint forces" (contacts and constraint forces always;
-      the default).
+      `actuator_force`) or "constraint forces" (the contacts and constraint forces too; the
+      default).
+    - `after_substep(data) -> None`: called after every physics substep of a step, to read what
+      must be judged at physics resolution (contact forces). `data`'s derived fields then still
+      describe the state the substep started from: its contacts and constraint forces are those
+      that acted during the substep. It must not write `data`.
     - `score(state, action) -> (reward, info)`: the step's reward and its whole info (the
       reward terms, the `info` metrics and `is_success`) in one call, equal to what `reward`,
       `info` and `is_success` give together; the env calls it instead of those three.

@@ -26,13 +26,18 @@ stiff, padded surface: about 2 mm of penetration at 20 N) and `surface_friction`
 With these, a Cartesian impedance of 400 N/m stays near 25 N on the table while a 4000 N/m one
 exceeds 150 N.
 
-Everything is measured at the env's rate (the last physics substep of each step): the contact
-force between the arm and the surface through `mujoco.mj_contactForce`, the external force from
-`data.xfrc_applied`.
+The contact force between the arm and the surface (`mujoco.mj_contactForce`, summed over the
+arm-surface contacts) is read at physics resolution: after every physics substep, the force that
+acted during it. The force limit, the success, the reward's force term and
+`info["contact_force_peak"]` use the largest of a step's substeps; `info["contact_force"]` is the
+step's final substep's. A stiff controller's contact transients last a few milliseconds, shorter
+than the 20 ms env step, so a force read once per step misses most of them. The external force
+is the pulse in `data.xfrc_applied`, constant over a step.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -51,9 +56,10 @@ from arm_envs.tasks.base import (
     non_negative_float,
     positive_float,
 )
-from arm_envs.tasks.reach import MAX_REACH, SHOULDER_HEIGHT, as_position
+from arm_envs.tasks.reach import as_position
 from arm_envs.tasks.track import make_layout, validate_qpos
 from arm_envs.trajectories import MinJerkPath
+from arm_envs.workspace import Workspace
 
 SURFACES = ("table", "wall", None)
 REFERENCE_KEYS = ("start_qpos", "free_move", "slide")
@@ -118,13 +124,17 @@ _SURFACE_GEOM = "impedance_surface"
 class Pulse:
     """An external force (N, world frame) on the flange body during env steps [start, stop).
 
-    `check` is the step at which the arm must be back within the return tolerance.
+    `check` is the step by which the arm must be back within the return tolerance, and it must
+    stay there until step `until` (the recovery window).
     """
 
     start: int
     stop: int
     force: np.ndarray
     check: int
+    #: The last step of the recovery window: the arm must stay within the return tolerance
+    #: from `check` to `until`, both included.
+    until: int = -1
 
 
 def _as_range(name: str, value: object, positive: bool) -> tuple[float, float]:
@@ -153,30 +163,36 @@ class ImpedanceTask(OutcomeViews):
 
     Pulses: `num_pulses` forces of uniform random direction, magnitude in `pulse_force` N and
     duration in `pulse_duration` s (rounded to env steps), each placed at random where the pulse
-    and the following `recovery_time` s lie in free motion (the reference `FREE_MARGIN` m outside
-    the surface) and do not overlap another pulse's window; a pulse that finds no room is left
-    out (`len(task.pulses)` tells). The force acts at the centre of mass of the end-effector's
-    body (link7, the flange).
+    and the following `recovery_time` + `recovery_hold` s (the time to come back, then the
+    recovery window) lie in free motion (the reference `FREE_MARGIN` m outside the surface) and
+    do not overlap another pulse's; a pulse that finds no room is left out (`len(task.pulses)`
+    tells). The force acts at the centre of mass of the end-effector's body (link7, the flange).
 
     Reward: position_weight * reward_position + force_weight * reward_force + effort_weight *
     reward_effort, with reward_position = -|ee - p0| in free motion and minus its component
     along the surface (the tangential error) while the reference is in or near the surface,
-    reward_force = -max(0, contact force - force_limit) (N), reward_effort = -sum of squared
-    joint torques normalised by the torque limits.
+    reward_force = -max(0, the step's peak contact force - force_limit) (N), reward_effort = -sum
+    of squared joint torques normalised by the torque limits.
 
     Surface: `surface_friction` (sliding friction coefficient) and `surface_timeconst` (the
     contact's solref time constant, s; MuJoCo's default is 0.02, keep it >= 2 timesteps).
 
-    Success (`is_success`, so far): the contact force has stayed at or under `force_limit`, and
-    `recovery_time` s after each pulse that has ended the position error was within
-    `return_tolerance` m.
+    Success (`is_success`, so far): the contact force has stayed at or under `force_limit` at
+    every physics substep, and after each pulse the position error was within `return_tolerance`
+    m at every step of its recovery window: from `recovery_time` s after the pulse ended, for
+    another `recovery_hold` s (or until the next pulse starts, for given pulses).
+
+    Tool tilt (`info["tool_tilt"]`, rad): the angle between the tool axis (the end-effector
+    site's z axis) and the surface normal at the step's final state; 0 when the tool presses
+    straight into the surface.
     """
 
     option_keys = ("reference", "disturbance", "qpos")
     #: The target marker follows p0 (ArmEnv places it whenever a frame is drawn).
     moving_marker = True
-    #: `measure` reads the actuators' joint torques and the contact forces (zero without contacts).
-    measure_reads = "contact forces"
+    #: `measure` reads the actuators' joint torques at the final state (the contact forces come
+    #: from `after_substep`, at every substep).
+    measure_reads = "actuator forces"
     reward_terms = ("reward_position", "reward_force", "reward_effort")
 
     def __init__(
@@ -192,6 +208,7 @@ class ImpedanceTask(OutcomeViews):
         pulse_force: tuple[float, float] = (20.0, 60.0),
         pulse_duration: tuple[float, float] = (0.1, 0.3),
         recovery_time: float = 0.5,
+        recovery_hold: float = 0.2,
         return_tolerance: float = 0.03,
         force_limit: float = 30.0,
         surface_friction: float = 0.1,
@@ -236,6 +253,7 @@ class ImpedanceTask(OutcomeViews):
         self.pulse_force = _as_range("pulse_force", pulse_force, positive=False)
         self.pulse_duration = _as_range("pulse_duration", pulse_duration, positive=True)
         self.recovery_time = non_negative_float("recovery_time", recovery_time)
+        self.recovery_hold = non_negative_float("recovery_hold", recovery_hold)
         self.return_tolerance = positive_float("return_tolerance", return_tolerance)
         self.force_limit = positive_float("force_limit", force_limit)
         self.surface_friction = non_negative_float("surface_friction", surface_friction)
@@ -297,6 +315,7 @@ class ImpedanceTask(OutcomeViews):
         self.observation_space = spaces.Box(low, high, dtype=np.float64)
         self._model = model
         self._arm = arm
+        self.workspace = Workspace.of(arm)
         self._dt = float(control_dt)
         self.episode_steps = max(1, round((self.duration + self.hold) / self._dt))
         self._flange = int(model.site_bodyid[arm.site_id])
@@ -310,6 +329,8 @@ class ImpedanceTask(OutcomeViews):
             else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, _SURFACE_GEOM)
         )
         self._scratch = mujoco.MjData(model)
+        self._site = arm.site_id
+        self._substep_forces: list[float] = []  # the current step's, one per substep
         self._contact = np.zeros(6)  # scratch: a contact's wrench, in its frame
         self._world_force = np.zeros(3)  # ... its force in the world frame
         self._total_force = np.zeros(3)  # ... their sum over the arm-surface contacts
@@ -322,6 +343,8 @@ class ImpedanceTask(OutcomeViews):
         self._max_contact_force = 0.0
         self._pulses_checked = 0
         self._pulses_recovered = 0
+        self._window_failed = [False] * len(self.pulses)
+        self._substep_forces = []
         self._marker_step = 0
         self._outcome_state = None
 
@@ -359,7 +382,7 @@ class ImpedanceTask(OutcomeViews):
     def _tabulate_pulses(self) -> None:
         """The episode's pulses as per-step lookups: the force to write where it changes (the
         step's force holds until the next change), the magnitude the arm felt during the step
-        that ended at each step, and how many recovery checks fall on each step."""
+        that ended at each step, and the recovery windows."""
         steps = self.episode_steps + 1
         # One row per step, and a zero row after the last: no force beyond the schedule.
         schedule = np.zeros((steps + 1, 3))
@@ -371,9 +394,8 @@ class ImpedanceTask(OutcomeViews):
         # The step that ends at step k ran under the force of step k - 1 (none before step 0).
         felt = np.vstack((np.zeros((1, 3)), schedule[:-1]))
         self._felt_force = np.sqrt(np.vecdot(felt, felt)).tolist()
-        self._checks: dict[int, int] = {}
-        for pulse in self.pulses:
-            self._checks[pulse.check] = self._checks.get(pulse.check, 0) + 1
+        # The recovery windows, as (pulse index, first step, last step).
+        self._windows = [(i, p.check, p.until) for i, p in enumerate(self.pulses)]
 
     def _reference_option(self, value: object, arm: Arm) -> dict[str, np.ndarray]:
         if value is None:
@@ -422,10 +444,12 @@ class ImpedanceTask(OutcomeViews):
         offsets = (waypoints - surface.point) @ surface.tangents.T
         if np.any(np.abs(offsets) > surface.extent - EDGE_MARGIN):
             return False
-        shoulder = np.array([0.0, 0.0, SHOULDER_HEIGHT])
+        workspace = self.workspace
+        distances = np.linalg.norm(waypoints - workspace.shoulder, axis=1)
         return bool(
             np.all(waypoints[:, 2] >= 0.1)
-            and np.all(np.linalg.norm(waypoints - shoulder, axis=1) <= MAX_REACH - 0.05)
+            and np.all(distances <= workspace.outer_radius - 0.05)
+            and np.all(distances >= workspace.inner_radius + 0.05)
             and np.all(np.hypot(waypoints[:, 0], waypoints[:, 1]) >= 0.3)
         )
 
@@ -472,11 +496,13 @@ class ImpedanceTask(OutcomeViews):
 
     def _sample_pulses(self, rng: np.random.Generator) -> list[Pulse]:
         recovery = round(self.recovery_time / self._dt)
+        hold = round(self.recovery_hold / self._dt)
         busy = ~self._free
         pulses: list[Pulse] = []
         for _ in range(self.num_pulses):
             length = max(1, round(rng.uniform(*self.pulse_duration) / self._dt))
-            window = length + recovery + 1  # pulse steps, recovery steps, the check step
+            # The pulse's steps, the time to come back, then the recovery window.
+            window = length + recovery + hold + 1
             if window > busy.size:
                 break
             blocked = np.convolve(busy.astype(np.int64), np.ones(window, dtype=np.int64), "valid")
@@ -488,9 +514,8 @@ class ImpedanceTask(OutcomeViews):
                 continue
             start = int(rng.choice(starts))
             busy[start : start + window] = True
-            pulses.append(
-                Pulse(start, start + length, magnitude * direction, start + length + recovery)
-            )
+            check = start + length + recovery
+            pulses.append(Pulse(start, start + length, magnitude * direction, check, check + hold))
         return sorted(pulses, key=lambda pulse: pulse.start)
 
     def _given_pulses(self, value: object) -> list[Pulse]:
@@ -500,6 +525,7 @@ class ImpedanceTask(OutcomeViews):
                 f"dicts with keys {list(PULSE_KEYS)}, got {value!r}"
             )
         recovery = round(self.recovery_time / self._dt)
+        hold = round(self.recovery_hold / self._dt)
         pulses = []
         for index, item in enumerate(value):
             name = f"options['disturbance'][{index}]"
@@ -512,8 +538,12 @@ class ImpedanceTask(OutcomeViews):
                 1, round(positive_float(f"{name}['duration']", item["duration"]) / self._dt)
             )
             force = as_position(item["force"], f"{name}['force']")
-            pulses.append(Pulse(start, start + length, force, start + length + recovery))
-        return sorted(pulses, key=lambda pulse: pulse.start)
+            check = start + length + recovery
+            pulses.append(Pulse(start, start + length, force, check, check + hold))
+        pulses.sort(key=lambda pulse: pulse.start)
+        for pulse, following in itertools.pairwise(pulses):
+            pulse.until = min(pulse.until, max(pulse.check, following.start - 1))
+        return pulses
 
     # --------------------------------------------------------------- per step
     # The env calls `before_step`, then (after the physics) `outcome` (the other hooks are
@@ -524,20 +554,32 @@ class ImpedanceTask(OutcomeViews):
     def before_step(self, state: ArmState, data: mujoco.MjData) -> None:
         """Apply the pulse force of this step to the flange body, written where the schedule
         changes (the task owns `data.xfrc_applied[flange, :3]`; a value written there by
-        anyone else holds until the schedule's next change)."""
+        anyone else holds until the schedule's next change), and start the step's substep
+        readings."""
+        self._substep_forces = []
         force = self._force_changes.get(self._step_index(state.time))
         if force is not None:
             data.xfrc_applied[self._flange, :3] = force
 
+    def after_substep(self, data: mujoco.MjData) -> None:
+        """Read the arm-surface contact force that acted during the physics substep just taken
+        (`data`'s contacts and constraint forces are still those of the state it started
+        from). Reads only."""
+        self._substep_forces.append(self._measure_contact(data))
+
     def outcome(self, state: ArmState, data: mujoco.MjData, action: Any) -> StepOutcome:
-        """Measure `state` (the contact force between the arm and the surface, the external
-        force felt during the step, the joint torques, the pulses' recovery checks) and score
+        """Measure `state` (the contact forces of the step's substeps, the external force felt
+        during the step, the joint torques, the tool's tilt, the recovery windows) and score
         it: the step's observation, reward, terminated, truncated (`hold` seconds after the
         reference's last segment) and info. The env's one call per step; the other hooks are
-        views of it (see `OutcomeViews`)."""
-        contact = self._measure_contact(data)
-        if contact > self._max_contact_force:
-            self._max_contact_force = contact
+        views of it (see `OutcomeViews`). At a reset (no substeps yet) the contact force is the
+        reset state's."""
+        stepped = bool(self._substep_forces)
+        forces = self._substep_forces if stepped else [self._measure_contact(data)]
+        self._substep_forces = []
+        contact, peak = forces[-1], max(forces)
+        if peak > self._max_contact_force:
+            self._max_contact_force = peak
         torque = data.qfrc_actuator * self._inverse_torque_limits
         effort = float(torque.dot(torque))
         table = self._table
@@ -553,18 +595,19 @@ class ImpedanceTask(OutcomeViews):
             scored = math.sqrt(float(tangential @ tangential))
         # (Stepped past the episode's end, the arm feels no pulse: the schedule has ended.)
         external = self._felt_force[step] if step < len(self._felt_force) else 0.0
-        checks = self._checks.get(step)
-        if checks:
-            self._pulses_checked += checks
-            self._pulses_recovered += checks * (error <= self.return_tolerance)
+        self._judge_windows(step, error)
+        tool_axis = data.site_xmat[self._site].reshape(3, 3)[:, 2]
+        tilt = math.acos(min(1.0, max(-1.0, float(tool_axis @ self.surface.normal))))
         info: dict[str, Any] = {
             "reward_position": -scored,
-            "reward_force": -max(0.0, contact - self.force_limit),
+            "reward_force": -max(0.0, peak - self.force_limit),
             "reward_effort": -effort,
             "position_error": error,
             "contact_force": contact,
+            "contact_force_peak": peak,
             "max_contact_force": self._max_contact_force,
             "external_force": external,
+            "tool_tilt": tilt,
             "free_motion": free,
             "pulses_recovered": self._pulses_recovered,
             "pulses_checked": self._pulses_checked,
@@ -572,8 +615,11 @@ class ImpedanceTask(OutcomeViews):
             "is_success": (
                 self._max_contact_force <= self.force_limit
                 and self._pulses_recovered == self._pulses_checked
+                and not any(self._window_failed)
             ),
         }
+        if stepped:  # (a reset has no substeps: its one force is the reset state's)
+            info["contact_force_substeps"] = np.array(forces)
         reward = (
             self.position_weight * info["reward_position"]
             + self.force_weight * info["reward_force"]
@@ -584,6 +630,19 @@ class ImpedanceTask(OutcomeViews):
         self._outcome_state = state
         self._outcome = (observation, reward, False, step >= self.episode_steps, info)
         return self._outcome
+
+    def _judge_windows(self, step: int, error: float) -> None:
+        """Count a pulse as checked when its recovery window ends, and as recovered if the
+        position error stayed within the return tolerance at every step of it. A window that
+        has failed counts against the success at once."""
+        for index, first, last in self._windows:
+            if first <= step <= last:
+                if error > self.return_tolerance:
+                    self._window_failed[index] = True
+                if step == last:
+                    self._pulses_checked += 1
+                    self._pulses_recovered += not self._window_failed[index]
+                    self._window_failed[index] = False  # judged: no longer pending
 
     def _measure_contact(self, data: mujoco.MjData) -> float:
         """The norm of the total force between the arm's geoms and the surface (N)."""

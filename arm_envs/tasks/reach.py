@@ -11,11 +11,9 @@ from gymnasium import spaces
 
 from arm_envs.robot import HOME_QPOS, Arm, as_joint_vector
 from arm_envs.tasks.base import ArmState, check_option_keys, non_negative_float, positive_float
+from arm_envs.workspace import Workspace
 
 REWARD_TYPES = ("dense", "sparse")
-#: The iiwa's reach from the shoulder (joint 2 axis): 0.42 + 0.40 + 0.126 m.
-SHOULDER_HEIGHT = 0.36
-MAX_REACH = 0.946
 
 
 def as_position(value: object, name: str) -> np.ndarray:
@@ -77,6 +75,7 @@ class ReachTask:
         self.min_height = float(min_height)
         self.min_radius = float(min_radius)
         self.target = np.zeros(3)
+        self.workspace: Workspace | None = None
         self.observation_space: spaces.Dict | None = None
         self._distance_state: ArmState | None = None
         self._distance = 0.0
@@ -87,6 +86,7 @@ class ReachTask:
 
     def bind(self, model: mujoco.MjModel, arm: Arm, control_dt: float) -> None:
         n = arm.n
+        self.workspace = Workspace.of(arm)
         #: Where each quantity sits in observation["observation"].
         self.observation_layout = {
             "q": slice(0, n),
@@ -127,18 +127,11 @@ class ReachTask:
         self._distance_state = None
         return qpos
 
-    @staticmethod
-    def validate_target(value: object) -> np.ndarray:
-        target = as_position(value, "options['target']")
-        shoulder = np.array([0.0, 0.0, SHOULDER_HEIGHT])
-        distance = float(np.linalg.norm(target - shoulder))
-        if target[2] < 0.0 or distance > MAX_REACH:
-            raise ValueError(
-                f"options['target'] {target.tolist()} is out of reach: it must be above the floor "
-                f"(z >= 0) and within {MAX_REACH} m of the shoulder at {shoulder.tolist()} "
-                f"(it is {distance:.3f} m away)"
-            )
-        return target
+    def validate_target(self, value: object) -> np.ndarray:
+        """A finite 3-D target the end effector can reach (see `arm_envs.workspace`), or a
+        ValueError naming the reason: below the floor, inside the base, beyond the reach or
+        inside the workspace's inner hollow."""
+        return self.workspace.check(as_position(value, "options['target']"), "options['target']")
 
     def sample_target(self, rng: np.random.Generator, arm: Arm) -> np.ndarray:
         low = arm.joint_limits[:, 0] * self.target_joint_fraction

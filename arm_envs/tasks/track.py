@@ -31,8 +31,9 @@ from arm_envs.tasks.base import (
     non_negative_float,
     positive_float,
 )
-from arm_envs.tasks.reach import MAX_REACH, SHOULDER_HEIGHT, as_position
+from arm_envs.tasks.reach import as_position
 from arm_envs.trajectories import PEAK_VELOCITY_FACTOR, MinJerk
+from arm_envs.workspace import Workspace
 
 REFERENCE_TYPES = ("joint", "task")
 #: The control modes each reference makes sense with: a joint reference needs all joints
@@ -72,16 +73,16 @@ def arm_link_bodies(model: mujoco.MjModel, arm: Arm) -> np.ndarray:
     return np.array(ids, dtype=np.int64)
 
 
-def validate_reachable(value: object, name: str, min_height: float = 0.0) -> np.ndarray:
-    """A 3-D point above `min_height` and within the arm's reach of the shoulder, or an error."""
-    point = as_position(value, name)
-    shoulder = np.array([0.0, 0.0, SHOULDER_HEIGHT])
-    distance = float(np.linalg.norm(point - shoulder))
-    if point[2] < min_height or distance > MAX_REACH:
+def validate_reachable(
+    value: object, name: str, workspace: Workspace, min_height: float = 0.0
+) -> np.ndarray:
+    """A 3-D point at least `min_height` above the floor that the end effector can reach (see
+    `arm_envs.workspace`), or an error naming `name` and the reason."""
+    point = workspace.check(as_position(value, name), name)
+    if point[2] < min_height:
         raise ValueError(
             f"{name} {point.tolist()} is out of reach: it must be at least {min_height} m above "
-            f"the floor and within {MAX_REACH} m of the shoulder at {shoulder.tolist()} "
-            f"(it is {distance:.3f} m away)"
+            "the floor"
         )
     return point
 
@@ -223,6 +224,7 @@ class TrackTask(OutcomeViews):
         high[self.observation_layout["phase"]] = 1.0
         self.observation_space = spaces.Box(low, high, dtype=np.float64)
         self._arm = arm
+        self.workspace = Workspace.of(arm)
         self._inverse_torque_limits = 1.0 / arm.torque_limits
         self._links = arm_link_bodies(model, arm)
         self._dt = float(control_dt)
@@ -285,7 +287,7 @@ class TrackTask(OutcomeViews):
         for key, item in value.items():
             name = f"options['reference'][{key!r}]"
             if key == "goal_pos":
-                given[key] = validate_reachable(item, name)
+                given[key] = validate_reachable(item, name, self.workspace)
             else:
                 given[key] = validate_qpos(item, arm, name)
         return given
