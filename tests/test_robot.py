@@ -17,19 +17,28 @@ def random_configs(arm: Arm, count: int, seed: int = 0) -> np.ndarray:
     return rng.uniform(arm.joint_limits[:, 0], arm.joint_limits[:, 1], size=(count, arm.n))
 
 
-def test_published_geometry_at_zero(arm):
-    position, rotation = arm.fk(np.zeros(7))
+@pytest.fixture(scope="module")
+def flange() -> Arm:
+    return Arm.from_xml(ee_site="flange")
+
+
+def test_published_geometry_at_zero(arm, flange):
+    position, rotation = flange.fk(np.zeros(7))
     np.testing.assert_allclose(position, [0.0, 0.0, 1.306], atol=1e-12)
+    np.testing.assert_allclose(rotation, np.eye(3), atol=1e-12)
+    # the end effector: the tool plate's outer face, 1 cm beyond the flange, same orientation
+    position, rotation = arm.fk(np.zeros(7))
+    np.testing.assert_allclose(position, [0.0, 0.0, 1.316], atol=1e-12)
     np.testing.assert_allclose(rotation, np.eye(3), atol=1e-12)
 
 
-def test_published_link_lengths(arm):
-    data = arm.data
-    arm.fk(np.zeros(7))
+def test_published_link_lengths(flange):
+    data = flange.data
+    flange.fk(np.zeros(7))
     z = {name: data.body(name).xpos[2] for name in ("link2", "link4", "link6")}
     assert z["link4"] - z["link2"] == pytest.approx(0.42)  # shoulder-elbow
     assert z["link6"] - z["link4"] == pytest.approx(0.40)  # elbow-wrist
-    assert arm.fk(np.zeros(7))[0][2] - z["link6"] == pytest.approx(0.126)  # wrist-flange
+    assert flange.fk(np.zeros(7))[0][2] - z["link6"] == pytest.approx(0.126)  # wrist-flange
 
 
 def test_sign_conventions(arm):
@@ -126,7 +135,9 @@ def test_arm_never_touches_foreign_data(arm):
 
 def test_missing_site_lists_available():
     model = mujoco.MjModel.from_xml_path(str(IIWA14_XML))
-    with pytest.raises(ValueError, match=r"site 'gripper' not found; available: \['ee'\]"):
+    with pytest.raises(
+        ValueError, match=r"site 'gripper' not found; available: \['ee', 'flange'\]"
+    ):
         Arm(model, ee_site="gripper")
 
 
