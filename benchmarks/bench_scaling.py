@@ -6,12 +6,12 @@
         [--eval-envs 1 4 16] [--eval-rounds 3] [--policies ik joint_trajectory]
 
 (a) Env steps/s: the native vector env, `gym.make_vec("ArmReach-v0", num_envs=N,
-    vectorization_mode="vector_entry_point", num_threads=T)` in torque mode with random actions,
-    next to its physics ceiling on T threads: `mujoco.rollout` stepping the same N arms frame_skip
-    substeps per env step with the same actions, no Python in between (bench_vector.ceiling; one
-    thread is `Rollout(nthread=0)`, the calling thread). If `ArmVectorEnv` does not take
-    `num_threads` (checked with inspect.signature), the native env is measured once per N, without
-    it, and labelled so. Each N steps `--env-steps` env steps in total (at least 50 vector steps).
+    vectorization_mode="vector_entry_point")` in torque mode with random actions (it steps its
+    sub-envs in turn on the calling thread, each through its own `step`, every physics substep
+    judged), next to the physics ceiling on each of T threads: `mujoco.rollout` stepping the same
+    N arms frame_skip substeps per env step with the same actions, no Python in between
+    (bench_vector.ceiling; one thread is `Rollout(nthread=0)`, the calling thread). Each N steps
+    `--env-steps` env steps in total (at least 50 vector steps).
 (b) IK solves/s: `solve_ik_batch` (position IK, 1e-4 m) over `--ik-targets` FK-of-random-
     configuration targets (bench_ik.random_poses, seed 0, from HOME_QPOS) in calls of N targets;
     then the same targets shared out over T worker threads (concurrent.futures, one `Arm` per
@@ -31,7 +31,6 @@ A part that raises is reported (its error in the JSON, exit status 1) and the ot
 from __future__ import annotations
 
 import argparse
-import inspect
 import json
 import math
 import multiprocessing
@@ -53,7 +52,6 @@ from bench_vector import ENV_ID, ceiling, rollout_threads, throughput
 import arm_envs  # noqa: F401  (registers the ids)
 from arm_envs.ik import solve_ik_batch
 from arm_envs.robot import Arm
-from arm_envs.vector import ArmVectorEnv
 
 CONTROL_MODE = "torque"
 Result = TypeVar("Result")
@@ -97,60 +95,35 @@ def best_seconds(repeat: int, run: Callable[[], Result]) -> tuple[float, Result]
     return fastest, result
 
 
-def vector_env_takes_threads() -> bool:
-    """Whether the native vector env accepts `num_threads` (a feature still being added)."""
-    return "num_threads" in inspect.signature(ArmVectorEnv.__init__).parameters
-
-
-def make_native(num_envs: int, threads: int | None) -> gym.vector.VectorEnv:
-    """The native vector env; `threads=None` leaves `num_threads` out (an env without it)."""
-    kwargs: dict[str, Any] = {"control_mode": CONTROL_MODE}
-    if threads is not None:
-        kwargs["num_threads"] = threads
+def make_native(num_envs: int) -> gym.vector.VectorEnv:
+    """The native vector env of `num_envs` arms, in torque mode."""
     return gym.make_vec(
-        ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs
+        ENV_ID,
+        num_envs=num_envs,
+        vectorization_mode="vector_entry_point",
+        control_mode=CONTROL_MODE,
     )
-
-
-def threads_used(num_envs: int, threads: int | None) -> int | None:
-    """The physics threads the native env really runs (its `num_threads`; None: unknown).
-
-    It may differ from the number asked for: the env caps it at N, for one.
-    """
-    vec = make_native(num_envs, threads)
-    used = getattr(vec.unwrapped, "num_threads", None)
-    vec.close()
-    return used if isinstance(used, int) else None
 
 
 # ----------------------------------------------------------------------- (a) env steps
 def env_scaling(
     envs: Sequence[int], threads: Sequence[int], env_steps: int, repeat: int
 ) -> dict[str, Any]:
-    takes_threads = vector_env_takes_threads()
     rows = []
     for n in envs:
         steps = max(50, env_steps // n)
-        row: dict[str, Any] = {"num_envs": n, "vector_steps": steps, "ceiling": {}, "native": {}}
+        row: dict[str, Any] = {"num_envs": n, "vector_steps": steps, "ceiling": {}}
         for t in threads:
             nthread = rollout_threads(t)
             row["ceiling"][str(t)] = best_rate(
                 repeat, lambda n=n, s=steps, k=nthread: ceiling(n, s, k)
             )
-        row["native_threads_used"] = {}
-        native_threads: list[int | None] = list(threads) if takes_threads else [None]
-        for t in native_threads:
-            key = "default" if t is None else str(t)
-            row["native_threads_used"][key] = threads_used(n, t)
-            row["native"][key] = best_rate(
-                repeat, lambda n=n, s=steps, t=t: throughput(make_native(n, t), s)
-            )
+        row["native"] = best_rate(repeat, lambda n=n, s=steps: throughput(make_native(n), s))
         rows.append(row)
         print(f"  env steps: N={n} done", file=sys.stderr, flush=True)
     return {
         "env_id": ENV_ID,
         "control_mode": CONTROL_MODE,
-        "vector_env_takes_num_threads": takes_threads,
         "threads": list(threads),
         "rollout_nthread": {str(t): rollout_threads(t) for t in threads},
         "rows": rows,
@@ -159,27 +132,14 @@ def env_scaling(
 
 def env_table(result: dict[str, Any]) -> str:
     threads = result["threads"]
-    native_keys = list(result["rows"][0]["native"]) if result["rows"] else []
-
-    def native_label(key: str) -> str:
-        if key == "default":
-            return "native (num_threads not supported yet)"
-        return f"native, num_threads={key}"
-
     headers = ["N"]
     headers += [f"ceiling, {t} thread{'s' if t > 1 else ''}" for t in threads]
-    headers += [native_label(key) for key in native_keys]
-    # Native against the ceiling of the same thread count (or, without num_threads, each).
-    if result["vector_env_takes_num_threads"]:
-        pairs = [(key, key) for key in native_keys]
-    else:
-        pairs = [("default", str(t)) for t in threads]
-    headers += [
-        f"{'native' if n == 'default' else f'native T={n}'} / ceiling T={c}" for n, c in pairs
-    ]
+    headers += ["native (one thread)"]
+    headers += [f"native / ceiling T={t}" for t in threads]
     lines = [
         f"Env steps/s (total over N envs), {result['env_id']}, {result['control_mode']} mode; "
-        "ceiling: mujoco.rollout, 1 thread = Rollout(nthread=0), the calling thread.",
+        "ceiling: mujoco.rollout, 1 thread = Rollout(nthread=0), the calling thread; the native "
+        "env steps its sub-envs in turn on the calling thread.",
         "",
         "| " + " | ".join(headers) + " |",
         "|" + "---|" * len(headers),
@@ -187,20 +147,9 @@ def env_table(result: dict[str, Any]) -> str:
     for row in result["rows"]:
         cells = [str(row["num_envs"])]
         cells += [f"{row['ceiling'][str(t)]:.0f}" for t in threads]
-        cells += [f"{row['native'][key]:.0f}" for key in native_keys]
-        cells += [f"{row['native'][n] / row['ceiling'][c]:.2f}" for n, c in pairs]
+        cells += [f"{row['native']:.0f}"]
+        cells += [f"{row['native'] / row['ceiling'][str(t)]:.2f}" for t in threads]
         lines.append("| " + " | ".join(cells) + " |")
-    differing = [
-        f"N={row['num_envs']}, num_threads={key}: {used}"
-        for row in result["rows"]
-        for key, used in row.get("native_threads_used", {}).items()
-        if key != "default" and used is not None and used != int(key)
-    ]
-    if differing:
-        lines += [
-            "",
-            "Threads the native env really used, where not as asked: " + "; ".join(differing),
-        ]
     return "\n".join(lines)
 
 
@@ -319,16 +268,13 @@ def ik_table(result: dict[str, Any]) -> str:
 
 
 # ----------------------------------------------------------------------- (c) evaluation
-def _vector_episodes(
-    policy_name: str, num_envs: int, threads: int | None, rounds: int
-) -> tuple[float, int, int | None]:
-    """(episodes/s, episodes, threads used) of `policy_name` on the native vector env of N envs."""
+def _vector_episodes(policy_name: str, num_envs: int, rounds: int) -> tuple[float, int]:
+    """(episodes/s, episodes) of `policy_name` on the native vector env of N envs."""
     from baselines import make_policy
 
     single = gym.make(ENV_ID, control_mode=CONTROL_MODE)
     policy = make_policy(policy_name, single)
-    vec = make_native(num_envs, threads)
-    used = getattr(vec.unwrapped, "num_threads", None)
+    vec = make_native(num_envs)
     episode_steps = single.spec.max_episode_steps
     single.close()
     obs, _ = vec.reset(seed=0)
@@ -347,7 +293,7 @@ def _vector_episodes(
         episodes += int(ended.sum())
     elapsed = time.perf_counter() - started
     vec.close()
-    return episodes / elapsed, episodes, used if isinstance(used, int) else None
+    return episodes / elapsed, episodes
 
 
 def _single_loop_episodes(policy_name: str, episodes: int) -> float:
@@ -366,14 +312,8 @@ def _single_loop_episodes(policy_name: str, episodes: int) -> float:
 
 
 def eval_scaling(
-    policies: Sequence[str],
-    envs: Sequence[int],
-    threads: Sequence[int],
-    rounds: int,
-    repeat: int,
+    policies: Sequence[str], envs: Sequence[int], rounds: int, repeat: int
 ) -> dict[str, Any]:
-    takes_threads = vector_env_takes_threads()
-    thread_options: list[int | None] = list(threads) if takes_threads else [None]
     rows = []
     for name in policies:
         if 1 in envs:
@@ -383,31 +323,26 @@ def eval_scaling(
                     "policy": name,
                     "loop": "single env (run_episode)",
                     "num_envs": 1,
-                    "threads": None,
                     "episodes": rounds,
                     "episodes_per_s": rate,
                 }
             )
         for n in envs:
-            for t in thread_options:
-                measured = [_vector_episodes(name, n, t, rounds) for _ in range(repeat)]
-                rate, count, used = max(measured, key=lambda m: m[0])
-                rows.append(
-                    {
-                        "policy": name,
-                        "loop": "native vector env, batched predict",
-                        "num_envs": n,
-                        "threads": t,
-                        "threads_used": used,
-                        "episodes": count,
-                        "episodes_per_s": rate,
-                    }
-                )
+            measured = [_vector_episodes(name, n, rounds) for _ in range(repeat)]
+            rate, count = max(measured, key=lambda m: m[0])
+            rows.append(
+                {
+                    "policy": name,
+                    "loop": "native vector env, batched predict",
+                    "num_envs": n,
+                    "episodes": count,
+                    "episodes_per_s": rate,
+                }
+            )
         print(f"  evaluation: {name} done", file=sys.stderr, flush=True)
     return {
         "env_id": ENV_ID,
         "control_mode": CONTROL_MODE,
-        "vector_env_takes_num_threads": takes_threads,
         "rows": rows,
     }
 
@@ -420,18 +355,14 @@ def eval_table(result: dict[str, Any]) -> str:
         f"Evaluation episodes/s, {result['env_id']} ({result['control_mode']} mode, 150 steps "
         "an episode).",
         "",
-        "| policy | loop | N envs | num_threads | episodes | episodes/s | vs single-env loop |",
-        "|---|---|---|---|---|---|---|",
+        "| policy | loop | N envs | episodes | episodes/s | vs single-env loop |",
+        "|---|---|---|---|---|---|",
     ]
     for row in result["rows"]:
         reference = single.get(row["policy"])
         ratio = "" if reference is None else f"{row['episodes_per_s'] / reference:.2f}x"
-        threads = "-" if row["threads"] is None else str(row["threads"])
-        used = row.get("threads_used")
-        if row["threads"] is not None and used is not None and used != row["threads"]:
-            threads += f" ({used} used)"
         lines.append(
-            f"| {row['policy']} | {row['loop']} | {row['num_envs']} | {threads} "
+            f"| {row['policy']} | {row['loop']} | {row['num_envs']} "
             f"| {row['episodes']} | {row['episodes_per_s']:.1f} | {ratio} |"
         )
     return "\n".join(lines)
@@ -454,7 +385,7 @@ def plot(results: dict[str, Any], path: str) -> None:
     env = results["env_steps"]
     ax = axes[0, 0]
     ns = [r["num_envs"] for r in env["rows"]]
-    # One colour per thread count: a ceiling (dashed) and the native env (solid) side by side.
+    # One colour per thread count of the ceiling (dashed); the native env (solid) runs on one.
     colours = {str(t): f"C{i}" for i, t in enumerate(env["threads"])}
     for t in env["threads"]:
         ax.plot(
@@ -465,10 +396,13 @@ def plot(results: dict[str, Any], path: str) -> None:
             color=colours[str(t)],
             label=f"physics ceiling, {t} thread{'s' if t > 1 else ''}",
         )
-    for key in env["rows"][0]["native"] if env["rows"] else []:
-        label = "native (no num_threads)" if key == "default" else f"native, num_threads={key}"
-        values = [r["native"][key] for r in env["rows"]]
-        ax.plot(ns, values, marker="o", color=colours.get(key, "black"), label=label)
+    ax.plot(
+        ns,
+        [r["native"] for r in env["rows"]],
+        marker="o",
+        color=colours.get("1", "black"),
+        label="native vector env (one thread)",
+    )
     ax.set_xscale("log", base=2)
     integer_ticks(ax, ns)
     ax.set_xlabel("N envs")
@@ -505,24 +439,15 @@ def plot(results: dict[str, Any], path: str) -> None:
     eval_ns: set[int] = set()
     for name in dict.fromkeys(r["policy"] for r in evaluation["rows"]):
         rows = [r for r in evaluation["rows"] if r["policy"] == name]
-        by_threads: dict[int | None, list[dict[str, Any]]] = {}
-        for r in rows:
-            if not r["loop"].startswith("single"):
-                by_threads.setdefault(r["threads"], []).append(r)
-        # One colour per policy, one line style per thread count.
-        color = None
-        for style, (t, group) in zip(("-", "--", ":", "-."), by_threads.items(), strict=False):
-            label = name if t is None else f"{name}, num_threads={t}"
-            eval_ns.update(r["num_envs"] for r in group)
-            (line,) = ax.plot(
-                [r["num_envs"] for r in group],
-                [r["episodes_per_s"] for r in group],
-                marker="o",
-                ls=style,
-                color=color,
-                label=label,
-            )
-            color = line.get_color()
+        group = [r for r in rows if not r["loop"].startswith("single")]
+        eval_ns.update(r["num_envs"] for r in group)
+        (line,) = ax.plot(
+            [r["num_envs"] for r in group],
+            [r["episodes_per_s"] for r in group],
+            marker="o",
+            label=name,
+        )
+        color = line.get_color()  # one colour per policy
         for r in rows:
             if r["loop"].startswith("single"):
                 ax.plot(
@@ -560,7 +485,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--json", default=None, help="also write the results here")
     parser.add_argument("--plot", default=None, help="write the plot (PNG) here")
     parser.add_argument("--envs", type=int, nargs="+", help="N envs for the env steps")
-    parser.add_argument("--threads", type=int, nargs="+", help="thread counts T")
+    parser.add_argument(
+        "--threads", type=int, nargs="+", help="thread counts T (the ceiling's, the IK workers')"
+    )
     parser.add_argument("--env-steps", type=int, help="env steps in total per N")
     parser.add_argument("--repeat", type=int, help="runs per measurement (best kept)")
     parser.add_argument("--ik-targets", type=int, help="number of random IK targets")
@@ -611,9 +538,7 @@ def main(argv: list[str] | None = None) -> int:
         ),
         (
             "evaluation",
-            lambda: eval_scaling(
-                args.policies, args.eval_envs, args.threads, args.eval_rounds, args.repeat
-            ),
+            lambda: eval_scaling(args.policies, args.eval_envs, args.eval_rounds, args.repeat),
             eval_table,
         ),
     ]

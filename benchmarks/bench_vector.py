@@ -7,13 +7,12 @@ In one run, on the same arms, frame skip and torque-mode actions:
 - ceiling: the native env's very physics (its arms' states and controls, step by step, recorded
   in an untimed run) replayed through `mujoco.rollout` on 2 threads, no Python in between (the
   physics alone, as fast as MuJoCo goes here);
-- native: `gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")` with its
-  default physics threads, and with num_threads=1 and 2;
-- sync: Gymnasium's SyncVectorEnv over N single envs;
-- async: Gymnasium's AsyncVectorEnv with 2 worker processes (one env each), the issue's yardstick;
-- beside the ceiling, the same physics through `mujoco.batch` on 2 threads (the calling thread
-  included), which the native env steps its arms in where MuJoCo has it: the physics alone as
-  fast as the native env's own engine call goes.
+- native: `gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`, which steps
+  each sub-env through its own `step` on the calling thread (every physics substep judged, one
+  call each);
+- sync: Gymnasium's SyncVectorEnv over N single envs (the same envs, with their wrappers, and
+  Gymnasium's batching around them);
+- async: Gymnasium's AsyncVectorEnv with 2 worker processes (one env each), the issue's yardstick.
 Reports total env steps per second for each, and the ratios.
 """
 
@@ -59,11 +58,9 @@ def record_physics(num_envs: int, steps: int) -> list[tuple[list, np.ndarray, np
     """The physics of the native env's `throughput` run, step by step: which arms stepped (the
     others were autoreset), their states before the step and the controls they held.
 
-    The native env is deterministic and its physics bit-identical for any thread count, so this
-    untimed run (1 thread) records exactly what the timed runs compute."""
-    vec = gym.make_vec(
-        ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", num_threads=1
-    )
+    The native env is deterministic, so this untimed run records exactly what the timed runs
+    compute."""
+    vec = native(num_envs)
     model = vec.envs[0].model
     state_size = mujoco.mj_stateSize(model, FULL_PHYSICS)
     control_size = mujoco.mj_stateSize(model, CONTROL_SPEC)
@@ -127,38 +124,13 @@ def run_ceiling(calls: list[RolloutCall], nthread: int) -> float:
     return sum(len(call[0]) for call in calls) / elapsed
 
 
-def run_batch_ceiling(calls: list[RolloutCall], nthread: int) -> float | None:
-    """Env steps/s of the same `calls` through `mujoco.batch` on `nthread` threads (the
-    caller's included), as the native env steps them where MuJoCo has a batch; None without."""
-    try:
-        from mujoco import batch as mujoco_batch
-    except ImportError:
-        return None
-    model = calls[0][0][0]
-    nsim = max(len(call[0]) for call in calls)
-    physics = mujoco_batch.Batch(model, nsim=nsim, nthread=nthread)
-    state, ctrl = physics.state, physics.bind("ctrl")
-    forces = physics.bind("xfrc_applied").reshape(nsim, -1)
-    full, nu, frame_skip = calls[0][1].shape[1], model.nu, calls[0][2].shape[1]
-    started = time.perf_counter()
-    for models, initial, held, _ in calls:
-        k = len(models)
-        ids = None if k == nsim else np.arange(k, dtype=np.int32)
-        state[:k, :full] = initial
-        ctrl[:k] = held[:, 0, :nu]
-        forces[:k] = held[:, 0, nu:]
-        physics.step(ids, nstep=frame_skip)
-    elapsed = time.perf_counter() - started
-    return sum(len(call[0]) for call in calls) / elapsed
-
-
 def ceiling(num_envs: int, steps: int, nthread: int = 2) -> float:
     """Env steps/s of the physics alone: the very steps of the native env's run (same arms,
     states, controls, autoresets left out as the native env leaves them out) through
     `mujoco.rollout`, one call per env step, no Python in between but the loop.
 
     `nthread` is passed to `Rollout` as is (0: the calling thread). Inputs and outputs are
-    preallocated and `skip_checks=True`, as in the vector env itself.
+    preallocated and `skip_checks=True`.
     """
     return run_ceiling(prepare_ceiling(num_envs, steps), nthread)
 
@@ -176,11 +148,14 @@ def throughput(vec: gym.vector.VectorEnv, steps: int) -> float:
     return vec.num_envs * steps / elapsed
 
 
-def native(num_envs: int, threads: int | None) -> gym.vector.VectorEnv:
-    """The native vector env; threads None: its default (see ArmVectorEnv)."""
-    return gym.make_vec(
-        ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", num_threads=threads
-    )
+def native(num_envs: int) -> gym.vector.VectorEnv:
+    """The native vector env (arm_envs.vector.ArmVectorEnv)."""
+    return gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point")
+
+
+def sync(num_envs: int) -> gym.vector.VectorEnv:
+    """Gymnasium's SyncVectorEnv over `num_envs` single envs."""
+    return gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="sync")
 
 
 def main() -> None:
@@ -198,58 +173,35 @@ def main() -> None:
     rows = []
     print(f"AsyncVectorEnv, 2 workers: {async_rate:.0f} env steps/s (best of rounds)\n")
     print(
-        "| N | ceiling (rollout, 2 threads) | native (default threads) | native / ceiling "
-        "| native / async(2) | native, num_threads=1 | native, num_threads=2 | SyncVectorEnv "
-        "| physics through mujoco.batch, 2 threads | native / that |"
+        "| N | ceiling (rollout, 2 threads) | native | native / ceiling | native / async(2) "
+        "| SyncVectorEnv | native / sync |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|")
     for n in args.envs:
         calls = prepare_ceiling(n, args.steps)
         # Rounds alternate the measurements, so that a burst of load elsewhere (this machine is
-        # a shared VM) hits them alike; the best of each is kept. The default configuration is
-        # one of the thread counts measured (its column is that one's), so that every
-        # configuration gets the same number of rounds.
+        # a shared VM) hits them alike; the best of each is kept.
         rounds = [
             (
                 run_ceiling(calls, 2),
-                run_batch_ceiling(calls, 2) or 0.0,
-                throughput(native(n, 1), args.steps),
-                throughput(native(n, 2), args.steps),
-                throughput(gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync"), args.steps),
+                throughput(native(n), args.steps),
+                throughput(sync(n), args.steps),
             )
             for _ in range(args.repeat)
         ]
-        ceiling_rate, batch_rate, native_1, native_2, sync = (
-            max(column) for column in zip(*rounds, strict=True)
-        )
-        probe = native(n, None)
-        default_threads = probe.num_threads
-        probe.close()
-        if default_threads not in (1, 2):
-            raise RuntimeError(f"the default of {default_threads} threads is not measured here")
-        native_rate = native_1 if default_threads == 1 else native_2
+        ceiling_rate, native_rate, sync_rate = (max(column) for column in zip(*rounds, strict=True))
         rows.append(
             {
                 "num_envs": n,
                 "ceiling": ceiling_rate,
-                "batch_ceiling": batch_rate or None,
                 "native": native_rate,
-                "native_threads": default_threads,
-                "native_1_thread": native_1,
-                "native_2_threads": native_2,
-                "sync": sync,
+                "sync": sync_rate,
                 "async2": async_rate,
             }
         )
         print(
-            f"| {n} | {ceiling_rate:.0f} | {native_rate:.0f} ({default_threads}) "
-            f"| {native_rate / ceiling_rate:.2f} | {native_rate / async_rate:.2f} "
-            f"| {native_1:.0f} | {native_2:.0f} | {sync:.0f} "
-            + (
-                f"| {batch_rate:.0f} | {native_rate / batch_rate:.2f} |"
-                if batch_rate
-                else "| - | - |"
-            ),
+            f"| {n} | {ceiling_rate:.0f} | {native_rate:.0f} | {native_rate / ceiling_rate:.2f} "
+            f"| {native_rate / async_rate:.2f} | {sync_rate:.0f} | {native_rate / sync_rate:.2f} |",
             flush=True,
         )
     if args.json:
@@ -265,8 +217,7 @@ def main() -> None:
         ns = [r["num_envs"] for r in rows]
         for key, label in (
             ("ceiling", "physics ceiling (rollout, 2 threads)"),
-            ("native", "native vector env (default threads)"),
-            ("native_2_threads", "native vector env, num_threads=2"),
+            ("native", "native vector env"),
             ("sync", "SyncVectorEnv"),
         ):
             ax.plot(ns, [r[key] for r in rows], marker="o", label=label)

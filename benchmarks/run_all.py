@@ -179,11 +179,12 @@ def check_vector(results: Mapping[str, Any]) -> list[TargetResult]:
     native = _number(row, "native", "vector")
     of_ceiling = native / _number(row, "ceiling", "vector")
     over_async = native / _number(row, "async2", "vector")
+    sync = _number(row, "sync", "vector")  # SyncVectorEnv over the same envs, for the reading
     rate = f"{native:.0f} env steps/s"
-    measured = f"{of_ceiling:.3f} ({rate}, ceiling {row['ceiling']:.0f})"
-    batch = row.get("batch_ceiling")  # the same physics through mujoco.batch, for the reading
-    if isinstance(batch, (int, float)) and batch > 0:
-        measured += f"; {native / batch:.3f} of the same physics through mujoco.batch ({batch:.0f})"
+    measured = (
+        f"{of_ceiling:.3f} ({rate}, ceiling {row['ceiling']:.0f}); "
+        f"{native / sync:.2f}x SyncVectorEnv ({sync:.0f})"
+    )
     return [
         TargetResult(
             "2. vector env N=16 vs physics ceiling (rollout, 2 threads)",
@@ -345,19 +346,10 @@ def check_scaling(results: Mapping[str, Any]) -> list[TargetResult]:
     plotted = isinstance(plot, str) and Path(plot).is_file()
     env_rows = data["env_steps"]["rows"]
     first, last = env_rows[0], env_rows[-1]
-    growth = ", ".join(
-        f"{'native' if key == 'default' else f'T={key}'} {first['native'][key]:.0f} -> "
-        f"{last['native'][key]:.0f}"
-        for key in last["native"]
-    )
+    native = [_number(row, "native", "scaling env_steps") for row in (first, last)]
     measured = (
-        f"env steps/s from N={first['num_envs']} to N={last['num_envs']}: {growth}; "
-        f"{'plot written' if plotted else 'NO plot'}"
-    )
-    threads_note = (
-        "num_threads measured"
-        if data["env_steps"].get("vector_env_takes_num_threads")
-        else "the vector env has no num_threads yet"
+        f"native env steps/s from N={first['num_envs']} to N={last['num_envs']}: "
+        f"{native[0]:.0f} -> {native[1]:.0f}; {'plot written' if plotted else 'NO plot'}"
     )
     return [
         TargetResult(
@@ -366,7 +358,6 @@ def check_scaling(results: Mapping[str, Any]) -> list[TargetResult]:
             "env steps/s, IK solves/s, episodes/s; table + plot",
             _status(plotted),
             "scaling",
-            threads_note,
         )
     ]
 

@@ -62,10 +62,10 @@ def scaling_result(plot: str | None) -> dict[str, Any]:
     return {
         "args": {"plot": plot},
         "env_steps": {
-            "vector_env_takes_num_threads": False,
+            "threads": [1],
             "rows": [
-                {"num_envs": 1, "ceiling": {"1": 2.0}, "native": {"default": 1.0}},
-                {"num_envs": 32, "ceiling": {"1": 4.0}, "native": {"default": 3.0}},
+                {"num_envs": 1, "ceiling": {"1": 2.0}, "native": 1.0},
+                {"num_envs": 32, "ceiling": {"1": 4.0}, "native": 3.0},
             ],
         },
         "ik": {"batch_rows": [{"batch_size": 1}], "worker_rows": [{"kind": "threads"}]},
@@ -93,6 +93,23 @@ def test_vector_ratios_at_16_envs():
     assert list(met.values()) == [MET, MET]  # 0.8 of the ceiling, 2.67x async
     slow = statuses({"vector": vector_rows(native_16=7000.0)}, "vector")
     assert list(slow.values()) == [NOT_MET, NOT_MET]  # 0.7, 2.33x
+
+
+def test_vector_reads_one_schema():
+    # The native env's rate is "native", SyncVectorEnv's "sync": both in what the target says.
+    (target, _) = [
+        t for t in check_targets({"vector": vector_rows(8000.0)}) if t.source == "vector"
+    ]
+    assert "8000 env steps/s" in target.measured and "SyncVectorEnv (1)" in target.measured
+    # Rows of another shape (the native rate per thread count, no sync) are missing, not guessed.
+    old = [
+        {"num_envs": 16, "ceiling": 1e4, "native_1_thread": 8e3, "native_2_threads": 9e3},
+        {"num_envs": 16, "ceiling": 1e4, "native": 8e3, "async2": 3e3},
+    ]
+    for row in old:
+        targets = [t for t in check_targets({"vector": [row]}) if t.source == "vector"]
+        assert [t.status for t in targets] == [MISSING], row
+        assert "native" in targets[0].note or "sync" in targets[0].note
 
 
 def test_ik_targets_met_and_not_met():
@@ -145,6 +162,14 @@ def test_scaling_needs_its_plot(tmp_path: Path):
     }
     absent = statuses({"scaling": scaling_result(str(tmp_path / "none.png"))}, "scaling")
     assert list(absent.values()) == [NOT_MET]
+    results = {"scaling": scaling_result(str(png))}
+    (target,) = [t for t in check_targets(results) if t.source == "scaling"]
+    assert "from N=1 to N=32: 1 -> 3" in target.measured
+    # The native rate per thread count (a dict) is not the schema: missing, not a crash.
+    per_thread = scaling_result(str(png))
+    for row in per_thread["env_steps"]["rows"]:
+        row["native"] = {"default": row["native"]}
+    assert list(statuses({"scaling": per_thread}, "scaling").values()) == [MISSING]
     broken = scaling_result(str(png))
     broken["evaluation"] = {"error": "TypeError: no such policy"}
     (target,) = [t for t in check_targets({"scaling": broken}) if t.source == "scaling"]
