@@ -6,10 +6,12 @@ For every registered env id and control mode: raw `mj_step(model, data, nstep=fr
 env step, replaying the very controls, applied forces and start states of an env run;
 `env.unwrapped.step` (the env itself); `gym.make(...)` with its default wrappers (TimeLimit,
 OrderEnforcing, PassiveEnvChecker); the overhead per step (unwrapped minus raw mj_step: the
-issue's figure); the env's own MuJoCo calls replayed alone (its split physics, plus the final
-state's force stages for track and impedance) and so the Python work alone (unwrapped minus
-those); and `reset` cost. Gymnasium's Reacher-v5 is measured the same way in the same run,
-for scale.
+issue's figure); the env's own physics calls replayed alone, as the env makes them (its split
+physics one substep per call: mj_step2, frame_skip - 1 single mj_steps, the final state's
+mj_step1, plus the force stages track and impedance read there), and so the Python work alone
+(unwrapped minus those: the action, the limit monitor's and the task's reads after every
+substep, the scoring); and `reset` cost. Gymnasium's Reacher-v5 is measured the same way in the
+same run, for scale.
 Episodes run to their registered length; only the steps are timed (resets are reported apart).
 Actions are pre-sampled so that sampling is not timed. Raw and env timings alternate in
 `--repeat` short rounds of `--steps` steps and the best round of each is kept: the noise of a
@@ -57,7 +59,7 @@ def record(
 REFERENCE_ENV = "Reacher-v5"
 
 
-#: One round's timings, seconds: raw mj_step, the env's MuJoCo calls, env.step and the wrapped
+#: One round's timings, seconds: raw mj_step, the env's physics calls, env.step and the wrapped
 #: env's step (each per step), and reset.
 Round = tuple[float, float, float, float, float]
 
@@ -121,13 +123,18 @@ def round_timer(
         return elapsed / steps
 
     def same_calls() -> float:
-        """The env's own MuJoCo calls per step, replayed without its Python: the split physics
-        (mj_step2, frame_skip - 1 mj_steps, mj_step1) and, for tasks that measure forces, the
-        final state's force stages. env.step minus this is the Python work alone."""
+        """The env's own physics calls per step, replayed without its Python: the split physics
+        one substep per call, as `ArmEnv._step_physics` makes them (mj_step2, then frame_skip - 1
+        single mj_steps, then the final state's mj_step1) and, for tasks that measure forces, the
+        final state's force stages. What the env reads between the substeps (the limit monitor's
+        state copy, impedance's contact forces) is left out: it is the env's per-substep work,
+        counted in the Python part. env.step minus this is the Python work alone."""
         model, frame_skip = env.model, env.frame_skip
         data = mujoco.MjData(model)
         full = mujoco.mjtState.mjSTATE_FULLPHYSICS
         measure_stages = env._measure_stages if env._task_measure is not None else None
+        step, step1, step2 = mujoco.mj_step, mujoco.mj_step1, mujoco.mj_step2
+        singles = range(frame_skip - 1)
         elapsed = 0.0
         for first in range(0, steps, episode):
             mujoco.mj_setState(model, data, starts[first // episode], full)
@@ -136,10 +143,10 @@ def round_timer(
             for i in range(first, min(first + episode, steps)):
                 data.ctrl[:] = controls[i]
                 data.xfrc_applied[:] = forces[i]
-                mujoco.mj_step2(model, data)
-                if frame_skip > 1:
-                    mujoco.mj_step(model, data, frame_skip - 1)
-                mujoco.mj_step1(model, data)
+                step2(model, data)
+                for _ in singles:
+                    step(model, data)
+                step1(model, data)
                 if measure_stages is not None:
                     measure_stages(model, data)
             elapsed += time.perf_counter() - started
@@ -200,8 +207,8 @@ def main() -> None:
     rows = []
     print(
         "| env | mode | raw mj_step (us/step) | env.step (us) | wrapped step (us) | overhead (us) "
-        "| the env's MuJoCo calls (us) | Python alone (us) | env steps/s | raw steps/s "
-        "| reset (us) |"
+        "| the env's MuJoCo calls, a substep per call (us) | Python alone (us) | env steps/s "
+        "| raw steps/s | reset (us) |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     cases = [(env_id, mode) for env_id in ENV_IDS for mode in MODES]
