@@ -18,8 +18,15 @@ one; a third of them pass options (a random `qpos` within the joint limits, whic
 arm inside the floor; a reachable `target` on reach; `disturbance` on impedance). Every 50
 episodes of a case its env is closed and built again (leaks in construction show up too).
 
-Checked at every step: the observation is finite, the reward is finite, nothing raises; a
-divergence (`info["diverged"]`) is counted and followed by a reset. Resident memory (VmRSS from
+Every env id also runs in torque mode with `safety_stop=True`, so that the safety stop ends
+episodes (adversarial torques drive the joints past their velocity limits) and the env goes on
+from there.
+
+Checked at every step: the observation is finite, the reward is finite, nothing raises, the
+limit report (`arm_envs.limits.LIMIT_KEYS`, judged at every physics substep) is in the info with
+a finite peak speed ratio, and a safety stop ends its episode naming the joint; a divergence
+(`info["diverged"]`) is counted and followed by a reset. Limit violations and safety stops are
+counted per case. Resident memory (VmRSS from
 /proc/self/status, else ru_maxrss) and Python's allocated blocks are sampled 20 times, after
 `gc.collect()` and glibc's `malloc_trim(0)`: without the trim, RSS climbs in steps of ~5 MiB
 with env rebuilds (freed MuJoCo arenas that malloc keeps for reuse; 1,200 rebuilds end where 200
@@ -54,10 +61,13 @@ import numpy as np
 import arm_envs  # noqa: F401  (registers the ids)
 from arm_envs import ENV_IDS
 from arm_envs.control import CONTROL_MODES
+from arm_envs.limits import LIMIT_KEYS
 
 PATTERNS = ("random", "bang_bang", "alternating", "sticky", "out_of_range", "zero")
 #: kwargs variants that unlock more control modes
 VARIANTS: dict[str, list[dict[str, Any]]] = {"ArmTrack-v0": [{}, {"reference": "task"}]}
+#: an extra case per env id: torque mode with the safety stop on
+SAFETY_STOP_CASE = ("torque", {"safety_stop": True})
 CHUNK = 500
 REBUILD_EVERY = 50
 MID_EPISODE_RESET = 1.0 / 200.0
@@ -115,6 +125,8 @@ def cases() -> list[tuple[str, str, dict[str, Any]]]:
                 except ValueError:
                     continue
                 found.append((env_id, mode, variant))
+        mode, variant = SAFETY_STOP_CASE
+        found.append((env_id, mode, dict(variant)))
     return found
 
 
@@ -136,6 +148,10 @@ class CaseState:
     resets_with_options: int = 0
     rebuilds: int = 0
     divergences: int = 0
+    joint_limit_steps: int = 0
+    joint_velocity_steps: int = 0
+    saturated_steps: int = 0
+    safety_stops: int = 0
     step_seconds: float = 0.0
     pattern: str = "random"
     held: np.ndarray | None = None
@@ -231,6 +247,24 @@ class CaseState:
         if not math.isfinite(reward):
             self.fail(f"non-finite reward {reward} after {where} (pattern {self.pattern})")
 
+    def check_limits(self, info: dict[str, Any], terminated: bool) -> None:
+        """The step's limit report is there and sane; count its violations and safety stops."""
+        missing = [key for key in LIMIT_KEYS if key not in info]
+        if missing:
+            self.fail(f"info lacks the limit keys {missing} (pattern {self.pattern})")
+            return
+        ratio = info["peak_joint_speed_ratio"]
+        if not (math.isfinite(ratio) and ratio >= 0.0):
+            self.fail(f"peak_joint_speed_ratio {ratio!r} (pattern {self.pattern})")
+        self.joint_limit_steps += bool(info["joint_limit_violation"])
+        self.joint_velocity_steps += bool(info["joint_velocity_violation"])
+        self.saturated_steps += bool(info["torque_saturation"])
+        stop = info.get("safety_stop")
+        if stop is not None:
+            self.safety_stops += 1
+            if not (terminated and isinstance(stop, str) and "joint" in stop):
+                self.fail(f"safety stop {stop!r} with terminated={terminated}")
+
     # ---------------------------------------------------------------- steps
     def run(self, steps: int, leak: list[bytes], leak_bytes: int) -> None:
         env = self.env
@@ -249,6 +283,7 @@ class CaseState:
             if leak_bytes:
                 leak.append(bytes(leak_bytes))
             self.check(observation, float(reward), "step")
+            self.check_limits(info, bool(terminated))
             if info.get("diverged"):
                 self.divergences += 1
             if terminated or truncated or info.get("diverged"):
@@ -269,6 +304,10 @@ class CaseState:
             "resets_with_options": self.resets_with_options,
             "rebuilds": self.rebuilds,
             "divergences": self.divergences,
+            "joint_limit_steps": self.joint_limit_steps,
+            "joint_velocity_steps": self.joint_velocity_steps,
+            "saturated_steps": self.saturated_steps,
+            "safety_stops": self.safety_stops,
             "env_step_us": 1e6 * self.step_seconds / max(self.steps, 1),
             "patterns": self.patterns,
             "failures": self.failures,
@@ -359,6 +398,7 @@ def run_soak(
         "resets_with_options": sum(state.resets_with_options for state in states),
         "rebuilds": sum(state.rebuilds for state in states),
         "divergences": sum(state.divergences for state in states),
+        "safety_stops": sum(state.safety_stops for state in states),
         "wall_s": wall,
         "cpu_s": cpu,
         "steps_per_s": sum(state.steps for state in states) / wall,
@@ -421,7 +461,8 @@ def main(argv: list[str] | None = None) -> int:
         f"{report['cpu_s']:.1f} CPU s, {report['steps_per_cpu_s']:.0f} steps per CPU s); "
         f"{report['episodes']} episodes, {report['resets']} resets "
         f"({report['resets_with_options']} with options), {report['rebuilds']} rebuilds, "
-        f"{report['divergences']} divergences caught; RSS {rss['start']:.1f} MiB at the start, "
+        f"{report['divergences']} divergences caught, {report['safety_stops']} safety stops; "
+        f"RSS {rss['start']:.1f} MiB at the start, "
         f"{rss['after_warmup']:.1f} after the warm-up, {rss['end']:.1f} at the end "
         f"(growth {rss['growth_after_warmup']:+.1f} MiB, tolerance {rss['tolerance']}; "
         f"raw RSS before malloc_trim {rss['raw_start']:.1f} -> {rss['raw_end']:.1f} MiB, "
