@@ -20,7 +20,9 @@ from arm_envs.robot import COURSE_POSTURE, HOME_QPOS, Arm
 COUNT = 300
 #: Shoulder (joint 2 axis) height and the reach from it to the flange, straight arm (m).
 SHOULDER = np.array([0.0, 0.0, 0.36])
-REACH = 0.42 + 0.40 + 0.126
+#: Shoulder to the end-effector site (the tool plate's face), the arm straight: 0.42 + 0.40 +
+#: 0.126 (wrist to flange) + 0.01 (the plate).
+REACH = 0.42 + 0.40 + 0.126 + 0.01
 
 
 @pytest.fixture(scope="module")

@@ -65,7 +65,8 @@ SURFACES = ("table", "wall", None)
 REFERENCE_KEYS = ("start_qpos", "free_move", "slide")
 PULSE_KEYS = ("time", "duration", "force")
 #: The reference counts as free motion while it is at least this far outside the surface: the
-#: flange (radius 4.5 cm) cannot touch the surface then, whatever its orientation.
+#: tool plate (radius 5.5 cm, every point of it within 5.6 cm of the end-effector site) cannot
+#: touch the surface then, whatever its orientation.
 FREE_MARGIN = 0.06
 #: Waypoints keep this margin from the edges of the surface's face.
 EDGE_MARGIN = 0.05
