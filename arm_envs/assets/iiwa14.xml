@@ -11,8 +11,9 @@
     velocity limits (the custom numeric "joint_velocity_limits": MuJoCo has no velocity limit,
     the controllers enforce it);
   - link masses and centres of mass (inertial pos, mass), base included;
-  - diagonal link inertias in each link's own frame (Ixx Iyy Izz), as corrected in 2023: the
-    values MuJoCo Menagerie's current kuka_iiwa_14 encodes.
+  - diagonal link inertias in each link's own frame (Ixx Iyy Izz), as corrected in 2023 (an
+    earlier, widely copied description had the y and z axes of links 2, 4 and 6 swapped, and x
+    and y of link 1), as DESIGN.md tabulates them.
 
   Modelling choices that are not published (ours unless said otherwise):
   - joint damping 0.5 N m s/rad: the common modelling choice for this arm;
@@ -25,8 +26,9 @@
     default solref and solimp;
   - the base's inertia tensor: a fixed base is welded to the world, so its inertia (and mass)
     do not enter the dynamics; the values are only plausible;
-  - collision geometry: capsules and cylinders approximating each link's shell (no meshes); the arm's geoms collide with the floor and with any scene geom of class "scene",
-    not with each other;
+  - collision geometry: capsules and cylinders approximating each link's shell (no meshes); the
+    arm's geoms collide with the floor and with any scene geom of class "scene", not with each
+    other;
   - a tool plate on the flange (body "tool_plate"): an aluminium disc, radius 0.055 m (wider
     than the 0.045 m flange), 0.01 m thick, density 2700 kg/m^3, so mass 0.2566 kg and the
     inertia of a solid cylinder. Its outer face is the outermost geometry of the wrist along the
