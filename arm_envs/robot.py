@@ -247,6 +247,29 @@ class Arm:
             mujoco.mj_rne(model, data, 0, result.bias)
         return result
 
+    def jacobian_dot(self, q: object, dq: object) -> np.ndarray:
+        """The time derivative of the site Jacobian along the motion dq (6 x n, rows [linear;
+        angular], world-aligned, MuJoCo's `mj_jacDot`).
+
+        With the site velocity [v; w] = J(q) dq, the site acceleration is
+        [a; dw] = J(q) ddq + Jdot(q, dq) dq (a: the classical acceleration of the site's point).
+        """
+        self._set_q(q)
+        self._set_dq(dq)
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+        mujoco.mj_comVel(self.model, self.data)
+        jacp, jacr = np.zeros((3, self.n)), np.zeros((3, self.n))
+        mujoco.mj_jacDot(
+            self.model,
+            self.data,
+            jacp,
+            jacr,
+            self.data.site_xpos[self.site_id],
+            int(self.model.site_bodyid[self.site_id]),
+        )
+        return np.vstack((jacp, jacr))
+
     # -------------------------------------------------------------- dynamics
     def mass_matrix(self, q: object) -> np.ndarray:
         """The joint-space inertia matrix M(q) (n x n, armature included)."""
@@ -314,11 +337,19 @@ class ArmRows:
     Row i of `position`, `jacobian`, `mass`, `gravity` and `bias` is what
     `arm.evaluate(q[i], dq[i], mass=..., gravity=..., bias=...)` gives (its position, the linear
     rows of its Jacobian, ...): the same MuJoCo calls in the same order, on the arm's own MjData.
-    `jacobian_minv` is J M^-1 (3 x n), from MuJoCo's sparse factorisation of M (mj_factorM,
+    `jacobian_minv` is J M^-1 (k x n), from MuJoCo's sparse factorisation of M (mj_factorM,
     mj_solveM). Where Arm.evaluate validates its input and returns fresh arrays, this trusts its
     caller (finite float64 rows, as a policy's validated observation gives) and fills
     preallocated arrays, which the next call overwrites: copy what must outlive it. The
     classical controllers use it for a batch of env rows.
+
+    Options:
+        angular: the Jacobians hold all six rows [linear; angular] (k = 6; else the three
+            linear rows, k = 3), and `rotation` (R, 3, 3) holds the site's rotation matrix.
+        jacobian_dot: `jacobian_dot_dq` (R, k) holds Jdot(q, dq) dq, the site acceleration at
+            zero joint acceleration (the rows of `Arm.jacobian_dot(q, dq) @ dq`, from
+            `mj_jacDot` after `mj_comVel` at dq), so that the site acceleration is
+            J ddq + Jdot dq. Needs dq.
     """
 
     def __init__(
@@ -330,36 +361,62 @@ class ArmRows:
         mass: bool = False,
         gravity: bool = False,
         bias: bool = False,
+        angular: bool = False,
+        jacobian_dot: bool = False,
     ) -> None:
         self.arm = arm
-        self.flags = (jacobian or jacobian_minv, jacobian_minv, mass, gravity, bias)
+        self.flags = (
+            jacobian or jacobian_minv or jacobian_dot,
+            jacobian_minv,
+            mass,
+            gravity,
+            bias,
+            jacobian_dot,
+        )
+        self.angular = bool(angular)
+        self.task_dims = 6 if self.angular else 3
+        self._site_body = int(arm.model.site_bodyid[arm.site_id])
         self._allocate(0)
 
     def _allocate(self, rows: int) -> None:
-        n = self.arm.n
+        n, k = self.arm.n, self.task_dims
         self.rows = rows
         self.position = np.zeros((rows, 3))
-        self.jacobian = np.zeros((rows, 3, n))
-        self.jacobian_minv = np.zeros((rows, 3, n))
+        self.rotation = np.zeros((rows, 3, 3))
+        self.jacobian = np.zeros((rows, k, n))
+        self.jacobian_minv = np.zeros((rows, k, n))
+        self.jacobian_dot_dq = np.zeros((rows, k))
         self.mass = np.zeros((rows, n, n))
         self.gravity = np.zeros((rows, n))
         self.bias = np.zeros((rows, n))
+        self._jacobian_dot = np.zeros((6, n))
 
     def __call__(self, q: np.ndarray, dq: np.ndarray | None = None) -> ArmRows:
-        """Evaluate at the rows of q (R, n) (and dq, for the bias); returns self."""
+        """Evaluate at the rows of q (R, n) (and dq, for the bias and Jdot dq); returns self."""
         rows = len(q)
         if rows != self.rows:
             self._allocate(rows)
         model, data, site = self.arm.model, self.arm.data, self.arm.site_id
-        jacobian, jacobian_minv, mass, gravity, bias = self.flags
-        qpos, qvel, site_xpos = data.qpos, data.qvel, data.site_xpos[site]
+        jacobian, jacobian_minv, mass, gravity, bias, jacobian_dot = self.flags
+        if (bias or jacobian_dot) and dq is None:
+            raise ValueError("ArmRows with bias or jacobian_dot needs dq")
+        angular, body = self.angular, self._site_body
+        jdot = self._jacobian_dot
+        jdot_p, jdot_r = jdot[:3], jdot[3:]
+        qpos, qvel = data.qpos, data.qvel
+        site_xpos, site_xmat = data.site_xpos[site], data.site_xmat[site]
         for i in range(rows):
             qpos[:] = q[i]
             mujoco.mj_kinematics(model, data)
             mujoco.mj_comPos(model, data)
             self.position[i] = site_xpos
+            if angular:
+                self.rotation[i].flat = site_xmat
             if jacobian:
-                mujoco.mj_jacSite(model, data, self.jacobian[i], None, site)
+                if angular:
+                    mujoco.mj_jacSite(model, data, self.jacobian[i, :3], self.jacobian[i, 3:], site)
+                else:
+                    mujoco.mj_jacSite(model, data, self.jacobian[i], None, site)
             if mass or jacobian_minv:
                 mujoco.mj_crb(model, data)
             if mass:
@@ -371,8 +428,12 @@ class ArmRows:
                 qvel[:] = 0.0
                 mujoco.mj_comVel(model, data)
                 mujoco.mj_rne(model, data, 0, self.gravity[i])
-            if bias:
+            if bias or jacobian_dot:
                 qvel[:] = dq[i]
                 mujoco.mj_comVel(model, data)
+            if bias:
                 mujoco.mj_rne(model, data, 0, self.bias[i])
+            if jacobian_dot:
+                mujoco.mj_jacDot(model, data, jdot_p, jdot_r if angular else None, site_xpos, body)
+                np.matmul(jdot if angular else jdot_p, dq[i], out=self.jacobian_dot_dq[i])
         return self
