@@ -1,7 +1,9 @@
 """Policies that act in arm_envs: classical controllers (and, with the `rl` extra, SB3 agents).
 
 `make_policy(name, env, **gains)` builds any of them by name; gains come from the keyword
-arguments, else from configs/controllers.yaml.
+arguments, else from configs/controllers.yaml. Every classical policy acts on its own nominal
+model of the arm, from `model_xml` (default: the bundled iiwa 14 for the bundled scene, else the
+env's `xml_file`; never the env's compiled model, see `baselines.classical.common`).
 """
 
 from __future__ import annotations
@@ -74,11 +76,18 @@ def _check_arguments(name: str, gains: dict[str, Any], source: str) -> None:
         raise ConfigError(f"{source}: unknown gain(s) {unknown} for {name!r}; valid: {valid}")
 
 
-def make_policy(name: str, env: gym.Env, config: str | Path | None = None, **gains: Any) -> Policy:
+def make_policy(
+    name: str,
+    env: gym.Env,
+    config: str | Path | None = None,
+    model_xml: str | Path | None = None,
+    **gains: Any,
+) -> Policy:
     """A policy by name, for `env` (its spaces, control mode and observation layout).
 
     Classical names: see `policy_names()`. Gains from `gains`, falling back to `config`
-    (default configs/controllers.yaml).
+    (default configs/controllers.yaml). `model_xml`: the MJCF of the controller's nominal model
+    (None: the bundled iiwa 14 where the env runs the bundled scene, else the env's xml_file).
     """
     if not isinstance(name, str):
         raise TypeError(f"policy name must be a string, got {name!r}")
@@ -86,6 +95,8 @@ def make_policy(name: str, env: gym.Env, config: str | Path | None = None, **gai
         raise ValueError(f"unknown policy {name!r}; valid: {policy_names()}")
     env_id = env.spec.id if env.spec is not None else None
     configured = controller_gains(name, env_id, CONTROLLERS_YAML if config is None else config)
+    if model_xml is not None:
+        gains = {**gains, "model_xml": model_xml}
     _check_arguments(name, gains, source="make_policy")
     cls, fixed = CLASSICAL_POLICIES[name]
     try:

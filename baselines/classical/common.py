@@ -1,8 +1,12 @@
 """What the classical controllers share: reading the observation, their own Arm, gains, outputs.
 
-A controller sees only the observation and a model of the arm: it builds its own `Arm` on the
-env's model (its own MjData), reads the env's *specification* once (control mode, control period,
-observation layout), and never touches the env's simulation while acting.
+A controller sees only the observation and a model of the arm: its own *nominal* `Arm`, built
+from an MJCF file (`model_xml`; by default the bundled iiwa 14 for the bundled scene, else the
+env's `xml_file` read from disk again), never the env's compiled model, so that a change to the
+simulated arm at run time (a payload, a different damping) is a model error the controller must
+cope with, not something it knows. It reads the env's *specification* once (control mode,
+control period, observation layout, the task's declared constants), and never touches the env's
+simulation while acting.
 
 Controllers act on a batch of env rows at once (see `baselines.policy.ClassicalPolicy`): every
 quantity has a leading row axis, the control laws are numpy expressions over all rows, and only
@@ -19,13 +23,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import ClassVar
 
 import gymnasium as gym
 import mujoco
 import numpy as np
 
-from arm_envs.robot import Arm
+from arm_envs.robot import IIWA14_XML, SCENE_XML, Arm
 from arm_envs.trajectories import PEAK_VELOCITY_FACTOR
 from baselines.policy import Batch, ClassicalPolicy
 
@@ -203,15 +208,69 @@ class Measured:
     ee_pos: np.ndarray
 
 
+def nominal_model_path(env: gym.Env, model_xml: str | Path | None = None) -> Path:
+    """The MJCF file a controller's nominal model comes from.
+
+    `model_xml` where given; else the bundled KUKA LBR iiwa 14 (`arm_envs.robot.IIWA14_XML`)
+    when the env runs the bundled scene, else the env's own `xml_file` (the path its user gave,
+    read from disk again: the controller never shares the env's compiled model).
+    """
+    if model_xml is not None:
+        if not isinstance(model_xml, (str, Path)):
+            raise TypeError(
+                "'model_xml' must be the path of an MJCF file (str or Path) or None, "
+                f"got {type(model_xml).__name__}"
+            )
+        return Path(model_xml)
+    xml_file = getattr(env.unwrapped, "xml_file", None)
+    if xml_file is None or Path(xml_file).resolve() == SCENE_XML.resolve():
+        return IIWA14_XML
+    return Path(xml_file)
+
+
+def load_nominal_arm(env: gym.Env, model_xml: str | Path | None = None) -> Arm:
+    """The controller's own Arm, from `nominal_model_path(env, model_xml)`, checked against the
+    env's specification: one degree of freedom per entry of the observation's q (and of the
+    action, in the joint-level control modes), and the env's end-effector site."""
+    path = nominal_model_path(env, model_xml)
+    base = env.unwrapped
+    if not path.is_file():
+        raise FileNotFoundError(f"'model_xml': MJCF file not found: {path}")
+    ee_site = base.arm.ee_site  # the env's ee_site argument
+    try:
+        arm = Arm.from_xml(path, ee_site=ee_site)
+    except ValueError as error:
+        raise ValueError(
+            f"'model_xml' must be an MJCF model of the arm alone (hinge/slide joints, a site "
+            f"{ee_site!r}); {path}: {error}"
+        ) from error
+    layout = base.task.observation_layout
+    expected: dict[str, int] = {}
+    if "q" in layout:
+        expected["the observation's q"] = layout["q"].stop - layout["q"].start
+    if getattr(base, "control_mode", None) in ("torque", "joint_position"):
+        expected["the action"] = int(np.prod(env.action_space.shape))
+    wrong = [f"{size} ({what})" for what, size in expected.items() if size != arm.n]
+    if wrong or not expected:
+        wanted = " and ".join(wrong) or "one per joint (the env's observation has no q)"
+        raise ValueError(
+            f"'model_xml' must have one degree of freedom per joint of the env: expected "
+            f"{wanted}, {path} has {arm.n}"
+        )
+    return arm
+
+
 class ArmController(ClassicalPolicy):
     """Base of the classical controllers: observation access and mapping torques to actions.
 
     Subclasses list the control modes they can drive in `control_modes`; the first is preferred.
+    `model_xml` (every classical controller takes it) is the MJCF of the controller's nominal
+    model (see `nominal_model_path`); `self.arm` is built from it and is never the env's model.
     """
 
     control_modes: ClassVar[tuple[str, ...]] = ("torque",)
 
-    def __init__(self, env: gym.Env) -> None:
+    def __init__(self, env: gym.Env, model_xml: str | Path | None = None) -> None:
         super().__init__(env)
         base = env.unwrapped
         mode = getattr(base, "control_mode", None)
@@ -222,8 +281,9 @@ class ArmController(ClassicalPolicy):
             )
         self.control_mode: str = mode
         self.dt = float(base.dt)
-        self.arm = Arm(base.model, ee_site=base.arm.ee_site)
         self.layout: dict[str, slice] = dict(base.task.observation_layout)
+        self.model_xml: Path = nominal_model_path(env, model_xml)
+        self.arm = load_nominal_arm(env, model_xml)
         self.goal_conditioned = isinstance(env.observation_space, gym.spaces.Dict)
         n = self.arm.n
         self.n = n

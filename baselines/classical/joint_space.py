@@ -13,6 +13,7 @@ env of a batch; see `baselines.classical.common`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import ClassVar
 
 import gymnasium as gym
@@ -107,8 +108,9 @@ class JointReferenceController(ArmController):
         kp: object = DEFAULT_KP,
         kd: object = DEFAULT_KD,
         feedforward: bool = False,
+        model_xml: str | Path | None = None,
     ) -> None:
-        super().__init__(env)
+        super().__init__(env, model_xml=model_xml)
         self.kp = as_gain(kp, self.n, "kp")
         self.kd = as_gain(kd, self.n, "kd")
         if np.any(self.kd < 1e-6):
@@ -171,9 +173,14 @@ class IKController(JointReferenceController):
     """`ik` / `ik_nullspace`: solve IK to the target once, then hold that configuration by PD."""
 
     def __init__(
-        self, env: gym.Env, kp: object = DEFAULT_KP, kd: object = DEFAULT_KD, posture: object = None
+        self,
+        env: gym.Env,
+        kp: object = DEFAULT_KP,
+        kd: object = DEFAULT_KD,
+        posture: object = None,
+        model_xml: str | Path | None = None,
     ) -> None:
-        super().__init__(env, kp=kp, kd=kd)
+        super().__init__(env, kp=kp, kd=kd, model_xml=model_xml)
         self.posture = None if posture is None else as_posture(posture, self.n)
         self.require_goal_or()
         self._ik = IKSolver(self.arm)
@@ -206,8 +213,9 @@ class JointTrajectoryController(JointReferenceController):
         max_duration: float = 2.2,
         feedforward: bool = False,
         posture: object = None,
+        model_xml: str | Path | None = None,
     ) -> None:
-        super().__init__(env, kp=kp, kd=kd, feedforward=feedforward)
+        super().__init__(env, kp=kp, kd=kd, feedforward=feedforward, model_xml=model_xml)
         self.duration = as_duration(duration, "duration")
         self.max_duration = as_duration(max_duration, "max_duration")
         self.posture = None if posture is None else as_posture(posture, self.n)
@@ -263,8 +271,9 @@ class ResolvedRateController(JointReferenceController):
         damping: float = 0.02,
         posture: object = None,
         nullspace_gain: float = 1.0,
+        model_xml: str | Path | None = None,
     ) -> None:
-        super().__init__(env, kp=kp, kd=kd)
+        super().__init__(env, kp=kp, kd=kd, model_xml=model_xml)
         self.duration = as_duration(duration, "duration")
         self.max_duration = as_duration(max_duration, "max_duration")
         self.max_speed = as_positive(max_speed, "max_speed")
@@ -349,8 +358,14 @@ class StiffJointController(JointReferenceController):
     changes nothing but the cost.
     """
 
-    def __init__(self, env: gym.Env, kp: object = 900.0, kd: object = 60.0) -> None:
-        super().__init__(env, kp=kp, kd=kd)
+    def __init__(
+        self,
+        env: gym.Env,
+        kp: object = 900.0,
+        kd: object = 60.0,
+        model_xml: str | Path | None = None,
+    ) -> None:
+        super().__init__(env, kp=kp, kd=kd, model_xml=model_xml)
         self.require_goal_or("ee_pos_ref")
         self._target = "ee_pos_ref" if "ee_pos_ref" in self.layout else "target"
         # Options validated once for the solve of every step; no restarts: the warm start from

@@ -10,6 +10,7 @@ free, and the redundant joints are handled in the nullspace. Every quantity has 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -46,9 +47,14 @@ class CartesianController(ArmController):
     """Shared reference handling of the task-space controllers."""
 
     def __init__(
-        self, env: gym.Env, duration: float, max_duration: float, max_speed: float
+        self,
+        env: gym.Env,
+        duration: float,
+        max_duration: float,
+        max_speed: float,
+        model_xml: str | Path | None = None,
     ) -> None:
-        super().__init__(env)
+        super().__init__(env, model_xml=model_xml)
         self.duration = as_duration(duration, "duration")
         self.max_duration = as_duration(max_duration, "max_duration")
         self.max_speed = as_positive(max_speed, "max_speed")
@@ -105,8 +111,9 @@ class ImpedanceController(CartesianController):
         max_duration: float = 2.2,
         max_speed: float = 1.0,
         jacobian_damping: float = 0.02,
+        model_xml: str | Path | None = None,
     ) -> None:
-        super().__init__(env, duration, max_duration, max_speed)
+        super().__init__(env, duration, max_duration, max_speed, model_xml=model_xml)
         self.stiffness = as_gain(stiffness, 3, "stiffness")
         self.damping = as_gain(damping, 3, "damping")
         self.nullspace_damping = float(as_gain(nullspace_damping, 1, "nullspace_damping")[0])
@@ -157,8 +164,9 @@ class OSCController(CartesianController):
         max_duration: float = 2.2,
         max_speed: float = 1.0,
         posture: object = None,
+        model_xml: str | Path | None = None,
     ) -> None:
-        super().__init__(env, duration, max_duration, max_speed)
+        super().__init__(env, duration, max_duration, max_speed, model_xml=model_xml)
         self.kp = as_gain(kp, 3, "kp")
         self.kd = as_gain(kd, 3, "kd")
         self.nullspace_kp = float(as_gain(nullspace_kp, 1, "nullspace_kp")[0])
