@@ -92,6 +92,37 @@ def test_batched_predict_equals_one_policy_per_row(case: tuple[str, dict, str]) 
                 starts[row] = bool(marked) or marked is None or not goal_conditioned
 
 
+@pytest.mark.parametrize("name", ["impedance", "osc"])
+def test_batched_predict_equals_single_through_the_touch_down(name: str) -> None:
+    """ArmImpedance-v0 past the press (the guarded approach holds the reference back, rows
+    start at different times): the batched task-space controllers still equal single ones."""
+    envs = [gym.make("ArmImpedance-v0") for _ in range(3)]
+    batched = make_policy(name, envs[0])
+    singles = [make_policy(name, env) for env in envs]
+    observations = [env.reset(seed=300 + i)[0] for i, env in enumerate(envs)]
+    starts = np.ones(3, dtype=bool)
+    touched = np.zeros(3, dtype=bool)
+    held = False
+    for step in range(160):
+        actions, _ = batched.predict(stack(observations), episode_start=starts.copy())
+        for row, policy in enumerate(singles):
+            single, _ = policy.predict(observations[row], episode_start=starts[row : row + 1])
+            np.testing.assert_array_equal(actions[row], single, err_msg=f"row {row} step {step}")
+            np.testing.assert_array_equal(
+                batched._state.guard_depth[row], policy._state.guard_depth[0]
+            )
+        reference = batched.last_reference(0)["x"]
+        held |= not np.array_equal(reference, observations[0][batched.layout["ee_pos_ref"]])
+        starts[:] = False
+        for row, env in enumerate(envs):
+            observations[row], _, _, _, info = env.step(actions[row])
+            touched[row] |= info["contact_force"] > 0
+        if step == 30:  # row 2 starts a new episode: it presses later than the others
+            observations[2], _ = envs[2].reset(seed=400)
+            starts[2] = True
+    assert touched.all() and held
+
+
 @pytest.mark.parametrize("name", ["ik", "resolved_rate", "osc"])
 def test_a_batch_of_one_is_a_single_call(name: str) -> None:
     env = gym.make("ArmReach-v0")

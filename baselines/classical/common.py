@@ -110,17 +110,21 @@ def gram(jacobians: np.ndarray, damping_identity: np.ndarray) -> np.ndarray:
 MIN_PIVOT = mujoco.mjMINVAL
 
 
-def solve_spd(matrices: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+def solve_spd(
+    matrices: np.ndarray, vectors: np.ndarray, min_pivot: float = MIN_PIVOT
+) -> np.ndarray:
     """x[i] = A[i]^-1 b[i] for small symmetric positive-definite A (R, k, k), b (R, k).
 
     Cholesky per row, by MuJoCo's mju_cholFactor / mju_cholSolve: about 1 us a row, where
     np.linalg.solve costs ~4 us per call in Python overhead (and raises at a singular matrix).
-    `matrices` is overwritten by its factors.
+    `matrices` is overwritten by its factors. Pivots below `min_pivot` are raised to it: every
+    pivot is at least A's smallest eigenvalue, so where that is >= min_pivot the solve is exact,
+    and near a singular A the answer stays bounded.
     """
     vectors = np.ascontiguousarray(vectors)
     out = np.empty_like(vectors)
     for i in range(len(vectors)):
-        mujoco.mju_cholFactor(matrices[i], MIN_PIVOT)
+        mujoco.mju_cholFactor(matrices[i], min_pivot)
         mujoco.mju_cholSolve(out[i], matrices[i], vectors[i])
     return out
 
