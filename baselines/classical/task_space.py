@@ -29,6 +29,7 @@ Every quantity has a leading row axis (one row per env of a batch; see
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -70,7 +71,14 @@ def task_inertia(
     LAPACK on each row's matrix alone, so a row's result does not depend on the batch.
     """
     inverse = np.matmul(jacobian_minv, jacobian.transpose(0, 2, 1))
-    eigenvalues, vectors = np.linalg.eigh(inverse)
+    if math.isfinite(np.vdot(inverse, inverse)):
+        eigenvalues, vectors = np.linalg.eigh(inverse)
+    else:  # (not from finite q) NaN rows rather than LAPACK's LinAlgError; the others as alone
+        finite = np.isfinite(inverse).all(axis=(1, 2))
+        eigenvalues = np.full(inverse.shape[:2], np.nan)
+        vectors = np.full(inverse.shape, np.nan)
+        if finite.any():
+            eigenvalues[finite], vectors[finite] = np.linalg.eigh(inverse[finite])
     eigenvalues = np.maximum(eigenvalues, floor)
     transposed = vectors.transpose(0, 2, 1)
     inertia = np.matmul(vectors / eigenvalues[:, np.newaxis, :], transposed)
