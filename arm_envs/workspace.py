@@ -78,20 +78,20 @@ class Workspace:
         """Why the site cannot be at `point` (a finite 3-vector), or None if it can."""
         distance = float(np.linalg.norm(point - self.shoulder))
         if point[2] < 0.0:
-            return f"it is below the floor (z = {point[2]:.3f} m < 0)"
+            return f"below the floor (z = {point[2]:.3f} m < 0)"
         if math.hypot(point[0], point[1]) < self.base_radius and point[2] < self.base_height:
             return (
-                f"it is inside the base (within {self.base_radius:.3f} m of its axis and below "
+                f"inside the base (within {self.base_radius:.3f} m of its axis and below "
                 f"{self.base_height:.4f} m)"
             )
         if distance > self.outer_radius:
             return (
-                f"it is beyond the arm's reach: {distance:.3f} m from the shoulder at "
+                f"beyond the arm's reach: {distance:.3f} m from the shoulder at "
                 f"{self.shoulder.round(4).tolist()}, reach {self.outer_radius:.3f} m"
             )
         if distance < self.inner_radius:
             return (
-                f"it is inside the workspace's inner hollow: {distance:.3f} m from the shoulder "
+                f"inside the workspace's inner hollow: {distance:.3f} m from the shoulder "
                 f"at {self.shoulder.round(4).tolist()}, nearer than the {self.inner_radius:.3f} m "
                 "the site gets with the elbow and wrist fully bent"
             )

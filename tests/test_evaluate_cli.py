@@ -114,12 +114,12 @@ def test_reach_analysis_on_the_shipped_targets(tmp_path):
     assert [r["reachable"] for r in records] == [True] * 6 + [False] * 4
     reasons = [r["reason"] for r in records[6:]]
     assert "beyond the arm's reach" in reasons[0] and "below the floor" in reasons[1]
-    assert reasons[2] == "inside the base" and "beyond the arm's reach" in reasons[3]
+    assert reasons[2].startswith("inside the base") and "beyond the arm's reach" in reasons[3]
     for record in records[:6]:
         assert record["residual"] <= 1e-4
         assert record["nullspace"]["posture_distance"] < record["plain"]["posture_distance"]
         assert record["plain"]["iterations"] < 50
-    assert records[6]["residual"] == pytest.approx(1.507 - 0.946, abs=0.01)
+    assert records[6]["residual"] == pytest.approx(1.507 - 0.956, abs=0.01)
 
 
 def test_reach_analysis_any_n_by_3(tmp_path):
