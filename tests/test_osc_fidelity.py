@@ -6,7 +6,10 @@ policy's torques into ctrl and runs mj_forward: the site acceleration at the ins
 starts to act is then a = J qacc + Jdot qvel (position and angular rows, from MuJoCo directly;
 implicitfast does not change mj_forward's qacc, and the armature is part of M). OSC commands
 ddx_cmd (`last_reference()["ddx_cmd"]`); with the Jdot dq term they agree to rounding, without it
-they do not.
+they do not. Where OSC's joint-limit handling changed the torques (`last_reference()["limited"]`:
+a joint would have left its velocity or range bounds), ddx_cmd is the command as limited, and the
+comparison is with that one; the comparison of the two variants with each other leaves those steps
+out (each was limited its own way).
 """
 
 from __future__ import annotations
@@ -77,13 +80,16 @@ def run_and_compare(env_id: str, kwargs: dict, orientation: str) -> dict[str, np
     torque_scale = base.arm.torque_limits
     errors, errors_without, drift_ratio = [], [], []
     skipped = {"constraint": 0, "saturated": 0, "tiny": 0, "singular": 0}
+    limited_steps = 0
     for seed in SEEDS:
         observation, _ = env.reset(seed=seed)
         done = False
         while not done:
             action, _ = policy.predict(observation)
             other, _ = without.predict(observation)
-            command = policy.last_reference(0)["ddx_cmd"]
+            reference = policy.last_reference(0)
+            command = reference["ddx_cmd"]
+            limited = bool(reference["limited"] or without.last_reference(0)["limited"])
             rows = len(command)
             assert rows == (3 if orientation == "free" else 6)
             accel, drift = achieved(action.astype(np.float64) * torque_scale)
@@ -101,8 +107,11 @@ def run_and_compare(env_id: str, kwargs: dict, orientation: str) -> dict[str, np
                 skipped["singular"] += 1
             else:
                 errors.append(np.linalg.norm(accel[:rows] - command) / norm)
-                errors_without.append(np.linalg.norm(accel_without[:rows] - command) / norm)
-                drift_ratio.append(np.linalg.norm(drift[:rows]) / norm)
+                if limited:
+                    limited_steps += 1
+                else:
+                    errors_without.append(np.linalg.norm(accel_without[:rows] - command) / norm)
+                    drift_ratio.append(np.linalg.norm(drift[:rows]) / norm)
             observation, _, terminated, truncated, _ = env.step(action)
             done = terminated or truncated
     return {
@@ -110,6 +119,7 @@ def run_and_compare(env_id: str, kwargs: dict, orientation: str) -> dict[str, np
         "errors_without": np.array(errors_without),
         "drift_ratio": np.array(drift_ratio),
         "skipped": skipped,
+        "limited_steps": limited_steps,
     }
 
 

@@ -129,6 +129,202 @@ def solve_spd(
     return out
 
 
+# ------------------------------------------------------------------ the drives' limits
+#: Defaults of the limit handling every classical controller shares (configs/controllers.yaml
+#: sets them per controller): the fraction of each drive's velocity limit a controller plans and
+#: commands up to, the distance (rad) it keeps from each end of a joint's range, and the joint
+#: deceleration (rad/s^2) it brakes with in front of a range's end.
+VELOCITY_MARGIN = 0.9
+JOINT_MARGIN = 0.05
+BRAKING_ACCELERATION = 10.0
+#: A joint past its margin (inside the margin band) is brought back at this rate (1/s) at most.
+RETURN_RATE = 5.0
+
+
+class JointLimits:
+    """The arm's joint range and drive velocity limits as a controller respects them, with margin.
+
+    With v_max = velocity_margin * (the drives' velocity limits), the range [low, high] shrunk by
+    `joint_margin` at each end, d_hi = high - q and d_lo = q - low, the joint velocities allowed
+    at q are [v_lo, v_hi] with
+
+        v_hi = min(v_max, sqrt(2 a_b d_hi), d_hi / dt)    (d_hi >= 0),
+        v_hi = max(RETURN_RATE d_hi, -v_max)              (d_hi < 0: back into the range),
+
+    and v_lo likewise (mirrored): never faster than v_max, and slow enough in front of a range's
+    end to stop there braking at `braking_acceleration` a_b (the sqrt: v^2 = 2 a_b d) and
+    within one control period (d / dt). The joint accelerations allowed for the next control
+    period dt are then [(v_lo - dq) / dt, (v_hi - dq) / dt]: those after which the joint
+    velocity is within the bounds, on the controller's model, by the end of the period.
+
+    All arrays are (R, n) rows; every operation is elementwise (a row's bounds do not depend on
+    the batch).
+    """
+
+    def __init__(
+        self,
+        arm: Arm,
+        dt: float,
+        velocity_margin: float = VELOCITY_MARGIN,
+        joint_margin: float = JOINT_MARGIN,
+        braking_acceleration: float = BRAKING_ACCELERATION,
+    ) -> None:
+        self.velocity_margin = as_positive(velocity_margin, "velocity_margin", maximum=1.0)
+        low, high = arm.joint_limits[:, 0], arm.joint_limits[:, 1]
+        half_range = float(np.min(0.5 * (high - low)))
+        if (
+            isinstance(joint_margin, bool)
+            or not isinstance(joint_margin, (int, float))
+            or not np.isfinite(joint_margin)
+            or not 0.0 <= joint_margin < half_range
+        ):
+            raise ValueError(
+                f"'joint_margin' must be a number of radians in [0, {half_range:g}) (less than "
+                f"half the smallest joint range), got {joint_margin!r}"
+            )
+        self.joint_margin = float(joint_margin)
+        self.braking_acceleration = as_positive(braking_acceleration, "braking_acceleration")
+        self.dt = float(dt)
+        #: v_max (1, n), and the shrunk range (1, n)
+        self.velocity = as_row(self.velocity_margin * arm.velocity_limits)
+        self.low = as_row(low + self.joint_margin)
+        self.high = as_row(high - self.joint_margin)
+        self._negative_velocity = -self.velocity
+        self._two_braking = 2.0 * self.braking_acceleration
+        self._rate = 1.0 / self.dt
+
+    def clip_positions(self, q: np.ndarray) -> np.ndarray:
+        """q clipped into the shrunk range (a new array)."""
+        return np.minimum(np.maximum(q, self.low), self.high)
+
+    def clip_velocities(self, dq: np.ndarray) -> np.ndarray:
+        """dq clipped to +-v_max (a new array)."""
+        return np.minimum(np.maximum(dq, self._negative_velocity), self.velocity)
+
+    def _towards(self, distance: np.ndarray) -> np.ndarray:
+        """The fastest allowed speed towards a range end `distance` (R, n) away (signed: < 0
+        means moving away from it, past the end)."""
+        ahead = np.maximum(distance, 0.0)
+        speed = np.minimum(
+            np.minimum(self.velocity, np.sqrt(self._two_braking * ahead)), ahead * self._rate
+        )
+        return np.maximum(speed + RETURN_RATE * np.minimum(distance, 0.0), self._negative_velocity)
+
+    def velocity_bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(v_lo, v_hi) (R, n) at the joint positions q (R, n); v_lo <= v_hi."""
+        v_hi = self._towards(self.high - q)
+        v_lo = -self._towards(q - self.low)
+        return np.minimum(v_lo, v_hi), v_hi
+
+    def acceleration_bounds(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(a_lo, a_hi) (R, n): the joint accelerations that bring dq within the velocity bounds
+        at q by the end of the next control period."""
+        v_lo, v_hi = self.velocity_bounds(q)
+        return (v_lo - dq) * self._rate, (v_hi - dq) * self._rate
+
+    def limit_torques(
+        self,
+        tau: np.ndarray,
+        mass: np.ndarray,
+        passive: np.ndarray,
+        q: np.ndarray,
+        dq: np.ndarray,
+        disturbance: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Torques that keep every joint's acceleration within `acceleration_bounds`, changing
+        the torques of the joints that would leave them and of no other: (tau', lambda, ddq'),
+        each (R, n), ddq' the joint accelerations expected under tau'.
+
+        On the controller's model a torque tau accelerates the joints by
+        ddq = M^-1 (tau - passive) + d (`passive`: c(q, dq) + g(q) + D dq, the torque at zero
+        acceleration; `disturbance` d: what the model misses, as `DisturbanceEstimate` gives
+        it; None: 0). Where some joints' ddq leaves [a_lo, a_hi], lambda acts on those joints
+        alone (S) and brings them to their bound:
+
+            (M^-1)_SS lambda_S = clip(ddq, a_lo, a_hi)_S - ddq_S,   tau' = tau + lambda,
+
+        as a joint's own brake or limit stop would (the other joints move on under tau, and
+        under the coupling M^-1 lambda); a joint that this pushes past its own bound joins S
+        (at most n rounds). Rows with every joint within its bounds are returned unchanged.
+        """
+        rhs = tau - passive
+        ddq = solve_spd(mass.copy(), rhs)
+        if disturbance is not None:
+            ddq += disturbance
+        a_lo, a_hi = self.acceleration_bounds(q, dq)
+        outside = (ddq < a_lo) | (ddq > a_hi)
+        change = np.zeros(tau.shape)
+        if not np.count_nonzero(outside):
+            return tau, change, ddq
+        tau = tau.copy()
+        ddq = ddq.copy()
+        n = tau.shape[1]
+        for row in np.flatnonzero(outside.any(axis=1)):
+            inverse = np.linalg.inv(mass[row])
+            active = outside[row].copy()
+            target = np.minimum(np.maximum(ddq[row], a_lo[row]), a_hi[row])
+            for _ in range(n):
+                index = np.flatnonzero(active)
+                torque = np.linalg.solve(
+                    inverse[np.ix_(index, index)], target[index] - ddq[row, index]
+                )
+                moved = ddq[row] + inverse[:, index] @ torque
+                beyond = ((moved < a_lo[row]) | (moved > a_hi[row])) & ~active
+                if not beyond.any():
+                    break
+                active |= beyond
+                target[beyond] = np.minimum(
+                    np.maximum(moved[beyond], a_lo[row, beyond]), a_hi[row, beyond]
+                )
+            change[row, index] = torque
+            ddq[row] = moved
+        tau += change
+        return tau, change, ddq
+
+
+#: The share of each control period's new evidence a disturbance estimate takes in (a first-
+#: order filter with time constant dt / DISTURBANCE_GAIN - dt: 20 ms at 50 Hz); 1 (the last
+#: period's alone) rings at half the control rate against the limiter's one-period braking.
+DISTURBANCE_GAIN = 0.5
+
+
+class DisturbanceEstimate:
+    """What the controller's model misses, per joint (a disturbance observer in acceleration
+    units): the joint acceleration the arm had over the last control period,
+    (dq - dq_last) / dt, less the one the model expected of the torques it was given, filtered,
+
+        d_k = d_{k-1} + DISTURBANCE_GAIN ((dq_k - dq_{k-1}) / dt - expected_{k-1}),
+
+    expected_{k-1} = M^-1 (tau - passive) + d_{k-1}. It holds the unmodelled torques (a
+    payload, an external push, a contact, the velocity products a law leaves out) so that
+    `JointLimits.limit_torques` bounds what the arm will do rather than what the model alone
+    says; 0 at an episode's first step. Rows (R, n), elementwise.
+    """
+
+    def __init__(self, rows: int, n: int, dt: float) -> None:
+        self.rate = 1.0 / float(dt)
+        self.last_dq = np.zeros((rows, n))
+        self.expected = np.zeros((rows, n))
+        self.estimate = np.zeros((rows, n))
+        self.known = np.zeros((rows, 1), dtype=bool)
+
+    def start(self, rows: np.ndarray) -> None:
+        """Episodes start in `rows`: nothing known yet."""
+        self.known[rows] = False
+
+    def __call__(self, dq: np.ndarray) -> np.ndarray:
+        """The estimate at the measured velocities dq (R, n) (updated: call once a step)."""
+        innovation = (dq - self.last_dq) * self.rate - self.expected
+        self.estimate = np.where(self.known, self.estimate + DISTURBANCE_GAIN * innovation, 0.0)
+        return self.estimate
+
+    def record(self, dq: np.ndarray, expected: np.ndarray) -> None:
+        """This step's velocities and the model's expected accelerations (with the estimate)."""
+        self.last_dq = dq.copy()
+        self.expected = expected.copy()
+        self.known[:] = True
+
+
 # ------------------------------------------------------------------ the arm, row by row
 # ------------------------------------------------------------------ references
 #: The min-jerk profile sigma(s) = 10 s^3 - 15 s^4 + 6 s^5 and its first two derivatives as
@@ -270,11 +466,20 @@ class ArmController(ClassicalPolicy):
     Subclasses list the control modes they can drive in `control_modes`; the first is preferred.
     `model_xml` (every classical controller takes it) is the MJCF of the controller's nominal
     model (see `nominal_model_path`); `self.arm` is built from it and is never the env's model.
+    `velocity_margin`, `joint_margin` and `braking_acceleration` (every classical controller
+    takes them) set `self.limits`, the drives' limits the controller keeps to (`JointLimits`).
     """
 
     control_modes: ClassVar[tuple[str, ...]] = ("torque",)
 
-    def __init__(self, env: gym.Env, model_xml: str | Path | None = None) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        model_xml: str | Path | None = None,
+        velocity_margin: float = VELOCITY_MARGIN,
+        joint_margin: float = JOINT_MARGIN,
+        braking_acceleration: float = BRAKING_ACCELERATION,
+    ) -> None:
         super().__init__(env)
         base = env.unwrapped
         mode = getattr(base, "control_mode", None)
@@ -294,6 +499,9 @@ class ArmController(ClassicalPolicy):
         self._torque_scale = as_row(1.0 / self.arm.torque_limits)
         self._low = as_row(self.arm.joint_limits[:, 0])
         self._high = as_row(self.arm.joint_limits[:, 1])
+        self.limits = JointLimits(
+            self.arm, self.dt, velocity_margin, joint_margin, braking_acceleration
+        )
 
     def require_goal_or(self, *fields: str) -> None:
         """Fail at construction (not mid-episode) if the env offers neither a goal nor `fields`."""
@@ -330,6 +538,7 @@ class ArmController(ClassicalPolicy):
         return tau * self._torque_scale
 
     def position_action(self, q_target: np.ndarray) -> np.ndarray:
-        """Joint targets as joint_position-mode actions."""
-        q_target = np.minimum(np.maximum(q_target, self._low), self._high)
+        """Joint targets as joint_position-mode actions, within the range shrunk by the joint
+        margin (`self.limits`)."""
+        q_target = self.limits.clip_positions(q_target)
         return 2.0 * (q_target - self._low) / (self._high - self._low) - 1.0

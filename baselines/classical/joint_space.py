@@ -1,9 +1,13 @@
 """Joint-space controllers: IK then PD, quintic joint trajectories, resolved-rate control.
 
 Each computes a joint reference (q_ref, dq_ref, ddq_ref) per step and turns it into an action:
-in `torque` mode by PD with gravity compensation, tau = Kp (q_ref - q) + Kd (dq_ref - dq) + g(q),
-optionally with inverse-dynamics feed-forward (computed torque); in `joint_position` mode the env's
-own PD + gravity compensation tracks q_ref.
+in `torque` mode by a velocity-limited PD on the nominal dynamics (see
+`JointReferenceController`), optionally with the reference acceleration as feed-forward
+(computed torque); in `joint_position` mode the env's own PD + gravity compensation tracks q_ref.
+Every controller keeps to the drives' limits with margin (`baselines.classical.common.JointLimits`):
+its IK solutions and joint references stay `joint_margin` inside the joint range, its planned
+motions peak at `velocity_margin` times the velocity limits, and the PD never asks a joint for
+more speed than that, nor for more than it can brake from in front of the range's end.
 
 On ArmReach-v0 they plan their reference from the observed start and target; on ArmTrack-v0 they
 follow the reference the observation carries. Every quantity has a leading row axis (one row per
@@ -20,8 +24,11 @@ import gymnasium as gym
 import numpy as np
 
 from arm_envs.ik import IKSolver
-from arm_envs.robot import COURSE_POSTURE, ArmRows
+from arm_envs.robot import COURSE_POSTURE, Arm, ArmRows
 from baselines.classical.common import (
+    BRAKING_ACCELERATION,
+    JOINT_MARGIN,
+    VELOCITY_MARGIN,
     ArmController,
     Measured,
     MinJerkRows,
@@ -91,10 +98,20 @@ class JointPlans:
 class JointReferenceController(ArmController):
     """Tracks a joint reference (q_ref, dq_ref, ddq_ref).
 
-    torque mode: tau = M(q) a + g(q), a = Kd (v_cmd - dq), v_cmd = dq_ref + (Kp / Kd)(q_ref - q)
-    clipped to the joint velocity limits (a PD with gravity compensation that never asks a joint
-    to move faster than it can; unsaturated it is exactly Kp e + Kd de/dt). With `feedforward`
-    (computed torque) the inverse dynamics add M(q) ddq_ref + c(q, dq) + D dq.
+    torque mode, a velocity-limited PD acting through the nominal dynamics:
+
+        v_cmd = clip(dq_ref + (Kp / Kd)(q_ref - q), v_lo(q), v_hi(q)),
+        a = clip(Kd (v_cmd - dq) [+ ddq_ref], a_lo, a_hi),
+        tau = M(q) a + c(q, dq) + g(q) + D dq,
+
+    with [v_lo, v_hi] and [a_lo, a_hi] from `self.limits` (`JointLimits`: at most
+    velocity_margin times the drives' velocity limits, slower in front of a joint range's end,
+    and the accelerations that reach those velocities within one control period). Unsaturated
+    the PD is exactly a = Kp e + Kd de/dt on every joint. The velocity-product torques c(q, dq)
+    are compensated because the velocity loop cannot hold its limit without: measured on
+    ArmReach-v0, the centrifugal and Coriolis accelerations M^-1 c reach 14 rad/s^2 at the elbow
+    and the P velocity loop (Kd = 20 / s) settled 46 % above the limit it was asked for. With
+    `feedforward` (computed torque) the reference acceleration ddq_ref is added to a.
     joint_position mode: the env's own PD + gravity compensation tracks q_ref.
     """
 
@@ -109,8 +126,17 @@ class JointReferenceController(ArmController):
         kd: object = DEFAULT_KD,
         feedforward: bool = False,
         model_xml: str | Path | None = None,
+        velocity_margin: float = VELOCITY_MARGIN,
+        joint_margin: float = JOINT_MARGIN,
+        braking_acceleration: float = BRAKING_ACCELERATION,
     ) -> None:
-        super().__init__(env, model_xml=model_xml)
+        super().__init__(
+            env,
+            model_xml=model_xml,
+            velocity_margin=velocity_margin,
+            joint_margin=joint_margin,
+            braking_acceleration=braking_acceleration,
+        )
         self.kp = as_gain(kp, self.n, "kp")
         self.kd = as_gain(kd, self.n, "kd")
         if np.any(self.kd < 1e-6):
@@ -120,8 +146,6 @@ class JointReferenceController(ArmController):
         if not isinstance(feedforward, bool):
             raise TypeError(f"'feedforward' must be True or False, got {feedforward!r}")
         self.feedforward = feedforward
-        self._velocity_limits = as_row(self.arm.velocity_limits)
-        self._negative_velocity_limits = -self._velocity_limits
         self._kp_over_kd = as_row(self.kp / self.kd)
         self._kd = as_row(self.kd)
         self._joint_damping = as_row(self.arm.damping)
@@ -131,14 +155,22 @@ class JointReferenceController(ArmController):
             self.arm,
             jacobian=self.uses_jacobian,
             mass=torque,
-            gravity=torque and not feedforward,
-            bias=torque and feedforward,
+            bias=torque,
         )
         self._evaluates = torque or self.uses_jacobian
 
     def trajectory_dims(self) -> int | None:
         """Dimensions of the planned trajectory (None: no trajectory)."""
         return None
+
+    def ik_solver(self, **options: object) -> IKSolver:
+        """An IK solver on a copy of the nominal arm whose joint range is shrunk by the joint
+        margin, so that its solutions (and what it iterates through) keep that distance from
+        the range's ends: a solution at a range's end would be a target the PD could only
+        reach by driving the joint into its stop."""
+        arm = Arm.from_xml(self.model_xml, ee_site=self.arm.ee_site)
+        arm.joint_limits = np.concatenate([self.limits.low, self.limits.high]).T.copy()
+        return IKSolver(arm, **options)
 
     def new_state(self, rows: int) -> JointPlans:
         dims = self.trajectory_dims()
@@ -159,13 +191,17 @@ class JointReferenceController(ArmController):
         plans.reference = {"q": q_ref, "dq": dq_ref}
         if self.control_mode != "torque":
             return self.position_action(q_ref)
+        limits = self.limits
+        v_lo, v_hi = limits.velocity_bounds(m.q)
         v_cmd = dq_ref + self._kp_over_kd * (q_ref - m.q)
-        v_cmd = np.minimum(np.maximum(v_cmd, self._negative_velocity_limits), self._velocity_limits)
+        v_cmd = np.minimum(np.maximum(v_cmd, v_lo), v_hi)
         accel = self._kd * (v_cmd - m.dq)
         if self.feedforward:  # computed torque: M (ddq_ref + a) + c + g + D dq
-            tau = matvec(arm.mass, ddq_ref + accel) + arm.bias + self._joint_damping * m.dq
-        else:
-            tau = matvec(arm.mass, accel) + arm.gravity
+            accel += ddq_ref
+        # the accelerations that reach [v_lo, v_hi] within one control period, at most
+        rate = 1.0 / self.dt
+        accel = np.minimum(np.maximum(accel, (v_lo - m.dq) * rate), (v_hi - m.dq) * rate)
+        tau = matvec(arm.mass, accel) + arm.bias + self._joint_damping * m.dq
         return self.torque_action(tau)
 
 
@@ -179,11 +215,22 @@ class IKController(JointReferenceController):
         kd: object = DEFAULT_KD,
         posture: object = None,
         model_xml: str | Path | None = None,
+        velocity_margin: float = VELOCITY_MARGIN,
+        joint_margin: float = JOINT_MARGIN,
+        braking_acceleration: float = BRAKING_ACCELERATION,
     ) -> None:
-        super().__init__(env, kp=kp, kd=kd, model_xml=model_xml)
+        super().__init__(
+            env,
+            kp=kp,
+            kd=kd,
+            model_xml=model_xml,
+            velocity_margin=velocity_margin,
+            joint_margin=joint_margin,
+            braking_acceleration=braking_acceleration,
+        )
         self.posture = None if posture is None else as_posture(posture, self.n)
         self.require_goal_or()
-        self._ik = IKSolver(self.arm)
+        self._ik = self.ik_solver()
 
     def start_episodes(self, plans: JointPlans, rows: np.ndarray, obs: Batch) -> None:
         q = self.measure(obs).q
@@ -214,14 +261,26 @@ class JointTrajectoryController(JointReferenceController):
         feedforward: bool = False,
         posture: object = None,
         model_xml: str | Path | None = None,
+        velocity_margin: float = VELOCITY_MARGIN,
+        joint_margin: float = JOINT_MARGIN,
+        braking_acceleration: float = BRAKING_ACCELERATION,
     ) -> None:
-        super().__init__(env, kp=kp, kd=kd, feedforward=feedforward, model_xml=model_xml)
+        super().__init__(
+            env,
+            kp=kp,
+            kd=kd,
+            feedforward=feedforward,
+            model_xml=model_xml,
+            velocity_margin=velocity_margin,
+            joint_margin=joint_margin,
+            braking_acceleration=braking_acceleration,
+        )
         self.duration = as_duration(duration, "duration")
         self.max_duration = as_duration(max_duration, "max_duration")
         self.posture = None if posture is None else as_posture(posture, self.n)
         self.observed_reference = "q_ref" in self.layout
         self.require_goal_or("q_ref")
-        self._ik = IKSolver(self.arm)
+        self._ik = self.ik_solver()
 
     def trajectory_dims(self) -> int | None:
         return None if self.observed_reference else self.n
@@ -238,7 +297,7 @@ class JointTrajectoryController(JointReferenceController):
         plans.ik_converged[rows] = converged
         # Slow enough for the joint velocity limits, but done within the episode.
         durations = planned_durations(
-            q_goal - q, self._velocity_limits, self.duration, self.max_duration
+            q_goal - q, self.limits.velocity, self.duration, self.max_duration
         )
         plans.trajectory.plan(rows, q, q_goal, durations)
 
@@ -272,8 +331,19 @@ class ResolvedRateController(JointReferenceController):
         posture: object = None,
         nullspace_gain: float = 1.0,
         model_xml: str | Path | None = None,
+        velocity_margin: float = VELOCITY_MARGIN,
+        joint_margin: float = JOINT_MARGIN,
+        braking_acceleration: float = BRAKING_ACCELERATION,
     ) -> None:
-        super().__init__(env, kp=kp, kd=kd, model_xml=model_xml)
+        super().__init__(
+            env,
+            kp=kp,
+            kd=kd,
+            model_xml=model_xml,
+            velocity_margin=velocity_margin,
+            joint_margin=joint_margin,
+            braking_acceleration=braking_acceleration,
+        )
         self.duration = as_duration(duration, "duration")
         self.max_duration = as_duration(max_duration, "max_duration")
         self.max_speed = as_positive(max_speed, "max_speed")
@@ -319,11 +389,12 @@ class ResolvedRateController(JointReferenceController):
             dq_des += z
         else:
             dq_des = matvec_t(jac, solve_spd(gram(jac, self._damping_identity), task))
-        # Joint velocity limits bound what the drives can follow (dividing by 1 is exact).
-        scale = (np.abs(dq_des) / self._velocity_limits).max(axis=1, keepdims=True)
+        # Scaled (the direction kept) to velocity_margin times the drives' velocity limits, and
+        # integrated within the range shrunk by the joint margin (dividing by 1 is exact).
+        scale = (np.abs(dq_des) / self.limits.velocity).max(axis=1, keepdims=True)
         dq_des /= np.maximum(scale, 1.0)
         q_next = plans.q_integrated + dq_des * self.dt
-        plans.q_integrated = np.minimum(np.maximum(q_next, self._low), self._high)
+        plans.q_integrated = self.limits.clip_positions(q_next)
         return plans.q_integrated, dq_des, np.zeros(dq_des.shape)
 
 
@@ -364,13 +435,24 @@ class StiffJointController(JointReferenceController):
         kp: object = 900.0,
         kd: object = 60.0,
         model_xml: str | Path | None = None,
+        velocity_margin: float = VELOCITY_MARGIN,
+        joint_margin: float = JOINT_MARGIN,
+        braking_acceleration: float = BRAKING_ACCELERATION,
     ) -> None:
-        super().__init__(env, kp=kp, kd=kd, model_xml=model_xml)
+        super().__init__(
+            env,
+            kp=kp,
+            kd=kd,
+            model_xml=model_xml,
+            velocity_margin=velocity_margin,
+            joint_margin=joint_margin,
+            braking_acceleration=braking_acceleration,
+        )
         self.require_goal_or("ee_pos_ref")
         self._target = "ee_pos_ref" if "ee_pos_ref" in self.layout else "target"
         # Options validated once for the solve of every step; no restarts: the warm start from
         # the last solution is the branch to stay on.
-        self._ik = IKSolver(self.arm, restarts=0)
+        self._ik = self.ik_solver(restarts=0)
 
     def start_episodes(self, plans: JointPlans, rows: np.ndarray, obs: Batch) -> None:
         q = self.measure(obs).q

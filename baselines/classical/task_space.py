@@ -39,7 +39,11 @@ import numpy as np
 
 from arm_envs.robot import ArmRows
 from baselines.classical.common import (
+    BRAKING_ACCELERATION,
+    JOINT_MARGIN,
+    VELOCITY_MARGIN,
     ArmController,
+    DisturbanceEstimate,
     MinJerkRows,
     as_duration,
     as_gain,
@@ -98,6 +102,8 @@ class CartesianPlans:
     #: (R,) the guarded reference's depth into the surface at the last step (-inf: the guard
     #: did not watch that step)
     guard_depth: np.ndarray
+    #: what the nominal model misses, for the joint-limit handling (see DisturbanceEstimate)
+    disturbance: DisturbanceEstimate
     #: at the last step: "x", "dx" (the position reference), "rotation" (R_d) and, for OSC,
     #: "ddx_cmd" (R, 6), the commanded task acceleration [linear; angular]
     reference: dict[str, np.ndarray] = field(default_factory=dict)
@@ -187,8 +193,17 @@ class CartesianController(ArmController):
         approach_speed: float | None = None,
         approach_distance: float = 0.02,
         model_xml: str | Path | None = None,
+        velocity_margin: float = VELOCITY_MARGIN,
+        joint_margin: float = JOINT_MARGIN,
+        braking_acceleration: float = BRAKING_ACCELERATION,
     ) -> None:
-        super().__init__(env, model_xml=model_xml)
+        super().__init__(
+            env,
+            model_xml=model_xml,
+            velocity_margin=velocity_margin,
+            joint_margin=joint_margin,
+            braking_acceleration=braking_acceleration,
+        )
         self.singularity_floor = as_positive(singularity_floor, "singularity_floor", maximum=1.0)
         self.duration = as_duration(duration, "duration")
         self.max_duration = as_duration(max_duration, "max_duration")
@@ -245,6 +260,7 @@ class CartesianController(ArmController):
             rotation_target=np.tile(np.eye(3), (rows, 1, 1)),
             quat_target=np.tile([1.0, 0.0, 0.0, 0.0], (rows, 1)),
             guard_depth=np.full(rows, -np.inf),
+            disturbance=DisturbanceEstimate(rows, self.n, self.dt),
         )
 
     def start_episodes(self, plans: CartesianPlans, rows: np.ndarray, obs: Batch) -> None:
@@ -252,6 +268,7 @@ class CartesianController(ArmController):
         plans.steps[rows] = 0
         plans.q_start[rows] = m.q
         plans.guard_depth[rows] = -np.inf
+        plans.disturbance.start(rows)
         if self.task_dims == 6:
             start = np.array([self.arm.fk(q)[1] for q in m.q]).reshape(-1, 3, 3)
             normal = self.surface_normal
@@ -372,6 +389,9 @@ class ImpedanceController(CartesianController):
         approach_speed: float | None = None,
         approach_distance: float = 0.02,
         model_xml: str | Path | None = None,
+        velocity_margin: float = VELOCITY_MARGIN,
+        joint_margin: float = JOINT_MARGIN,
+        braking_acceleration: float = BRAKING_ACCELERATION,
     ) -> None:
         super().__init__(
             env,
@@ -383,6 +403,9 @@ class ImpedanceController(CartesianController):
             approach_speed=approach_speed,
             approach_distance=approach_distance,
             model_xml=model_xml,
+            velocity_margin=velocity_margin,
+            joint_margin=joint_margin,
+            braking_acceleration=braking_acceleration,
         )
         self.stiffness = as_gain(stiffness, 3, "stiffness")
         self.rotational_stiffness = as_gain(rotational_stiffness, 3, "rotational_stiffness")
@@ -420,7 +443,10 @@ class ImpedanceController(CartesianController):
             if self.damping is None
             else np.diag(self.task_gains(self.damping, self.rotational_damping)[0])
         )
-        self._arm_rows = ArmRows(self.arm, angular=k == 6, jacobian_minv=True, gravity=True)
+        self._joint_damping = as_row(self.arm.damping)
+        self._arm_rows = ArmRows(
+            self.arm, angular=k == 6, jacobian_minv=True, mass=True, gravity=True, bias=True
+        )
 
     def damping_matrices(self, arm: ArmRows) -> tuple[np.ndarray, np.ndarray]:
         """(D, Lambda) at `arm`, each (R, k, k)."""
@@ -443,14 +469,20 @@ class ImpedanceController(CartesianController):
         velocity_error[:, :3] += v0
         force = self._stiffness * self.pose_errors(plans, p0, arm) + matvec(damping, velocity_error)
         if not (self.nullspace_damping or self.nullspace_stiffness):
-            return self.torque_action(matvec_t(jac, force) + arm.gravity)
-        tau0 = -self.nullspace_damping * m.dq
-        if self.nullspace_stiffness:
-            posture = plans.q_start if self._posture is None else self._posture
-            tau0 += self.nullspace_stiffness * (posture - m.q)
-        # N^T tau0 = tau0 - J^T Lambda (J M^-1 tau0): one J^T product for both terms
-        projected = matvec(inertia, matvec(arm.jacobian_minv, tau0))
-        return self.torque_action(matvec_t(jac, force - projected) + arm.gravity + tau0)
+            tau = matvec_t(jac, force) + arm.gravity
+        else:
+            tau0 = -self.nullspace_damping * m.dq
+            if self.nullspace_stiffness:
+                posture = plans.q_start if self._posture is None else self._posture
+                tau0 += self.nullspace_stiffness * (posture - m.q)
+            # N^T tau0 = tau0 - J^T Lambda (J M^-1 tau0): one J^T product for both terms
+            projected = matvec(inertia, matvec(arm.jacobian_minv, tau0))
+            tau = matvec_t(jac, force - projected) + arm.gravity + tau0
+        passive = arm.bias + self._joint_damping * m.dq
+        disturbance = plans.disturbance(m.dq)
+        tau, _, expected = self.limits.limit_torques(tau, arm.mass, passive, m.q, m.dq, disturbance)
+        plans.disturbance.record(m.dq, expected)
+        return self.torque_action(tau)
 
 
 class OSCController(CartesianController):
@@ -498,6 +530,9 @@ class OSCController(CartesianController):
         approach_speed: float | None = None,
         approach_distance: float = 0.02,
         model_xml: str | Path | None = None,
+        velocity_margin: float = VELOCITY_MARGIN,
+        joint_margin: float = JOINT_MARGIN,
+        braking_acceleration: float = BRAKING_ACCELERATION,
     ) -> None:
         super().__init__(
             env,
@@ -509,6 +544,9 @@ class OSCController(CartesianController):
             approach_speed=approach_speed,
             approach_distance=approach_distance,
             model_xml=model_xml,
+            velocity_margin=velocity_margin,
+            joint_margin=joint_margin,
+            braking_acceleration=braking_acceleration,
         )
         self.kp = as_gain(kp, 3, "kp")
         self.kd = as_gain(kd, 3, "kd")
@@ -554,5 +592,15 @@ class OSCController(CartesianController):
         # singularity_floor (exact where task_inertia's eigenvalue floor is inactive)
         inverse_inertia = np.matmul(arm.jacobian_minv, jac.transpose(0, 2, 1))
         force = solve_spd(inverse_inertia, accel - matvec(jac, a0), self.singularity_floor)
-        tau = matvec_t(jac, force) + arm.bias + self._joint_damping * m.dq + matvec(arm.mass, a0)
+        passive = arm.bias + self._joint_damping * m.dq
+        tau = matvec_t(jac, force) + passive + matvec(arm.mass, a0)
+        disturbance = plans.disturbance(m.dq)
+        # Within the drives' limits (JointLimits.limit_torques, with what the model misses)
+        tau, change, expected = self.limits.limit_torques(
+            tau, arm.mass, passive, m.q, m.dq, disturbance
+        )
+        plans.disturbance.record(m.dq, expected)
+        if np.count_nonzero(change):  # the command as limited: J M^-1 lambda more
+            plans.reference["ddx_cmd"] += matvec(arm.jacobian_minv, change)
+        plans.reference["limited"] = np.count_nonzero(change, axis=1) > 0
         return self.torque_action(tau)
