@@ -6,23 +6,44 @@
 # durations s (lengthened to respect velocity limits, capped at max_duration); max_speed m/s of
 # the planned end-effector line; p_gain 1/s; approach_speed m/s (the guarded approach to a
 # task's surface, see baselines.classical.task_space).
+# Limits (every controller; baselines.classical.common.JointLimits): velocity_margin is the
+# fraction of each drive's velocity limit a controller plans and commands up to, joint_margin
+# (rad) the distance it keeps from each end of a joint's range, braking_acceleration (rad/s^2)
+# the deceleration it plans to stop with in front of a range's end. The env judges the real
+# limits at every physics substep (info joint_velocity_violation, joint_limit_violation;
+# safety_stop=True ends the episode at one); the margins leave room for what a 50 Hz controller
+# on a nominal model cannot see coming within a step (contacts, pushes, model error).
 ik:
   kp: 100.0
   kd: 20.0
+  velocity_margin: 0.9
+  joint_margin: 0.05
 ik_nullspace:
   kp: 100.0
   kd: 20.0
   posture: course
+  velocity_margin: 0.9
+  joint_margin: 0.05
+# The plans' durations are lengthened until the quintic's peak speed is velocity_margin times
+# the limits, up to max_duration; a longer move runs at that speed (the PD's velocity limit)
+# behind its plan. 2.0 s rather than 2.2: with the 0.9 margin 23 of 100 ArmReach-v0 moves need
+# more than 2.2 s as quintics; capped at 2.0 they arrive sooner at the limited speed and settle
+# to 1 mm within the last 0.5 s in 98 (joint_trajectory) / 95 (computed_torque) episodes, against
+# 83 / 94 at 2.2.
 joint_trajectory:
   kp: 100.0
   kd: 20.0
   duration: 1.0
-  max_duration: 2.2
+  max_duration: 2.0
+  velocity_margin: 0.9
+  joint_margin: 0.05
 computed_torque:
   kp: 100.0
   kd: 20.0
   duration: 1.0
-  max_duration: 2.2
+  max_duration: 2.0
+  velocity_margin: 0.9
+  joint_margin: 0.05
 resolved_rate:
   kp: 100.0
   kd: 20.0
@@ -30,6 +51,8 @@ resolved_rate:
   max_duration: 2.2
   max_speed: 1.0
   p_gain: 10.0
+  velocity_margin: 0.9
+  joint_margin: 0.05
 resolved_rate_nullspace:
   kp: 100.0
   kd: 20.0
@@ -39,6 +62,8 @@ resolved_rate_nullspace:
   p_gain: 10.0
   posture: course
   nullspace_gain: 1.0
+  velocity_margin: 0.9
+  joint_margin: 0.05
 impedance:
   stiffness: 400.0
   rotational_stiffness: 50.0
@@ -49,6 +74,8 @@ impedance:
   duration: 1.0
   max_duration: 2.2
   max_speed: 1.0
+  velocity_margin: 0.9
+  joint_margin: 0.05
   env:
     # Position only (orientation free): with the start orientation held, many targets need a
     # wrist beyond joint 6's limit (measured 30 % success on ArmReach-v0, 60 % on ArmTrack-v0).
@@ -70,6 +97,11 @@ osc:
   duration: 1.0
   max_duration: 2.2
   max_speed: 1.0
+  velocity_margin: 0.9
+  # 0.02 rad, not 0.05: on ArmImpedance-v0 some surface poses need the elbow (joint 4) within
+  # 0.05 rad of its range's end; held there, the arm lags its reference and touches down at up
+  # to 28.6 N (20 episodes at 0.05), against 22.4 N at 0.02.
+  joint_margin: 0.02
   env:
     # Position only, as for impedance (measured 30 % / 60 % success with the orientation held).
     ArmReach-v0: {orientation: free}
@@ -85,3 +117,5 @@ osc:
 stiff_joint:
   kp: 900.0
   kd: 60.0
+  velocity_margin: 0.9
+  joint_margin: 0.05

@@ -147,6 +147,7 @@ class JointReferenceController(ArmController):
             raise TypeError(f"'feedforward' must be True or False, got {feedforward!r}")
         self.feedforward = feedforward
         self._kp_over_kd = as_row(self.kp / self.kd)
+        self._torque_limits = as_row(self.arm.torque_limits)
         self._kd = as_row(self.kd)
         self._joint_damping = as_row(self.arm.damping)
         torque = self.control_mode == "torque"
@@ -201,7 +202,14 @@ class JointReferenceController(ArmController):
         # the accelerations that reach [v_lo, v_hi] within one control period, at most
         rate = 1.0 / self.dt
         accel = np.minimum(np.maximum(accel, (v_lo - m.dq) * rate), (v_hi - m.dq) * rate)
-        tau = matvec(arm.mass, accel) + arm.bias + self._joint_damping * m.dq
+        passive = arm.bias + self._joint_damping * m.dq
+        inertial = matvec(arm.mass, accel)
+        # Scaled as a whole (its direction kept) where a drive could not deliver it: the env
+        # would clip each torque alone, and the coupled joints would then accelerate off the
+        # commanded direction (measured: stiff_joint's first step, 26 % past a velocity limit).
+        room = np.maximum(self._torque_limits - np.abs(passive), 0.0)
+        excess = (np.abs(inertial) / np.maximum(room, 1e-9)).max(axis=1, keepdims=True)
+        tau = inertial / np.maximum(excess, 1.0) + passive
         return self.torque_action(tau)
 
 
