@@ -17,7 +17,7 @@ import math
 import os
 import sys
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import gymnasium as gym
 import mujoco
@@ -25,7 +25,7 @@ import numpy as np
 from gymnasium import spaces
 
 from arm_envs.control import ControlMode, make_control
-from arm_envs.limits import LimitMonitor
+from arm_envs.limits import ArmLimits, LimitMonitor, LimitVerdicts
 from arm_envs.numeric import clip
 from arm_envs.robot import SCENE_XML, Arm
 from arm_envs.tasks.base import ArmState, StepOutcome, Task, step_scorer
@@ -55,6 +55,9 @@ _DIVERGENCE_WARNINGS = (
 _BAD_QPOS, _BAD_QVEL, _BAD_QACC = (int(kind) for kind in _DIVERGENCE_WARNINGS)
 #: What a task's `measure` may read of the final state (see `arm_envs.tasks.base.Task`).
 MEASURE_READS = ("actuator forces", "constraint forces")
+#: The state `ArmEnv.adopt_state` takes: the physics state and the user inputs (controls,
+#: applied forces, ...), as the rows of `mujoco.batch.Batch` hold them.
+ADOPTED_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)  # (an int: cheaper to pass)
 # The action bounds as 0-d arrays: a ufunc converts a Python float operand anew on every call
 # (~0.12 us each here), an array it takes as is. The values are the same.
 _MINUS_ONE, _ONE = np.array(-1.0), np.array(1.0)
@@ -65,6 +68,22 @@ def diverging(data: mujoco.MjData) -> bool:
     one read of the warning counts, cheap enough for every step."""
     warnings = data.warning.number
     return bool(warnings[_BAD_QPOS] or warnings[_BAD_QVEL] or warnings[_BAD_QACC])
+
+
+class SubstepRecords(NamedTuple):
+    """One arm's records of one env step whose physics ran elsewhere (a batch of arms stepped
+    together, `arm_envs.vector`), as `ArmEnv.end_step` takes them.
+
+    verdicts: the limit verdicts of the batch of arms it was judged with
+        (`arm_envs.limits.judge`, the function a single env's own records end in too);
+    arm: this arm's row in them;
+    sensordata: its sensor readings after each substep, (substeps, nsensordata) (what a task's
+        `after_substeps` reads).
+    """
+
+    verdicts: LimitVerdicts
+    arm: int
+    sensordata: np.ndarray
 
 
 class StateReader:
@@ -235,7 +254,15 @@ class ArmEnv(gym.Env):
         # them (reach) pay one `is None` test per step.
         self._task_before_step = getattr(task, "before_step", None)
         self._task_measure = getattr(task, "measure", None)
-        self._task_after_substep = getattr(task, "after_substep", None)
+        # A task that judges sensor readings at physics resolution (impedance's contact force)
+        # gets every substep's `sensordata` after the step (`after_substeps`).
+        self._task_after_substeps = getattr(task, "after_substeps", None)
+        self._sensor_rows: np.ndarray | None = None  # (frame_skip, nsensordata), recorded
+        if self._task_after_substeps is not None:
+            self._sensor_rows = np.zeros((self.frame_skip, self.model.nsensordata))
+        # (Indexed at every substep rather than kept as row views: a copied or unpickled env
+        # must write into its own array.)
+        self._record_sensors = self._sensor_rows is not None and self.model.nsensordata > 0
         # Whether `data` holds the position and velocity stages (mj_step1) of its current state,
         # so that the next substep can start at mj_step2 (see `_step_physics`).
         self._stages_current = False
@@ -306,12 +333,11 @@ class ArmEnv(gym.Env):
         Gymnasium's `MujocoEnv.set_state`); the episode, its task and its clock go on.
 
         Use this rather than writing `env.unwrapped.data` directly: the next step starts from
-        what `data` computed for the current state (see `_step_physics`), which a direct write
-        leaves stale. The same holds for a change of `model` mid-episode (a link, a mass): it
-        acts from the second substep of the next step unless `set_state(data.qpos, data.qvel)`
-        follows it (an `ArmVectorEnv` arm takes it from the first substep either way). (A
-        reset computes everything anew.) The values only need to be finite:
-        MuJoCo's own checks in the next step judge whether the simulation can go on from them.
+        what `data` computed for the current state (see `step_physics`), which a direct write
+        leaves stale. After a change of `model` mid-episode (a link, a mass), call
+        `model_changed` (or this) for the same reason. (A reset computes everything anew.)
+        The values only need to be finite: MuJoCo's own checks in the next step judge whether
+        the simulation can go on from them.
         """
         if self._state is None:
             raise gym.error.ResetNeeded("call reset() before set_state()")
@@ -332,18 +358,51 @@ class ArmEnv(gym.Env):
         mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_SITE, self._site_id, velocity, 0)
         self._state = self._measured_state(velocity[3:], self._state.time)
 
+    def model_changed(self) -> None:
+        """Tell the env that `model` was edited since its last step (a mass, a link, a gain),
+        so that the change acts from the next step's first substep.
+
+        The env's next step otherwise goes on from what its last step computed at its final
+        state (mj_step1's position and velocity stages, with the model as it was then), and
+        such a change would act from the second substep. This makes the next step compute
+        everything from the state (`set_state` does it too)."""
+        self._stages_current = False
+
+    @property
+    def reads_substep_sensors(self) -> bool:
+        """Whether the task reads the sensors at every substep (its `after_substeps`), so that
+        physics run elsewhere must record `sensordata` after each for `end_step`."""
+        return self._task_after_substeps is not None
+
+    @property
+    def limits(self) -> ArmLimits:
+        """The limits every physics substep is judged against (`arm_envs.limits`)."""
+        return self._limits.limits
+
     def step(self, action: Any) -> StepOutcome:
-        """Gymnasium's step. (To change the arm's state between steps, use `set_state`.)"""
+        """Gymnasium's step: `begin_step`, `step_physics`, `end_step`. (To change the arm's
+        state between steps, use `set_state`.)"""
+        action = self.begin_step(action)
+        self.step_physics()
+        return self.end_step(action)
+
+    # A step in three parts, so that code which steps many arms' physics together
+    # (`arm_envs.vector`) can run the env's own work around it: `begin_step`, then the physics
+    # (`step_physics` here, or elsewhere with `adopt_state` taking its final state), then
+    # `end_step`.
+    def begin_step(self, action: Any) -> np.ndarray:
+        """The first part of a step: validate `action` (the errors `step` raises) and write the
+        controls and the task's inputs (its external forces) into `data`. Returns the action
+        as the step applies it (float64, clipped to [-1, 1]), which `end_step` takes."""
         if self._state is None:
             raise gym.error.ResetNeeded("call reset() before step()")
         action = self._validate_action(action)
         self._set_controls(action)
-        self._step_physics()
-        return self._finish_step(action)
+        return action
 
-    def _step_physics(self) -> None:
-        """frame_skip physics substeps, each watched, ending with what the task reads at the
-        final state.
+    def step_physics(self) -> None:
+        """The physics of a step, on the env's own data: frame_skip substeps, each watched,
+        ending with what the task reads at the final state.
 
         `mj_step` is `mj_step1` (the position and velocity stages: kinematics, collisions,
         inertia) followed by `mj_step2` (actuation, constraint forces, integration). The env
@@ -351,15 +410,15 @@ class ArmEnv(gym.Env):
         kinematics, and starts the next step at `mj_step2`, whose inputs (the controls, applied
         forces) are written in between: exactly frame_skip `mj_step`s of work, states bit for
         bit the same. After every substep the limit monitor records the state it produced and
-        the actuator forces that acted in it, and a task with `after_substep` reads what it
-        needs at physics resolution (MuJoCo's derived fields then still describe the state the
-        substep started from: its contacts and constraint forces are those that acted during
-        it). Tasks that read forces at the final state (`measure`) also get what they read
-        there (`measure_reads`). MuJoCo's checks for bad qpos and qvel are part of `mj_step1`,
-        so a diverging state is caught in the step that produced it.
+        the actuator forces that acted in it, and a task with `after_substeps` gets every
+        substep's `sensordata` (MuJoCo computes the sensors in each substep: a force sensor's
+        reading is the force that acted during it). Tasks that read forces at the final state
+        (`measure`) also get what they read there (`measure_reads`). MuJoCo's checks for bad
+        qpos and qvel are part of `mj_step1`, so a diverging state is caught in the step that
+        produced it.
         """
         model, data, limits = self.model, self.data, self._limits
-        after_substep = self._task_after_substep
+        sensors = self._sensor_rows if self._record_sensors else None
         limits.start()
         for substep in range(self.frame_skip):
             if substep == 0 and self._stages_current:
@@ -367,23 +426,42 @@ class ArmEnv(gym.Env):
             else:
                 mujoco.mj_step(model, data)
             limits.record()
-            if after_substep is not None:
-                after_substep(data)
+            if sensors is not None:
+                sensors[substep] = data.sensordata
+        self._final_stages()
+
+    def adopt_state(self, state: np.ndarray) -> None:
+        """Take `state` as the final state of this step's physics, run elsewhere (in place of
+        `step_physics`, between `begin_step` and `end_step`): an `ADOPTED_STATE` vector (the
+        physics state and the inputs, as a `mujoco.batch.Batch` row holds it after stepping
+        from this env's state and inputs).
+
+        The env sets it into `data` and computes there what its own physics computes at the
+        final state (`mj_step1`'s stages, with MuJoCo's checks of qpos and qvel, and the
+        task's `measure_reads`), so that `end_step` measures it as after `step_physics` and
+        the next step goes on from there. (What the last substep's `mj_step2` computed at the
+        state before, such as `qacc`, is not recomputed.)"""
+        mujoco.mj_setState(self.model, self.data, state, ADOPTED_STATE)
+        self._final_stages()
+
+    def _final_stages(self) -> None:
+        """What a step computes at its final state: mj_step1's stages and the task's reads."""
+        model, data = self.model, self.data
         mujoco.mj_step1(model, data)
         if self._task_measure is not None:
             self._measure_stages(model, data)
         self._stages_current = True
 
-    # `_set_controls` and `_finish_step` are the two halves of `step` around the physics.
-    def _set_controls(self, action: np.ndarray) -> None:
-        """Write the controls (and task inputs) for a validated, clipped float64 `action`."""
-        previous = self._state
-        self.control.apply(action, previous.q)
-        if self._task_before_step is not None:
-            self._task_before_step(previous, self.data)
+    def end_step(self, action: np.ndarray, records: SubstepRecords | None = None) -> StepOutcome:
+        """The last part of a step: measure the final state, judge the step's substeps (the
+        limit report, the task's `after_substeps` reads), score it; returns what `step` returns.
 
-    def _finish_step(self, action: np.ndarray) -> StepOutcome:
-        """Measure the state after the physics (`_step_physics`), score it."""
+        Args:
+            action: what `begin_step` returned.
+            records: the step's substep records where its physics ran elsewhere
+                (`adopt_state`); None where it ran here (`step_physics`), whose records the env
+                holds.
+        """
         data = self.data
         previous = self._state
         time = data.time
@@ -392,37 +470,50 @@ class ArmEnv(gym.Env):
         # shows it at once. The warning counts settle the first step, which starts at t = 0.
         if time <= previous.time or (previous.time == 0.0 and diverging(data)):
             return self._diverged(self._divergence_reason())
+        if self._task_after_substeps is not None:
+            self._task_after_substeps(self._sensor_rows if records is None else records.sensordata)
         state = self._state_of(self._reader.read(), time)  # (ee_vel: filled in here)
         ee_vel = state.ee_vel
         np.subtract(state.ee_pos, previous.ee_pos, ee_vel)  # (out positional: cheaper to parse)
         np.multiply(ee_vel, self._inverse_dt_operand, ee_vel)
         self._state = state
         if self._task_outcome is not None:  # the task's one call (see `OutcomeViews`)
-            outcome = self._task_outcome(state, data, action)
+            observation, reward, terminated, truncated, info = self._task_outcome(
+                state, data, action
+            )
         else:
             task = self.task
             if self._task_measure is not None:
                 self._task_measure(state, data)
             observation = task.observation(state)
             reward, info = self._score(state, action)
+            terminated = task.terminated(state)
             truncated = self._task_truncated is not None and self._task_truncated(state)
-            outcome = (observation, reward, task.terminated(state), truncated, info)
-        outcome = self._judge_limits(outcome, time)
-        self._last_observation = outcome[0]
-        if self.render_mode == "human":
-            self.render()
-        return outcome
-
-    def _judge_limits(self, outcome: StepOutcome, time: float) -> StepOutcome:
-        """The task's outcome with the step's limit report in its info, and the episode ended
-        by a safety stop where `safety_stop` asks for one."""
-        observation, reward, terminated, truncated, info = outcome
-        report, violation = self._limits.report(time)
+        # The step's limit report, and the episode ended by a safety stop where `safety_stop`
+        # asks for one.
+        if records is None:
+            report, violation = self._limits.report(time)
+        else:
+            report, violation = records.verdicts.report(records.arm, time)
         info.update(report)
         if violation is not None and self.safety_stop:
             info["safety_stop"] = violation
             terminated = True
+        self._last_observation = observation
+        if self.render_mode == "human":
+            self.render()
         return observation, reward, terminated, truncated, info
+
+    # The names tests/test_impedance_env.py's substep replay calls the parts by.
+    _step_physics = step_physics
+    _finish_step = end_step
+
+    def _set_controls(self, action: np.ndarray) -> None:
+        """Write the controls (and task inputs) for a validated, clipped float64 `action`."""
+        previous = self._state
+        self.control.apply(action, previous.q)
+        if self._task_before_step is not None:
+            self._task_before_step(previous, self.data)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:

@@ -1,11 +1,21 @@
 """The arm's limits, judged at every physics substep: joint range, joint speed, torque.
 
 The physics runs `frame_skip` substeps per env step; a joint can overshoot its velocity limit,
-or an actuator sit at its torque limit, between two env steps and be back by the next. So
-`LimitMonitor` records, after every substep, the state that substep produced (qpos, qvel) and
-the actuator forces that acted during it (MuJoCo computes `actuator_force` at the state the
-substep starts from and holds it through the substep), and `LimitMonitor.report` judges them
-all at once after the step.
+or an actuator sit at its torque limit, between two env steps and be back by the next. So every
+substep is recorded, the state it produced (qpos, qvel) and the actuator forces that acted
+during it (MuJoCo computes `actuator_force` at the state the substep starts from and holds it
+through the substep), and `judge` judges a step's records all at once after the step.
+
+The records come from one of two places, and end in the same `judge`:
+
+- a single env's own physics: `LimitMonitor.record` after each substep, `LimitMonitor.report`
+  after the step;
+- a batch of arms stepped together (`arm_envs.vector`): `mujoco.batch.Batch.rollout` records
+  the same fields after every substep, for every arm, and `judge` takes all the arms at once
+  (each against its own limits, `ArmLimits.stack`).
+
+Both hold a substep's state as MuJoCo's `mjSTATE_FULLPHYSICS` row (`RECORDED_STATE`: time,
+qpos, qvel, ...), as `mj_getState` writes it and the batch records it.
 
 What counts as a violation:
 
@@ -22,6 +32,8 @@ would check, not what a controller believes.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import mujoco
@@ -32,9 +44,11 @@ from arm_envs.robot import Arm
 #: An actuator within this fraction of its torque limit counts as saturated (the force MuJoCo
 #: clamps to the limit can come back a rounding error short of it).
 SATURATION_TOLERANCE = 1e-9
-_STATE = mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
+#: The physics state of a recorded substep (time, qpos, qvel, act, ...), in `mj_getState`'s
+#: layout: what `mujoco.batch.Batch.rollout(record=(RECORDED_STATE, ...))` records too.
+RECORDED_STATE = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)  # (an int: cheaper to pass)
 
-#: The info keys `LimitMonitor.report` adds to every step's info.
+#: The info keys a limit report adds to every step's info.
 LIMIT_KEYS = (
     "joint_limit_violation",
     "joint_velocity_violation",
@@ -43,8 +57,154 @@ LIMIT_KEYS = (
 )
 
 
+@dataclass(frozen=True, eq=False)
+class ArmLimits:
+    """The limits of one arm or of a batch of arms (`(arms, 1, n)` arrays, arm i's in row i,
+    shaped to broadcast over a step's substeps), and where a recorded state row holds the arm's
+    joints.
+
+    `of` builds one arm's (views of its `Arm`'s arrays, so an edit made in place to them is
+    judged from the next step on); `stack` a batch's (copies).
+    """
+
+    low: np.ndarray  # (arms, 1, n) joint range
+    high: np.ndarray
+    velocity: np.ndarray  # (arms, 1, n) joint velocity limits (rad/s)
+    saturated_at: np.ndarray  # (arms, 1, nu) actuator forces counted as saturated (|f| >= this)
+    names: tuple[str, ...]  # the joints, for the messages
+    q: slice  # the arm's joint positions in a `RECORDED_STATE` row
+    dq: slice  # ... and velocities
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel, arm: Arm) -> ArmLimits:
+        n = arm.n
+        start = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME)  # qpos follows time
+        one = (1, 1, n)
+        return cls(
+            low=arm.joint_limits[:, 0].reshape(one),
+            high=arm.joint_limits[:, 1].reshape(one),
+            velocity=arm.velocity_limits.reshape(one),
+            saturated_at=(arm.torque_limits * (1.0 - SATURATION_TOLERANCE)).reshape(one),
+            names=tuple(arm.joint_names[:n]),
+            q=slice(start, start + n),
+            dq=slice(start + model.nq, start + model.nq + n),
+        )
+
+    @classmethod
+    def stack(cls, limits: Sequence[ArmLimits]) -> ArmLimits:
+        """One batch of the arms' limits, row i arm i's (they must share a layout)."""
+        first = limits[0]
+        for other in limits[1:]:
+            if (other.names, other.q, other.dq) != (first.names, first.q, first.dq):
+                raise ValueError("ArmLimits.stack needs arms with the same joints and layout")
+        return cls(
+            low=np.concatenate([limit.low for limit in limits]),
+            high=np.concatenate([limit.high for limit in limits]),
+            velocity=np.concatenate([limit.velocity for limit in limits]),
+            saturated_at=np.concatenate([limit.saturated_at for limit in limits]),
+            names=first.names,
+            q=first.q,
+            dq=first.dq,
+        )
+
+    def rows(self, arms: Sequence[int]) -> ArmLimits:
+        """The limits of the arms `arms` (row indices), in that order."""
+        return ArmLimits(
+            self.low[arms],
+            self.high[arms],
+            self.velocity[arms],
+            self.saturated_at[arms],
+            self.names,
+            self.q,
+            self.dq,
+        )
+
+
+class LimitVerdicts:
+    """What `judge` found in a batch of arms' records of one env step; `report(arm, time)`
+    gives one arm's limit info and violation."""
+
+    __slots__ = (
+        "_beyond",
+        "_dq",
+        "_limits",
+        "_q",
+        "_speed_ratio",
+        "beyond_range",
+        "peak",
+        "saturated",
+    )
+
+    def __init__(
+        self,
+        limits: ArmLimits,
+        q: np.ndarray,
+        dq: np.ndarray,
+        speed_ratio: np.ndarray,
+        beyond: np.ndarray,
+        saturated: np.ndarray,
+    ) -> None:
+        self._limits, self._q, self._dq = limits, q, dq
+        self._speed_ratio, self._beyond = speed_ratio, beyond
+        # Per arm, as Python values: the peak |dq_i| / limit_i over the substeps and joints,
+        # whether a joint left its range, whether an actuator saturated.
+        if speed_ratio.shape[1]:
+            self.peak: list[float] = speed_ratio.max(axis=(1, 2)).tolist()
+        else:  # nothing recorded (no substep yet)
+            self.peak = [0.0] * speed_ratio.shape[0]
+        self.beyond_range: list[bool] = beyond.any(axis=(1, 2)).tolist()
+        self.saturated: list[bool] = saturated.any(axis=(1, 2)).tolist()
+
+    def report(self, arm: int, time: float) -> tuple[dict[str, Any], str | None]:
+        """Arm `arm`'s limit info (`LIMIT_KEYS`) and, if a limit was violated, a sentence naming
+        the first violation (the joint, the value and the limit; the step ended at `time` s)."""
+        peak = self.peak[arm]
+        info = {
+            "joint_limit_violation": self.beyond_range[arm],
+            "joint_velocity_violation": peak > 1.0,
+            "torque_saturation": self.saturated[arm],
+            "peak_joint_speed_ratio": peak,
+        }
+        if not (info["joint_limit_violation"] or info["joint_velocity_violation"]):
+            return info, None  # saturation is the drives' own limit at work, not a hazard
+        limits = self._limits
+        names = limits.names
+        if info["joint_velocity_violation"]:
+            ratio = self._speed_ratio[arm]
+            substep, joint = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+            speed = abs(self._dq[arm][substep, joint])
+            return info, (
+                f"{names[joint]} velocity {speed:.3f} rad/s beyond its limit "
+                f"{limits.velocity[arm, 0, joint]:.4f} rad/s (substep {substep + 1} of the step "
+                f"ending at t = {time:.3f} s)"
+            )
+        substep, joint = (int(v) for v in np.argwhere(self._beyond[arm])[0])
+        angle = self._q[arm][substep, joint]
+        return info, (
+            f"{names[joint]} position {angle:.4f} rad beyond its range "
+            f"[{limits.low[arm, 0, joint]:.4f}, {limits.high[arm, 0, joint]:.4f}] rad (substep "
+            f"{substep + 1} of the step ending at t = {time:.3f} s)"
+        )
+
+
+def judge(states: np.ndarray, forces: np.ndarray, limits: ArmLimits) -> LimitVerdicts:
+    """Judge a batch of arms' records of one env step against their limits (row i of
+    `limits` for arm i): `states` (arms, substeps, nstate) the `RECORDED_STATE` each substep
+    produced, `forces` (arms, substeps, nu) the actuator forces that acted during it.
+
+    The one judging function: a single env's records (`LimitMonitor`, one arm) and a batch's
+    (`arm_envs.vector`) both end here, so that an arm gets the same verdict either way."""
+    q = states[:, :, limits.q]
+    dq = states[:, :, limits.dq]
+    speed_ratio = np.abs(dq) / limits.velocity
+    beyond = (q < limits.low) | (q > limits.high)
+    saturated = np.abs(forces) >= limits.saturated_at
+    return LimitVerdicts(limits, q, dq, speed_ratio, beyond, saturated)
+
+
 class LimitMonitor:
-    """Records one env step's substeps (`record` after each) and reports its limit violations.
+    """A single env's limit judge: records one env step's substeps (`record` after each) and
+    reports its limit violations (`report`, through `judge`).
 
     Args:
         model, data: the simulation (the env's own).
@@ -54,15 +214,9 @@ class LimitMonitor:
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, arm: Arm, substeps: int):
         self._model, self._data = model, data
-        n = arm.n
-        self._names = arm.joint_names
-        self._states = np.zeros((substeps, model.nq + model.nv))  # [qpos, qvel] per substep
+        self.limits = ArmLimits.of(model, arm)
+        self._states = np.zeros((substeps, mujoco.mj_stateSize(model, RECORDED_STATE)))
         self._forces = np.zeros((substeps, model.nu))  # actuator_force during each substep
-        self._low, self._high = arm.joint_limits[:, 0], arm.joint_limits[:, 1]
-        self._velocity_limits = arm.velocity_limits
-        self._torque_limits = arm.torque_limits
-        self._saturated_at = arm.torque_limits * (1.0 - SATURATION_TOLERANCE)
-        self._q, self._dq = slice(0, n), slice(model.nq, model.nq + n)
         self._count = 0
 
     def start(self) -> None:
@@ -72,7 +226,7 @@ class LimitMonitor:
     def record(self) -> None:
         """After a substep: the state it produced and the actuator forces that acted in it."""
         row = self._count
-        mujoco.mj_getState(self._model, self._data, self._states[row], _STATE)
+        mujoco.mj_getState(self._model, self._data, self._states[row], RECORDED_STATE)
         self._forces[row] = self._data.actuator_force
         self._count = row + 1
 
@@ -84,32 +238,6 @@ class LimitMonitor:
     def report(self, time: float) -> tuple[dict[str, Any], str | None]:
         """The step's limit info (`LIMIT_KEYS`) and, if a limit was violated, a sentence naming
         the first violation (the joint, the value and the limit; the step ended at `time` s)."""
-        rows = slice(0, self._count)
-        q = self._states[rows, self._q]
-        speed_ratio = np.abs(self._states[rows, self._dq]) / self._velocity_limits
-        beyond = (q < self._low) | (q > self._high)
-        saturated = np.abs(self._forces[rows]) >= self._saturated_at
-        peak = float(speed_ratio.max()) if self._count else 0.0
-        info = {
-            "joint_limit_violation": bool(beyond.any()),
-            "joint_velocity_violation": peak > 1.0,
-            "torque_saturation": bool(saturated.any()),
-            "peak_joint_speed_ratio": peak,
-        }
-        if not (info["joint_limit_violation"] or info["joint_velocity_violation"]):
-            return info, None  # saturation is the drives' own limit at work, not a hazard
-        if info["joint_velocity_violation"]:
-            substep, joint = np.unravel_index(int(np.argmax(speed_ratio)), speed_ratio.shape)
-            speed = abs(self._states[substep, self._dq][joint])
-            return info, (
-                f"{self._names[joint]} velocity {speed:.3f} rad/s beyond its limit "
-                f"{self._velocity_limits[joint]:.4f} rad/s (substep {substep + 1} of the step "
-                f"ending at t = {time:.3f} s)"
-            )
-        substep, joint = (int(v) for v in np.argwhere(beyond)[0])
-        angle = q[substep, joint]
-        return info, (
-            f"{self._names[joint]} position {angle:.4f} rad beyond its range "
-            f"[{self._low[joint]:.4f}, {self._high[joint]:.4f}] rad (substep {substep + 1} of "
-            f"the step ending at t = {time:.3f} s)"
-        )
+        count = self._count  # (judged as a batch of one arm)
+        states, forces = self._states[np.newaxis, :count], self._forces[np.newaxis, :count]
+        return judge(states, forces, self.limits).report(0, time)

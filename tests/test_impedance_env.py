@@ -455,3 +455,78 @@ def test_stepped_past_its_end_the_episode_counts_each_recovery_check_once():
         checked.append(info["pulses_checked"])
     assert checked[-1] == 1
     assert info["external_force"] == 0.0
+
+
+# ------------------------------------------------------- the contact sensor
+def summed_contact_force(model: mujoco.MjModel, data: mujoco.MjData) -> float:
+    """The norm of the arm-surface contact force summed over MuJoCo's contacts
+    (`mj_contactForce` rotated into the world frame), as the task computed it before it read a
+    contact sensor: the reference the sensor is checked against."""
+    surface = model.geom("impedance_surface").id
+    root = model.body("base").id
+    arm = set(np.flatnonzero(model.body_rootid[model.geom_bodyid] == root).tolist())
+    total, wrench = np.zeros(3), np.zeros(6)
+    for i in range(data.ncon):
+        contact = data.contact[i]
+        g1, g2 = contact.geom
+        if contact.efc_address < 0 or not (
+            (g1 == surface and g2 in arm) or (g2 == surface and g1 in arm)
+        ):
+            continue
+        mujoco.mj_contactForce(model, data, i, wrench)
+        total += contact.frame.reshape(3, 3).T @ wrench[:3]
+    return float(np.linalg.norm(total))
+
+
+def test_the_contact_sensor_reads_the_summed_contact_forces_at_every_substep():
+    """The contact sensor (between the surface and the arm's subtree, net force) gives at every
+    substep the force the sum over MuJoCo's arm-surface contacts gives, to 1e-9 relative, and
+    the env reports exactly the sensor's: a stiff press with bounces, replayed substep by
+    substep with plain `mj_step`s from the env's recorded states and inputs."""
+    env = make(num_pulses=0)
+    unwrapped = env.unwrapped
+    model = unwrapped.model
+    sensor = model.sensor("impedance_contact_force")
+    assert sensor.type[0] == mujoco.mjtSensor.mjSENS_CONTACT and sensor.dim[0] == 3
+    assert model.body(sensor.refid[0]).name == "base"  # the arm's subtree
+    full, inputs = mujoco.mjtState.mjSTATE_FULLPHYSICS, mujoco.mjtState.mjSTATE_USER
+    obs, _ = env.reset(seed=2, options={"disturbance": False})
+    data = mujoco.MjData(model)
+    before = np.empty(mujoco.mj_stateSize(model, full))
+    held = np.empty(mujoco.mj_stateSize(model, inputs))
+    adr = slice(sensor.adr[0], sensor.adr[0] + 3)
+    touching, largest = 0, 0.0
+    for _ in range(160):
+        action = impedance(env, obs, 4000.0, 200.0)
+        mujoco.mj_getState(model, unwrapped.data, before, full)
+        action = unwrapped.begin_step(action)
+        mujoco.mj_getState(model, unwrapped.data, held, inputs)
+        unwrapped.step_physics()
+        obs, _, _, _, info = unwrapped.end_step(action)
+        mujoco.mj_setState(model, data, before, full)
+        mujoco.mj_setState(model, data, held, inputs)
+        for reported in info["contact_force_substeps"]:
+            mujoco.mj_step(model, data)
+            force = data.sensordata[adr]
+            assert reported == np.sqrt(np.vecdot(force, force))  # the sensor, exactly
+            summed = summed_contact_force(model, data)
+            assert reported == pytest.approx(summed, rel=1e-9, abs=1e-9)
+            touching += summed > 0.0
+            largest = max(largest, summed)
+    assert touching > 100 and largest > 100.0  # it pressed, hard
+
+
+def test_the_reset_state_reads_its_contact_force_from_the_sensor():
+    """A reset with the arm resting on the table reports the reset state's contact force: the
+    sensor's, computed by the reset's mj_forward."""
+    env = make(num_pulses=0)
+    unwrapped = env.unwrapped
+    env.reset(seed=0, options={"disturbance": False})
+    for _ in range(100):  # no torque: the arm sags onto the table
+        *_, info = env.step(np.zeros(7))
+    assert info["contact_force"] > 1.0
+    pressed = unwrapped.data.qpos.copy()
+    _, info = env.reset(seed=0, options={"qpos": pressed, "disturbance": False})
+    expected = summed_contact_force(unwrapped.model, unwrapped.data)
+    assert expected > 1.0
+    assert info["contact_force"] == pytest.approx(expected, rel=1e-9, abs=1e-9)

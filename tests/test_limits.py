@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import arm_envs
-from arm_envs.limits import LIMIT_KEYS
+from arm_envs.limits import LIMIT_KEYS, ArmLimits, judge
 
 
 def replay_speed_ratios(env: gym.Env, action: np.ndarray) -> np.ndarray:
@@ -108,3 +108,32 @@ def test_safety_stop_ends_the_episode_naming_the_joint_and_the_limit():
 def test_safety_stop_must_be_a_bool():
     with pytest.raises(TypeError, match="safety_stop must be True or False, got 'yes'"):
         gym.make("ArmReach-v0", safety_stop="yes")
+
+
+def test_a_batch_of_arms_is_judged_as_each_arm_alone():
+    """`judge` over a batch of arms' records (each against its own limits, one arm's narrowed)
+    gives every arm the report its own monitor gives: the same numbers and messages."""
+    envs = [gym.make("ArmReach-v0").unwrapped for _ in range(4)]
+    narrowed = envs[2]
+    narrowed.arm.joint_limits[:] *= 0.3  # in place: its monitor judges against these too
+    rng = np.random.default_rng(2)
+    for i, env in enumerate(envs):
+        env.reset(seed=i)
+    reports = 0
+    for t in range(30):
+        states, forces, expected = [], [], []
+        for env in envs:
+            action = rng.choice([-1.0, 0.0, 1.0], size=7) if t % 3 == 0 else rng.uniform(-1, 1, 7)
+            env.begin_step(action)
+            env.step_physics()
+            states.append(env._limits._states.copy())
+            forces.append(env._limits._forces.copy())
+            expected.append(env._limits.report(float(env.data.time)))
+            env.end_step(np.clip(action, -1, 1))
+        limits = ArmLimits.stack([env.limits for env in envs])
+        verdicts = judge(np.stack(states), np.stack(forces), limits)
+        for k, env in enumerate(envs):
+            got = verdicts.report(k, float(env.data.time))
+            assert got == expected[k], (t, k)
+            reports += got[1] is not None
+    assert reports > 10  # violations (and their messages) among them

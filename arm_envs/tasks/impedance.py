@@ -26,9 +26,12 @@ stiff, padded surface: about 2 mm of penetration at 20 N) and `surface_friction`
 With these, a Cartesian impedance of 400 N/m stays near 25 N on the table while a 4000 N/m one
 exceeds 150 N.
 
-The contact force between the arm and the surface (`mujoco.mj_contactForce`, summed over the
-arm-surface contacts) is read at physics resolution: after every physics substep, the force that
-acted during it. The force limit, the success, the reward's force term and
+The contact force between the arm and the surface is read at physics resolution, the force that
+acted during every physics substep: a MuJoCo contact sensor (`mjSENS_CONTACT` between the surface
+geom and the arm's subtree, reducing the matching contacts to their net force in the world frame)
+computed by MuJoCo in every substep, its readings taken from each substep's `sensordata` after
+the step (`after_substeps`; the same readings whether the arm stepped alone or in a batch of
+arms). The force limit, the success, the reward's force term and
 `info["contact_force_peak"]` use the largest of a step's substeps; `info["contact_force"]` is the
 step's final substep's. A stiff controller's contact transients last a few milliseconds, shorter
 than the 20 ms env step, so a force read once per step misses most of them. The external force
@@ -119,6 +122,8 @@ WALL = Surface(
     posture=np.array([0.0, 0.2, 0.0, -1.8, 0.0, -0.4, 0.0]),
 )
 _SURFACE_GEOM = "impedance_surface"
+#: The contact sensor: the net arm-surface contact force (N, world frame), 3 numbers.
+CONTACT_SENSOR = "impedance_contact_force"
 
 
 @dataclass(eq=False)
@@ -192,7 +197,7 @@ class ImpedanceTask(OutcomeViews):
     #: The target marker follows p0 (ArmEnv places it whenever a frame is drawn).
     moving_marker = True
     #: `measure` reads the actuators' joint torques at the final state (the contact forces come
-    #: from `after_substep`, at every substep).
+    #: from the contact sensor's readings at every substep, `after_substeps`).
     measure_reads = "actuator forces"
     reward_terms = ("reward_position", "reward_force", "reward_effort")
 
@@ -267,14 +272,15 @@ class ImpedanceTask(OutcomeViews):
         self.observation_layout: dict[str, slice] = {}
         self.path: MinJerkPath | None = None
         self.pulses: list[Pulse] = []
-        self._surface_geom = -1
+        self._force_entries = slice(0, 0)
         self._dt = 0.02
         self.episode_steps = 0
         self._reset_statistics()
 
     # ----------------------------------------------------------------- set-up
     def build(self, spec: mujoco.MjSpec) -> None:
-        """Add the surface as a static box of the scene's collision class."""
+        """Add the surface as a static box of the scene's collision class, and the contact
+        sensor that reads the force between it and the arm."""
         if self.surface_name is None:
             return
         surface = self.surface
@@ -295,6 +301,19 @@ class ImpedanceTask(OutcomeViews):
             solref=[self.surface_timeconst, 1.0],
             priority=1,
             **extra,
+        )
+        # The net force of every contact between the surface and the arm's subtree (the arm's
+        # root body: the world's child above the actuated joints), in the world frame. MuJoCo
+        # computes it in every substep, after the constraint forces (the sensor's stage is
+        # mjSTAGE_ACC): the force that acted during the substep.
+        spec.add_sensor(
+            name=CONTACT_SENSOR,
+            type=mujoco.mjtSensor.mjSENS_CONTACT,
+            objtype=mujoco.mjtObj.mjOBJ_GEOM,
+            objname=_SURFACE_GEOM,
+            reftype=mujoco.mjtObj.mjOBJ_XBODY,  # a subtree
+            refname=_arm_root(spec),
+            intprm=[1 << int(mujoco.mjtConDataField.mjCONDATA_FORCE), _NETFORCE, 1],
         )
 
     def bind(self, model: mujoco.MjModel, arm: Arm, control_dt: float) -> None:
@@ -320,21 +339,17 @@ class ImpedanceTask(OutcomeViews):
         self._dt = float(control_dt)
         self.episode_steps = max(1, round((self.duration + self.hold) / self._dt))
         self._flange = int(model.site_bodyid[arm.site_id])
-        root = int(model.body_rootid[self._flange])
-        self._arm_geom = model.body_rootid[model.geom_bodyid] == root
-        self._arm_geoms = frozenset(np.flatnonzero(self._arm_geom).tolist())
         self._inverse_torque_limits = 1.0 / arm.torque_limits
-        self._surface_geom = (
-            -1
-            if self.surface_name is None
-            else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, _SURFACE_GEOM)
+        # The contact sensor's force in `sensordata` (empty without a surface).
+        sensor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, CONTACT_SENSOR)
+        self._force_entries = (
+            slice(0, 0)
+            if sensor < 0
+            else slice(model.sensor_adr[sensor], model.sensor_adr[sensor] + 3)
         )
         self._scratch = mujoco.MjData(model)
         self._site = arm.site_id
         self._substep_forces: list[float] = []  # the current step's, one per substep
-        self._contact = np.zeros(6)  # scratch: a contact's wrench, in its frame
-        self._world_force = np.zeros(3)  # ... its force in the world frame
-        self._total_force = np.zeros(3)  # ... their sum over the arm-surface contacts
         if arm.n != self.surface.posture.size:
             raise ValueError(
                 f"ImpedanceTask's start postures are for a 7-joint arm; this one has {arm.n}"
@@ -562,11 +577,12 @@ class ImpedanceTask(OutcomeViews):
         if force is not None:
             data.xfrc_applied[self._flange, :3] = force
 
-    def after_substep(self, data: mujoco.MjData) -> None:
-        """Read the arm-surface contact force that acted during the physics substep just taken
-        (`data`'s contacts and constraint forces are still those of the state it started
-        from). Reads only."""
-        self._substep_forces.append(self._measure_contact(data))
+    def after_substeps(self, sensordata: np.ndarray) -> None:
+        """Read the arm-surface contact force that acted during each physics substep of the
+        step just taken, from the contact sensor's readings in each substep's `sensordata`
+        (substeps, nsensordata)."""
+        force = sensordata[:, self._force_entries]
+        self._substep_forces = np.sqrt(np.vecdot(force, force)).tolist()
 
     def outcome(self, state: ArmState, data: mujoco.MjData, action: Any) -> StepOutcome:
         """Measure `state` (the contact forces of the step's substeps, the external force felt
@@ -576,7 +592,7 @@ class ImpedanceTask(OutcomeViews):
         views of it (see `OutcomeViews`). At a reset (no substeps yet) the contact force is the
         reset state's."""
         stepped = bool(self._substep_forces)
-        forces = self._substep_forces if stepped else [self._measure_contact(data)]
+        forces = self._substep_forces if stepped else [self._contact_force(data.sensordata)]
         self._substep_forces = []
         contact, peak = forces[-1], max(forces)
         if peak > self._max_contact_force:
@@ -645,32 +661,28 @@ class ImpedanceTask(OutcomeViews):
                     self._pulses_recovered += not self._window_failed[index]
                     self._window_failed[index] = False  # judged: no longer pending
 
-    def _measure_contact(self, data: mujoco.MjData) -> float:
-        """The norm of the total force between the arm's geoms and the surface (N)."""
-        ncon = data.ncon
-        if self._surface_geom < 0 or ncon == 0:
-            return 0.0
-        contacts = data.contact
-        surface, arm = self._surface_geom, self._arm_geoms
-        wrench, world, total = self._contact, self._world_force, self._total_force
-        frames = None
-        pairs = contacts.geom[:ncon].tolist()
-        addresses = contacts.efc_address[:ncon].tolist()
-        for i, ((g1, g2), address) in enumerate(zip(pairs, addresses, strict=True)):
-            if address < 0:  # not in the constraint solver: no force
-                continue
-            if (g1 == surface and g2 in arm) or (g2 == surface and g1 in arm):
-                if frames is None:
-                    frames = contacts.frame
-                    total[:] = 0.0
-                mujoco.mj_contactForce(self._model, data, i, wrench)
-                # The first three entries are in the contact frame (rows: normal, tangents).
-                mujoco.mju_mulMatTVec3(world, frames[i], wrench[:3])
-                mujoco.mju_addTo3(total, world)
-        return 0.0 if frames is None else math.sqrt(mujoco.mju_dot3(total, total))
+    def _contact_force(self, sensordata: np.ndarray) -> float:
+        """The contact sensor's force magnitude (N) in one `sensordata` (0 without a surface)."""
+        force = sensordata[self._force_entries]
+        return math.sqrt(float(force @ force))
 
     def marker_position(self) -> np.ndarray | None:
         """p0 at the last measured state (drawn beside the arm)."""
         if self.path is None:
             return None
         return self._table.ee[self._marker_step]
+
+
+#: `mjtSensorContactReduce`'s netforce: one synthetic contact with the matched contacts' net force.
+_NETFORCE = 3
+
+
+def _arm_root(spec: mujoco.MjSpec) -> str:
+    """The name of the arm's root body: the world's child above the joint the first actuator
+    drives."""
+    if not spec.actuators:
+        raise ValueError("ImpedanceTask needs an actuated arm in the scene; it has no actuator")
+    body = spec.joint(spec.actuators[0].target).parent
+    while body.parent is not None and body.parent.name != spec.worldbody.name:
+        body = body.parent
+    return body.name
