@@ -1,21 +1,39 @@
-"""A native vector env: N arms stepped in one process, batched observations and infos.
+"""A native vector env: N arms stepped in one process, their physics in one MuJoCo call.
 
 `gym.make_vec("ArmReach-v0", num_envs=N, vectorization_mode="vector_entry_point")` builds an
 `ArmVectorEnv`. Each sub-env is a full `ArmEnv` (its own model and MjData, its own random
-generator) stepped through its own `step`, so sub-env i reset with seed s + i plays exactly the
-episode a single env reset with seed s + i plays, bit for bit, with every physics substep judged
-as a single env judges it (the limit monitor, impedance's substep contact forces). What the
-vector env saves is everything around the envs: one validation of the (N, ...) action batch, no
-wrapper stack, no inter-process round trips, observations written into preallocated batch
-arrays, infos batched key by key.
+generator), so sub-env i reset with seed s + i plays exactly the episode a single env reset with
+seed s + i plays, bit for bit, with every physics substep judged as a single env judges it (the
+limit report, impedance's substep contact forces).
 
-The physics runs arm by arm on the calling thread. (MuJoCo's `mujoco.batch.Batch` can step all
-arms in one call and record every substep's fields with `Batch.rollout(record=...)`, which is
-what a batched physics path would need to judge the substeps as the single env does.)
+A step of the arms that step (the others are autoreset):
+
+1. each arm's env does its own work before the physics (`ArmEnv.begin_step`: the action's
+   checks, the controls, the task's inputs), and the arm's physics state and inputs are read
+   from its data into its row of a `mujoco.batch.Batch` (each arm on its own model);
+2. one `Batch.rollout` steps them all frame_skip substeps, on `num_threads` threads that include
+   the calling thread (it releases the GIL), recording after every substep the physics state,
+   the actuator forces and, where the task reads sensors, the sensor readings;
+3. every arm's substeps are judged against its limits at once (`arm_envs.limits.judge`, the
+   function a single env's own records end in);
+4. each arm's data takes its final state with what the env's own step computes there
+   (`ArmEnv.adopt_state`: mj_step1 and the task's `measure_reads`), and its env scores the
+   step from its records (`ArmEnv.end_step`).
+
+The batch steps each arm from the state and inputs its data holds, with plain `mj_step`s, and
+the env's model starts the constraint solver cold (warm start is off): the states are bit for
+bit those of the env's own physics. A simulation whose MuJoCo warning counters rise in the
+rollout (a diverging arm, which MuJoCo resets mid-step; or any other warning) stops stepping
+there, and so does one in which MuJoCo raises an error; such an arm steps again on its own data
+(`ArmEnv.step_physics`), which still holds its state before the step, so that its env sees
+MuJoCo's warning (or error) as a single env does. That covers an episode's first step too,
+whose clock alone would not show a reset in its first substep.
 
 Sub-envs between steps: `envs`, `call`, `get_attr` and `set_attr` reach the sub-envs
-themselves; `set_state` or a change of a sub-env's model made through them acts as it acts on a
-single env.
+themselves, whose data always hold their last state (and what mj_step1 computes there).
+`set_state`, writes to their data, and changes of their model made through them act as on a
+single env; a model change acts from the next step's first substep (as after
+`ArmEnv.model_changed`).
 
 Autoreset follows Gymnasium's default NEXT_STEP mode: after a sub-env terminates or truncates,
 the next `step` resets it (its action is ignored) and returns the first observation of the new
@@ -26,16 +44,33 @@ The time limit is the registered `max_episode_steps`, applied per sub-env (trunc
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
+from mujoco import batch as mujoco_batch
 
-from arm_envs.env import ArmEnv, ArmImpedanceEnv, ArmReachEnv, ArmTrackEnv
+from arm_envs.env import (
+    ADOPTED_STATE,
+    ArmEnv,
+    ArmImpedanceEnv,
+    ArmReachEnv,
+    ArmTrackEnv,
+    SubstepRecords,
+)
+from arm_envs.limits import RECORDED_STATE, ArmLimits, judge
 from arm_envs.numeric import clip
+
+#: The default physics threads: one per this many arms (at least one, at most one per CPU).
+ARMS_PER_THREAD = 8
+#: What the batch records after every substep: the physics state (`RECORDED_STATE`) and the
+#: actuator forces, for the limits, and the sensor readings where the task reads them.
+_SENSORS = "sensordata"
 
 
 class ArmVectorEnv(VectorEnv):
@@ -45,6 +80,8 @@ class ArmVectorEnv(VectorEnv):
         env_class: the `ArmEnv` subclass (the registered ids pass theirs).
         num_envs: how many arms.
         max_episode_steps: the per-sub-env time limit (truncated = True), or None.
+        num_threads: physics threads, the calling thread included (default: one per
+            `ARMS_PER_THREAD` arms, at least one, at most the CPU count).
         **env_kwargs: passed to every sub-env.
     """
 
@@ -58,10 +95,19 @@ class ArmVectorEnv(VectorEnv):
         env_class: type[ArmEnv],
         num_envs: int,
         max_episode_steps: int | None = None,
+        num_threads: int | None = None,
         **env_kwargs: Any,
     ) -> None:
         if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
+        if num_threads is not None and (
+            isinstance(num_threads, bool)
+            or not isinstance(num_threads, (int, np.integer))
+            or not 1 <= num_threads <= 1024
+        ):
+            raise ValueError(
+                f"num_threads must be an int in [1, 1024] or None, got {num_threads!r}"
+            )
         if max_episode_steps is not None and not (
             isinstance(max_episode_steps, (int, np.integer)) and max_episode_steps >= 1
         ):
@@ -84,8 +130,41 @@ class ArmVectorEnv(VectorEnv):
         self._action_shape = (self.num_envs, *self.single_action_space.shape)
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
+        self._all_envs = list(range(self.num_envs))
+        self._every = np.ones(self.num_envs, dtype=bool)  # an info mask, copied for each key
         self._dict_obs = isinstance(self.single_observation_space, gym.spaces.Dict)
         self._observations = self._empty_observations()
+
+        if num_threads is None:
+            # A second thread pays off from 16 arms on (2 threads of 8 arms each), on the
+            # 2-core benchmark machine (benchmarks/bench_vector.py); ask for more with
+            # num_threads.
+            num_threads = max(1, min(os.cpu_count() or 1, self.num_envs // ARMS_PER_THREAD))
+        self.num_threads = int(min(num_threads, self.num_envs))
+        self._frame_skip = first.frame_skip
+        self._models = [env.model for env in self._envs]
+        self._physics = mujoco_batch.Batch(
+            first.model, nsim=self.num_envs, nthread=self.num_threads
+        )
+        self._physics.set_models(self._models)
+        # Row i of the batch's state is arm i's (mjSTATE_INTEGRATION, `ADOPTED_STATE`): read
+        # from its data before every rollout, set back into it after.
+        if self._physics.nstate != mujoco.mj_stateSize(first.model, ADOPTED_STATE):
+            raise RuntimeError("mujoco.batch.Batch's rows are not mjSTATE_INTEGRATION vectors")
+        self._rows = list(self._physics.state)
+        self._warnings = self._physics.warning[:, :, 1]  # (nsim, mjNWARNING) warning counts
+        model = first.model
+        # The records' sizes per substep, by record item.
+        self._record_sizes = {
+            RECORDED_STATE: mujoco.mj_stateSize(model, RECORDED_STATE),
+            "actuator_force": model.nu,
+        }
+        if first.reads_substep_sensors and model.nsensordata:
+            self._record_sizes[_SENSORS] = model.nsensordata
+        self._recorded = tuple(self._record_sizes)
+        self._records: dict[int, dict[Any, np.ndarray]] = {}  # by the number of arms stepped
+        self._limits = ArmLimits.stack([env.limits for env in self._envs])
+        self._handed_over = False  # see `_hand_over`
 
     # ------------------------------------------------------------------ API
     def reset(
@@ -115,19 +194,34 @@ class ArmVectorEnv(VectorEnv):
 
     def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         actions = self._validate(actions)
+        if self._handed_over:
+            self._take_back()
         rewards = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
         infos: list[tuple[int, dict[str, Any]]] = []
-        for i, env in enumerate(self._envs):
-            if self._needs_reset[i]:
-                obs, info = env.reset()
-                self._started(i, obs)
-            else:
-                obs, rewards[i], terminated[i], truncated[i], info = env.step(actions[i])
-                self._elapsed[i] += 1
+        stepping = self._all_envs  # the usual step: every arm steps (never mutated)
+        if self._needs_reset.any():
+            stepping = []
+            for i, env in enumerate(self._envs):
+                if self._needs_reset[i]:
+                    obs, info = env.reset()
+                    self._started(i, obs)
+                    infos.append((i, info))
+                else:
+                    stepping.append(i)
+        if stepping:
+            results = self._step_arms(stepping, actions)
+            observations, step_rewards, step_terminated, step_truncated, step_infos = zip(
+                *results, strict=True
+            )
+            for i, obs in zip(stepping, observations, strict=True):
                 self._write(i, obs)
-            infos.append((i, info))
+            rewards[stepping] = step_rewards
+            terminated[stepping] = step_terminated
+            truncated[stepping] = step_truncated
+            self._elapsed[stepping] += 1
+            infos.extend(zip(stepping, step_infos, strict=True))
         if self.max_episode_steps is not None:
             truncated |= self._elapsed >= self.max_episode_steps
         self._needs_reset = terminated | truncated
@@ -144,12 +238,19 @@ class ArmVectorEnv(VectorEnv):
             env.close()
 
     @property
+    def physics(self) -> mujoco_batch.Batch:
+        """The `mujoco.batch.Batch` that steps the arms (simulation i: sub-env i's arm)."""
+        return self._physics
+
+    @property
     def envs(self) -> list[ArmEnv]:
-        """The sub-envs themselves."""
+        """The sub-envs themselves (handed over: see `_hand_over`)."""
+        self._hand_over()
         return self._envs
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
         """Call a method (or read an attribute) of every sub-env."""
+        self._hand_over()
         results = []
         for env in self._envs:
             attribute = getattr(env, name)
@@ -157,6 +258,7 @@ class ArmVectorEnv(VectorEnv):
         return tuple(results)
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
+        self._hand_over()
         return tuple(getattr(env, name) for env in self._envs)
 
     def set_attr(self, name: str, values: Any) -> None:
@@ -169,8 +271,81 @@ class ArmVectorEnv(VectorEnv):
                 )
         else:
             values = [values] * self.num_envs
+        self._hand_over()
         for env, value in zip(self._envs, values, strict=True):
             setattr(env, name, value)
+
+    # -------------------------------------------------------------- physics
+    def _step_arms(self, stepping: list[int], actions: np.ndarray) -> list[Any]:
+        """Step the arms in `stepping` (sorted sub-env indices): their envs' work before the
+        physics, one batched physics call, their envs' scoring; returns their step outcomes."""
+        envs, rows = self._envs, self._rows
+        applied = []
+        for i in stepping:
+            env = envs[i]
+            applied.append(env.begin_step(actions[i]))
+            mujoco.mj_getState(env.model, env.data, rows[i], ADOPTED_STATE)
+        records, again = self._rollout(stepping)
+        states, forces = records[RECORDED_STATE], records["actuator_force"]
+        sensors = records.get(_SENSORS, states[:, :, :0])  # (none read: empty rows)
+        limits = self._limits if stepping is self._all_envs else self._limits.rows(stepping)
+        verdicts = judge(states, forces, limits)
+        outcomes = []
+        for row, i in enumerate(stepping):
+            env = envs[i]
+            if again[row]:  # its env's own physics, on its data (see the module's docs)
+                env.step_physics()
+                outcomes.append(env.end_step(applied[row]))
+            else:
+                env.adopt_state(rows[i])
+                outcomes.append(
+                    env.end_step(applied[row], SubstepRecords(verdicts, row, sensors[row]))
+                )
+        return outcomes
+
+    def _rollout(self, stepping: list[int]) -> tuple[dict[Any, np.ndarray], list[bool]]:
+        """The arms in `stepping` through one env step of physics in the batch, from their rows.
+        Returns the records (each (len(stepping), frame_skip, ...)) and, per arm, whether it
+        must step again on its own data (its simulation's warning counters rose, or MuJoCo
+        raised an error in it)."""
+        count = len(stepping)
+        records = self._records.get(count)
+        if records is None:  # the arrays to record into, made once per count of arms
+            records = {
+                item: np.zeros((count, self._frame_skip, size))
+                for item, size in self._record_sizes.items()
+            }
+            self._records[count] = records
+        ids = None if stepping is self._all_envs else np.array(stepping, dtype=np.int32)
+        self._warnings[...] = 0
+        failed: Sequence[int] = ()
+        try:
+            self._physics.rollout(self._frame_skip, record=self._recorded, ids=ids, out=records)
+        except mujoco_batch.SimulationError as error:  # the others ran to completion
+            failed = error.ids.tolist()
+        warned = self._warnings.any(axis=1)
+        again = (warned if ids is None else warned[ids]).tolist()
+        for i in failed:
+            again[stepping.index(i)] = True
+        return records, again
+
+    def _hand_over(self) -> None:
+        """The sub-envs go out of the vector env's hands until the next step, where anything
+        may be done to them: take them back then (`_take_back`)."""
+        self._handed_over = True
+
+    def _take_back(self) -> None:
+        """At the first step after a hand-over: the batch runs each arm on its model again (as
+        `mujoco.batch.Batch.set_models` asks after an edit), the arms' limits are read again,
+        and every env's next own physics step (one that steps again on its data) computes
+        everything from the state, so that a model change acts from the first substep on
+        every path."""
+        self._handed_over = False
+        self._models = [env.model for env in self._envs]
+        self._physics.set_models(self._models)
+        self._limits = ArmLimits.stack([env.limits for env in self._envs])
+        for env in self._envs:
+            env.model_changed()
 
     # -------------------------------------------------------------- helpers
     def _started(self, i: int, obs: Any) -> None:
@@ -201,6 +376,17 @@ class ArmVectorEnv(VectorEnv):
         mask of envs that reported it). Numbers (and numpy bools) take the type of the first
         value; anything else (strings, arrays) goes through `VectorEnv._add_info`."""
         batched: dict[str, Any] = {}
+        if self._same_keys_from_every_arm(infos):  # the usual step: one column per key
+            keys = tuple(infos[0][1])
+            columns = zip(*(info.values() for _, info in infos), strict=True)
+            for key, column in zip(keys, columns, strict=True):
+                kind = type(column[0])
+                if _is_number(kind):
+                    batched[key], batched[f"_{key}"] = np.array(column, kind), self._every.copy()
+                else:
+                    for i, value in enumerate(column):
+                        batched = self._add_info(batched, {key: value}, i)
+            return batched
         for key in dict.fromkeys(key for _, info in infos for key in info):
             rows = [(i, info[key]) for i, info in infos if key in info]
             kind = type(rows[0][1])
@@ -215,6 +401,14 @@ class ArmVectorEnv(VectorEnv):
             mask[indices] = True
             batched[key], batched[f"_{key}"] = values, mask
         return batched
+
+    def _same_keys_from_every_arm(self, infos: Sequence[tuple[int, dict[str, Any]]]) -> bool:
+        """Whether `infos` holds one info per arm, in the order of the arms, all with the same
+        keys in the same order: then each key's values are one column, batched at once."""
+        if len(infos) != self.num_envs or [i for i, _ in infos] != self._all_envs:
+            return False
+        keys = tuple(infos[0][1])
+        return all(tuple(info) == keys for _, info in infos)
 
     def _empty_observations(self) -> Any:
         space = self.single_observation_space
@@ -248,10 +442,17 @@ def _is_number(kind: type) -> bool:
 
 def _entry(env_class: type[ArmEnv]):
     def make(
-        num_envs: int = 1, max_episode_steps: int | None = None, **kwargs: Any
+        num_envs: int = 1,
+        max_episode_steps: int | None = None,
+        num_threads: int | None = None,
+        **kwargs: Any,
     ) -> ArmVectorEnv:
         return ArmVectorEnv(
-            env_class, num_envs=num_envs, max_episode_steps=max_episode_steps, **kwargs
+            env_class,
+            num_envs=num_envs,
+            max_episode_steps=max_episode_steps,
+            num_threads=num_threads,
+            **kwargs,
         )
 
     make.__name__ = f"make_{env_class.__name__}_vector"

@@ -1,5 +1,7 @@
 """The native vector env: Gymnasium's vector checks, autoreset, seeding, and N single envs."""
 
+import os
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -15,9 +17,11 @@ def make_vec(env_id: str, n: int, **kwargs) -> ArmVectorEnv:
 
 
 def vec_and_singles(env_id: str, n: int, seed: int, **kwargs) -> tuple[ArmVectorEnv, list]:
-    """A vector env of n arms and n single (unwrapped) envs reset alike: arm i with seed + i."""
+    """A vector env of n arms and n single (unwrapped) envs reset alike: arm i with seed + i
+    (`kwargs` go to both, but num_threads to the vector env only)."""
     vec = make_vec(env_id, n, **kwargs)
-    singles = [gym.make(env_id).unwrapped for _ in range(n)]
+    kwargs = {key: value for key, value in kwargs.items() if key != "num_threads"}
+    singles = [gym.make(env_id, **kwargs).unwrapped for _ in range(n)]
     vec.reset(seed=seed)
     for i, env in enumerate(singles):
         env.reset(seed=seed + i)
@@ -43,24 +47,52 @@ STEP_FOR_STEP_CASES = [
     ("ArmReach-v0", {"control_mode": "joint_position"}),
     ("ArmReach-v0", {"control_mode": "ee_delta"}),
     ("ArmReach-v0", {"reward_type": "sparse", "ctrl_cost_weight": 0.1}),
+    ("ArmTrack-v0", {"control_mode": "joint_position"}),
+    ("ArmTrack-v0", {"reference": "task"}),
+    ("ArmTrack-v0", {"reference": "task", "control_mode": "joint_position"}),
     ("ArmTrack-v0", {"reference": "task", "control_mode": "ee_delta"}),
     ("ArmImpedance-v0", {"control_mode": "joint_position"}),
+    ("ArmImpedance-v0", {"control_mode": "ee_delta"}),
+    ("ArmImpedance-v0", {"surface": "wall"}),
+    ("ArmImpedance-v0", {"surface": None}),
     ("ArmReach-v0", {"safety_stop": True}),
+    ("ArmTrack-v0", {"safety_stop": True}),
+    ("ArmImpedance-v0", {"safety_stop": True}),
 ]
 
 
 @pytest.mark.parametrize(("env_id", "kwargs"), STEP_FOR_STEP_CASES)
 def test_matches_single_envs_step_for_step(env_id, kwargs):
     """Sub-env i with seed s + i plays the episode of a single env reset with s + i, through
-    autoresets, bit for bit: observations, rewards, flags and every info entry."""
-    n = 3
-    vec = make_vec(env_id, n, **kwargs)
+    autoresets, bit for bit: observations, rewards, flags and every info entry (every env,
+    every control mode: the position modes' servos are actuators that depend on the state)."""
+    stops = check_step_for_step(env_id, 3, kwargs)
+    if kwargs.get("safety_stop"):
+        assert stops > 0  # safety stops among the steps compared
+
+
+@pytest.mark.parametrize(("n", "threads"), [(1, 1), (16, 1), (16, 2)])
+@pytest.mark.parametrize("env_id", list(ENV_IDS))
+def test_matches_single_envs_step_for_step_at_1_and_16_arms(env_id, n, threads):
+    """As above with one arm and with 16, the physics on one thread or two."""
+    check_step_for_step(env_id, n, {"num_threads": threads}, horizon=40 if n == 16 else None)
+
+
+def check_step_for_step(env_id: str, n: int, kwargs: dict, horizon: int | None = None) -> int:
+    """Step a vector env of n arms and n single envs alike (random actions, seeds 42 + i) and
+    compare everything they return, bit for bit, through an autoreset (unless `horizon` is
+    shorter than an episode). Returns how many safety stops it saw."""
+    vec_kwargs = dict(kwargs)
+    kwargs = {k: v for k, v in kwargs.items() if k != "num_threads"}
+    vec = make_vec(env_id, n, **vec_kwargs)
     singles = [gym.make(env_id, **kwargs) for _ in range(n)]
-    horizon = gym.spec(env_id).max_episode_steps + 5  # crosses one autoreset
+    if horizon is None:
+        horizon = gym.spec(env_id).max_episode_steps + 5  # crosses one autoreset
     rng = np.random.default_rng(0)
     vec_obs, _ = vec.reset(seed=42)
     single_obs = [env.reset(seed=42 + i)[0] for i, env in enumerate(singles)]
     autoreset = np.zeros(n, dtype=bool)
+    stops = 0
     for _ in range(horizon):
         for i in range(n):
             expected = single_obs[i]
@@ -80,7 +112,9 @@ def test_matches_single_envs_step_for_step(env_id, kwargs):
                 assert np.array_equal(vec_info[key][i], value), key
                 if np.ndim(value) == 0 and not isinstance(value, str):
                     assert vec_info[key].dtype == np.asarray(value).dtype, key
+            stops += "safety_stop" in info
         autoreset = terminated | truncated
+    return stops
 
 
 def test_autoreset_next_step_mode():
@@ -145,18 +179,18 @@ def test_env_kwargs_reach_every_sub_env():
 
 
 def test_a_diverging_arm_is_truncated_like_a_single_env():
-    """MuJoCo resets a diverging arm mid-rollout; the vector env re-steps that arm on its own data
-    so that it ends exactly as a single env does (truncated, info["diverged"]), the others go on."""
+    """MuJoCo resets a diverging arm mid-rollout, and the batch stops it at the warning; the
+    vector env steps that arm again on its own data so that it ends exactly as a single env does
+    (truncated, info["diverged"]), the others go on."""
     vec = make_vec("ArmReach-v0", 3)
     single = gym.make("ArmReach-v0").unwrapped
     vec.reset(seed=0)
     single.reset(seed=1)
     rng = np.random.default_rng(3)
-    for _ in range(3):  # batched steps first: the arm's own last state must be brought back
+    for _ in range(3):  # batched steps first: the arm's data must hold the last one's state
         actions = rng.uniform(-1, 1, size=(3, 7))
         vec.step(actions)
         single.step(actions[1])
-    vec.get_attr("data")  # brings the sub-envs' own states up to date after batched steps
     for env in (vec.envs[1], single):
         env.set_state(env.data.qpos, np.full(7, 1e12))  # beyond MuJoCo's bounds on purpose
     obs, rewards, terminated, truncated, info = vec.step(np.zeros((3, 7)))
@@ -174,8 +208,8 @@ def test_a_diverging_arm_is_truncated_like_a_single_env():
 
 @pytest.mark.parametrize("kwargs", [{}, {"control_mode": "ee_delta"}])
 def test_matches_single_envs_through_masked_resets_and_extreme_actions(kwargs):
-    """The batched bookkeeping (each arm's last state kept in batch arrays, its env's own state
-    rebuilt only when read) through short episodes, a reset of some arms by `reset_mask`, and
+    """The batched physics (each arm's state and inputs read from its data into the batch, its
+    final state set back) through short episodes, a reset of some arms by `reset_mask`, and
     bang-bang actions beyond [-1, 1]."""
     n, length = 3, 17
     vec = make_vec("ArmReach-v0", n, max_episode_steps=length, **kwargs)
@@ -209,12 +243,10 @@ def test_matches_single_envs_through_masked_resets_and_extreme_actions(kwargs):
 
 
 def test_sub_envs_changed_between_steps_match_single_envs_changed_alike():
-    """The vector env keeps each arm's physics state and held controls between steps (with 2
-    threads, the rollout's next initial state is the last one's final state) and reads a sub-env's
-    data again only after it was handed out (`call`, `get_attr`, `envs`) or reset. Changes made
-    that way (set_state through call or envs, an applied force written into the data) reach the
-    physics as in a single env, and the data of a sub-env (its ctrl included) reads as a single
-    env's, through autoresets."""
+    """The batch starts every step from the state and inputs each arm's data holds, and sets
+    its final state back there. Changes made through `call` or `envs` (set_state, an applied
+    force written into the data) reach the physics as in a single env, and the data of a sub-env
+    (its ctrl included) reads as a single env's, through autoresets."""
     n, length = 3, 25
     vec = make_vec("ArmReach-v0", n, max_episode_steps=length)
     singles = [gym.make("ArmReach-v0").unwrapped for _ in range(n)]
@@ -324,22 +356,25 @@ def test_a_hand_over_of_arms_scored_one_by_one_reaches_the_physics():
             np.testing.assert_array_equal(obs[i], expected)
 
 
-def test_a_divergence_in_an_episodes_first_substep_is_reported_as_by_a_single_env():
+@pytest.mark.parametrize(("n", "threads"), [(2, 1), (16, 2)])
+def test_a_divergence_in_an_episodes_first_substep_is_reported_as_by_a_single_env(n, threads):
     """MuJoCo resets a diverging arm to t = 0 and steps on, so a divergence in the first
-    substep of an episode ends at the clock of a good step; the vector env steps an episode's
-    first step on each arm's own data, where its env sees MuJoCo's warning."""
-    vec = make_vec("ArmReach-v0", 2)
+    substep of an episode ends at the clock of a good step; the batch stops that arm at its
+    warning, and it steps again on its own data, where its env sees MuJoCo's warning."""
+    vec = make_vec("ArmReach-v0", n, num_threads=threads)
     single = gym.make("ArmReach-v0").unwrapped
     vec.reset(seed=0)
     single.reset(seed=0)
+    own = count_own_physics(vec)
     for env in (vec.envs[0], single):
         env.set_state(env.data.qpos.copy(), np.full(7, 1e11))  # beyond mjMAXVAL
-    obs, _, _, truncated, info = vec.step(np.zeros((2, 7)))
+    obs, _, _, truncated, info = vec.step(np.zeros((n, 7)))
     expected, _, _, single_truncated, single_info = single.step(np.zeros(7))
     assert truncated[0] and single_truncated
     assert info["divergence"][0] == single_info["divergence"]
     assert data_equivalence({k: v[0] for k, v in obs.items()}, expected, exact=True)
-    assert not truncated[1]
+    assert not truncated[1:].any()
+    assert own == [1] + [0] * (n - 1)
 
 
 def test_inputs_written_into_a_sub_envs_data_reach_its_physics():
@@ -374,3 +409,141 @@ def test_sub_envs_data_are_current_after_a_hand_over_and_after_close():
     obs = vec.step(actions)[0]
     vec.close()
     np.testing.assert_array_equal(vec.envs[0].data.qpos, obs["observation"][0, :7])
+
+
+def count_own_physics(vec: ArmVectorEnv) -> list[int]:
+    """Count, per sub-env, the steps whose physics ran on the sub-env's own data (its
+    `step_physics`) rather than in the vector env's batch: a live list."""
+    counts = [0] * vec.num_envs
+    for i, env in enumerate(vec.envs):
+
+        def counted(i=i, own=env.step_physics):
+            counts[i] += 1
+            own()
+
+        env.step_physics = counted
+    return counts
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_a_diverging_arm_among_16_steps_again_on_its_own_data(threads):
+    """16 arms on one or two threads: the usual steps run every arm in the batch (none on its
+    own data); the step in which one arm diverges (MuJoCo resets it in the batch, whose warning
+    counters rise) runs that arm again on its own data, and it ends as a single env does,
+    while the other 15 go on bit for bit."""
+    n, diverging_arm = 16, 11
+    vec, singles = vec_and_singles("ArmTrack-v0", n, seed=20, num_threads=threads)
+    own = count_own_physics(vec)
+    rng = np.random.default_rng(8)
+    for t in range(8):
+        if t == 5:
+            for env in (vec.envs[diverging_arm], singles[diverging_arm]):
+                env.set_state(env.data.qpos.copy(), np.full(7, 1e12))
+        actions = rng.uniform(-1, 1, size=(n, 7))
+        obs, rewards, terminated, truncated, info = vec.step(actions)
+        for i, env in enumerate(singles):
+            if t == 6 and i == diverging_arm:  # the autoreset step after the divergence
+                expected, reward, term, trunc, expected_info = env.reset()[0], 0.0, False, False, {}
+            else:
+                expected, reward, term, trunc, expected_info = env.step(actions[i])
+            np.testing.assert_array_equal(obs[i], expected, err_msg=f"t={t}, arm {i}")
+            assert (rewards[i], terminated[i], truncated[i]) == (reward, term, trunc), (t, i)
+            for key, value in expected_info.items():
+                assert np.array_equal(info[key][i], value), (t, i, key)
+        if t < 5:
+            assert own == [0] * n
+        if t == 5:
+            assert info["_diverged"].tolist() == [i == diverging_arm for i in range(n)]
+            assert truncated.tolist() == [i == diverging_arm for i in range(n)]
+    assert own == [1 if i == diverging_arm else 0 for i in range(n)]
+
+
+def test_the_batch_records_what_the_envs_own_physics_records():
+    """An arm's records from the batch (state, actuator forces, sensor readings at every
+    substep) are the very numbers its env's own physics records: the batch's final state is
+    the arm's data's, and impedance's contact forces at every substep are the single env's,
+    bit for bit, while a stiff controller presses on the table."""
+    n = 2
+    vec, singles = vec_and_singles("ArmImpedance-v0", n, seed=2, num_pulses=0)
+    own = count_own_physics(vec)
+    largest = 0.0
+    for _ in range(150):
+        actions = np.stack([stiff_press(env) for env in singles])
+        _, _, _, _, info = vec.step(actions)
+        for i, env in enumerate(singles):
+            expected = env.step(actions[i])[4]
+            np.testing.assert_array_equal(
+                info["contact_force_substeps"][i], expected["contact_force_substeps"]
+            )
+            largest = max(largest, expected["contact_force_peak"])
+        time = vec.physics.bind("time")
+        assert [env.data.time for env in vec.envs] == time.tolist()
+    assert largest > 100.0 and own == [0, 0]
+
+
+def stiff_press(env) -> np.ndarray:
+    """A stiff Cartesian impedance (4000 N/m) towards the env's reference, which presses into
+    the table: torques over the limits."""
+    state = env._state
+    layout = env.observation_layout
+    obs = env._last_observation
+    arm = env.arm
+    position, _, jacobian = arm.fk_jacobian(state.q)
+    force = 4000.0 * (obs[layout["ee_pos_ref"]] - position) + 200.0 * (
+        obs[layout["ee_vel_ref"]] - jacobian[:3] @ state.dq
+    )
+    torque = jacobian[:3].T @ force + arm.gravity(state.q) - 2.0 * state.dq
+    return np.clip(torque / arm.torque_limits, -1.0, 1.0)
+
+
+def test_changes_through_set_attr_call_and_get_attr_act_as_on_single_envs():
+    """Between steps: `set_attr` turns the safety stop on, a model edited through `get_attr`
+    (with `model_changed` through `call`) and joint limits narrowed in place through `envs`
+    are judged from the next step on, as on single envs changed alike."""
+    n = 3
+    vec, singles = vec_and_singles("ArmReach-v0", n, seed=30)
+    rng = np.random.default_rng(12)
+    stops = 0
+    env_needs_reset = np.zeros(n, dtype=bool)
+    for t in range(40):
+        if t == 4:
+            vec.set_attr("safety_stop", True)
+            for env in singles:
+                env.safety_stop = True
+        if t == 8:
+            for model in (*vec.get_attr("model"), *(env.model for env in singles)):
+                model.dof_damping[:] += 3.0
+            vec.call("model_changed")
+            for env in singles:
+                env.model_changed()
+        if t == 12:
+            for env in (vec.envs[2], singles[2]):
+                env.arm.joint_limits[:] *= 0.5  # in place: the limit monitor's own arrays
+        actions = rng.uniform(-1, 1, size=(n, 7))
+        obs, rewards, terminated, truncated, info = vec.step(actions)
+        for i, env in enumerate(singles):
+            if env_needs_reset[i]:
+                expected, expected_info = env.reset()
+                reward, term, trunc = 0.0, False, False
+            else:
+                expected, reward, term, trunc, expected_info = env.step(actions[i])
+            assert data_equivalence({k: v[i] for k, v in obs.items()}, expected, exact=True)
+            assert (rewards[i], terminated[i], truncated[i]) == (reward, term, trunc), (t, i)
+            for key, value in expected_info.items():
+                assert np.array_equal(info[key][i], value), (t, i, key)
+            stops += "safety_stop" in expected_info
+        env_needs_reset = terminated | truncated
+    assert stops > 3
+
+
+def test_num_threads():
+    """The physics threads: one per 8 arms by default (at least one, at most one per CPU and
+    per arm), or as asked; anything else is refused naming the argument."""
+    assert make_vec("ArmReach-v0", 1).num_threads == 1
+    assert make_vec("ArmReach-v0", 16).num_threads == min(2, os.cpu_count() or 1)
+    vec = make_vec("ArmReach-v0", 3, num_threads=2)
+    assert vec.num_threads == 2 == vec.physics.nthread
+    assert make_vec("ArmReach-v0", 2, num_threads=8).num_threads == 2
+    for bad in (0, 1.5, True, "2"):
+        with pytest.raises(ValueError, match="num_threads must be an int in"):
+            make_vec("ArmReach-v0", 2, num_threads=bad)
