@@ -493,8 +493,10 @@ class ArmEnv(gym.Env):
         # asks for one.
         if records is None:
             report, violation = self._limits.report(time)
-        else:
-            report, violation = records.verdicts.report(records.arm, time)
+        else:  # (the sentence only where a safety stop needs it)
+            verdicts, arm = records.verdicts, records.arm
+            report = verdicts.info(arm)
+            violation = verdicts.violation(arm, time) if self.safety_stop else None
         info.update(report)
         if violation is not None and self.safety_stop:
             info["safety_stop"] = violation

@@ -121,8 +121,9 @@ class ArmLimits:
 
 
 class LimitVerdicts:
-    """What `judge` found in a batch of arms' records of one env step; `report(arm, time)`
-    gives one arm's limit info and violation."""
+    """What `judge` found in a batch of arms' records of one env step: per arm, its limit info
+    (`info`) and the sentence naming its first violation (`violation`, built only when asked
+    for: a safety stop needs it, the info does not)."""
 
     __slots__ = (
         "_beyond",
@@ -156,31 +157,39 @@ class LimitVerdicts:
         self.saturated: list[bool] = saturated.any(axis=(1, 2)).tolist()
 
     def report(self, arm: int, time: float) -> tuple[dict[str, Any], str | None]:
-        """Arm `arm`'s limit info (`LIMIT_KEYS`) and, if a limit was violated, a sentence naming
-        the first violation (the joint, the value and the limit; the step ended at `time` s)."""
+        """Arm `arm`'s limit info and violation (`info`, `violation`)."""
+        return self.info(arm), self.violation(arm, time)
+
+    def info(self, arm: int) -> dict[str, Any]:
+        """Arm `arm`'s limit info (`LIMIT_KEYS`)."""
         peak = self.peak[arm]
-        info = {
+        return {
             "joint_limit_violation": self.beyond_range[arm],
             "joint_velocity_violation": peak > 1.0,
             "torque_saturation": self.saturated[arm],
             "peak_joint_speed_ratio": peak,
         }
-        if not (info["joint_limit_violation"] or info["joint_velocity_violation"]):
-            return info, None  # saturation is the drives' own limit at work, not a hazard
+
+    def violation(self, arm: int, time: float) -> str | None:
+        """If arm `arm` violated a limit, a sentence naming the first violation (the joint, the
+        value and the limit; the step ended at `time` s), else None. (Saturation is the drives'
+        own limit at work, not a hazard: no violation.)"""
         limits = self._limits
         names = limits.names
-        if info["joint_velocity_violation"]:
+        if self.peak[arm] > 1.0:
             ratio = self._speed_ratio[arm]
             substep, joint = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
             speed = abs(self._dq[arm][substep, joint])
-            return info, (
+            return (
                 f"{names[joint]} velocity {speed:.3f} rad/s beyond its limit "
                 f"{limits.velocity[arm, 0, joint]:.4f} rad/s (substep {substep + 1} of the step "
                 f"ending at t = {time:.3f} s)"
             )
+        if not self.beyond_range[arm]:
+            return None
         substep, joint = (int(v) for v in np.argwhere(self._beyond[arm])[0])
         angle = self._q[arm][substep, joint]
-        return info, (
+        return (
             f"{names[joint]} position {angle:.4f} rad beyond its range "
             f"[{limits.low[arm, 0, joint]:.4f}, {limits.high[arm, 0, joint]:.4f}] rad (substep "
             f"{substep + 1} of the step ending at t = {time:.3f} s)"

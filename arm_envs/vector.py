@@ -217,10 +217,11 @@ class ArmVectorEnv(VectorEnv):
             )
             for i, obs in zip(stepping, observations, strict=True):
                 self._write(i, obs)
-            rewards[stepping] = step_rewards
-            terminated[stepping] = step_terminated
-            truncated[stepping] = step_truncated
-            self._elapsed[stepping] += 1
+            rows = slice(None) if stepping is self._all_envs else stepping
+            rewards[rows] = step_rewards
+            terminated[rows] = step_terminated
+            truncated[rows] = step_truncated
+            self._elapsed[rows] += 1
             infos.extend(zip(stepping, step_infos, strict=True))
         if self.max_episode_steps is not None:
             truncated |= self._elapsed >= self.max_episode_steps
@@ -241,6 +242,11 @@ class ArmVectorEnv(VectorEnv):
     def physics(self) -> mujoco_batch.Batch:
         """The `mujoco.batch.Batch` that steps the arms (simulation i: sub-env i's arm)."""
         return self._physics
+
+    @property
+    def recorded(self) -> tuple[Any, ...]:
+        """What `physics` records after every substep (`Batch.rollout`'s record items)."""
+        return self._recorded
 
     @property
     def envs(self) -> list[ArmEnv]:
@@ -380,9 +386,17 @@ class ArmVectorEnv(VectorEnv):
             keys = tuple(infos[0][1])
             columns = zip(*(info.values() for _, info in infos), strict=True)
             for key, column in zip(keys, columns, strict=True):
-                kind = type(column[0])
+                first = column[0]
+                kind = type(first)
                 if _is_number(kind):
                     batched[key], batched[f"_{key}"] = np.array(column, kind), self._every.copy()
+                elif kind is np.ndarray and all(
+                    type(value) is np.ndarray
+                    and value.shape == first.shape
+                    and value.dtype == first.dtype
+                    for value in column
+                ):  # (impedance's substep forces): the rows `_add_info` would fill, at once
+                    batched[key], batched[f"_{key}"] = np.stack(column), self._every.copy()
                 else:
                     for i, value in enumerate(column):
                         batched = self._add_info(batched, {key: value}, i)

@@ -1,19 +1,32 @@
-"""Vector stepping: the native vector env against the physics ceiling and AsyncVectorEnv.
+"""Vector stepping: the native vector env against its physics ceiling, SyncVectorEnv and
+AsyncVectorEnv, for every env.
 
-    python benchmarks/bench_vector.py [--envs 1 2 4 8 16] [--steps 300] [--repeat 8]
-                                      [--json FILE] [--plot PNG]
+    python benchmarks/bench_vector.py [--envs 1 4 16] [--steps 300] [--repeat 8] [--threads T]
+        [--cases reach track_joint track_task impedance] [--parts] [--sensor-cost]
+        [--json FILE] [--plot PNG]
 
-In one run, on the same arms, frame skip and torque-mode actions:
-- ceiling: the native env's very physics (its arms' states and controls, step by step, recorded
-  in an untimed run) replayed through `mujoco.rollout` on 2 threads, no Python in between (the
-  physics alone, as fast as MuJoCo goes here);
-- native: `gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`, which steps
-  each sub-env through its own `step` on the calling thread (every physics substep judged, one
-  call each);
-- sync: Gymnasium's SyncVectorEnv over N single envs (the same envs, with their wrappers, and
-  Gymnasium's batching around them);
-- async: Gymnasium's AsyncVectorEnv with 2 worker processes (one env each), the issue's yardstick.
-Reports total env steps per second for each, and the ratios.
+In one run, per env (`CASES`: reach, track with the joint and the task reference, impedance; all
+in torque mode with random actions) and N, on the same arms and frame skip:
+- native: `gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`, whose arms
+  step in one `mujoco.batch.Batch.rollout` per env step (every substep recorded and judged);
+- ceiling: the native env's very physics (the rows its batch started every rollout from,
+  recorded in an untimed run of the same steps) replayed through a `Batch` of the same models
+  on the same threads, with the same records into preallocated arrays, one rollout per env step
+  and nothing in between but the copy of that step's rows into the batch;
+- sync: Gymnasium's SyncVectorEnv over N single envs (with their wrappers);
+- async2: Gymnasium's AsyncVectorEnv with 2 worker processes (one env each).
+Rounds alternate native, ceiling and sync; the best of each is kept. Reports env steps per
+second (total) and the ratios.
+
+--parts: where the native env's time goes at each N, from a separate run of its step with a
+timer around every part (begin_step, the state reads, the rollout, the judging, adopt_state,
+end_step, the rest): per-arm microseconds, for the reading, not a throughput.
+--sensor-cost: what impedance's contact sensor costs per env step: the same recorded physics
+through a batch of the impedance model with and without the sensor (compiled without it),
+interleaved rounds, best of each.
+
+`ceiling`, `rollout_threads` and `throughput` also serve bench_scaling.py, whose ceiling is
+`mujoco.rollout` replaying the native env's states and controls (ArmReach-v0).
 """
 
 from __future__ import annotations
@@ -21,17 +34,344 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections.abc import Callable
+from typing import Any
 
 import gymnasium as gym
 import mujoco
 import numpy as np
+from mujoco import batch as mujoco_batch
 from mujoco import rollout
 
 import arm_envs  # noqa: F401
+from arm_envs.env import ADOPTED_STATE, ArmEnv
+from arm_envs.tasks.impedance import CONTACT_SENSOR
+from arm_envs.vector import ArmVectorEnv
 
 ENV_ID = "ArmReach-v0"
+#: The envs measured: name -> (id, kwargs).
+CASES: dict[str, tuple[str, dict[str, Any]]] = {
+    "reach": ("ArmReach-v0", {}),
+    "track_joint": ("ArmTrack-v0", {"reference": "joint"}),
+    "track_task": ("ArmTrack-v0", {"reference": "task"}),
+    "impedance": ("ArmImpedance-v0", {}),
+}
 
 
+def actions_for(vec: gym.vector.VectorEnv, steps: int) -> np.ndarray:
+    """The actions `throughput` feeds: a warm-up step, then `steps` timed ones (seed 0)."""
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, size=(steps, *vec.action_space.shape)).astype(np.float32)
+    return np.concatenate((actions[:1], actions))
+
+
+def throughput(vec: gym.vector.VectorEnv, steps: int) -> float:
+    """Env steps/s of `vec` over `steps` steps of random actions, after one warm-up step."""
+    vec.reset(seed=0)
+    actions = actions_for(vec, steps)
+    vec.step(actions[0])
+    started = time.perf_counter()
+    for action in actions[1:]:
+        vec.step(action)
+    elapsed = time.perf_counter() - started
+    vec.close()
+    return vec.num_envs * steps / elapsed
+
+
+def native(
+    num_envs: int, env_id: str = ENV_ID, threads: int | None = None, **kwargs: Any
+) -> ArmVectorEnv:
+    """The native vector env (arm_envs.vector.ArmVectorEnv)."""
+    return gym.make_vec(
+        env_id,
+        num_envs=num_envs,
+        vectorization_mode="vector_entry_point",
+        num_threads=threads,
+        **kwargs,
+    )
+
+
+def sync(num_envs: int, env_id: str = ENV_ID, **kwargs: Any) -> gym.vector.VectorEnv:
+    """Gymnasium's SyncVectorEnv over `num_envs` single envs."""
+    return gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="sync", **kwargs)
+
+
+# ------------------------------------------------ the ceiling: the native env's batch physics
+class BatchReplay:
+    """The physics of a native env's `throughput` run, replayed through `mujoco.batch`.
+
+    An untimed run of the native env (deterministic, so the timed runs compute exactly this)
+    records, at every env step, which arms its batch stepped and the rows (state and inputs)
+    they started from. `run` replays them through a batch of the same models on the same
+    threads, recording the same fields into preallocated arrays: one rollout per env step,
+    nothing in between but the copy of the step's rows into the batch.
+    """
+
+    def __init__(self, num_envs: int, steps: int, env_id: str, threads: int | None, **kwargs: Any):
+        vec = native(num_envs, env_id, threads, **kwargs)
+        physics = vec.physics
+        self.models = list(physics.models)
+        self.nthread = physics.nthread
+        self.recorded = vec.recorded
+        self.frame_skip = vec.envs[0].frame_skip
+        self.calls: list[tuple[np.ndarray | None, np.ndarray]] = []
+        step = physics.rollout
+
+        def recording(nstep: int, **options: Any) -> dict:
+            ids = options.get("ids")
+            rows = physics.state if ids is None else physics.state[ids]
+            self.calls.append((None if ids is None else ids.copy(), rows.copy()))
+            return step(nstep, **options)
+
+        physics.rollout = recording  # (an attribute of this instance only)
+        vec.reset(seed=0)
+        for action in actions_for(vec, steps):
+            vec.step(action)
+        vec.close()
+        self.calls = self.calls[1:]  # the warm-up step is not timed
+        self.env_steps = sum(
+            num_envs if ids is None else len(ids) for ids, _ in self.calls
+        )  # (an autoreset step steps the others only, as the native env)
+
+    def batch(self, models: list[mujoco.MjModel] | None = None) -> mujoco_batch.Batch:
+        """A batch of the replay's models (or of `models`), on its threads."""
+        models = self.models if models is None else models
+        physics = mujoco_batch.Batch(models[0], nsim=len(models), nthread=self.nthread)
+        physics.set_models(models)
+        return physics
+
+    def run(self, physics: mujoco_batch.Batch | None = None) -> float:
+        """Env steps/s of the recorded physics through `physics` (default: a fresh batch)."""
+        physics = self.batch() if physics is None else physics
+        outs: dict[int, dict[Any, np.ndarray]] = {}
+        for ids, rows in self.calls:
+            count = len(rows)
+            if count not in outs:
+                outs[count] = physics.rollout(
+                    self.frame_skip, record=self.recorded, ids=None if ids is None else ids
+                )
+        state = physics.state
+        started = time.perf_counter()
+        for ids, rows in self.calls:
+            if ids is None:
+                state[...] = rows
+            else:
+                state[ids] = rows
+            physics.rollout(self.frame_skip, record=self.recorded, ids=ids, out=outs[len(rows)])
+        return self.env_steps / (time.perf_counter() - started)
+
+
+# --------------------------------------------------------------- where the native time goes
+PARTS = ("begin_step", "state reads", "rollout", "judge", "adopt_state", "end_step", "rest")
+
+
+def native_parts(vec: ArmVectorEnv, steps: int) -> dict[str, float]:
+    """Microseconds per arm and env step in each part of the native env's step (`PARTS`), from
+    a run with a timer around every part (the timers cost a little themselves): the sub-envs'
+    `begin_step`, `adopt_state` and `end_step`, the batch's rollout and the judging, the
+    state reads (what the rollout's rows get from the data) from the step's total minus all
+    that and the rest (validation, resets, observations and infos)."""
+    totals = dict.fromkeys(PARTS, 0.0)
+    clock = time.perf_counter
+
+    def timed(part: str, function: Callable[..., Any]) -> Callable[..., Any]:
+        def call(*args: Any, **kwargs: Any) -> Any:
+            started = clock()
+            result = function(*args, **kwargs)
+            totals[part] += clock() - started
+            return result
+
+        return call
+
+    for env in vec.envs:
+        for part in ("begin_step", "adopt_state", "end_step"):
+            setattr(env, part, timed(part, getattr(env, part)))
+    vec.physics.rollout = timed("rollout", vec.physics.rollout)
+    import arm_envs.vector as vector_module
+
+    judge = vector_module.judge
+    vector_module.judge = timed("judge", judge)
+    state_reads = 0.0
+    try:
+        vec.reset(seed=0)
+        actions = actions_for(vec, steps)
+        vec.step(actions[0])
+        for part in totals:
+            totals[part] = 0.0
+        started = clock()
+        for action in actions[1:]:
+            vec.step(action)
+        elapsed = clock() - started
+        # The state reads: one mj_getState per arm, timed alone on the same data.
+        reads_started = clock()
+        for _ in range(steps):
+            for env, row in zip(vec.envs, vec.physics.state, strict=True):
+                mujoco.mj_getState(env.model, env.data, row, ADOPTED_STATE)
+        state_reads = clock() - reads_started
+    finally:
+        vector_module.judge = judge
+    totals["state reads"] = state_reads
+    totals["rest"] = elapsed - sum(totals.values())
+    per = 1e6 / (steps * vec.num_envs)
+    return {part: value * per for part, value in totals.items()}
+
+
+# ------------------------------------------------------------------ the contact sensor's cost
+def without_contact_sensor(env: ArmEnv) -> mujoco.MjModel:
+    """The impedance env's model compiled again without its contact sensor (the rest alike)."""
+    spec = mujoco.MjSpec.from_file(str(env.xml_file))
+    env.task.build(spec)
+    env.control.configure(spec)
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_WARMSTART
+    spec.delete(spec.sensor(CONTACT_SENSOR))
+    model = spec.compile()
+    if model.nsensordata != 0 or mujoco.mj_stateSize(model, ADOPTED_STATE) != mujoco.mj_stateSize(
+        env.model, ADOPTED_STATE
+    ):
+        raise RuntimeError("the model without the sensor differs beyond the sensor")
+    return model
+
+
+def sensor_cost(num_envs: int, steps: int, repeat: int, threads: int | None) -> dict[str, float]:
+    """Microseconds per env step (one arm) of impedance's physics with and without its contact
+    sensor: the native env's recorded physics (`BatchReplay`) through batches of the two
+    models, rounds interleaved, the best of each."""
+    env_id, kwargs = CASES["impedance"]
+    replay = BatchReplay(num_envs, steps, env_id, threads, **kwargs)
+    plain = without_contact_sensor(gym.make(env_id, **kwargs).unwrapped)
+    with_sensor = replay.batch()
+    without = replay.batch([plain] * num_envs)
+    rates = [(replay.run(with_sensor), replay.run(without)) for _ in range(repeat)]
+    best_with, best_without = (max(column) for column in zip(*rates, strict=True))
+    return {
+        "with_sensor_us": 1e6 / best_with,
+        "without_sensor_us": 1e6 / best_without,
+        "sensor_us": 1e6 / best_with - 1e6 / best_without,
+    }
+
+
+# ----------------------------------------------------------------------------------- main
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--envs", type=int, nargs="+", default=[1, 4, 16])
+    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--repeat", type=int, default=8, help="rounds; the best of each is kept")
+    parser.add_argument("--threads", type=int, default=None, help="num_threads (default: env's)")
+    parser.add_argument("--cases", nargs="+", choices=list(CASES), default=list(CASES))
+    parser.add_argument("--parts", action="store_true", help="where the native env's time goes")
+    parser.add_argument("--sensor-cost", action="store_true", help="impedance's contact sensor")
+    parser.add_argument("--json", default=None)
+    parser.add_argument("--plot", default=None)
+    args = parser.parse_args()
+    rows: list[dict[str, Any]] = []
+    parts: list[dict[str, Any]] = []
+    for name in args.cases:
+        env_id, kwargs = CASES[name]
+        async_rate = max(
+            throughput(
+                gym.make_vec(env_id, num_envs=2, vectorization_mode="async", **kwargs), args.steps
+            )
+            for _ in range(min(args.repeat, 3))
+        )
+        print(f"\n{name} ({env_id} {kwargs}): AsyncVectorEnv, 2 workers: {async_rate:.0f}")
+        print(
+            "| N | threads | ceiling (batch rollout) | native | native / ceiling "
+            "| SyncVectorEnv | native / sync | native / async(2) |"
+        )
+        print("|---|---|---|---|---|---|---|---|")
+        for n in args.envs:
+            replay = BatchReplay(n, args.steps, env_id, args.threads, **kwargs)
+            physics = replay.batch()
+            # Rounds alternate the measurements, so that a burst of load elsewhere (this
+            # machine is shared) hits them alike; the best of each is kept.
+            rounds = [
+                (
+                    replay.run(physics),
+                    throughput(native(n, env_id, args.threads, **kwargs), args.steps),
+                    throughput(sync(n, env_id, **kwargs), args.steps),
+                )
+                for _ in range(args.repeat)
+            ]
+            ceiling_rate, native_rate, sync_rate = (
+                max(column) for column in zip(*rounds, strict=True)
+            )
+            row = {
+                "env": name,
+                "env_id": env_id,
+                "num_envs": n,
+                "threads": replay.nthread,
+                "ceiling": ceiling_rate,
+                "native": native_rate,
+                "sync": sync_rate,
+                "async2": async_rate,
+            }
+            rows.append(row)
+            print(
+                f"| {n} | {replay.nthread} | {ceiling_rate:.0f} | {native_rate:.0f} "
+                f"| {native_rate / ceiling_rate:.2f} | {sync_rate:.0f} "
+                f"| {native_rate / sync_rate:.2f} | {native_rate / async_rate:.2f} |",
+                flush=True,
+            )
+        if args.parts:
+            print(f"\n{name}: where the native env's time goes (us per arm and env step)")
+            print("| N | " + " | ".join(PARTS) + " |")
+            print("|---|" + "---|" * len(PARTS))
+            for n in args.envs:
+                best: dict[str, float] | None = None
+                for _ in range(args.repeat):
+                    measured = native_parts(native(n, env_id, args.threads, **kwargs), args.steps)
+                    if best is None or sum(measured.values()) < sum(best.values()):
+                        best = measured
+                assert best is not None
+                parts.append({"env": name, "num_envs": n, **best})
+                print(f"| {n} | " + " | ".join(f"{best[p]:.1f}" for p in PARTS) + " |")
+    sensor = None
+    if args.sensor_cost:
+        n = max(args.envs)
+        sensor = sensor_cost(n, args.steps, args.repeat, args.threads)
+        print(
+            f"\nimpedance's contact sensor at N={n}: {sensor['with_sensor_us']:.2f} us per env "
+            f"step with it, {sensor['without_sensor_us']:.2f} without: "
+            f"{sensor['sensor_us']:.2f} us"
+        )
+    if args.json:
+        with open(args.json, "w") as stream:
+            # The rows first (run_all reads their first row of 16 arms: reach's); the parts and
+            # the sensor's cost beside them.
+            json.dump({"rows": rows, "parts": parts, "sensor": sensor}, stream, indent=2)
+    if args.plot:
+        plot(rows, args.plot)
+
+
+def plot(rows: list[dict[str, Any]], path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(dict.fromkeys(row["env"] for row in rows))
+    fig, axes = plt.subplots(1, len(names), figsize=(4.5 * len(names), 4), squeeze=False)
+    for ax, name in zip(axes[0], names, strict=True):
+        mine = [row for row in rows if row["env"] == name]
+        ns = [row["num_envs"] for row in mine]
+        for key, label in (
+            ("ceiling", "physics ceiling (batch rollout)"),
+            ("native", "native vector env"),
+            ("sync", "SyncVectorEnv"),
+        ):
+            ax.plot(ns, [row[key] for row in mine], marker="o", label=label)
+        ax.axhline(mine[0]["async2"], ls="--", color="gray", label="AsyncVectorEnv, 2 workers")
+        ax.set_xscale("log", base=2)
+        ax.set_xlabel("number of envs N")
+        ax.set_ylabel("env steps per second (total)")
+        ax.set_title(f"{name}, torque mode")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize="small")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+
+
+# ------------------------------------ bench_scaling's ceiling (mujoco.rollout, ArmReach-v0)
 def rollout_threads(threads: int) -> int:
     """The `Rollout(nthread=...)` that runs the physics on `threads` threads.
 
@@ -47,19 +387,9 @@ FULL_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
 CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
 
 
-def actions_for(vec: gym.vector.VectorEnv, steps: int) -> np.ndarray:
-    """The actions `throughput` feeds: a warm-up step, then `steps` timed ones (seed 0)."""
-    rng = np.random.default_rng(0)
-    actions = rng.uniform(-1, 1, size=(steps, *vec.action_space.shape)).astype(np.float32)
-    return np.concatenate((actions[:1], actions))
-
-
 def record_physics(num_envs: int, steps: int) -> list[tuple[list, np.ndarray, np.ndarray]]:
     """The physics of the native env's `throughput` run, step by step: which arms stepped (the
-    others were autoreset), their states before the step and the controls they held.
-
-    The native env is deterministic, so this untimed run records exactly what the timed runs
-    compute."""
+    others were autoreset), their states before the step and the controls they held."""
     vec = native(num_envs)
     model = vec.envs[0].model
     state_size = mujoco.mj_stateSize(model, FULL_PHYSICS)
@@ -85,8 +415,8 @@ RolloutCall = tuple[list, np.ndarray, np.ndarray, np.ndarray]
 
 
 def prepare_ceiling(num_envs: int, steps: int) -> list[RolloutCall]:
-    """The rollout calls of the ceiling: per env step of the native run, the models, states and
-    held controls of the arms that stepped, and a preallocated output."""
+    """The rollout calls of bench_scaling's ceiling: per env step of the native run, the models,
+    states and held controls of the arms that stepped, and a preallocated output."""
     env = gym.make(ENV_ID).unwrapped
     model, frame_skip = env.model, env.frame_skip
     state_size = mujoco.mj_stateSize(model, FULL_PHYSICS)
@@ -125,111 +455,10 @@ def run_ceiling(calls: list[RolloutCall], nthread: int) -> float:
 
 
 def ceiling(num_envs: int, steps: int, nthread: int = 2) -> float:
-    """Env steps/s of the physics alone: the very steps of the native env's run (same arms,
-    states, controls, autoresets left out as the native env leaves them out) through
-    `mujoco.rollout`, one call per env step, no Python in between but the loop.
-
-    `nthread` is passed to `Rollout` as is (0: the calling thread). Inputs and outputs are
-    preallocated and `skip_checks=True`.
-    """
+    """bench_scaling's ceiling: env steps/s of the physics alone, the very steps of the native
+    env's run (ArmReach-v0) through `mujoco.rollout`, one call per env step (`nthread` as
+    `Rollout` takes it, 0: the calling thread; inputs and outputs preallocated)."""
     return run_ceiling(prepare_ceiling(num_envs, steps), nthread)
-
-
-def throughput(vec: gym.vector.VectorEnv, steps: int) -> float:
-    """Env steps/s of `vec` over `steps` steps of random actions, after one warm-up step."""
-    vec.reset(seed=0)
-    actions = actions_for(vec, steps)
-    vec.step(actions[0])
-    started = time.perf_counter()
-    for action in actions[1:]:
-        vec.step(action)
-    elapsed = time.perf_counter() - started
-    vec.close()
-    return vec.num_envs * steps / elapsed
-
-
-def native(num_envs: int) -> gym.vector.VectorEnv:
-    """The native vector env (arm_envs.vector.ArmVectorEnv)."""
-    return gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point")
-
-
-def sync(num_envs: int) -> gym.vector.VectorEnv:
-    """Gymnasium's SyncVectorEnv over `num_envs` single envs."""
-    return gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="sync")
-
-
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--envs", type=int, nargs="+", default=[1, 2, 4, 8, 16])
-    parser.add_argument("--steps", type=int, default=300)
-    parser.add_argument("--repeat", type=int, default=8, help="rounds; the best of each is kept")
-    parser.add_argument("--json", default=None)
-    parser.add_argument("--plot", default=None)
-    args = parser.parse_args()
-    async_rate = max(
-        throughput(gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="async"), args.steps)
-        for _ in range(min(args.repeat, 3))
-    )
-    rows = []
-    print(f"AsyncVectorEnv, 2 workers: {async_rate:.0f} env steps/s (best of rounds)\n")
-    print(
-        "| N | ceiling (rollout, 2 threads) | native | native / ceiling | native / async(2) "
-        "| SyncVectorEnv | native / sync |"
-    )
-    print("|---|---|---|---|---|---|---|")
-    for n in args.envs:
-        calls = prepare_ceiling(n, args.steps)
-        # Rounds alternate the measurements, so that a burst of load elsewhere (this machine is
-        # a shared VM) hits them alike; the best of each is kept.
-        rounds = [
-            (
-                run_ceiling(calls, 2),
-                throughput(native(n), args.steps),
-                throughput(sync(n), args.steps),
-            )
-            for _ in range(args.repeat)
-        ]
-        ceiling_rate, native_rate, sync_rate = (max(column) for column in zip(*rounds, strict=True))
-        rows.append(
-            {
-                "num_envs": n,
-                "ceiling": ceiling_rate,
-                "native": native_rate,
-                "sync": sync_rate,
-                "async2": async_rate,
-            }
-        )
-        print(
-            f"| {n} | {ceiling_rate:.0f} | {native_rate:.0f} | {native_rate / ceiling_rate:.2f} "
-            f"| {native_rate / async_rate:.2f} | {sync_rate:.0f} | {native_rate / sync_rate:.2f} |",
-            flush=True,
-        )
-    if args.json:
-        with open(args.json, "w") as stream:
-            json.dump(rows, stream, indent=2)
-    if args.plot:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(6, 4))
-        ns = [r["num_envs"] for r in rows]
-        for key, label in (
-            ("ceiling", "physics ceiling (rollout, 2 threads)"),
-            ("native", "native vector env"),
-            ("sync", "SyncVectorEnv"),
-        ):
-            ax.plot(ns, [r[key] for r in rows], marker="o", label=label)
-        ax.axhline(async_rate, ls="--", color="gray", label="AsyncVectorEnv, 2 workers")
-        ax.set_xscale("log", base=2)
-        ax.set_xlabel("number of envs N")
-        ax.set_ylabel("env steps per second (total)")
-        ax.set_title(f"{ENV_ID}, torque mode, frame_skip 10")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize="small")
-        fig.tight_layout()
-        fig.savefig(args.plot, dpi=100)
 
 
 if __name__ == "__main__":

@@ -112,6 +112,20 @@ def test_vector_reads_one_schema():
         assert "native" in targets[0].note or "sync" in targets[0].note
 
 
+def test_vector_reads_bench_vectors_rows_of_every_env():
+    """bench_vector writes {"rows": [...], "parts": [...], "sensor": ...}, its rows per env
+    (reach's first); the target reads the first row of 16 arms, reach's."""
+    rows = [
+        {"env": name, **row}
+        for name, native_16 in (("reach", 8000.0), ("impedance", 5000.0))
+        for row in vector_rows(native_16)
+    ]
+    results = {"vector": {"rows": rows, "parts": [], "sensor": None}}
+    assert list(statuses(results, "vector").values()) == [MET, MET]
+    rows.sort(key=lambda row: row["env"] != "impedance")  # impedance's first: not met
+    assert list(statuses(results, "vector").values()) == [NOT_MET, NOT_MET]
+
+
 def test_ik_targets_met_and_not_met():
     assert set(statuses({"ik": ik_result(0.05, mink_ratio=6.0)}, "ik").values()) == {MET}
     got = statuses({"ik": ik_result(0.15, mink_ratio=3.0, within=False)}, "ik")
