@@ -1,11 +1,14 @@
 """The comparison: every classical policy and every shipped agent on each env, the same episodes.
 
     python -m baselines.compare [--config configs/compare.yaml] [--episodes N] [--out results/]
+        [--video DIR [--video-episodes N]]
 
 For each entry of the config (an env id with env kwargs, a list of classical policies, and the
 shipped agents found under data/agents/), every policy meets the same seeds. Writes one Markdown
 table per entry and all results as JSON to OUT, a bar chart per entry (success, error, effort,
-compute time) and an example trajectory per policy, and prints the tables.
+compute time) and an example trajectory per policy, and prints the tables. `--video DIR`: one MP4
+per policy and entry in DIR (`<entry>_<policy>.mp4`, the first `--video-episodes` episodes,
+default 1), every policy on the same seeds, so clips of one entry compare side by side.
 """
 
 from __future__ import annotations
@@ -158,7 +161,13 @@ def shipped_agents(env_id: str) -> list[tuple[str, dict[str, Any]]]:
     return found
 
 
-def run_entry(entry: dict[str, Any], episodes: int | None, out: Path) -> tuple[str, list[dict]]:
+def run_entry(
+    entry: dict[str, Any],
+    episodes: int | None,
+    out: Path,
+    video_dir: Path | None = None,
+    video_episodes: int = 1,
+) -> tuple[str, list[dict]]:
     env_id = entry["env"]
     env_kwargs = dict(entry.get("env_kwargs") or {})
     count = int(episodes or entry.get("episodes", 50))
@@ -175,12 +184,26 @@ def run_entry(entry: dict[str, Any], episodes: int | None, out: Path) -> tuple[s
         # agents by their directory name (ArmReach-v0_ppo, ..._ppo_torque), policies by name
         plot_name = Path(spec.partition(":")[2]).name if ":" in spec else spec
         plot_dir = out / "trajectories" / slug / plot_name
+        # a trained agent: named by algorithm and control mode
+        name = (
+            f"{spec.split(':')[0]} ({kwargs.get('control_mode', 'torque')})"
+            if ":" in spec
+            else spec
+        )
         result = evaluate(
-            env_id, spec, episodes=count, seed=seed, env_kwargs=kwargs, plot_dir=plot_dir
+            env_id,
+            spec,
+            episodes=count,
+            seed=seed,
+            env_kwargs=kwargs,
+            plot_dir=plot_dir,
+            video_dir=video_dir,
+            video_episodes=video_episodes,
+            video_name=f"{slug}_{plot_name}",
+            video_label=name,
         )
         result["wall_seconds"] = time.perf_counter() - started
-        if ":" in spec:  # a trained agent: name it by algorithm and control mode
-            result["policy"] = f"{spec.split(':')[0]} ({kwargs.get('control_mode', 'torque')})"
+        result["policy"] = name
         results.append(result)
         print(f"  {result['policy']}: {result['wall_seconds']:.1f} s", file=sys.stderr)
     columns = table_columns(entry, results)
@@ -227,16 +250,40 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", default=str(COMPARE_YAML))
     parser.add_argument("--episodes", type=int, default=None, help="override every entry's count")
     parser.add_argument("--out", default="results")
+    parser.add_argument(
+        "--video",
+        default=None,
+        metavar="DIR",
+        help="one MP4 per policy and entry in DIR (created if missing)",
+    )
+    parser.add_argument(
+        "--video-episodes",
+        type=int,
+        default=1,
+        metavar="N",
+        help="how many episodes each clip holds, back to back (default 1)",
+    )
     args = parser.parse_args(argv)
+    if args.video is None and args.video_episodes != 1:
+        parser.error("--video-episodes needs --video DIR")
+    if args.video_episodes < 1:
+        parser.error(f"--video-episodes must be a positive integer, got {args.video_episodes}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     try:
         entries = load_entries(args.config)
+        video_dir = None
+        if args.video is not None:  # before any episode: a bad folder fails at once
+            from baselines.video import check_video_dir
+
+            video_dir = check_video_dir(args.video)
         sections, everything = [], []
         for entry in entries:
             print(f"{entry['env']} {entry.get('env_kwargs') or ''}", file=sys.stderr)
-            section, results = run_entry(entry, args.episodes, out)
+            section, results = run_entry(
+                entry, args.episodes, out, video_dir=video_dir, video_episodes=args.video_episodes
+            )
             sections.append(section)
             everything.extend(results)
     except (ValueError, TypeError, FileNotFoundError, gym.error.Error) as error:
@@ -246,9 +293,11 @@ def main(argv: list[str] | None = None) -> int:
     (out / "comparison.md").write_text(markdown)
     (out / "comparison.json").write_text(json.dumps(everything, indent=2, default=float))
     print(markdown)
+    videos = [r["video"] for r in everything if "video" in r]
     print(
-        f"wrote {out / 'comparison.md'}, {out / 'comparison.json'} and PNGs "
-        f"in {time.perf_counter() - started:.0f} s"
+        f"wrote {out / 'comparison.md'}, {out / 'comparison.json'} and PNGs"
+        + (f", {len(videos)} videos in {args.video}" if videos else "")
+        + f" in {time.perf_counter() - started:.0f} s"
     )
     return 0
 

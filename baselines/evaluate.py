@@ -2,9 +2,12 @@
 
     python -m baselines.evaluate --env ArmReach-v0 --policy ik --episodes 100 --seed 0 \
         [--env-kwargs '{"control_mode": "torque"}'] [--gains '{"kp": 300}'] \
-        [--json FILE] [--plot DIR]
+        [--json FILE] [--plot DIR] [--video DIR [--video-episodes N]]
 
 Episode i is reset with seed + i, so every policy meets the same targets and disturbances.
+`--video DIR` records the first N episodes (`--video-episodes`, default 1) into one MP4 in DIR
+(see `baselines.video`; needs the `video` extra): the same seeds for every policy, so clips of
+two policies compare side by side.
 Metrics are computed by the evaluator from `info` and the simulation's actuator forces; the policy
 sees only observations. A metric whose `info` key an env does not report is left out (no column),
 never guessed. Besides the env's own `success_rate`:
@@ -33,13 +36,16 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
 
 import arm_envs  # noqa: F401  (registers the env ids)
 from baselines.policy import Policy
+
+if TYPE_CHECKING:
+    from baselines.video import EpisodeRecorder
 
 #: The per-step end-effector error (m) the strict success rates read, by the first key present:
 #: ArmReach-v0's `distance`, ArmTrack-v0's `ee_error`, ArmImpedance-v0's `position_error`.
@@ -106,8 +112,15 @@ def trained_env_kwargs(path: str) -> dict[str, Any]:
     return {}
 
 
-def run_episode(env: gym.Env, policy: Policy, seed: int, record: bool = True) -> EpisodeTrace:
-    """One episode of `policy` on `env` from reset(seed=seed)."""
+def run_episode(
+    env: gym.Env,
+    policy: Policy,
+    seed: int,
+    record: bool = True,
+    video: EpisodeRecorder | None = None,
+) -> EpisodeTrace:
+    """One episode of `policy` on `env` from reset(seed=seed). `video`: a recorder that gets
+    a frame after the reset and after every step (steps + 1 frames)."""
     base = env.unwrapped
     layout = base.task.observation_layout
     trace = EpisodeTrace(
@@ -116,6 +129,9 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, record: bool = True) ->
         force_limit=_optional_float(getattr(base.task, "force_limit", None)),
     )
     obs, info = env.reset(seed=seed)
+    if video is not None:
+        video.start_episode(seed)
+        video.frame(info)
     episode_start = np.ones(1, dtype=bool)
     policy_reset = getattr(policy, "reset", None)
     if policy_reset is not None:
@@ -141,6 +157,8 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, record: bool = True) ->
         if "contact_force_substeps" in info:  # own copy: an env may reuse its buffer
             info = {**info, "contact_force_substeps": np.array(info["contact_force_substeps"])}
         trace.infos.append(info)
+        if video is not None:
+            video.frame(info)
         if info.get("is_success"):
             trace.success_steps.append(step)
         if terminated or truncated:
@@ -386,31 +404,78 @@ def evaluate(
     env_kwargs: dict[str, Any] | None = None,
     gains: dict[str, Any] | None = None,
     plot_dir: str | Path | None = None,
+    video_dir: str | Path | None = None,
+    video_episodes: int = 1,
+    video_name: str | None = None,
+    video_label: str | None = None,
 ) -> dict[str, Any]:
-    """Run `episodes` episodes and return {"env", "policy", "episodes", "seed", "metrics", ...}."""
+    """Run `episodes` episodes and return {"env", "policy", "episodes", "seed", "metrics", ...}.
+
+    `video_dir`: also record the first `video_episodes` episodes (seeds seed, seed + 1, ...)
+    into one MP4 there, `video_name`.mp4 (default: the env id, its kwargs and the policy, as
+    compare names its files), captioned with `video_label` (default: the policy's name); the
+    result's "video" is its path. The folder is checked before any episode runs. Recording
+    changes nothing the policy or the metrics see (frames are drawn between steps)."""
     from baselines import load_policy
 
     if not (isinstance(episodes, int) and episodes > 0):
         raise ValueError(f"episodes must be a positive int, got {episodes!r}")
+    if video_dir is not None:
+        from baselines.video import check_video_dir
+
+        if isinstance(video_episodes, bool) or not (
+            isinstance(video_episodes, int) and video_episodes > 0
+        ):
+            raise ValueError(f"video_episodes must be a positive int, got {video_episodes!r}")
+        video_dir = check_video_dir(video_dir)
     env_kwargs = dict(env_kwargs or {})
+    user_kwargs = dict(env_kwargs)
     if ":" in policy_spec:  # a trained agent acts in the env settings it was trained with
         env_kwargs = {**trained_env_kwargs(policy_spec.partition(":")[2]), **env_kwargs}
-    env = gym.make(env_id, **env_kwargs)
-    policy = load_policy(policy_spec, env, **(gains or {}))
-    base = env.unwrapped
-    per_episode = []
-    first_trace = None
-    stops: dict[str, int] = {}
-    for i in range(episodes):
-        trace = run_episode(env, policy, seed=seed + i, record=(i == 0))
-        if i == 0:
-            first_trace = trace
-        tolerance = float(getattr(base.task, "return_tolerance", 0.03))
-        per_episode.append(episode_metrics(trace, base.dt, base.arm.torque_limits, tolerance))
-        reason = trace.infos[-1].get("safety_stop")
-        if reason:
-            stops[str(reason)] = stops.get(str(reason), 0) + 1
-    env.close()
+    make_kwargs = dict(env_kwargs)
+    if video_dir is not None:
+        mode = make_kwargs.setdefault("render_mode", "rgb_array")
+        if mode != "rgb_array":
+            raise ValueError(
+                f"video_dir records rgb_array frames; env_kwargs render_mode={mode!r} "
+                "cannot be recorded (leave render_mode out)"
+            )
+    env = gym.make(env_id, **make_kwargs)
+    recorder = None
+    video_path: Path | None = None
+    try:
+        policy = load_policy(policy_spec, env, **(gains or {}))
+        base = env.unwrapped
+        if video_dir is not None:
+            from baselines.compare import entry_slug
+            from baselines.video import EpisodeRecorder, policy_stem, safe_stem
+
+            stem = video_name or f"{entry_slug(env_id, user_kwargs)}_{policy_stem(policy_spec)}"
+            recorder = EpisodeRecorder(
+                env,
+                Path(video_dir) / f"{safe_stem(stem)}.mp4",
+                label=video_label or policy_stem(policy_spec),
+            )
+        per_episode = []
+        first_trace = None
+        stops: dict[str, int] = {}
+        for i in range(episodes):
+            video = recorder if recorder is not None and i < video_episodes else None
+            trace = run_episode(env, policy, seed=seed + i, record=(i == 0), video=video)
+            if i == 0:
+                first_trace = trace
+            if recorder is not None and i + 1 == min(video_episodes, episodes):
+                video_path = recorder.close()  # the clip is whole: write it now
+                recorder = None
+            tolerance = float(getattr(base.task, "return_tolerance", 0.03))
+            per_episode.append(episode_metrics(trace, base.dt, base.arm.torque_limits, tolerance))
+            reason = trace.infos[-1].get("safety_stop")
+            if reason:
+                stops[str(reason)] = stops.get(str(reason), 0) + 1
+    finally:
+        if recorder is not None:  # an episode failed before the clip was complete
+            recorder.abort()
+        env.close()
     result = {
         "env": env_id,
         "policy": policy_spec,
@@ -421,6 +486,8 @@ def evaluate(
     }
     if stops:  # which joint and limit stopped how many episodes
         result["safety_stops"] = stops
+    if video_dir is not None:
+        result["video"] = str(video_path)
     if plot_dir is not None and first_trace is not None:
         from baselines.plots import plot_episode
 
@@ -475,7 +542,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--gains", default=None, help="JSON object of controller gains")
     parser.add_argument("--json", default=None, help="write the result as JSON to this file")
     parser.add_argument("--plot", default=None, help="write the first episode's plots (PNG) here")
+    parser.add_argument(
+        "--video",
+        default=None,
+        metavar="DIR",
+        help="record the first episode(s) as an MP4 in DIR (created if missing)",
+    )
+    parser.add_argument(
+        "--video-episodes",
+        type=int,
+        default=1,
+        metavar="N",
+        help="how many episodes the clip holds, back to back (default 1)",
+    )
     args = parser.parse_args(argv)
+    if args.video is None and args.video_episodes != 1:
+        parser.error("--video-episodes needs --video DIR")
+    if args.video_episodes < 1:
+        parser.error(f"--video-episodes must be a positive integer, got {args.video_episodes}")
     try:
         result = evaluate(
             args.env,
@@ -485,6 +569,8 @@ def main(argv: list[str] | None = None) -> int:
             env_kwargs=parse_json_arg(args.env_kwargs, "--env-kwargs"),
             gains=parse_json_arg(args.gains, "--gains"),
             plot_dir=args.plot,
+            video_dir=args.video,
+            video_episodes=args.video_episodes,
         )
     except (ValueError, TypeError, FileNotFoundError, gym.error.Error) as error:
         print(f"error: {error}", file=sys.stderr)
@@ -500,6 +586,8 @@ def main(argv: list[str] | None = None) -> int:
         Path(args.json).write_text(json.dumps(result, indent=2))
     for plot in result.get("plots", []):
         print(f"wrote {plot}")
+    if "video" in result:
+        print(f"wrote {result['video']}")
     return 0
 
 

@@ -1,15 +1,16 @@
-"""Run every benchmark, then write one Markdown report and one JSON file with issue 6's targets.
+"""Run every benchmark, then write one Markdown report and one JSON file with the issues' targets.
 
     python benchmarks/run_all.py [--out results/bench] [--quick] [--only NAME ...] [--strict]
 
-Each benchmark (bench_env, bench_vector, bench_ik, bench_policies, bench_scaling) runs as its own
-subprocess with `--json OUT/NAME.json`, so that the scripts stay independent and one crash does
-not take the others down; its printed tables go to OUT/NAME.md and its stderr to OUT/NAME.log.
-Then every target of issue 6 is checked against those JSON files (the checks are the `check_*`
-functions below, listed in `TARGET_CHECKS`) and OUT/results.md (the targets table, then every
-benchmark's tables and plots) and OUT/results.json (every benchmark's JSON and the targets) are
-written. The full run takes a few minutes on a 2-core machine; --quick is a smoke run (well
-under a minute or two, numbers too noisy to judge targets by).
+Each benchmark (bench_env, bench_vector, bench_ik, bench_policies, bench_scaling, bench_render)
+runs as its own subprocess with `--json OUT/NAME.json`, so that the scripts stay independent and
+one crash does not take the others down; its printed tables go to OUT/NAME.md and its stderr to
+OUT/NAME.log. Then every target of issue 6 (and issue 19's frame time) is checked against those
+JSON files (the checks are the `check_*` functions below, listed in `TARGET_CHECKS`) and
+OUT/results.md (the targets table, then every benchmark's tables and plots) and
+OUT/results.json (every benchmark's JSON and the targets) are written. The full run takes a few
+minutes on a 2-core machine; --quick is a smoke run (well under a minute or two, numbers too
+noisy to judge targets by).
 
 A target is "met", "not met", or "missing" when the JSON it needs is absent or lacks a field
 (the report says which). The exit status is 1 if a benchmark failed, or with --strict if any
@@ -93,6 +94,13 @@ BENCHMARKS: tuple[Benchmark, ...] = (
         options=(("--plot", "OUT/scaling.png"),),
         quick_options=(("--quick",), ("--plot", "OUT/scaling.png")),
         plot="scaling.png",
+    ),
+    Benchmark(
+        "render",
+        "bench_render.py",
+        "Offscreen frame time, before and after issue 19, next to Reacher-v5",
+        options=(("--rounds", "5"), ("--frames", "10")),
+        quick_options=(("--rounds", "1"), ("--frames", "3")),
     ),
 )
 
@@ -362,6 +370,38 @@ def check_scaling(results: Mapping[str, Any]) -> list[TargetResult]:
     ]
 
 
+def check_render(results: Mapping[str, Any]) -> list[TargetResult]:
+    """Issue 19: every env's 480x480 rgb_array frame >= 4x faster than with the scene's render
+    settings before the issue (measured in the same run), Reacher-v5's frame beside it."""
+    rows = _rows(_require(results, "render"), "render")
+
+    def at_480(row: Mapping[str, Any]) -> bool:
+        return row.get("case") == "scene" and row.get("width") == 480 and row.get("height") == 480
+
+    scene = [r for r in rows if at_480(r)]
+    reacher = next((r for r in scene if r.get("env") == "Reacher-v5"), None)
+    ours = [r for r in scene if r.get("env") != "Reacher-v5"]
+    if not ours:
+        raise MissingDataError("render: no 480x480 'scene' rows of our envs")
+    reference = (
+        f", Reacher-v5 {_number(reacher, 'ms_per_frame', 'render'):.1f} ms" if reacher else ""
+    )
+    out = []
+    for row in ours:
+        ms = _number(row, "ms_per_frame", "render")
+        speedup = _number(row, "speedup", "render")
+        out.append(
+            TargetResult(
+                f"19. offscreen 480x480 frame, {row.get('env', '?')}, vs the settings before",
+                f"{speedup:.1f}x ({ms:.1f} ms, before {ms * speedup:.1f} ms{reference})",
+                ">= 4x faster",
+                _status(speedup >= 4.0),
+                "render",
+            )
+        )
+    return out
+
+
 def _require(results: Mapping[str, Any], name: str) -> Any:
     data = results.get(name)
     if data is None:
@@ -376,6 +416,7 @@ TARGET_CHECKS: tuple[tuple[str, str, Callable[[Mapping[str, Any]], list[TargetRe
     ("3. IK success, median, p95, vs mink", "ik", check_ik),
     ("4. policy predict <= 50 us, batched per row < single", "policies", check_policies),
     ("5. scaling table and plot", "scaling", check_scaling),
+    ("19. offscreen 480x480 frame >= 4x faster than before", "render", check_render),
 )
 
 
@@ -546,7 +587,7 @@ def write_report(
         + ".  ",
         f"mink: {info['mink']}.",
         "",
-        "## Targets (issue 6)",
+        "## Targets (issue 6; 19: the frame time)",
         "",
         f"{counts[MET]} met, {counts[NOT_MET]} not met, {counts[MISSING]} missing.",
         "",

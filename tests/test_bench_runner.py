@@ -73,6 +73,27 @@ def scaling_result(plot: str | None) -> dict[str, Any]:
     }
 
 
+def render_rows(speedup: float) -> list[dict[str, Any]]:
+    def row(env: str, case: str, size: tuple[int, int], ms: float, **extra: Any) -> dict:
+        return {
+            "env": env,
+            "case": case,
+            "width": size[0],
+            "height": size[1],
+            "ms_per_frame": ms,
+            **extra,
+        }
+
+    return [
+        row("ArmReach-v0", "scene", (480, 480), 20.0, speedup=speedup),
+        row("ArmReach-v0", "clip", (480, 480), 40.0, speedup=2.0),  # not a target
+        row("ArmReach-v0", "before", (480, 480), 20.0 * speedup),
+        row("ArmReach-v0", "scene", (320, 240), 10.0, speedup=1.0),  # not a target
+        row("ArmTrack-v0", "scene", (480, 480), 18.0, speedup=8.0),
+        row("Reacher-v5", "scene", (480, 480), 16.0),
+    ]
+
+
 def statuses(results: dict[str, Any], source: str) -> dict[str, str]:
     return {t.target: t.status for t in check_targets(results) if t.source == source}
 
@@ -191,7 +212,19 @@ def test_scaling_needs_its_plot(tmp_path: Path):
     assert "evaluation" in target.note and "no such policy" in target.note
 
 
-@pytest.mark.parametrize("source", ["env", "vector", "ik", "policies", "scaling"])
+def test_render_target_is_every_env_at_480_against_before():
+    targets = [t for t in check_targets({"render": render_rows(10.0)}) if t.source == "render"]
+    assert [t.status for t in targets] == [MET, MET]  # reach and track; clip, 320x240: not
+    assert "ArmReach-v0" in targets[0].target and "ArmTrack-v0" in targets[1].target
+    assert "10.0x" in targets[0].measured and "before 200.0 ms" in targets[0].measured
+    assert "Reacher-v5 16.0 ms" in targets[0].measured
+    slow = statuses({"render": render_rows(3.9)}, "render")
+    assert sorted(slow.values()) == sorted([NOT_MET, MET])
+    no_speedup = [{k: v for k, v in r.items() if k != "speedup"} for r in render_rows(5.0)]
+    assert set(statuses({"render": {"rows": no_speedup}}, "render").values()) == {MISSING}
+
+
+@pytest.mark.parametrize("source", ["env", "vector", "ik", "policies", "scaling", "render"])
 def test_absent_or_malformed_json_is_missing(source: str):
     for data in (None, {"unexpected": 1}, [{"num_envs": "sixteen"}]):
         targets = [t for t in check_targets({source: data}) if t.source == source]
