@@ -439,8 +439,8 @@ class ArmEnv(gym.Env):
         The env sets it into `data` and computes there what its own physics computes at the
         final state (`mj_step1`'s stages, with MuJoCo's checks of qpos and qvel, and the
         task's `measure_reads`), so that `end_step` measures it as after `step_physics` and
-        the next step goes on from there. (What the last substep's `mj_step2` computed at the
-        state before, such as `qacc`, is not recomputed.)"""
+        the next step goes on from there. (Fields that only the last substep's `mj_step2`
+        computes, such as `qacc`, are not recomputed: they keep what `data` held before.)"""
         mujoco.mj_setState(self.model, self.data, state, ADOPTED_STATE)
         self._final_stages()
 
