@@ -79,6 +79,9 @@ class SubstepRecords(NamedTuple):
     arm: this arm's row in them;
     sensordata: its sensor readings after each substep, (substeps, nsensordata) (what a task's
         `after_substeps` reads).
+
+    The arrays are the recorder's own, written again at the next step: a task copies what it
+    keeps (so does a single env's own recording).
     """
 
     verdicts: LimitVerdicts

@@ -12,8 +12,8 @@ A step of the arms that step (the others are autoreset):
    checks, the controls, the task's inputs), and the arm's physics state and inputs are read
    from its data into its row of a `mujoco.batch.Batch` (each arm on its own model);
 2. one `Batch.rollout` steps them all frame_skip substeps, on `num_threads` threads that include
-   the calling thread (it releases the GIL), recording after every substep the physics state,
-   the actuator forces and, where the task reads sensors, the sensor readings;
+   the calling thread, recording after every substep the physics state, the actuator forces
+   and, where the task reads sensors, the sensor readings;
 3. every arm's substeps are judged against its limits at once (`arm_envs.limits.judge`, the
    function a single env's own records end in);
 4. each arm's data takes its final state with what the env's own step computes there
@@ -24,9 +24,9 @@ The batch steps each arm from the state and inputs its data holds, with plain `m
 the env's model starts the constraint solver cold (warm start is off): the states are bit for
 bit those of the env's own physics. A simulation whose MuJoCo warning counters rise in the
 rollout (a diverging arm, which MuJoCo resets mid-step; or any other warning) stops stepping
-there, and so does one in which MuJoCo raises an error; such an arm steps again on its own data
-(`ArmEnv.step_physics`), which still holds its state before the step, so that its env sees
-MuJoCo's warning (or error) as a single env does. That covers an episode's first step too,
+there, and one in which MuJoCo raises an error keeps its state; such an arm steps again on its
+own data (`ArmEnv.step_physics`), which still holds its state before the step, so that its env
+sees MuJoCo's warning (or error) as a single env does. That covers an episode's first step too,
 whose clock alone would not show a reset in its first substep.
 
 Sub-envs between steps: `envs`, `call`, `get_attr` and `set_attr` reach the sub-envs
