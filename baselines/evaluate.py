@@ -12,19 +12,23 @@ Metrics are computed by the evaluator from `info` and the simulation's actuator 
 sees only observations. A metric whose `info` key an env does not report is left out (no column),
 never guessed. Besides the env's own `success_rate`:
 
-- `success_rate_at_1cm`, `success_rate_at_1mm`: the fraction of episodes whose end-effector error
-  (`distance` on ArmReach, `ee_error` on ArmTrack, `position_error` on ArmImpedance) is within
-  the threshold (<=) at every step whose end time lies within the last 0.5 s of the episode
-  (with 0.02 s steps: the last 26 step ends, T - 0.5 s ... T). An episode shorter than 0.5 s
-  never counts.
+- `success_rate_at_1cm`, `success_rate_at_1mm`: the fraction of episodes that succeed by the
+  env's own rule (its final `is_success`: on ArmImpedance-v0 the force limit and the recoveries
+  too), were not ended by a safety stop, and whose end-effector error (`distance` on ArmReach,
+  `ee_error` on ArmTrack, `position_error` on ArmImpedance) is within the threshold (<=) at
+  every step whose end time lies within the last 0.5 s of the episode (with 0.02 s steps: the
+  last 26 step ends, T - 0.5 s ... T). An episode shorter than 0.5 s never counts.
 - `peak_contact_force_max` / `_mean`: the largest arm-surface force over every physics substep
   (`contact_force_peak`); `peak_contact_force_final_substep_max` / `_mean`: the same from the
-  force at each step's final substep (`contact_force`, what the evaluator reported before).
+  force during each step's last substep only (`contact_force`): what a once-per-step reading
+  sees.
 - `tilt_at_contact_deg_mean` / `_max`: the tool's tilt from the surface normal (`tool_tilt`),
   over every step with contact (`contact_force_peak` > 0) of every episode.
 - `joint_velocity_violation_rate`, `joint_limit_violation_rate`, `torque_saturation_rate`: the
   fraction of all steps (of all episodes) with that flag; `episodes_with_violation_rate`: the
-  fraction of episodes with any of the three at any step; `peak_joint_speed_ratio_max`: the
+  fraction of episodes with a joint-velocity or joint-limit violation at any step (torque
+  saturation is the drives' own limit at work, reported apart, as the env's safety stop treats
+  it); `peak_joint_speed_ratio_max`: the
   largest |dq_i| / limit_i; `safety_stop_rate`: the fraction of episodes a safety stop ended.
 """
 
@@ -219,8 +223,12 @@ def episode_metrics(
     error_key = next((key for key in ERROR_KEYS if key in final), None)
     if error_key is not None:
         errors = np.array([info.get(error_key, np.nan) for info in infos], dtype=np.float64)
+        succeeded = bool(final.get("is_success", False)) and not any(
+            info.get("safety_stop") for info in infos
+        )
         for name, threshold in STRICT_THRESHOLDS.items():
-            metrics[f"success_at_{name}"] = float(held_within(errors, dt, threshold))
+            held = succeeded and held_within(errors, dt, threshold)
+            metrics[f"success_at_{name}"] = float(held)
     if "distance" in final:
         metrics["final_distance"] = float(final["distance"])
         metrics["time_to_success"] = (
@@ -293,7 +301,8 @@ def contact_metrics(infos: list[dict[str, Any]]) -> dict[str, float]:
 
 
 def violation_metrics(infos: list[dict[str, Any]]) -> dict[str, float]:
-    """The fraction of steps with each safety flag, whether any flag was raised, the peak joint
+    """The fraction of steps with each safety flag, whether a joint-velocity or joint-limit
+    violation happened (torque saturation is not one: see the module docstring), the peak joint
     speed ratio and whether a safety stop ended the episode; {} for an env without them."""
     metrics: dict[str, float] = {}
     present = [key for key in VIOLATION_KEYS if _reports(infos, key)]
@@ -301,7 +310,8 @@ def violation_metrics(infos: list[dict[str, Any]]) -> dict[str, float]:
     for key in present:
         flags = np.array([bool(info.get(key, False)) for info in infos])
         metrics[f"{key}_rate"] = float(flags.mean())
-        violated |= flags
+        if key != "torque_saturation":
+            violated |= flags
     if present:
         metrics["violation"] = float(violated.any())
         metrics["safety_stop"] = float(any(bool(info.get("safety_stop")) for info in infos))

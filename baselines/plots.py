@@ -68,8 +68,9 @@ def _grid(
 def contact_force_series(trace: EpisodeTrace) -> tuple[np.ndarray, np.ndarray, bool]:
     """(times s, forces N, per_substep) of the episode's arm-surface contact force.
 
-    From `contact_force_substeps` where the env reports it: substep j of step k at
-    t_k + (j + 1) * timestep, t_k the step's start; otherwise the per-step `contact_force` at
+    From `contact_force_substeps` where the env reports it: substep j of step k (the force
+    that acted from t_k + j * timestep, computed at that substep's start state) at
+    t_k + j * timestep, t_k the step's start; otherwise the per-step `contact_force` at
     each step's end (per_substep False). Empty arrays when the env reports neither.
     """
     infos = trace.infos
@@ -81,7 +82,7 @@ def contact_force_series(trace: EpisodeTrace) -> tuple[np.ndarray, np.ndarray, b
             if substeps.size == 0:
                 continue
             timestep = trace.substep_seconds or dt / substeps.size
-            times.append(start + (np.arange(substeps.size) + 1) * timestep)
+            times.append(start + np.arange(substeps.size) * timestep)
             forces.append(substeps)
         if times:
             return np.concatenate(times), np.concatenate(forces), True

@@ -125,7 +125,8 @@ def watch_in_viewer(
             while viewer.is_running():
                 action, _ = policy.predict(obs, episode_start=episode_start, deterministic=True)
                 episode_start = np.zeros(1, dtype=bool)
-                obs, reward, terminated, truncated, info = env.step(action)
+                with viewer.lock():  # the viewer thread reads data while it draws
+                    obs, reward, terminated, truncated, info = env.step(action)
                 total += float(reward)
                 steps += 1
                 success = bool(info.get("is_success", False))

@@ -9,7 +9,7 @@ physics, best of `--repeat` rounds, which go over every case in turn) three time
 - as the env is;
 - without the task's work: its per-step scoring replaced by a constant outcome (the reset's
   observation, reward 0, an empty info) and its reads after every physics substep
-  (`after_substep`: impedance's contact forces) left out;
+  (`after_substeps`: impedance's contact forces) left out;
 - without the limit monitor: `arm_envs.limits.LimitMonitor` replaced by one that records
   nothing and reports a constant (no violations), so that its copy of the state after every
   substep and its judgement after the step are left out (the empty calls to it remain).
@@ -43,14 +43,16 @@ from arm_envs.tasks.base import StepOutcome
 def without_task_scoring(env: gym.Env) -> None:
     """Make `env`'s steps return a constant outcome instead of the task's (see ArmEnv's
     `_task_outcome`, which every step calls where it is set) and leave out the task's reads
-    after every substep (`_task_after_substep`), which only its outcome uses."""
+    after every step (`_task_after_substeps`, its substeps' sensor readings), which only its
+    outcome uses."""
     observation, _ = env.reset(seed=0)
 
     def constant(state: Any, data: Any, action: Any) -> StepOutcome:
         return observation, 0.0, False, False, {}  # a fresh info: the env adds to it
 
     env._task_outcome = constant
-    env._task_after_substep = None
+    env._task_after_substeps = None
+    env._record_sensors = False
 
 
 class _SilentMonitor:
@@ -71,7 +73,7 @@ class _SilentMonitor:
 
 
 def without_limit_monitor(env: gym.Env) -> None:
-    """Replace `env`'s limit monitor (see ArmEnv's `_step_physics` and `_judge_limits`)."""
+    """Replace `env`'s limit monitor (see ArmEnv's `step_physics` and `end_step`)."""
     env._limits = _SilentMonitor()
 
 

@@ -195,7 +195,7 @@ def check_vector(results: Mapping[str, Any]) -> list[TargetResult]:
     )
     return [
         TargetResult(
-            "2. vector env N=16 vs physics ceiling (rollout, 2 threads)",
+            "2. vector env N=16 vs physics ceiling (mujoco.batch rollout, same threads)",
             measured,
             ">= 0.8",
             _status(of_ceiling >= 0.8),

@@ -281,6 +281,24 @@ def test_pulse_recovery_decides_success():
     assert not limp["is_success"]
 
 
+def test_recovery_windows_of_given_pulses():
+    """A window ends where the next pulse starts; a pulse followed by another before its check
+    step has no window of its own (it is never judged while the next one pushes)."""
+    env = make(surface=None)
+    early = {"time": 0.2, "duration": 0.2, "force": [0.0, 60.0, 0.0]}  # check at step 45
+    late = {"time": 0.6, "duration": 0.2, "force": [0.0, -60.0, 0.0]}  # starts at step 30
+    env.reset(seed=0, options={"disturbance": [late, early]})
+    first, second = env.unwrapped.task.pulses
+    assert (first.start, first.check) == (10, 45) and first.until < first.check  # no window
+    assert (second.check, second.until) == (second.stop + 25, second.stop + 35)
+    stiff = run_episode(env, 0, 4000.0, 200.0, options={"disturbance": [early, late]})
+    assert stiff["pulses_checked"] == stiff["pulses_recovered"] == 1 and stiff["is_success"]
+    spaced = {**late, "time": 1.0}  # starts at step 50, inside the first window (45..55)
+    env.reset(seed=0, options={"disturbance": [early, spaced]})
+    first, _ = env.unwrapped.task.pulses
+    assert (first.check, first.until) == (45, 49)
+
+
 def test_reward_is_the_weighted_sum_of_its_terms():
     env = make(position_weight=2.0, force_weight=0.1, effort_weight=0.5)
     obs, _ = env.reset(seed=0)

@@ -217,6 +217,18 @@ def safety_info(
     return info
 
 
+def test_strict_success_needs_the_envs_own_success_and_no_safety_stop():
+    """Held within 1 mm for the last 0.5 s counts only where the env's own rule succeeds (on
+    ArmImpedance-v0: the force limit and the recoveries) and no safety stop ended the episode."""
+    held = [{"position_error": 0.0005, "is_success": True} for _ in range(40)]
+    assert metrics_of(held)["success_at_1mm"] == 1.0
+    crushed = [{**info, "is_success": False} for info in held]  # e.g. beyond the force limit
+    assert metrics_of(crushed)["success_at_1cm"] == metrics_of(crushed)["success_at_1mm"] == 0.0
+    stopped = [dict(info) for info in held]
+    stopped[-1]["safety_stop"] = "joint4 velocity 1.5 rad/s beyond its limit 1.309 rad/s"
+    assert metrics_of(stopped)["success_at_1cm"] == 0.0
+
+
 def test_violation_rates_are_the_fraction_of_steps():
     infos = [safety_info() for _ in range(10)]
     for k in (2, 5, 6):
@@ -241,7 +253,8 @@ def test_violation_rates_pool_the_steps_and_episodes_count_any_violation():
     assert summary["joint_limit_violation_rate"] == pytest.approx(3 / 80)
     assert summary["torque_saturation_rate"] == pytest.approx(1 / 80)
     assert summary["joint_velocity_violation_rate"] == 0.0
-    assert summary["episodes_with_violation_rate"] == pytest.approx(2 / 4)
+    # only the range violation counts: saturation is the drives' own limit, not a violation
+    assert summary["episodes_with_violation_rate"] == pytest.approx(1 / 4)
     assert summary["peak_joint_speed_ratio_max"] == pytest.approx(0.7)
     assert summary["safety_stop_rate"] == 0.0
 
@@ -294,9 +307,9 @@ def test_contact_force_series_has_substep_times():
     trace = trace_of(infos, record=True)
     times, forces, per_substep = contact_force_series(trace)
     assert per_substep and times.shape == forces.shape == (3 * SUBSTEPS,)
-    # substep j of step k at k * dt + (j + 1) * timestep: the last at the step's end
-    np.testing.assert_allclose(times[:SUBSTEPS], (np.arange(SUBSTEPS) + 1) * DT / SUBSTEPS)
-    np.testing.assert_allclose(times[SUBSTEPS - 1 :: SUBSTEPS], [DT, 2 * DT, 3 * DT])
+    # substep j of step k at k * dt + j * timestep (the force that acted from then on)
+    np.testing.assert_allclose(times[:SUBSTEPS], np.arange(SUBSTEPS) * DT / SUBSTEPS)
+    np.testing.assert_allclose(times[::SUBSTEPS], [0.0, DT, 2 * DT])
     assert forces[SUBSTEPS + 3] == pytest.approx(1.3)
 
 

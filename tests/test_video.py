@@ -4,6 +4,7 @@ any episode runs, the viewer loop with a stand-in viewer."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 from pathlib import Path
@@ -231,6 +232,9 @@ class FakeViewer:
 
     def sync(self) -> None:
         self.syncs += 1
+
+    def lock(self) -> contextlib.AbstractContextManager[None]:
+        return contextlib.nullcontext()
 
 
 class FakeTime:

@@ -223,10 +223,11 @@ class Task(Protocol):
       env then computes for the final state: "actuator forces" (`qfrc_actuator`,
       `actuator_force`) or "constraint forces" (the contacts and constraint forces too; the
       default).
-    - `after_substep(data) -> None`: called after every physics substep of a step, to read what
-      must be judged at physics resolution (contact forces). `data`'s derived fields then still
-      describe the state the substep started from: its contacts and constraint forces are those
-      that acted during the substep. It must not write `data`.
+    - `after_substeps(sensordata) -> None`: called once after every step's physics with the
+      `sensordata` MuJoCo computed in each of its substeps (an array, substeps x nsensordata),
+      to judge at physics resolution what the task's own sensors read (impedance: a contact
+      sensor's arm-surface force). Each row holds what the substep computed at the state it
+      started from: the forces that acted during that substep. It must not keep the array.
     - `score(state, action) -> (reward, info)`: the step's reward and its whole info (the
       reward terms, the `info` metrics and `is_success`) in one call, equal to what `reward`,
       `info` and `is_success` give together; the env calls it instead of those three.

@@ -186,7 +186,8 @@ class ImpedanceTask(OutcomeViews):
     Success (`is_success`, so far): the contact force has stayed at or under `force_limit` at
     every physics substep, and after each pulse the position error was within `return_tolerance`
     m at every step of its recovery window: from `recovery_time` s after the pulse ended, for
-    another `recovery_hold` s (or until the next pulse starts, for given pulses).
+    another `recovery_hold` s (given pulses: or until the next pulse starts; a pulse followed by
+    another before its recovery time is up is not judged on its own).
 
     Tool tilt (`info["tool_tilt"]`, rad): the angle between the tool axis (the end-effector
     site's z axis) and the surface normal at the step's final state; 0 when the tool presses
@@ -557,8 +558,11 @@ class ImpedanceTask(OutcomeViews):
             check = start + length + recovery
             pulses.append(Pulse(start, start + length, force, check, check + hold))
         pulses.sort(key=lambda pulse: pulse.start)
+        # A window ends where the next pulse starts. A pulse followed by another before its
+        # check step has no window: the arm is pushed again before it had to be back, and the
+        # next pulse's window judges the recovery from both.
         for pulse, following in itertools.pairwise(pulses):
-            pulse.until = min(pulse.until, max(pulse.check, following.start - 1))
+            pulse.until = min(pulse.until, following.start - 1)
         return pulses
 
     # --------------------------------------------------------------- per step

@@ -499,7 +499,9 @@ class OSCController(CartesianController):
     configuration unless given). Kp, Kp_rot in 1/s^2, Kd, Kd_rot in 1/s: on the nominal model the
     end effector then accelerates exactly as commanded, J ddq + Jdot dq = ddx_cmd, like a unit
     mass (and unit inertia) under these PD gains, wherever the eigenvalues of J M^-1 J^T are
-    above `singularity_floor` (tests/test_osc_fidelity.py: to 1e-5 relative). The command of the
+    above `singularity_floor` (tests/test_osc_fidelity.py: to 1e-5 relative, at the instant the
+    torque is computed for; the simulator's implicit integration of the joint damping and the
+    torques held over the control period make the integrated motion differ). The command of the
     last step is `plans.reference["ddx_cmd"]` (`last_reference(row)["ddx_cmd"]`).
     `jacobian_dot=False` leaves out the Jdot dq term (the common approximation, for comparison).
     `orientation` (see `CartesianController`): with "free" the law runs on the 3 linear rows
