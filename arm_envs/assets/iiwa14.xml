@@ -13,7 +13,8 @@
   - link masses and centres of mass (inertial pos, mass), base included;
   - diagonal link inertias in each link's own frame (Ixx Iyy Izz), as corrected in 2023 (an
     earlier, widely copied description had the y and z axes of links 2, 4 and 6 swapped, and x
-    and y of link 1), as DESIGN.md tabulates them.
+    and y of link 1), as DESIGN.md tabulates them; MuJoCo Menagerie's kuka_iiwa_14 (commit
+    c71a0fa7) encodes the same tensors, written as diagonal inertias in rotated inertial frames.
 
   Modelling choices that are not published (ours unless said otherwise):
   - joint damping 0.5 N m s/rad: the common modelling choice for this arm;
