@@ -13,9 +13,11 @@ PD servos run inside MuJoCo at every 2 ms substep.
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, NamedTuple
 
@@ -33,6 +35,7 @@ from arm_envs.tasks.impedance import ImpedanceTask
 from arm_envs.tasks.reach import ReachTask
 from arm_envs.tasks.track import CONTROL_MODES as TRACK_CONTROL_MODES
 from arm_envs.tasks.track import TrackTask
+from arm_envs.workspace import Workspace
 
 DEFAULT_CAMERA_CONFIG = {
     "distance": 2.2,
@@ -58,6 +61,9 @@ MEASURE_READS = ("actuator forces", "constraint forces")
 #: The state `ArmEnv.adopt_state` takes: the physics state and the user inputs (controls,
 #: applied forces, ...), as the rows of `mujoco.batch.Batch` hold them.
 ADOPTED_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)  # (an int: cheaper to pass)
+#: The MuJoCo state `ArmEnv.get_state` saves: the whole physics state and the user inputs
+#: (controls, applied forces, mocap poses, ...).
+SAVED_STATE = int(mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_USER)
 # The action bounds as 0-d arrays: a ufunc converts a Python float operand anew on every call
 # (~0.12 us each here), an array it takes as is. The values are the same.
 _MINUS_ONE, _ONE = np.array(-1.0), np.array(1.0)
@@ -128,6 +134,25 @@ class StateReader:
         return (StateReader, (self._data, self._site_id, self._spare))
 
 
+@dataclass(frozen=True, eq=False)
+class ArmEnvState:
+    """A saved state of an `ArmEnv` mid-episode (`ArmEnv.get_state`), for `ArmEnv.set_state`.
+
+    physics: MuJoCo's `SAVED_STATE` vector (mjSTATE_FULLPHYSICS | mjSTATE_USER: time, qpos,
+        qvel, act, warm start, controls, applied forces, mocap poses, ...);
+    episode: the Python side, deep copies: the task's per-episode attributes (its reference,
+        clocks, statistics, last outcome), the control mode's (ee_delta's joint target), the
+        env's last measured state and observation;
+    rng: the env's `np_random` bit-generator state (None before the first seeded use).
+
+    Restoring never consumes it: one state can be restored any number of times.
+    """
+
+    physics: np.ndarray
+    episode: tuple[Any, ...]
+    rng: dict[str, Any] | None
+
+
 class ArmEnv(gym.Env):
     """A task on the torque-controlled arm. Use the registered ids (`ArmReach-v0`, ...).
 
@@ -145,7 +170,21 @@ class ArmEnv(gym.Env):
             physics substep, as the robot's own safety controller would. Either way every
             step's info reports the violations (`arm_envs.limits`).
         render_mode: "human", "rgb_array" or "depth_array".
-        width, height, camera_name, default_camera_config: offscreen rendering settings.
+        width, height, camera_name, default_camera_config: offscreen rendering settings (the
+            model's offscreen buffer grows to width x height where it is smaller).
+        visual_options: MuJoCo visualisation flags ({mujoco.mjtVisFlag: bool}) for the
+            renderer, as Gymnasium's MuJoCo v5 envs take them (`visual_options` can be set
+            later too).
+
+    State: `get_state()` saves everything the rest of the episode depends on (an
+    `ArmEnvState`); `set_state(saved)` restores it, and the episode replays bit for bit.
+    `set_state(qpos, qvel)` (Gymnasium's `MujocoEnv` signature) moves the arm only.
+
+    Episode length (`follows_time_limit`): made by `gym.make`, only the TimeLimit ends an
+    episode, so `max_episode_steps=N` is honoured whatever the task's reference lasts (past
+    duration + hold the reference holds its final point; N=-1: no end); the registered
+    `max_episode_steps` is the default reference's duration + hold. Constructed directly, a
+    task with a reference (track, impedance) truncates at its own end, duration + hold.
     """
 
     metadata: ClassVar[dict[str, Any]] = {
@@ -169,7 +208,9 @@ class ArmEnv(gym.Env):
         height: int = 480,
         camera_name: str | None = None,
         default_camera_config: dict[str, Any] | None = None,
+        visual_options: dict[int, bool] | None = None,
     ) -> None:
+        visual_options = _checked_visual_options(visual_options)
         if not isinstance(safety_stop, (bool, np.bool_)):
             raise TypeError(f"safety_stop must be True or False, got {safety_stop!r}")
         if not (isinstance(frame_skip, (int, np.integer)) and 1 <= frame_skip <= 10_000):
@@ -226,6 +267,10 @@ class ArmEnv(gym.Env):
         # while constraints are active (contacts, joint limits).
         spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_WARMSTART
         self.model = spec.compile()
+        # A frame larger than the offscreen buffer would come out black (as MujocoEnv does).
+        offscreen = self.model.vis.global_
+        offscreen.offwidth = max(int(offscreen.offwidth), int(width))
+        offscreen.offheight = max(int(offscreen.offheight), int(height))
         self._dt = float(self.model.opt.timestep) * self.frame_skip
         self._inverse_dt = 1.0 / self._dt
         self._inverse_dt_operand = np.array(self._inverse_dt)  # (0-d: see _MINUS_ONE)
@@ -296,7 +341,9 @@ class ArmEnv(gym.Env):
             "width": int(width),
             "height": int(height),
             "camera_name": camera_name,
+            "visual_options": visual_options,
         }
+        self._follows_time_limit: bool | None = None  # (None: decided at reset, by `spec`)
         if (
             camera_name is not None
             and mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, camera_name) < 0
@@ -315,6 +362,7 @@ class ArmEnv(gym.Env):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
         super().reset(seed=seed)
+        self._set_truncation()
         qpos = self.task.reset(self.np_random, self.arm, options)
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:] = qpos
@@ -331,9 +379,103 @@ class ArmEnv(gym.Env):
             self.render()
         return self._last_observation, info
 
-    def set_state(self, qpos: Any, qvel: Any) -> None:
-        """Put the arm at joint positions `qpos` and velocities `qvel` mid-episode (as
-        Gymnasium's `MujocoEnv.set_state`); the episode, its task and its clock go on.
+    # ---------------------------------------------------------- episode end
+    @property
+    def follows_time_limit(self) -> bool:
+        """Whether a time limit alone ends the episode (the task never truncates it itself; past
+        its reference's end, duration + hold, the reference holds its final point). By default
+        True for an env made by `gym.make` (which applies `max_episode_steps` as a TimeLimit;
+        `env.spec` is set) and for the sub-envs of an `ArmVectorEnv` with a
+        `max_episode_steps`; False for an env constructed directly, whose task truncates at
+        its own end. (A task without a reference, reach, never truncates itself.)"""
+        if self._follows_time_limit is None:
+            return self.spec is not None
+        return self._follows_time_limit
+
+    @follows_time_limit.setter
+    def follows_time_limit(self, value: bool) -> None:
+        if not isinstance(value, (bool, np.bool_)):
+            raise TypeError(f"follows_time_limit must be True or False, got {value!r}")
+        self._follows_time_limit = bool(value)
+        self._set_truncation()
+
+    def _set_truncation(self) -> None:
+        own = getattr(self.task, "episode_steps", None)
+        if own is not None and hasattr(self.task, "truncation_steps"):
+            self.task.truncation_steps = sys.maxsize if self.follows_time_limit else own
+
+    # ------------------------------------------------------------- rendering
+    @property
+    def visual_options(self) -> dict[int, bool]:
+        """MuJoCo visualisation flags ({mujoco.mjtVisFlag: bool}) the renderer applies (a
+        copy). Setting them takes effect from the next frame (the renderer is made anew)."""
+        return dict(self._render_kwargs["visual_options"])
+
+    @visual_options.setter
+    def visual_options(self, options: dict[int, bool] | None) -> None:
+        self._render_kwargs["visual_options"] = _checked_visual_options(options)
+        self.close()  # the next render makes the renderer with them
+
+    # ----------------------------------------------------------------- state
+    def get_state(self) -> ArmEnvState:
+        """The env's state mid-episode (after a reset or step): the MuJoCo physics state and
+        user inputs (`SAVED_STATE`), the control mode's servo target (ee_delta), the task's
+        reference, clocks and per-episode statistics, the last observation and `np_random`.
+        `set_state(saved)` restores it into this env (or one made with the same arguments):
+        the same actions then give the same observations, rewards and infos bit for bit.
+        (Wrappers keep their own state: a TimeLimit's step count is not the env's to save.)"""
+        if self._state is None:
+            raise gym.error.ResetNeeded("call reset() before get_state()")
+        physics = np.empty(mujoco.mj_stateSize(self.model, SAVED_STATE))
+        mujoco.mj_getState(self.model, self.data, physics, SAVED_STATE)
+        memo = self._shared_memo()
+        episode = copy.deepcopy(
+            (
+                _episode_attributes(self.task),
+                _episode_attributes(self.control),
+                self._state,
+                self._last_observation,
+            ),
+            memo,
+        )
+        rng = None
+        if self._np_random is not None:
+            rng = copy.deepcopy(self._np_random.bit_generator.state)
+        return ArmEnvState(physics, episode, rng)
+
+    def _shared_memo(self) -> dict[int, Any]:
+        """deepcopy's memo for the objects a state shares with the env rather than copies."""
+        shared = [self, self.task, self.control, self.model, self.data, self.arm]
+        return {id(item): item for item in shared}
+
+    def _restore_state(self, saved: ArmEnvState) -> None:
+        physics = np.asarray(saved.physics)
+        size = mujoco.mj_stateSize(self.model, SAVED_STATE)
+        if (
+            physics.shape != (size,)
+            or len(saved.episode) != 4
+            or set(saved.episode[0]) != set(_episode_attributes(self.task))
+        ):
+            raise ValueError(
+                f"this state was saved from a different env (physics state of {physics.shape} "
+                f"values, this env's has {size}; or another task)"
+            )
+        task, control, state, observation = copy.deepcopy(saved.episode, self._shared_memo())
+        mujoco.mj_setState(self.model, self.data, physics, SAVED_STATE)
+        vars(self.task).update(task)
+        vars(self.control).update(control)
+        self._state, self._last_observation = state, observation
+        if saved.rng is not None:
+            self.np_random.bit_generator.state = copy.deepcopy(saved.rng)
+        # What a step computes at its final state, from the restored state: the next step goes
+        # on from there exactly as after the step (or reset) that saved it.
+        self._final_stages()
+
+    def set_state(self, qpos: Any, qvel: Any = None) -> None:
+        """`set_state(saved)`: restore an `ArmEnvState` from `get_state` (the whole episode's
+        state, see there). `set_state(qpos, qvel)`: put the arm at joint positions `qpos` and
+        velocities `qvel` mid-episode (as Gymnasium's `MujocoEnv.set_state`); the episode, its
+        task, its clock and the control mode's servo target go on.
 
         Use this rather than writing `env.unwrapped.data` directly: the next step starts from
         what `data` computed for the current state (see `step_physics`), which a direct write
@@ -342,6 +484,16 @@ class ArmEnv(gym.Env):
         The values only need to be finite: MuJoCo's own checks in the next step judge whether
         the simulation can go on from them.
         """
+        if isinstance(qpos, ArmEnvState):
+            if qvel is not None:
+                raise TypeError("set_state(saved) takes no qvel: the saved state has it")
+            self._restore_state(qpos)
+            return
+        if qvel is None:
+            raise TypeError(
+                "set_state takes (qpos, qvel) or a state from get_state(), got one "
+                f"{type(qpos).__name__}"
+            )
         if self._state is None:
             raise gym.error.ResetNeeded("call reset() before set_state()")
         model, data = self.model, self.data
@@ -649,6 +801,37 @@ def _as_real_array(value: Any, name: str) -> np.ndarray:
     return array
 
 
+def _episode_attributes(owner: Any) -> dict[str, Any]:
+    """The attributes of a task or control mode a saved state copies: all but the shared
+    machinery (the model, data, arm, spaces, workspace, bound callables), which a restore
+    keeps as they are."""
+    shared = (mujoco.MjModel, mujoco.MjData, Arm, spaces.Space, Workspace)
+    return {
+        key: value
+        for key, value in vars(owner).items()
+        if not isinstance(value, shared) and not callable(value)
+    }
+
+
+def _checked_visual_options(options: Any) -> dict[int, bool]:
+    """`visual_options` as a fresh {int flag: bool} dict, or a clear error."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise TypeError(
+            f"visual_options must be a dict {{mujoco.mjtVisFlag: bool}}, got {options!r}"
+        )
+    checked = {}
+    count = int(mujoco.mjtVisFlag.mjNVISFLAG)
+    for flag, value in options.items():
+        if isinstance(flag, bool) or not isinstance(flag, (int, np.integer)):
+            raise TypeError(f"visual_options keys must be mujoco.mjtVisFlag values, got {flag!r}")
+        if not 0 <= int(flag) < count:
+            raise ValueError(f"visual_options flag {flag!r} is not in [0, {count})")
+        checked[int(flag)] = bool(value)
+    return checked
+
+
 def _no_display() -> bool:
     return sys.platform.startswith("linux") and not (
         os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
@@ -691,6 +874,7 @@ class ArmReachEnv(ArmEnv):
         height: int = 480,
         camera_name: str | None = None,
         default_camera_config: dict[str, Any] | None = None,
+        visual_options: dict[int, bool] | None = None,
     ) -> None:
         task = ReachTask(
             distance_threshold=distance_threshold,
@@ -716,6 +900,7 @@ class ArmReachEnv(ArmEnv):
             height=height,
             camera_name=camera_name,
             default_camera_config=default_camera_config,
+            visual_options=visual_options,
         )
 
     def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
@@ -738,9 +923,11 @@ class ArmTrackEnv(ArmEnv):
     `joint_error` (joint reference only), `ee_error`, `tracking_rms`, `phase`. `is_success`: the
     RMS tracking error so far is under `success_joint_rms` (rad) or `success_ee_rms` (m).
 
-    Episode: the motion takes `duration` s, then the goal is held `hold` s; the task truncates
-    at duration + hold (125 steps by default, the registered max_episode_steps). For an episode
-    longer than 2.5 s pass `max_episode_steps=-1` (or the new length) to `gym.make` as well.
+    Episode: the motion takes `duration` s, then the goal is held `hold` s: 125 steps by
+    default, the registered max_episode_steps. Made by `gym.make`, the TimeLimit alone ends
+    the episode, so `max_episode_steps=N` is honoured (past duration + hold the reference holds
+    its final point; for another `duration` pass the matching N as well); constructed
+    directly, the task truncates at duration + hold (see `ArmEnv.follows_time_limit`).
     Control modes: torque and joint_position; ee_delta too for the task reference.
     Reset options: `reference` ({"start_qpos", "goal_qpos"} or {"start_qpos", "goal_pos"}, any
     subset; the rest is sampled) and `qpos` (start somewhere else than the reference's start).
@@ -777,6 +964,7 @@ class ArmTrackEnv(ArmEnv):
         height: int = 480,
         camera_name: str | None = None,
         default_camera_config: dict[str, Any] | None = None,
+        visual_options: dict[int, bool] | None = None,
     ) -> None:
         task = TrackTask(
             reference=reference,
@@ -817,6 +1005,7 @@ class ArmTrackEnv(ArmEnv):
             height=height,
             camera_name=camera_name,
             default_camera_config=default_camera_config,
+            visual_options=visual_options,
         )
 
     @property
@@ -854,8 +1043,10 @@ class ArmImpedanceEnv(ArmEnv):
     `recovery_time` s and stayed there for `recovery_hold` s.
 
     Episode: sum(segment_durations) + hold = 5.0 s, 250 steps by default (the registered
-    max_episode_steps); the task truncates there, so for longer references also pass
-    `max_episode_steps` to `gym.make`. Control modes: torque, joint_position, ee_delta.
+    max_episode_steps). Made by `gym.make`, the TimeLimit alone ends the episode, so
+    `max_episode_steps=N` is honoured (past the reference's end it holds its final point, no
+    pulses); constructed directly, the task truncates at its end (`ArmEnv.follows_time_limit`).
+    Control modes: torque, joint_position, ee_delta.
     Reset options: `reference` ({"start_qpos", "free_move", "slide"}, any subset), `disturbance`
     (True: random pulses, False: none, or a list of {"time", "duration", "force"}), `qpos`.
     """
@@ -894,6 +1085,7 @@ class ArmImpedanceEnv(ArmEnv):
         height: int = 480,
         camera_name: str | None = None,
         default_camera_config: dict[str, Any] | None = None,
+        visual_options: dict[int, bool] | None = None,
     ) -> None:
         task = ImpedanceTask(
             surface=surface,
@@ -933,6 +1125,7 @@ class ArmImpedanceEnv(ArmEnv):
             height=height,
             camera_name=camera_name,
             default_camera_config=default_camera_config,
+            visual_options=visual_options,
         )
 
     @property

@@ -118,6 +118,9 @@ class ArmVectorEnv(VectorEnv):
                 f"ArmVectorEnv renders 'rgb_array' only, got render_mode={render_mode!r}"
             )
         self._envs: list[ArmEnv] = [env_class(**env_kwargs) for _ in range(int(num_envs))]
+        if max_episode_steps is not None:  # the limit decides, as under gym.make's TimeLimit
+            for env in self._envs:
+                env.follows_time_limit = True
         first = self._envs[0]
         self.num_envs = int(num_envs)
         self.max_episode_steps = max_episode_steps

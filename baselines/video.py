@@ -102,21 +102,14 @@ def policy_stem(spec: str) -> str:
 
 
 def scene_option_flags(env: Any, flags: Mapping[int, bool]) -> bool:
-    """Set MuJoCo visualisation flags (`mujoco.mjtVisFlag`) on `env`'s offscreen renderer, made
-    now if it does not exist yet (this renders one frame). True where it could be done.
-
-    The env makes its renderer (Gymnasium's MujocoRenderer) itself and takes no visualisation
-    options, so this reaches into it: if that ever changes shape, the clip goes without the
-    flags (False) rather than failing."""
+    """Set MuJoCo visualisation flags (`mujoco.mjtVisFlag`) on `env`'s renderer through the
+    env's `visual_options` (applied from the next frame). True where it could be done: an env
+    without `visual_options` goes without the flags (False) rather than failing."""
     base = env.unwrapped
-    try:
-        if getattr(base, "_renderer", None) is None:
-            base.render()
-        viewer = base._renderer._get_viewer(base.render_mode)
-        for flag, value in flags.items():
-            viewer.vopt.flags[int(flag)] = bool(value)
-    except (AttributeError, TypeError, IndexError, KeyError):
+    current = getattr(base, "visual_options", None)
+    if current is None:
         return False
+    base.visual_options = {**current, **{int(flag): bool(value) for flag, value in flags.items()}}
     return True
 
 

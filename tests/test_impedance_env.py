@@ -321,7 +321,15 @@ def test_registered_length_and_task_truncation():
     env.reset(seed=0)
     flags = [env.step(np.zeros(7))[3] for _ in range(250)]
     assert flags[-1] and not any(flags[:-1])
+    # under gym.make the TimeLimit decides: a shorter reference holds its end until then
     env = make(segment_durations=(0.5, 0.5, 0.5, 0.5, 0.5), hold=0.0, num_pulses=0)
+    env.reset(seed=0)
+    flags = [env.step(np.zeros(7))[3] for _ in range(250)]
+    assert flags[-1] and not any(flags[:-1])
+    # constructed directly, the task ends the episode at its own end
+    from arm_envs.env import ArmImpedanceEnv
+
+    env = ArmImpedanceEnv(segment_durations=(0.5, 0.5, 0.5, 0.5, 0.5), hold=0.0, num_pulses=0)
     env.reset(seed=0)
     flags = [env.step(np.zeros(7))[3] for _ in range(125)]
     assert flags[-1] and not any(flags[:-1])

@@ -185,6 +185,7 @@ def test_task_hooks_are_views_of_the_step_outcome(env_id):
     score, reward, info, is_success, terminated and truncated give the same for the state it
     measured, past the task's truncation too, and refuse a state it did not measure."""
     env = gym.make(env_id).unwrapped
+    env.follows_time_limit = False  # the task's own truncation, as constructed directly
     task = env.task
     obs, info = env.reset(seed=0)
     assert np.array_equal(task.observation(env._state), obs)
@@ -216,15 +217,22 @@ def test_registered_length_and_task_truncation():
     env.reset(seed=0)
     flags = [env.step(np.zeros(7))[3] for _ in range(125)]
     assert flags[-1] and not any(flags[:-1])
-    # a shorter motion ends the episode earlier, from the task itself
+    # under gym.make the TimeLimit decides: a shorter motion holds its end until then
     env = make(duration=1.0, hold=0.2)
     env.reset(seed=0)
-    flags = [env.step(np.zeros(7))[3] for _ in range(60)]
+    flags = [env.step(np.zeros(7))[3] for _ in range(125)]
     assert env.unwrapped.episode_steps == 60 and flags[-1] and not any(flags[:-1])
-    # a longer one, with the TimeLimit lifted
-    env = make(duration=3.0, max_episode_steps=-1)
+    # a longer one, with a longer limit
+    env = make(duration=3.0, max_episode_steps=175)
     env.reset(seed=0)
     flags = [env.step(np.zeros(7))[3] for _ in range(175)]
+    assert flags[-1] and not any(flags[:-1])
+    # constructed directly, the task ends the episode at its own end
+    from arm_envs.env import ArmTrackEnv
+
+    env = ArmTrackEnv(duration=1.0, hold=0.2)
+    env.reset(seed=0)
+    flags = [env.step(np.zeros(7))[3] for _ in range(60)]
     assert flags[-1] and not any(flags[:-1])
 
 

@@ -276,6 +276,7 @@ class ImpedanceTask(OutcomeViews):
         self._force_entries = slice(0, 0)
         self._dt = 0.02
         self.episode_steps = 0
+        self.truncation_steps = 0
         self._reset_statistics()
 
     # ----------------------------------------------------------------- set-up
@@ -339,6 +340,9 @@ class ImpedanceTask(OutcomeViews):
         self.workspace = Workspace.of(arm)
         self._dt = float(control_dt)
         self.episode_steps = max(1, round((self.duration + self.hold) / self._dt))
+        #: The step the task truncates at: its own end (episode_steps), or sys.maxsize (see
+        #: `ArmEnv.follows_time_limit`: never, a TimeLimit deciding, the reference holding its end).
+        self.truncation_steps = self.episode_steps
         self._flange = int(model.site_bodyid[arm.site_id])
         self._inverse_torque_limits = 1.0 / arm.torque_limits
         # The contact sensor's force in `sensordata` (empty without a surface).
@@ -649,7 +653,7 @@ class ImpedanceTask(OutcomeViews):
         observation = table.observation(state, k)
         self._marker_step = k
         self._outcome_state = state
-        self._outcome = (observation, reward, False, step >= self.episode_steps, info)
+        self._outcome = (observation, reward, False, step >= self.truncation_steps, info)
         return self._outcome
 
     def _judge_windows(self, step: int, error: float) -> None:

@@ -194,6 +194,7 @@ class TrackTask(OutcomeViews):
         self._arm: Arm | None = None
         self._dt = 0.02
         self.episode_steps = 0
+        self.truncation_steps = 0
         self._reset_statistics()
 
     # ----------------------------------------------------------------- set-up
@@ -229,6 +230,9 @@ class TrackTask(OutcomeViews):
         self._links = arm_link_bodies(model, arm)
         self._dt = float(control_dt)
         self.episode_steps = max(1, round((self.duration + self.hold) / self._dt))
+        #: The step the task truncates at: its own end (episode_steps), or sys.maxsize (see
+        #: `ArmEnv.follows_time_limit`: never, a TimeLimit deciding, the reference holding its end).
+        self.truncation_steps = self.episode_steps
         # Joint-space caps for sampling: the quintic's peak speed under the velocity limits.
         self._low = arm.joint_limits[:, 0] * self.joint_fraction
         self._high = arm.joint_limits[:, 1] * self.joint_fraction
@@ -404,7 +408,8 @@ class TrackTask(OutcomeViews):
         observation = table.observation(state, k)
         self._marker_step = k
         self._outcome_state = state
-        self._outcome = (observation, reward, False, k >= self.episode_steps, info)
+        truncated = round(state.time / self._dt) >= self.truncation_steps
+        self._outcome = (observation, reward, False, truncated, info)
         return self._outcome
 
     def marker_position(self) -> np.ndarray | None:
