@@ -37,7 +37,17 @@ from arm_envs.tasks.track import CONTROL_MODES as TRACK_CONTROL_MODES
 from arm_envs.tasks.track import TrackTask
 from arm_envs.workspace import Workspace
 
+#: The free camera of reach and track: far enough back that the arm and the marker at every
+#: sampled target / reference point stay inside a square frame (tests/test_gym_conventions.py
+#: projects them over 50 seeds).
 DEFAULT_CAMERA_CONFIG = {
+    "distance": 2.8,
+    "azimuth": 140.0,
+    "elevation": -20.0,
+    "lookat": np.array([0.0, 0.0, 0.5]),
+}
+#: The impedance env's (table): its reference stays near the table, so a closer view frames it.
+IMPEDANCE_CAMERA_CONFIG = {
     "distance": 2.2,
     "azimuth": 140.0,
     "elevation": -20.0,
@@ -1108,8 +1118,11 @@ class ArmImpedanceEnv(ArmEnv):
             force_weight=force_weight,
             effort_weight=effort_weight,
         )
-        if default_camera_config is None and surface == "wall":
-            default_camera_config = WALL_CAMERA_CONFIG  # the default view looks through the wall
+        if default_camera_config is None:
+            # (the reach/track view would look through the wall)
+            default_camera_config = (
+                WALL_CAMERA_CONFIG if surface == "wall" else IMPEDANCE_CAMERA_CONFIG
+            )
         super().__init__(
             task,
             control_mode=control_mode,

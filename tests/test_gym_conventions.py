@@ -183,7 +183,7 @@ def projected_pixel(env, point: np.ndarray) -> tuple[float, float, float]:
     renderer = env.unwrapped._renderer
     viewer = renderer._get_viewer("rgb_array")
     camera = viewer.cam
-    scene = mujoco.MjvScene(env.unwrapped.model, maxgeom=10)
+    scene = mujoco.MjvScene(env.unwrapped.model, maxgeom=1000)
     mujoco.mjv_updateScene(
         env.unwrapped.model,
         env.unwrapped.data,
@@ -224,9 +224,9 @@ FRAMED = [
 def test_the_default_camera_frames_the_marker_and_the_arm(env_id, kwargs):
     """Over 50 seeds, the marker at every step of the reference (the target for reach) and the
     arm's bodies project inside the default camera's image, with a margin."""
-    env = gym.make(env_id, render_mode="rgb_array", width=160, height=120, **kwargs)
+    env = gym.make(env_id, render_mode="rgb_array", **kwargs)  # the default 480 x 480
     base = env.unwrapped
-    margin = 4.0
+    margin = 24.0  # px: the marker (5 cm across) stays whole
     env.reset(seed=0)
     env.render()
     points = []
@@ -241,7 +241,7 @@ def test_the_default_camera_frames_the_marker_and_the_arm(env_id, kwargs):
     for point in points:
         col, row, depth = projected_pixel(env, np.asarray(point))
         assert depth > 0
-        worst.append(min(col, row, 160 - col, 120 - row))
+        worst.append(min(col, row, 480 - col, 480 - row))
     assert min(worst) > margin, f"a point is {min(worst):.1f} px from the image's edge"
     env.close()
 
