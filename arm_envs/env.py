@@ -153,7 +153,9 @@ class ArmEnvState:
     episode: the Python side, deep copies: the task's per-episode attributes (its reference,
         clocks, statistics, last outcome), the control mode's (ee_delta's joint target), the
         env's last measured state and observation;
-    rng: the env's `np_random` bit-generator state (None before the first seeded use).
+    rng: the env's `np_random` bit-generator state (None before the first seeded use);
+    origin: what the state belongs to (the task's class and configuration, the control mode),
+        checked when it is restored.
 
     Restoring never consumes it: one state can be restored any number of times.
     """
@@ -161,6 +163,7 @@ class ArmEnvState:
     physics: np.ndarray
     episode: tuple[Any, ...]
     rng: dict[str, Any] | None
+    origin: tuple[Any, ...] = ()
 
 
 class ArmEnv(gym.Env):
@@ -451,7 +454,18 @@ class ArmEnv(gym.Env):
         rng = None
         if self._np_random is not None:
             rng = copy.deepcopy(self._np_random.bit_generator.state)
-        return ArmEnvState(physics, episode, rng)
+        return ArmEnvState(physics, episode, rng, self._state_origin())
+
+    def _state_origin(self) -> tuple[Any, ...]:
+        """What a saved state must match to be restored here: the task's class, its surface or
+        reference kind where it has one, and the control mode."""
+        task = self.task
+        return (
+            type(task).__name__,
+            getattr(task, "surface_name", None),
+            getattr(task, "reference", None),
+            self.control_mode,
+        )
 
     def _shared_memo(self) -> dict[int, Any]:
         """deepcopy's memo for the objects a state shares with the env rather than copies."""
@@ -459,6 +473,16 @@ class ArmEnv(gym.Env):
         return {id(item): item for item in shared}
 
     def _restore_state(self, saved: ArmEnvState) -> None:
+        if self._state is None:
+            raise gym.error.ResetNeeded(
+                "call reset() once before set_state(saved): the task makes its episode's "
+                "attributes at reset"
+            )
+        if saved.origin != self._state_origin():
+            raise ValueError(
+                f"this state was saved from a different env: {saved.origin} (task, surface, "
+                f"reference, control mode), this env is {self._state_origin()}"
+            )
         physics = np.asarray(saved.physics)
         size = mujoco.mj_stateSize(self.model, SAVED_STATE)
         if (
@@ -477,6 +501,9 @@ class ArmEnv(gym.Env):
         self._state, self._last_observation = state, observation
         if saved.rng is not None:
             self.np_random.bit_generator.state = copy.deepcopy(saved.rng)
+        # The truncation belongs to this env (a time limit or the task's own end), not to the
+        # env that saved the state.
+        self._set_truncation()
         # What a step computes at its final state, from the restored state: the next step goes
         # on from there exactly as after the step (or reset) that saved it.
         self._final_stages()
@@ -834,7 +861,7 @@ def _checked_visual_options(options: Any) -> dict[int, bool]:
     checked = {}
     count = int(mujoco.mjtVisFlag.mjNVISFLAG)
     for flag, value in options.items():
-        if isinstance(flag, bool) or not isinstance(flag, (int, np.integer)):
+        if isinstance(flag, bool) or not isinstance(flag, (int, np.integer, mujoco.mjtVisFlag)):
             raise TypeError(f"visual_options keys must be mujoco.mjtVisFlag values, got {flag!r}")
         if not 0 <= int(flag) < count:
             raise ValueError(f"visual_options flag {flag!r} is not in [0, {count})")

@@ -175,6 +175,38 @@ def test_set_state_arguments():
     other.reset(seed=0)
     with pytest.raises(ValueError, match="different env"):
         env.set_state(other.get_state())
+    # the same task in another control mode or on another surface is another env too
+    torque = gym.make("ArmReach-v0", control_mode="torque").unwrapped
+    torque.reset(seed=0)
+    with pytest.raises(ValueError, match="control mode"):
+        torque.set_state(saved)
+    wall = gym.make("ArmImpedance-v0", surface="wall").unwrapped
+    wall.reset(seed=0)
+    with pytest.raises(ValueError, match="different env"):
+        wall.set_state(other.get_state())
+    fresh = gym.make("ArmReach-v0", control_mode="ee_delta").unwrapped
+    with pytest.raises(gym.error.ResetNeeded, match="reset"):
+        fresh.set_state(saved)
+
+
+def test_a_restored_state_truncates_where_its_new_env_does():
+    """The truncation belongs to the env restored into: a state saved from an env constructed
+    directly (its task ends the episode at 125 steps) runs on to the time limit of a
+    gym.make env (300 steps)."""
+    direct = ArmTrackEnv()
+    direct.reset(seed=0)
+    for _ in range(5):
+        direct.step(np.zeros(7))
+    made = gym.make("ArmTrack-v0", max_episode_steps=300)
+    made.reset(seed=0)
+    made.unwrapped.set_state(direct.get_state())
+    steps = 5
+    while True:
+        *_, terminated, truncated, _ = made.step(np.zeros(7))
+        steps += 1
+        if terminated or truncated:
+            break
+    assert steps > 125
 
 
 # ------------------------------------------------------------------- cameras
@@ -291,6 +323,10 @@ def test_visual_options_reach_the_renderer():
     env.unwrapped.visual_options = {flag: False}
     env.render()
     assert env.unwrapped._renderer._get_viewer("rgb_array").vopt.flags[flag] == 0
+    enum = mujoco.mjtVisFlag.mjVIS_CONTACTPOINT  # the enum itself, as the docstring offers
+    assert gym.make("ArmReach-v0", visual_options={enum: True}).unwrapped.visual_options == {
+        flag: True
+    }
     with pytest.raises(TypeError):
         gym.make("ArmReach-v0", visual_options=[1])
     with pytest.raises(ValueError):
