@@ -682,25 +682,21 @@ class ArmEnv(gym.Env):
             terminated = task.terminated(state)
             truncated = self._task_truncated is not None and self._task_truncated(state)
         # The step's limit report, and the episode ended by a safety stop where `safety_stop`
-        # asks for one.
+        # asks for one (the sentence naming the violation is built only then).
         if records is None:
-            report, violation = self._limits.report(time)
-        else:  # (the sentence only where a safety stop needs it)
+            verdicts, arm = self._limits.verdicts(), 0
+        else:
             verdicts, arm = records.verdicts, records.arm
-            report = verdicts.info(arm)
-            violation = verdicts.violation(arm, time) if self.safety_stop else None
-        info.update(report)
-        if violation is not None and self.safety_stop:
-            info["safety_stop"] = violation
-            terminated = True
+        info.update(verdicts.info(arm))
+        if self.safety_stop:
+            violation = verdicts.violation(arm, time)
+            if violation is not None:
+                info["safety_stop"] = violation
+                terminated = True
         self._last_observation = observation
         if self.render_mode == "human":
             self.render()
         return observation, reward, terminated, truncated, info
-
-    # The names tests/test_impedance_env.py's substep replay calls the parts by.
-    _step_physics = step_physics
-    _finish_step = end_step
 
     def _set_controls(self, action: np.ndarray) -> None:
         """Write the controls (and task inputs) for a validated, clipped float64 `action`."""

@@ -244,9 +244,13 @@ class LimitMonitor:
         """How many substeps of the current step have been recorded."""
         return self._count
 
+    def verdicts(self) -> LimitVerdicts:
+        """The recorded substeps judged, as a batch of one arm (arm 0)."""
+        count = self._count
+        states, forces = self._states[np.newaxis, :count], self._forces[np.newaxis, :count]
+        return judge(states, forces, self.limits)
+
     def report(self, time: float) -> tuple[dict[str, Any], str | None]:
         """The step's limit info (`LIMIT_KEYS`) and, if a limit was violated, a sentence naming
         the first violation (the joint, the value and the limit; the step ended at `time` s)."""
-        count = self._count  # (judged as a batch of one arm)
-        states, forces = self._states[np.newaxis, :count], self._forces[np.newaxis, :count]
-        return judge(states, forces, self.limits).report(0, time)
+        return self.verdicts().report(0, time)

@@ -23,7 +23,7 @@ import re
 import uuid
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -113,7 +113,29 @@ def scene_option_flags(env: Any, flags: Mapping[int, bool]) -> bool:
     return True
 
 
-class ClipWriter:
+_Closing = TypeVar("_Closing", bound="_ClosedOnExit")
+
+
+class _ClosedOnExit:
+    """A `with` block that closes on success and aborts (drops the clip) on an error."""
+
+    def close(self) -> Any:
+        raise NotImplementedError
+
+    def abort(self) -> None:
+        raise NotImplementedError
+
+    def __enter__(self: _Closing) -> _Closing:
+        return self
+
+    def __exit__(self, kind: Any, value: Any, traceback: Any) -> None:
+        if kind is None:
+            self.close()
+        else:
+            self.abort()
+
+
+class ClipWriter(_ClosedOnExit):
     """One MP4 file written frame by frame: `add(frame)`, then `close()` (the file appears
     under its name) or `abort()` (nothing appears). Frames are (H, W, 3) uint8; odd sizes are
     padded to even (H.264's 4:2:0 needs it) by repeating the last row or column."""
@@ -185,17 +207,8 @@ class ClipWriter:
             self._writer = None
         self._temp.unlink(missing_ok=True)
 
-    def __enter__(self) -> ClipWriter:
-        return self
 
-    def __exit__(self, kind: Any, value: Any, traceback: Any) -> None:
-        if kind is None:
-            self.close()
-        else:
-            self.abort()
-
-
-class EpisodeRecorder:
+class EpisodeRecorder(_ClosedOnExit):
     """Records episodes of one env into one clip: `start_episode(seed)`, then `frame(info)`
     after reset and after every step (the env's `render()`, captioned), then `close()`.
 
@@ -273,15 +286,6 @@ class EpisodeRecorder:
 
     def abort(self) -> None:
         self.writer.abort()
-
-    def __enter__(self) -> EpisodeRecorder:
-        return self
-
-    def __exit__(self, kind: Any, value: Any, traceback: Any) -> None:
-        if kind is None:
-            self.close()
-        else:
-            self.abort()
 
     # ------------------------------------------------------------------ caption
     def caption_lines(self, info: Mapping[str, Any]) -> list[tuple[str, tuple[int, int, int]]]:

@@ -124,7 +124,7 @@ def round_timer(
 
     def same_calls() -> float:
         """The env's own physics calls per step, replayed without its Python: the split physics
-        one substep per call, as `ArmEnv._step_physics` makes them (mj_step2, then frame_skip - 1
+        one substep per call, as `ArmEnv.step_physics` makes them (mj_step2, then frame_skip - 1
         single mj_steps, then the final state's mj_step1) and, for tasks that measure forces, the
         final state's force stages. What the env reads between the substeps (the limit monitor's
         state copy, impedance's contact forces) is left out: it is the env's per-substep work,

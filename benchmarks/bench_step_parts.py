@@ -68,8 +68,14 @@ class _SilentMonitor:
     def record(self) -> None:
         pass
 
-    def report(self, time: float) -> tuple[dict[str, Any], None]:
-        return dict(self._info), None
+    def verdicts(self) -> _SilentMonitor:
+        return self  # (as LimitVerdicts: its info and violation for arm 0)
+
+    def info(self, arm: int) -> dict[str, Any]:
+        return dict(self._info)
+
+    def violation(self, arm: int, time: float) -> None:
+        return None
 
 
 def without_limit_monitor(env: gym.Env) -> None:

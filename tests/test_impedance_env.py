@@ -206,11 +206,11 @@ def replay_contact_forces(env: gym.Env, seed: int, actions) -> list[list[float]]
     for action in actions:
         before = np.empty(mujoco.mj_stateSize(model, full))
         mujoco.mj_getState(model, unwrapped.data, before, full)
-        unwrapped._set_controls(unwrapped._validate_action(action))  # the step's inputs ...
+        applied = unwrapped.begin_step(action)  # the step's inputs ...
         held = np.empty(mujoco.mj_stateSize(model, inputs))
         mujoco.mj_getState(model, unwrapped.data, held, inputs)
-        unwrapped._step_physics()  # ... and its physics, as env.step runs them
-        unwrapped._finish_step(unwrapped._validate_action(action))
+        unwrapped.step_physics()  # ... and its physics, as env.step runs them
+        unwrapped.end_step(applied)
         records.append((before, held))
     data = mujoco.MjData(model)
     bodies = np.flatnonzero(model.body_rootid == model.body("base").id)
