@@ -1,7 +1,7 @@
 """Where env.step's overhead goes: the env's own work, its limit monitor's and its task's, per
 env (torque mode).
 
-    python benchmarks/bench_step_parts.py [--steps 1500] [--repeat 10] [--json FILE]
+    python benchmarks/bench_step_parts.py [--steps 1500] [--repeat 10] [--json FILE] [--quick]
 
 For every registered env id, `bench_env`'s overhead (env.step minus raw `mj_step` on the same
 physics, best of `--repeat` rounds, which go over every case in turn) three times in one run:
@@ -21,18 +21,19 @@ physics (impedance's pulses), the physics one substep per call with the force st
 reads at the final state, and the measured state. Beside them: the env's physics calls beyond
 raw `mj_step` (bench_env's replay of the env's split physics, a substep per call, minus raw
 `mj_step(model, data, frame_skip)`), the price of stepping the substeps one by one from Python.
+
+--json (benchmarks/common.py's schema): `rows` {env, overhead_us, without_task_scoring_us,
+task_scoring_us, without_limit_monitor_us, limit_monitor_us, mujoco_calls_beyond_raw_us}.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import warnings
 from typing import Any
 
+import common  # bench_env, common: sibling modules (benchmarks/ is on sys.path when run)
 import gymnasium as gym
-
-# (bench_env: a sibling script; benchmarks/ is on sys.path when run)
 from bench_env import round_timer, summary
 
 from arm_envs import ENV_IDS
@@ -87,12 +88,19 @@ def without_limit_monitor(env: gym.Env) -> None:
 CASES = (("whole", None), ("no_task", without_task_scoring), ("no_limits", without_limit_monitor))
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--steps", type=int, default=1500)
-    parser.add_argument("--repeat", type=int, default=10)
-    parser.add_argument("--json", default=None)
-    args = parser.parse_args()
+#: --quick's sizes (a smoke run).
+QUICK = {"steps": 300, "repeat": 3}
+
+
+def parser() -> argparse.ArgumentParser:
+    result = common.parser(__doc__)  # --json FILE, --quick
+    result.add_argument("--steps", type=int, default=1500)
+    result.add_argument("--repeat", type=int, default=10)
+    return result
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = common.parse(parser(), argv, quick=QUICK)
     rows = []
     print(
         "| env | overhead (us) | without the task's work (us) | the task's work (us) "
@@ -130,9 +138,7 @@ def main() -> None:
             f"| {row['limit_monitor_us']:.1f} | {row['mujoco_calls_beyond_raw_us']:.1f} |",
             flush=True,
         )
-    if args.json:
-        with open(args.json, "w") as stream:
-            json.dump(rows, stream, indent=2)
+    common.write_result(args, "step_parts", rows)
 
 
 if __name__ == "__main__":

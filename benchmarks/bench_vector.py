@@ -3,7 +3,7 @@ AsyncVectorEnv, for every env.
 
     python benchmarks/bench_vector.py [--envs 1 4 16] [--steps 300] [--repeat 8] [--threads T]
         [--cases reach track_joint track_task impedance] [--parts] [--sensor-cost]
-        [--json FILE] [--plot PNG]
+        [--json FILE] [--quick] [--plot PNG]
 
 In one run, per env (`CASES`: reach, track with the joint and the task reference, impedance; all
 in torque mode with random actions) and N, on the same arms and frame skip:
@@ -25,6 +25,10 @@ end_step, the rest): per-arm microseconds, for the reading, not a throughput.
 through a batch of the impedance model with and without the sensor (compiled without it),
 interleaved rounds, best of each.
 
+--json (benchmarks/common.py's schema): `rows` {env, env_id, num_envs, threads, ceiling, native,
+sync, async2} (env steps/s), `tables["parts"]` (--parts: per-arm us by part), `values["sensor"]`
+(--sensor-cost, else null).
+
 `ceiling`, `rollout_threads` and `throughput` also serve bench_scaling.py, whose ceiling is
 `mujoco.rollout` replaying the native env's states and controls (ArmReach-v0).
 """
@@ -32,11 +36,11 @@ interleaved rounds, best of each.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from collections.abc import Callable
 from typing import Any
 
+import common  # benchmarks/common.py (benchmarks/ is on sys.path when run)
 import gymnasium as gym
 import mujoco
 import numpy as np
@@ -251,18 +255,25 @@ def sensor_cost(num_envs: int, steps: int, repeat: int, threads: int | None) -> 
 
 
 # ----------------------------------------------------------------------------------- main
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--envs", type=int, nargs="+", default=[1, 4, 16])
-    parser.add_argument("--steps", type=int, default=300)
-    parser.add_argument("--repeat", type=int, default=8, help="rounds; the best of each is kept")
-    parser.add_argument("--threads", type=int, default=None, help="num_threads (default: env's)")
-    parser.add_argument("--cases", nargs="+", choices=list(CASES), default=list(CASES))
-    parser.add_argument("--parts", action="store_true", help="where the native env's time goes")
-    parser.add_argument("--sensor-cost", action="store_true", help="impedance's contact sensor")
-    parser.add_argument("--json", default=None)
-    parser.add_argument("--plot", default=None)
-    args = parser.parse_args()
+#: --quick's sizes (a smoke run).
+QUICK = {"envs": [1, 16], "steps": 60, "repeat": 2}
+
+
+def parser() -> argparse.ArgumentParser:
+    result = common.parser(__doc__)  # --json FILE, --quick
+    result.add_argument("--envs", type=int, nargs="+", default=[1, 4, 16])
+    result.add_argument("--steps", type=int, default=300)
+    result.add_argument("--repeat", type=int, default=8, help="rounds; the best of each is kept")
+    result.add_argument("--threads", type=int, default=None, help="num_threads (default: env's)")
+    result.add_argument("--cases", nargs="+", choices=list(CASES), default=list(CASES))
+    result.add_argument("--parts", action="store_true", help="where the native env's time goes")
+    result.add_argument("--sensor-cost", action="store_true", help="impedance's contact sensor")
+    result.add_argument("--plot", default=None)
+    return result
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = common.parse(parser(), argv, quick=QUICK)
     rows: list[dict[str, Any]] = []
     parts: list[dict[str, Any]] = []
     for name in args.cases:
@@ -334,11 +345,9 @@ def main() -> None:
             f"step with it, {sensor['without_sensor_us']:.2f} without: "
             f"{sensor['sensor_us']:.2f} us"
         )
-    if args.json:
-        with open(args.json, "w") as stream:
-            # The rows first (run_all reads their first row of 16 arms: reach's); the parts and
-            # the sensor's cost beside them.
-            json.dump({"rows": rows, "parts": parts, "sensor": sensor}, stream, indent=2)
+    # common's schema: rows (run_all reads their first row of 16 arms: reach's), the parts in
+    # tables["parts"], the sensor's cost (or null) in values["sensor"].
+    common.write_result(args, "vector", rows, tables={"parts": parts}, values={"sensor": sensor})
     if args.plot:
         plot(rows, args.plot)
 
