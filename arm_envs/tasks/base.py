@@ -1,16 +1,33 @@
-"""What every task provides to `ArmEnv`, and the per-step state it is computed from.
+"""The task contract: what every task provides to `ArmEnv`, written over a batch of arms.
 
-A task is pure of the env: it never touches `MjData`. The env hands it an `ArmState` (copies of
-the measured joint and end-effector state) and applies what the task asks for (the initial
-configuration, external forces, marker positions).
+A task says what an episode asks (`reset`) and how each step is scored (`evaluate`). Scoring is
+numpy over rows: `evaluate` takes the measured state of n arms (an `ArmState` whose arrays have a
+leading arm axis) and returns an `Evaluation` of n rows. A single env is a batch of one, and
+`ArmVectorEnv` scores all its arms in one call of the same function, so the two share one
+scoring path and give the same numbers bit for bit.
+
+Per-episode values that scoring reads live in the task's `rows` (an `EpisodeRows`: named arrays
+with a leading arm axis). A single env's task has rows of one; a vector env gives each sub-env's
+task views of one row of shared arrays (`EpisodeRows.share`), so that each sub-env's `reset`
+writes its own row and one `evaluate` over the shared arrays scores every arm.
+
+What a task may read and write of the simulation:
+
+- read: the `ArmState` the env measures after every reset and step (joint positions and
+  velocities, the end-effector position, velocity and orientation, and, for a task with
+  `reads_joint_torque`, the actuators' joint torques at that state), and, for a task with
+  `reads_sensors`, every physics substep's `sensordata` (its own sensors, at physics
+  resolution);
+- write: only through `before_step`, the external forces on the arm's bodies
+  (`data.xfrc_applied`), before each step's physics.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, ClassVar, NamedTuple
 
 import mujoco
 import numpy as np
@@ -21,148 +38,112 @@ from arm_envs.robot import Arm
 
 @dataclass(slots=True)
 class ArmState:
-    """The measured state after an env step (all arrays are fresh copies, never written after).
+    """The measured state of n arms after a reset or a step (arrays with a leading arm axis).
 
     ee_vel is the end-effector velocity averaged over the last control period (the displacement
     divided by the period), which is what a controller running at the env's rate can see.
-
-    `vector`, when given, is [q, dq, ee_pos, ee_vel] in one array, of which the four fields are
-    views: the env measures them so (one gather), and tasks whose observation starts with these
-    four copy it rather than concatenate them again. A batch of states may leave it None.
+    ee_rot is the end-effector site's orientation (rotation matrices, (n, 3, 3)); joint_torque
+    the actuators' joint torques (`qfrc_actuator`) at the state, for tasks with
+    `reads_joint_torque` (else None). `vector` is [q, dq, ee_pos, ee_vel] per row, (n, 2 nq + 6),
+    of which q, dq, ee_pos and ee_vel are views.
     """
 
     q: np.ndarray
     dq: np.ndarray
     ee_pos: np.ndarray
     ee_vel: np.ndarray
-    time: float
-    vector: np.ndarray | None = None
+    ee_rot: np.ndarray
+    joint_torque: np.ndarray | None
+    time: np.ndarray
+    vector: np.ndarray
 
 
-class ReferenceTable:
-    """An episode's reference at every env step, tabulated at reset.
+class Evaluation(NamedTuple):
+    """A task's verdict on n arms' step (or reset): one row per arm.
 
-    The reference is evaluated once, vectorised, at the steps' nominal times k * dt (the physics
-    clock drifts from them by rounding only), so that a step only looks its row up.
-
-    - `rows[k]`: the observation's reference part at step k (reference values, then the phase);
-    - `ee[k]`: the end-effector reference (m), for the errors and the target marker.
-
-    The table must reach past the end of the reference's motion: later steps get its last row,
-    which is right because every reference holds its final value once its motion has ended.
+    observation: an (n, ...) array, or a dict of them for a Dict observation space;
+    reward, terminated, truncated: (n,) arrays;
+    info: key -> (n, ...) array (the reward terms, the task's metrics and `is_success`).
     """
 
-    def __init__(self, rows: np.ndarray, ee: np.ndarray, dt: float) -> None:
-        self.rows = rows
-        self.ee = ee
-        self._dt = dt
-        self._last = len(rows) - 1
-
-    @classmethod
-    def times(cls, episode_steps: int, dt: float) -> np.ndarray:
-        """The nominal times of an episode's steps 0..episode_steps and of the step after the
-        last (whose reference the marker shows during the last step)."""
-        return np.arange(episode_steps + 2) * dt
-
-    def step(self, time: float) -> int:
-        """The row of the env step nearest `time`."""
-        return min(round(time / self._dt), self._last)
-
-    def observation(self, state: ArmState, k: int) -> np.ndarray:
-        """The observation of a reference task: the measured state [q, dq, ee_pos, ee_vel],
-        then row k (one concatenation of the state's own array where it has one)."""
-        if state.vector is not None:
-            return np.concatenate((state.vector, self.rows[k]))
-        return np.concatenate((state.q, state.dq, state.ee_pos, state.ee_vel, self.rows[k]))
+    observation: Any
+    reward: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    info: dict[str, np.ndarray]
 
 
-class ComposedScore:
-    """A task's `score` for tasks without one: its `reward`, then `info` and `is_success` added
-    to the reward terms (a class, not a closure, so that an env holding it pickles)."""
+class EpisodeRows:
+    """A task's per-episode values as named arrays with a leading arm axis.
 
-    def __init__(self, task: Task) -> None:
-        self.task = task
-
-    def __call__(self, state: ArmState, action: np.ndarray) -> tuple[Any, dict[str, Any]]:
-        reward, info = self.task.reward(state, action)
-        info.update(self.task.info(state))
-        info["is_success"] = self.task.is_success(state)
-        return reward, info
-
-
-#: A step's outcome as `ArmEnv.step` returns it: (observation, reward, terminated, truncated, info).
-StepOutcome = tuple[Any, float, bool, bool, dict[str, Any]]
-
-
-class OutcomeViews:
-    """The per-step hooks of a task whose `outcome` is their one implementation.
-
-    `outcome(state, data, action)` measures the state (what `measure` does: it reads `data` and
-    updates the episode's statistics) and returns the step's whole outcome, `StepOutcome`, with
-    `is_success` in its info. `ArmEnv` calls it once per step instead of `measure`,
-    `observation`, `score`, `terminated` and `truncated`: each of those is a Python call, and
-    the per-step Python is most of what the env costs beyond the physics. The other hooks are
-    views of the last outcome, so that they cannot drift from it: `measure` evaluates it (for
-    the state after a reset), and `observation`, `score`, `reward`, `info`, `is_success`,
-    `terminated` and `truncated` read it for the state it was evaluated at.
-
-    A subclass's `outcome` keeps what it returns in `_outcome` (and the state in
-    `_outcome_state`) for the views, names its reward terms in `reward_terms`, and must not need
-    the action beyond them (`measure` passes None). The views read the very observation and
-    info the env returned for the step (`score` and `info` copy the dict), so what a wrapper
-    adds to that info in place shows in them too.
+    `EpisodeRows(n, target=(3,), samples=((), np.int64))` makes zeroed arrays `rows.target`
+    (n, 3) and `rows.samples` (n,). `share(other, i)` makes every array a view of row i of the
+    same-named array of `other` (a vector env's shared rows): writes go to the shared row.
     """
 
-    reward_terms: tuple[str, ...] = ()
-    _outcome_state: ArmState | None = None
-    _outcome: StepOutcome
+    def __init__(self, arms: int, **fields: tuple[Any, ...] | tuple[tuple[int, ...], Any]) -> None:
+        object.__setattr__(self, "_names", tuple(fields))
+        for name, field in fields.items():
+            shape, dtype = _field(field)
+            object.__setattr__(self, name, np.zeros((arms, *shape), dtype=dtype))
 
-    def outcome(self, state: ArmState, data: mujoco.MjData, action: Any) -> StepOutcome:
-        raise NotImplementedError
+    @property
+    def names(self) -> tuple[str, ...]:
+        return self._names
 
-    def measure(self, state: ArmState, data: mujoco.MjData) -> None:
-        self.outcome(state, data, None)
+    def __setattr__(self, name: str, value: Any) -> None:
+        # Assignments write into the arrays, so that shared rows stay shared.
+        if name not in self._names:
+            raise AttributeError(f"EpisodeRows has no field {name!r}; fields: {list(self._names)}")
+        getattr(self, name)[...] = value
 
-    def _last_outcome(self, state: ArmState) -> StepOutcome:
-        if state is not self._outcome_state:
-            raise ValueError(
-                f"{type(self).__name__} has not measured this state: its views answer for the "
-                "state of the env's last reset or step only"
-            )
-        return self._outcome
+    def resize(self, name: str, shape: tuple[int, ...]) -> None:
+        """Give field `name` a new per-row shape (zeroed): for values whose size is set at bind
+        (the reference tables' length)."""
+        old = getattr(self, name)
+        object.__setattr__(self, name, np.zeros((old.shape[0], *shape), dtype=old.dtype))
 
-    def observation(self, state: ArmState) -> Any:
-        return self._last_outcome(state)[0]
+    def stacked(self, count: int) -> EpisodeRows:
+        """Rows of `count` arms with this one's fields (shapes and dtypes), zeroed."""
+        return EpisodeRows(
+            count,
+            **{
+                name: (getattr(self, name).shape[1:], getattr(self, name).dtype)
+                for name in self._names
+            },
+        )
 
-    def score(self, state: ArmState, action: Any) -> tuple[float, dict[str, Any]]:
-        """The reward and the whole info (reward terms, metrics, `is_success`), a fresh dict."""
-        outcome = self._last_outcome(state)
-        return outcome[1], dict(outcome[4])
+    def share(self, other: EpisodeRows, row: int) -> None:
+        """Make every field a view of row `row` of `other`'s (keeping this one's values)."""
+        for name in self._names:
+            shared = getattr(other, name)[row : row + 1]
+            shared[...] = getattr(self, name)
+            object.__setattr__(self, name, shared)
 
-    def reward(self, state: ArmState, action: Any) -> tuple[float, dict[str, Any]]:
-        reward, info = self.score(state, action)
-        return reward, {key: info[key] for key in self.reward_terms}
+    def snapshot(self) -> dict[str, np.ndarray]:
+        """Copies of the arrays (for a saved state)."""
+        return {name: getattr(self, name).copy() for name in self._names}
 
-    def info(self, state: ArmState) -> dict[str, Any]:
-        info = self.score(state, None)[1]
-        for key in (*self.reward_terms, "is_success"):
-            del info[key]
-        return info
+    def restore(self, snapshot: Mapping[str, np.ndarray]) -> None:
+        """Write a `snapshot` back in place."""
+        if set(snapshot) != set(self._names):
+            raise ValueError(f"a snapshot of other rows: {sorted(snapshot)}, these: {self._names}")
+        for name in self._names:
+            getattr(self, name)[...] = snapshot[name]
 
-    def is_success(self, state: ArmState) -> bool:
-        return self._last_outcome(state)[4]["is_success"]
+    def __getstate__(self) -> dict[str, Any]:
+        return {"_names": self._names, **self.snapshot()}
 
-    def terminated(self, state: ArmState) -> bool:
-        return self._last_outcome(state)[2]
-
-    def truncated(self, state: ArmState) -> bool:
-        return self._last_outcome(state)[3]
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for name, value in state.items():
+            object.__setattr__(self, name, value)
 
 
-def step_scorer(task: Task) -> Callable[[ArmState, np.ndarray], tuple[Any, dict[str, Any]]]:
-    """(reward, info) of a step for `task`: its own `score`, or `ComposedScore`."""
-    score = getattr(task, "score", None)
-    return ComposedScore(task) if score is None else score
+def _field(field: Any) -> tuple[tuple[int, ...], Any]:
+    """(shape, dtype) from `(3,)` (float64) or `((3,), dtype)`."""
+    if len(field) == 2 and isinstance(field[0], tuple):
+        return tuple(field[0]), field[1]
+    return tuple(field), np.float64
 
 
 def check_option_keys(
@@ -208,70 +189,91 @@ def non_negative_float(name: str, value: object) -> float:
     return float(value)
 
 
-class Task(Protocol):
-    """The interface `ArmEnv` relies on.
+class Task:
+    """The base of every task. A task declares, as data:
 
-    Optional hooks, looked up once by `ArmEnv` (a task without them pays nothing per step):
+    - `control_modes`: the control modes it can be run in (the env refuses others);
+    - `option_keys`: its reset options;
+    - `reward_terms`: the info keys holding its reward's terms (not in a reset's info);
+    - `reads_joint_torque`: whether `evaluate` reads `ArmState.joint_torque` (the env then
+      computes the actuators' forces at the final state);
+    - `reads_sensors`: whether `evaluate` reads every substep's `sensordata`;
+    - `moving_marker`: whether the target marker follows `marker_position()` over the episode
+      (placed whenever a frame is drawn);
 
-    - `before_step(state, data) -> None`: called before every step's physics with the state
-      the step starts from, to apply time-dependent inputs (external forces on `data`).
-    - `measure(state, data) -> None`: called after every reset and every step (for a task with
-      `outcome`, after every reset only: a step calls `outcome`), before
-      `observation`/`reward`/`info`, with the env's `MjData` to read what `ArmState` does not
-      carry (contact forces via `mj_contactForce`, actuator torques). It must not write `data`.
-    - `measure_reads: str` (attribute): what `measure` reads beyond the kinematics, which the
-      env then computes for the final state: "actuator forces" (`qfrc_actuator`,
-      `actuator_force`) or "constraint forces" (the contacts and constraint forces too; the
-      default).
-    - `after_substeps(sensordata) -> None`: called once after every step's physics with the
-      `sensordata` MuJoCo computed in each of its substeps (an array, substeps x nsensordata),
-      to judge at physics resolution what the task's own sensors read (impedance: a contact
-      sensor's arm-surface force). Each row holds what the substep computed at the state it
-      started from: the forces that acted during that substep. It must not keep the array.
-    - `score(state, action) -> (reward, info)`: the step's reward and its whole info (the
-      reward terms, the `info` metrics and `is_success`) in one call, equal to what `reward`,
-      `info` and `is_success` give together; the env calls it instead of those three.
-    - `outcome(state, data, action) -> StepOutcome`: everything a step returns in one call,
-      equal to `measure`, then `observation`, `score`, `terminated` and `truncated`; the env
-      calls it after every step's physics instead of those (reset still calls them; see
-      `OutcomeViews`).
-    - `truncated(state) -> bool`: ends the episode as truncated (a task-defined length, such as
-      a reference's duration); Gymnasium's TimeLimit still applies on top.
-    - `moving_marker: bool` (attribute): when true, the env re-places the target marker at
-      `marker_position()` before every step, not only at reset.
-    - `batch_attributes: tuple[str, ...]` (attribute): the task's `observation`, `reward`,
-      `info`, `is_success` and `terminated` also score a batch (an ArmState whose arrays have a
-      leading env axis) once these per-episode attributes hold one row per env; `ArmVectorEnv`
-      then scores its arms in one call. Only for tasks without `measure` and `truncated`.
+    and implements:
+
+    - `build(spec)`: add scene elements (surfaces, sensors) before the model is compiled;
+    - `bind(model, arm, control_dt)`: learn ids and sizes of the compiled model; make `rows`
+      and `observation_space`;
+    - `reset(rng, arm, options) -> qpos`: start an episode in row 0 of `rows` (sample its goal
+      or reference, or take it from `options`); return the initial joint positions;
+    - `before_step(data, time)` (optional): write the step's external forces
+      (`data.xfrc_applied`) before its physics;
+    - `evaluate(rows, state, action, sensordata) -> Evaluation`: score n arms at once (numpy
+      over rows, the same operations on every row). `action` is (n, na), or None at a reset;
+      `sensordata` is (n, substeps, nsensordata) for a task with `reads_sensors`, None at a
+      reset or otherwise. It updates the rows' per-episode statistics (running errors, peak
+      forces), so it is called exactly once per reset and per step.
+    - `marker_position()`: where the visual target marker goes (None: hidden).
     """
 
+    control_modes: ClassVar[tuple[str, ...]] = ("torque", "joint_position", "ee_delta")
+    option_keys: ClassVar[tuple[str, ...]] = ()
+    reward_terms: ClassVar[tuple[str, ...]] = ()
+    reads_joint_torque: ClassVar[bool] = False
+    reads_sensors: ClassVar[bool] = False
+    moving_marker: ClassVar[bool] = False
+
     observation_space: spaces.Space
+    rows: EpisodeRows
 
     def build(self, spec: mujoco.MjSpec) -> None:
-        """Add task-specific scene elements (tables, markers) before the model is compiled."""
+        """Add task-specific scene elements before the model is compiled (none by default)."""
 
     def bind(self, model: mujoco.MjModel, arm: Arm, control_dt: float) -> None:
-        """Learn ids and sizes of the compiled model."""
+        raise NotImplementedError
 
     def reset(
         self, rng: np.random.Generator, arm: Arm, options: dict[str, Any] | None
     ) -> np.ndarray:
-        """Start an episode: sample (or take from options) its goal; return the initial qpos."""
+        raise NotImplementedError
 
-    def observation(self, state: ArmState) -> Any:
-        """The observation for `state`."""
+    def before_step(self, data: mujoco.MjData, time: float) -> None:
+        """Write this step's external forces into `data` (none by default)."""
 
-    def reward(self, state: ArmState, action: np.ndarray) -> tuple[float, dict[str, float]]:
-        """The reward and its terms; the reward equals the weighted sum of the terms."""
-
-    def is_success(self, state: ArmState) -> bool:
-        """Whether the task is solved in `state`."""
-
-    def terminated(self, state: ArmState) -> bool:
-        """Whether the episode ends here (not counting the time limit)."""
-
-    def info(self, state: ArmState) -> dict[str, Any]:
-        """Task metrics for `info` (distances, tracking errors, forces)."""
+    def evaluate(
+        self,
+        rows: EpisodeRows,
+        state: ArmState,
+        action: np.ndarray | None,
+        sensordata: np.ndarray | None,
+    ) -> Evaluation:
+        raise NotImplementedError
 
     def marker_position(self) -> np.ndarray | None:
-        """Where the visual target marker goes (None: hide it)."""
+        return None
+
+
+def norm3(vectors: np.ndarray) -> np.ndarray:
+    """|v| of 3-vectors over the last axis, summed x, y, z in order as `mujoco.mju_norm3` and
+    `mju_dist3` do (so one arm's and a batch's are bit for bit equal)."""
+    x, y, z = vectors[..., 0], vectors[..., 1], vectors[..., 2]
+    return np.sqrt(x * x + y * y + z * z)
+
+
+def sum_of_squares(values: np.ndarray) -> np.ndarray:
+    """x . x over the last axis (`np.vecdot`: numpy's dot kernel on every row)."""
+    return np.vecdot(values, values)
+
+
+def reference_rows(times: np.ndarray, dt: float, length: int) -> np.ndarray:
+    """The row of a per-step table for each arm's clock: the nearest env step, the last row
+    past the table's end (every reference holds its final value once its motion has ended)."""
+    return np.minimum(np.rint(times / dt).astype(np.intp), length - 1)
+
+
+def step_times(episode_steps: int, dt: float) -> np.ndarray:
+    """The nominal times of an episode's steps 0..episode_steps and of the step after the
+    last (whose reference the marker shows during the last step)."""
+    return np.arange(episode_steps + 2) * dt

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import mujoco
@@ -10,7 +9,16 @@ import numpy as np
 from gymnasium import spaces
 
 from arm_envs.robot import HOME_QPOS, Arm, as_joint_vector
-from arm_envs.tasks.base import ArmState, check_option_keys, non_negative_float, positive_float
+from arm_envs.tasks.base import (
+    ArmState,
+    EpisodeRows,
+    Evaluation,
+    Task,
+    check_option_keys,
+    non_negative_float,
+    positive_float,
+    sum_of_squares,
+)
 from arm_envs.workspace import Workspace
 
 REWARD_TYPES = ("dense", "sparse")
@@ -31,7 +39,7 @@ def as_position(value: object, name: str) -> np.ndarray:
     return array
 
 
-class ReachTask:
+class ReachTask(Task):
     """Reach a target sampled from the reachable workspace above the floor.
 
     Targets are forward kinematics of joint configurations drawn uniformly from
@@ -41,6 +49,7 @@ class ReachTask:
     """
 
     option_keys = ("target", "qpos")
+    reward_terms = ("reward_distance", "reward_ctrl")
 
     def __init__(
         self,
@@ -74,16 +83,16 @@ class ReachTask:
         self.target_joint_fraction = float(target_joint_fraction)
         self.min_height = float(min_height)
         self.min_radius = float(min_radius)
-        self.target = np.zeros(3)
         self.workspace: Workspace | None = None
         self.observation_space: spaces.Dict | None = None
-        self._distance_state: ArmState | None = None
-        self._distance = 0.0
+        self.rows = EpisodeRows(1, target=(3,))
+
+    @property
+    def target(self) -> np.ndarray:
+        """This episode's target (m, world frame)."""
+        return self.rows.target[0]
 
     # ----------------------------------------------------------------- set-up
-    def build(self, spec: mujoco.MjSpec) -> None:
-        """The scene's target marker is all reach needs."""
-
     def bind(self, model: mujoco.MjModel, arm: Arm, control_dt: float) -> None:
         n = arm.n
         self.workspace = Workspace.of(arm)
@@ -121,10 +130,9 @@ class ReachTask:
             noise = rng.uniform(-self.init_qpos_noise, self.init_qpos_noise, size=arm.n)
             qpos = arm.clip_to_limits(HOME_QPOS[: arm.n] + noise)
         if "target" in options:
-            self.target = self.validate_target(options["target"])
+            self.rows.target[0] = self.validate_target(options["target"])
         else:
-            self.target = self.sample_target(rng, arm)
-        self._distance_state = None
+            self.rows.target[0] = self.sample_target(rng, arm)
         return qpos
 
     def validate_target(self, value: object) -> np.ndarray:
@@ -149,59 +157,39 @@ class ReachTask:
             f"{self.target_joint_fraction} of the joint ranges); loosen them"
         )
 
-    # ------------------------------------------------------------ observation
-    # observation, distance, reward, is_success and info also take a batch: an ArmState whose
-    # arrays have a leading env axis, with `target` of shape (N, 3). `ArmVectorEnv` scores all
-    # its reach arms in one call so; the operations per row are the same as for one arm, so the
-    # numbers are bit for bit those of single envs.
-    batch_attributes = ("target",)
-
-    def observation(self, state: ArmState) -> dict[str, np.ndarray]:
-        vector = state.vector
-        return {
-            "observation": (
-                np.concatenate((state.q, state.dq, state.ee_pos, state.ee_vel), axis=-1)
-                if vector is None
-                else vector.copy()
-            ),
-            "achieved_goal": state.ee_pos.copy(),
-            "desired_goal": self.target.copy(),
-        }
-
-    def distance(self, state: ArmState) -> Any:
-        """|ee - target| for `state` (a float, or an array for a batch), computed once per state
-        (reward, info and success share it).
-
-        The same reduction as `goal_distance` (so `compute_reward`): the step reward and HER's
-        recomputed one are bit-identical (SB3's env checker compares them exactly); math.sqrt
-        and np.sqrt are both the correctly rounded IEEE square root.
-        """
-        if state is not self._distance_state:
-            self._distance_state = state
-            squared = squared_distance(state.ee_pos, self.target)
-            self._distance = math.sqrt(squared) if squared.ndim == 0 else np.sqrt(squared)
-        return self._distance
-
-    def reward(self, state: ArmState, action: np.ndarray) -> tuple[Any, dict[str, Any]]:
-        return self._reward(self.distance(state), action)
-
-    def _reward(self, distance: Any, action: np.ndarray) -> tuple[Any, dict[str, Any]]:
-        ctrl = -sum_of_squares(action)
+    # --------------------------------------------------------------- per step
+    def evaluate(
+        self,
+        rows: EpisodeRows,
+        state: ArmState,
+        action: np.ndarray | None,
+        sensordata: np.ndarray | None,
+    ) -> Evaluation:
+        """Score n arms: the distance to each row's target, the reward (`reward_type`, minus
+        `ctrl_cost_weight` |a|^2), success within `distance_threshold`. The distance is the
+        reduction `goal_distance` makes, so the step reward and HER's recomputed one
+        (`compute_reward`) are bit-identical (SB3's env checker compares them exactly)."""
+        target = rows.target
+        distance = goal_distance(state.ee_pos, target)
+        ctrl = np.zeros_like(distance) if action is None else -sum_of_squares(action)
         if self.reward_type == "dense":
             distance_term = -distance
         else:
             distance_term = -np.greater(distance, self.distance_threshold).astype(np.float64)
-        terms = {"reward_distance": distance_term, "reward_ctrl": ctrl}
-        return distance_term + self.ctrl_cost_weight * ctrl, terms
-
-    def score(self, state: ArmState, action: np.ndarray) -> tuple[Any, dict[str, Any]]:
-        """The reward and the step's info: `reward`'s terms, `info` and `is_success`, from one
-        evaluation of the distance (the env's call every step; a batch as well)."""
-        distance = self.distance(state)
-        reward, info = self._reward(distance, action)
-        info["distance"] = distance
-        info["is_success"] = distance < self.distance_threshold
-        return reward, info
+        observation = {
+            "observation": state.vector.copy(),
+            "achieved_goal": state.ee_pos.copy(),
+            "desired_goal": target.copy(),
+        }
+        info = {
+            "reward_distance": distance_term,
+            "reward_ctrl": ctrl,
+            "distance": distance,
+            "is_success": distance < self.distance_threshold,
+        }
+        never = np.zeros(distance.shape, dtype=bool)
+        reward = distance_term + self.ctrl_cost_weight * ctrl
+        return Evaluation(observation, reward, never, never.copy(), info)
 
     def compute_reward(
         self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any
@@ -220,32 +208,15 @@ class ReachTask:
             reward = reward + self.ctrl_cost_weight * _info_term(info, "reward_ctrl")
         return reward
 
-    def is_success(self, state: ArmState) -> Any:
-        return self.distance(state) < self.distance_threshold
-
-    def terminated(self, state: ArmState) -> bool:
-        return False
-
-    def info(self, state: ArmState) -> dict[str, Any]:
-        return {"distance": self.distance(state)}
-
     def marker_position(self) -> np.ndarray | None:
         return self.target
 
 
 def squared_distance(achieved: np.ndarray, desired: np.ndarray) -> np.ndarray:
     """Squared Euclidean distance over the last axis: the one reduction every reach distance
-    goes through (see `sum_of_squares`)."""
+    goes through."""
     offset = achieved - desired
     return sum_of_squares(offset)
-
-
-def sum_of_squares(values: np.ndarray) -> np.ndarray:
-    """x . x over the last axis, bit for bit the same for one vector and for each row of a
-    batch: `np.vecdot` runs on every row the very kernel (numpy's dot, BLAS) that
-    `ndarray.dot` runs on one vector, which skips the ufunc dispatch (0.3 us instead of 0.5 us,
-    on the single env's every step)."""
-    return values.dot(values) if values.ndim == 1 else np.vecdot(values, values)
 
 
 def goal_distance(achieved: np.ndarray, desired: np.ndarray) -> np.ndarray:

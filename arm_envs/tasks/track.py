@@ -13,7 +13,6 @@ task truncates the episode (so a changed duration changes the episode length).
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import mujoco
@@ -23,13 +22,17 @@ from gymnasium import spaces
 from arm_envs.robot import Arm, as_joint_vector
 from arm_envs.tasks.base import (
     ArmState,
-    OutcomeViews,
-    ReferenceTable,
-    StepOutcome,
+    EpisodeRows,
+    Evaluation,
+    Task,
     check_option_keys,
     is_number,
     non_negative_float,
+    norm3,
     positive_float,
+    reference_rows,
+    step_times,
+    sum_of_squares,
 )
 from arm_envs.tasks.reach import as_position
 from arm_envs.trajectories import PEAK_VELOCITY_FACTOR, MinJerk
@@ -107,7 +110,7 @@ def segment_axis_distance(start: np.ndarray, goal: np.ndarray) -> float:
     return float(np.linalg.norm(a + s * d))
 
 
-class TrackTask(OutcomeViews):
+class TrackTask(Task):
     """Follow a minimum-jerk reference (joint or task space) for `duration` s, then hold `hold` s.
 
     Sampling (all from the env's seeded generator):
@@ -136,10 +139,10 @@ class TrackTask(OutcomeViews):
     """
 
     option_keys = ("reference", "qpos")
-    #: ArmEnv moves the target marker along the reference every step.
+    #: The target marker follows the end-effector reference.
     moving_marker = True
-    #: `measure` reads the actuators' joint torques only.
-    measure_reads = "actuator forces"
+    #: The effort term reads the actuators' joint torques.
+    reads_joint_torque = True
     reward_terms = ("reward_tracking", "reward_effort")
 
     def __init__(
@@ -189,13 +192,11 @@ class TrackTask(OutcomeViews):
         self.observation_layout: dict[str, slice] = {}
         self.motion: MinJerk | None = None
         self._success_rms = self.success_joint_rms if reference == "joint" else self.success_ee_rms
-        self._q_ref: np.ndarray | None = None
-        self._phases: list[float] = []
         self._arm: Arm | None = None
         self._dt = 0.02
         self.episode_steps = 0
         self.truncation_steps = 0
-        self._reset_statistics()
+        self.rows = EpisodeRows(1)
 
     # ----------------------------------------------------------------- set-up
     def build(self, spec: mujoco.MjSpec) -> None:
@@ -233,17 +234,25 @@ class TrackTask(OutcomeViews):
         #: The step the task truncates at: its own end (episode_steps), or sys.maxsize (see
         #: `ArmEnv.follows_time_limit`: never, a TimeLimit deciding, the reference holding its end).
         self.truncation_steps = self.episode_steps
+        # The episode's reference at every step (`step_times`): the observation's part (pos,
+        # vel, acc, phase), the end-effector reference, the joint reference (joint only), the
+        # phase; and the running statistics.
+        steps = self.episode_steps + 2
+        self.rows = EpisodeRows(
+            1,
+            table=(steps, 3 * ref + 1),
+            ee=(steps, 3),
+            q_ref=(steps, n if self.reference == "joint" else 0),
+            phase=(steps,),
+            squared_error_sum=(),
+            samples=((), np.int64),
+            marker_step=((), np.int64),
+        )
         # Joint-space caps for sampling: the quintic's peak speed under the velocity limits.
         self._low = arm.joint_limits[:, 0] * self.joint_fraction
         self._high = arm.joint_limits[:, 1] * self.joint_fraction
         speed_cap = self.speed_fraction * arm.velocity_limits * self.duration / PEAK_VELOCITY_FACTOR
         self._max_delta = np.minimum(self.max_joint_delta, speed_cap)
-
-    def _reset_statistics(self) -> None:
-        self._squared_error_sum = 0.0
-        self._samples = 0
-        self._outcome_state = None
-        self._marker_step = 0
 
     # ---------------------------------------------------------------- episode
     def reset(
@@ -259,23 +268,28 @@ class TrackTask(OutcomeViews):
             start_qpos, start_pos, goal_pos = self._sample_task(rng, arm, given)
             self.motion = MinJerk(start_pos, goal_pos, self.duration)
             self.start_qpos = start_qpos
-        self._reset_statistics()
         self._tabulate()
         if "qpos" in options:
             return validate_qpos(options["qpos"], arm, "options['qpos']")
         return self.start_qpos.copy()
 
     def _tabulate(self) -> None:
-        """The episode's reference at every step: the observation's part (pos, vel, acc of the
-        reference, the phase) and the end-effector reference (the forward kinematics of a joint
-        reference)."""
-        times = ReferenceTable.times(self.episode_steps, self._dt)
+        """Row 0 for a new episode: the reference at every step (pos, vel, acc of the
+        reference and the phase; the end-effector reference, the forward kinematics of a joint
+        reference) and zeroed statistics."""
+        times = step_times(self.episode_steps, self._dt)
         pos, vel, acc = self.motion.sample(times)
         ee = self._arm.site_positions(pos) if self.reference == "joint" else pos
         phase = np.clip(times / self.duration, 0.0, 1.0)
-        self._table = ReferenceTable(np.column_stack((pos, vel, acc, phase)), ee, self._dt)
-        self._q_ref = pos if self.reference == "joint" else None
-        self._phases = phase.tolist()  # Python floats, as info reports them
+        rows = self.rows
+        rows.table[0] = np.column_stack((pos, vel, acc, phase))
+        rows.ee[0] = ee
+        if self.reference == "joint":
+            rows.q_ref[0] = pos
+        rows.phase[0] = phase
+        rows.squared_error_sum[0] = 0.0
+        rows.samples[0] = 0
+        rows.marker_step[0] = 0
 
     def _reference_option(self, value: object, arm: Arm) -> dict[str, np.ndarray]:
         if value is None:
@@ -376,44 +390,45 @@ class TrackTask(OutcomeViews):
         )
 
     # --------------------------------------------------------------- per step
-    def outcome(self, state: ArmState, data: mujoco.MjData, action: Any) -> StepOutcome:
-        """Measure `state` (accumulate its tracking error, read the joint torques the actuators
-        produced) and score it: the step's observation, reward, terminated, truncated (`hold`
-        seconds after the motion) and info. The env's one call per step; the other hooks are
-        views of it (see `OutcomeViews`)."""
-        table = self._table
-        k = table.step(state.time)
-        ee_error = mujoco.mju_dist3(state.ee_pos, table.ee[k])
-        if self._q_ref is not None:
-            offset = state.q - self._q_ref[k]
-            joint_error = tracking = math.sqrt(offset.dot(offset))
+    def evaluate(
+        self,
+        rows: EpisodeRows,
+        state: ArmState,
+        action: np.ndarray | None,
+        sensordata: np.ndarray | None,
+    ) -> Evaluation:
+        """Score n arms: each row's tracking error at its reference's current step (added to
+        the episode's RMS), the effort of the actuators' joint torques, the reward, success
+        (the RMS so far under the threshold) and truncation `hold` s after the motion."""
+        arms = np.arange(state.time.shape[0])
+        k = reference_rows(state.time, self._dt, rows.ee.shape[1])
+        ee_error = norm3(state.ee_pos - rows.ee[arms, k])
+        if self.reference == "joint":
+            joint_error = tracking = np.sqrt(sum_of_squares(state.q - rows.q_ref[arms, k]))
         else:
-            joint_error, tracking = math.nan, ee_error
-        self._squared_error_sum += tracking * tracking
-        self._samples += 1
-        torque = data.qfrc_actuator * self._inverse_torque_limits
-        effort = float(torque.dot(torque))
-        rms = math.sqrt(self._squared_error_sum / self._samples)
-        info: dict[str, Any] = {
+            tracking = ee_error
+        rows.squared_error_sum += tracking * tracking
+        rows.samples += 1
+        effort = sum_of_squares(state.joint_torque * self._inverse_torque_limits)
+        rms = np.sqrt(rows.squared_error_sum / rows.samples)
+        info: dict[str, np.ndarray] = {
             "reward_tracking": -tracking,
             "reward_effort": -effort,
             "ee_error": ee_error,
             "tracking_rms": rms,
-            "phase": self._phases[k],
+            "phase": rows.phase[arms, k],
         }
-        if self._q_ref is not None:
+        if self.reference == "joint":
             info["joint_error"] = joint_error
         info["is_success"] = rms < self._success_rms
         reward = self.tracking_weight * -tracking + self.effort_weight * -effort
-        observation = table.observation(state, k)
-        self._marker_step = k
-        self._outcome_state = state
-        truncated = round(state.time / self._dt) >= self.truncation_steps
-        self._outcome = (observation, reward, False, truncated, info)
-        return self._outcome
+        observation = np.concatenate((state.vector, rows.table[arms, k]), axis=1)
+        rows.marker_step[...] = k
+        truncated = np.rint(state.time / self._dt) >= self.truncation_steps
+        return Evaluation(observation, reward, np.zeros_like(truncated), truncated, info)
 
     def marker_position(self) -> np.ndarray | None:
         """The end-effector reference at the last measured state (drawn beside the arm)."""
         if self.motion is None:
             return None
-        return self._table.ee[self._marker_step]
+        return self.rows.ee[0, self.rows.marker_step[0]]
