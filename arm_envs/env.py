@@ -14,9 +14,11 @@ PD servos run inside MuJoCo at every 2 ms substep.
 from __future__ import annotations
 
 import copy
+import inspect
 import math
 import os
 import sys
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, NamedTuple
@@ -26,14 +28,14 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from arm_envs.control import ControlMode, make_control
-from arm_envs.limits import ArmLimits, LimitMonitor, LimitVerdicts
+from arm_envs.control import CONTROL_MODES, ControlMode, make_control
+from arm_envs.limits import ArmLimits, LimitVerdicts, judge
 from arm_envs.numeric import clip
+from arm_envs.physics import StepPhysics, StepRecords
 from arm_envs.robot import SCENE_XML, Arm
-from arm_envs.tasks.base import ArmState, StepOutcome, Task, step_scorer
+from arm_envs.tasks.base import ArmState, EpisodeRows, Evaluation, Task
 from arm_envs.tasks.impedance import ImpedanceTask
 from arm_envs.tasks.reach import ReachTask
-from arm_envs.tasks.track import CONTROL_MODES as TRACK_CONTROL_MODES
 from arm_envs.tasks.track import TrackTask
 from arm_envs.workspace import Workspace
 
@@ -66,11 +68,8 @@ _DIVERGENCE_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQACC,
 )
 _BAD_QPOS, _BAD_QVEL, _BAD_QACC = (int(kind) for kind in _DIVERGENCE_WARNINGS)
-#: What a task's `measure` may read of the final state (see `arm_envs.tasks.base.Task`).
-MEASURE_READS = ("actuator forces", "constraint forces")
-#: The state `ArmEnv.adopt_state` takes: the physics state and the user inputs (controls,
-#: applied forces, ...), as the rows of `mujoco.batch.Batch` hold them.
-ADOPTED_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)  # (an int: cheaper to pass)
+#: A step's outcome as `ArmEnv.step` returns it: (observation, reward, terminated, truncated, info).
+StepOutcome = tuple[Any, float, bool, bool, dict[str, Any]]
 #: The MuJoCo state `ArmEnv.get_state` saves: the whole physics state and the user inputs
 #: (controls, applied forces, mocap poses, ...).
 SAVED_STATE = int(mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_USER)
@@ -86,41 +85,23 @@ def diverging(data: mujoco.MjData) -> bool:
     return bool(warnings[_BAD_QPOS] or warnings[_BAD_QVEL] or warnings[_BAD_QACC])
 
 
-class SubstepRecords(NamedTuple):
-    """One arm's records of one env step whose physics ran elsewhere (a batch of arms stepped
-    together, `arm_envs.vector`), as `ArmEnv.end_step` takes them.
-
-    verdicts: the limit verdicts of the batch of arms it was judged with
-        (`arm_envs.limits.judge`, the function a single env's own records end in too);
-    arm: this arm's row in them;
-    sensordata: its sensor readings after each substep, (substeps, nsensordata) (what a task's
-        `after_substeps` reads).
-
-    The arrays are the recorder's own, written again at the next step: a task copies what it
-    keeps (so does a single env's own recording).
-    """
-
-    verdicts: LimitVerdicts
-    arm: int
-    sensordata: np.ndarray
-
-
 class StateReader:
-    """Copies an arm's measured state out of `data` into one fresh array per call:
-    [qpos, qvel, site_xpos[site_id]] followed by `spare` unset entries (room for what the env
-    derives from them, the end-effector velocity).
+    """Copies an arm's measured state out of `data` in one numpy gather per call: one row of
+    [qpos, qvel, site_xpos[site], 3 unset entries (the ee velocity, which the env derives),
+    site_xmat[site] (9), and qfrc_actuator where `joint_torque`], the `ArmState` layout.
 
-    One numpy gather (`take`) on a flat view of MjData's memory, instead of three copies and a
-    concatenation: the per-step cost of the env is Python calls, each ~0.3 us here. The view is
-    bookkeeping only: the gather reads exactly the elements of `data.qpos`, `data.qvel` and
-    `data.site_xpos[site_id]`, at their own addresses, which MuJoCo keeps for the data's
-    lifetime (its arrays live in one buffer allocated with it). Pickling rebuilds the reader on
-    the unpickled data.
+    One `take` on a flat view of MjData's memory, instead of six copies and a concatenation
+    (`benchmarks/bench_tricks.py` measures what it buys). The view is bookkeeping only: the
+    gather reads exactly the elements of those fields, at their own addresses, which MuJoCo
+    keeps for the data's lifetime (its arrays live in one buffer allocated with it). Pickling
+    rebuilds the reader on the unpickled data.
     """
 
-    def __init__(self, data: mujoco.MjData, site_id: int, spare: int = 0) -> None:
-        self._data, self._site_id, self._spare = data, int(site_id), int(spare)
-        parts = (data.qpos, data.qvel, data.site_xpos[site_id])
+    def __init__(self, data: mujoco.MjData, site_id: int, joint_torque: bool) -> None:
+        self._data, self._site_id, self._joint_torque = data, int(site_id), bool(joint_torque)
+        parts = [data.qpos, data.qvel, data.site_xpos[site_id], data.site_xmat[site_id]]
+        if joint_torque:
+            parts.append(data.qfrc_actuator)
         addresses = [part.__array_interface__["data"][0] for part in parts]
         base = parts[int(np.argmin(addresses))]
         offsets = [(address - min(addresses)) // 8 for address in addresses]
@@ -129,19 +110,39 @@ class StateReader:
             base, shape=(span,), strides=(8,), writeable=False
         )
         index = [offset + np.arange(part.size) for offset, part in zip(offsets, parts, strict=True)]
-        # The spare entries gather the first element again: any valid address will do.
-        self._index = np.concatenate([*index, np.zeros(spare, dtype=np.int64)]).astype(np.intp)
+        # The ee velocity's 3 entries gather the first element: any valid address will do.
+        index.insert(3, np.zeros(3, dtype=np.int64))
+        self._index = np.concatenate(index).astype(np.intp)
+        self.size = self._index.size
+        spare = parts[0].size + parts[1].size + 3
+        known = np.ones(self.size, dtype=bool)
+        known[spare : spare + 3] = False
         if any((address - min(addresses)) % 8 for address in addresses) or not np.array_equal(
-            self.read()[: self._index.size - spare], np.concatenate(parts)
+            self.read()[known], np.concatenate(parts)
         ):
             raise RuntimeError("MjData's arrays are not float64-aligned in one buffer")
 
-    def read(self) -> np.ndarray:
-        """A fresh float64 array: qpos, qvel, the site position, then the spare entries."""
-        return self._flat.take(self._index)
+    def read(self, out: np.ndarray | None = None) -> np.ndarray:
+        """The state row (a fresh float64 array, or written into `out`)."""
+        return self._flat.take(self._index, out=out)
 
-    def __reduce__(self) -> tuple[type, tuple[mujoco.MjData, int, int]]:
-        return (StateReader, (self._data, self._site_id, self._spare))
+    def __reduce__(self) -> tuple[type, tuple[mujoco.MjData, int, bool]]:
+        return (StateReader, (self._data, self._site_id, self._joint_torque))
+
+
+def state_of(rows: np.ndarray, nq: int, nv: int, time: np.ndarray, joint_torque: bool) -> ArmState:
+    """The `ArmState` over `rows` ((n, size), `StateReader`'s layout): views of it."""
+    ee = nq + nv
+    return ArmState(
+        q=rows[:, :nq],
+        dq=rows[:, nq:ee],
+        ee_pos=rows[:, ee : ee + 3],
+        ee_vel=rows[:, ee + 3 : ee + 6],
+        ee_rot=rows[:, ee + 6 : ee + 15].reshape(-1, 3, 3),
+        joint_torque=rows[:, ee + 15 : ee + 15 + nv] if joint_torque else None,
+        time=time,
+        vector=rows[:, : ee + 6],
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -266,6 +267,15 @@ class ArmEnv(gym.Env):
         #: The scene MJCF the model was compiled from (before the task's and control's edits).
         self.xml_file = xml
         self.frame_skip = int(frame_skip)
+        if not isinstance(control_mode, str) or control_mode not in task.control_modes:
+            if set(task.control_modes) == set(CONTROL_MODES):
+                raise ValueError(
+                    f"unknown control_mode {control_mode!r}; valid: {list(CONTROL_MODES)}"
+                )
+            raise ValueError(
+                f"control_mode {control_mode!r} is not available for {task.description}; "
+                f"valid: {list(task.control_modes)}"
+            )
         self.control_mode = control_mode
         spec = mujoco.MjSpec.from_file(str(xml))
         self.control: ControlMode = make_control(
@@ -275,9 +285,9 @@ class ArmEnv(gym.Env):
         self.control.configure(spec)
         # No constraint-solver warm start: the next state is then a function of the physics
         # state (time, qpos, qvel, act) and the controls alone, so a saved state replays bit for
-        # bit and `ArmVectorEnv` can step the arms on MuJoCo's rollout threads (which start every
-        # rollout cold) and still match single envs exactly. It costs a few solver iterations
-        # while constraints are active (contacts, joint limits).
+        # bit and the arms step on MuJoCo's batch threads (which start every rollout cold) bit
+        # for bit as on their own data. It costs a few solver iterations while constraints are
+        # active (contacts, joint limits).
         spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_WARMSTART
         self.model = spec.compile()
         # A frame larger than the offscreen buffer would come out black (as MujocoEnv does).
@@ -285,8 +295,6 @@ class ArmEnv(gym.Env):
         offscreen.offwidth = max(int(offscreen.offwidth), int(width))
         offscreen.offheight = max(int(offscreen.offheight), int(height))
         self._dt = float(self.model.opt.timestep) * self.frame_skip
-        self._inverse_dt = 1.0 / self._dt
-        self._inverse_dt_operand = np.array(self._inverse_dt)  # (0-d: see _MINUS_ONE)
         self.data = mujoco.MjData(self.model)
         self.arm = Arm(self.model, ee_site=ee_site)
         if self.model.nu != self.arm.n:
@@ -296,53 +304,31 @@ class ArmEnv(gym.Env):
         self.control.bind(self.arm, self.data)
         self.task.bind(self.model, self.arm, self.dt)
         self.safety_stop = bool(safety_stop)
-        self._limits = LimitMonitor(self.model, self.data, self.arm, self.frame_skip)
+        #: The limits every physics substep is judged against (`arm_envs.limits`; views of
+        #: `arm`'s arrays, so an edit made in place to them is judged from the next step on).
+        self.limits = ArmLimits.of(self.model, self.arm)
+        self.physics = StepPhysics(
+            [self.model],
+            self.frame_skip,
+            record_sensors=task.reads_sensors,
+            joint_torques=task.reads_joint_torque,
+        )
 
         self.action_space: spaces.Box = self.control.action_space
         self.observation_space = self.task.observation_space
         self._action_shape = self.action_space.shape
         self._site_id = self.arm.site_id
-        # The measured state, [q, dq, ee_pos, ee_vel], gathered in one array per step.
-        nq, nv = self.model.nq, self.model.nv
-        self._reader = StateReader(self.data, self._site_id, spare=3)
-        self._q_slice, self._qvel_slice = slice(0, nq), slice(nq, nq + nv)
-        self._ee_slice = slice(nq + nv, nq + nv + 3)
-        self._ee_vel_slice = slice(nq + nv + 3, nq + nv + 6)
+        self._reader = StateReader(self.data, self._site_id, task.reads_joint_torque)
+        #: The last measured state ((1, size), `StateReader`'s layout) and its time ((1,)), rows
+        #: a vector env may share (`share_rows`).
+        self.measured = np.zeros((1, self._reader.size))
+        self.measured_time = np.zeros(1)
+        self._needs_reset = True
+        self._last_observation: Any = None
+        ee = self.model.nq + self.model.nv
+        self._ee_pos, self._ee_vel = slice(ee, ee + 3), slice(ee + 3, ee + 6)
         marker_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "target")
         self._marker_mocap = int(self.model.body_mocapid[marker_body]) if marker_body >= 0 else -1
-        self._state: ArmState | None = None
-        # Optional task hooks (see arm_envs.tasks.base), looked up once so that tasks without
-        # them (reach) pay one `is None` test per step.
-        self._task_before_step = getattr(task, "before_step", None)
-        self._task_measure = getattr(task, "measure", None)
-        # A task that judges sensor readings at physics resolution (impedance's contact force)
-        # gets every substep's `sensordata` after the step (`after_substeps`).
-        self._task_after_substeps = getattr(task, "after_substeps", None)
-        self._sensor_rows: np.ndarray | None = None  # (frame_skip, nsensordata), recorded
-        if self._task_after_substeps is not None:
-            self._sensor_rows = np.zeros((self.frame_skip, self.model.nsensordata))
-        # (Indexed at every substep rather than kept as row views: a copied or unpickled env
-        # must write into its own array.)
-        self._record_sensors = self._sensor_rows is not None and self.model.nsensordata > 0
-        # Whether `data` holds the position and velocity stages (mj_step1) of its current state,
-        # so that the next substep can start at mj_step2 (see `_step_physics`).
-        self._stages_current = False
-        # What a measuring task reads at the final state beyond mj_step1: the actuator forces
-        # only (mj_fwdActuation), or the contact and constraint forces too (all of mj_step2's
-        # stages but the integration).
-        reads = getattr(task, "measure_reads", "constraint forces")
-        if reads not in MEASURE_READS:
-            raise ValueError(f"task.measure_reads must be one of {MEASURE_READS}, got {reads!r}")
-        self._measure_stages = {
-            "actuator forces": mujoco.mj_fwdActuation,
-            "constraint forces": _acceleration_stages,
-        }[reads]
-        self._task_truncated = getattr(task, "truncated", None)
-        self._score = step_scorer(task)
-        self._task_outcome = getattr(task, "outcome", None)
-        # The target marker is visual only (no collision, no mass): a marker that follows the
-        # task's reference is placed when a frame is drawn, not at every step.
-        self._moving_marker = bool(getattr(task, "moving_marker", False))
 
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
@@ -382,15 +368,27 @@ class ArmEnv(gym.Env):
         self.control.reset(qpos)
         self._place_marker()
         mujoco.mj_forward(self.model, self.data)
-        self._stages_current = True
-        self._state = self._measured_state(np.zeros(3), float(self.data.time))
-        if self._task_measure is not None:
-            self._task_measure(self._state, self.data)
-        self._last_observation = self.task.observation(self._state)
-        info = {**self.task.info(self._state), "is_success": self.task.is_success(self._state)}
+        self._reader.read(out=self.measured[0])
+        self.measured[0, self._ee_vel] = 0.0
+        self.measured_time[0] = self.data.time
+        self._needs_reset = False
+        sensors = self.data.sensordata[None, None] if self.task.reads_sensors else None
+        evaluation = self.task.evaluate(self.task.rows, self.state, None, sensors)
+        self._last_observation = row_observation(evaluation.observation, 0)
+        info = row_info(evaluation.info, 0)
+        for term in self.task.reward_terms:
+            del info[term]
         if self.render_mode == "human":
             self.render()
         return self._last_observation, info
+
+    @property
+    def state(self) -> ArmState:
+        """The last measured state, as a batch of one arm (views of `measured`)."""
+        model = self.model
+        return state_of(
+            self.measured, model.nq, model.nv, self.measured_time, self.task.reads_joint_torque
+        )
 
     # ---------------------------------------------------------- episode end
     @property
@@ -433,23 +431,25 @@ class ArmEnv(gym.Env):
     def get_state(self) -> ArmEnvState:
         """The env's state mid-episode (after a reset or step): the MuJoCo physics state and
         user inputs (`SAVED_STATE`), the control mode's servo target (ee_delta), the task's
-        reference, clocks and per-episode statistics, the last observation and `np_random`.
-        `set_state(saved)` restores it into this env (or one made with the same arguments):
-        the same actions then give the same observations, rewards and infos bit for bit.
-        (Wrappers keep their own state: a TimeLimit's step count is not the env's to save.)"""
-        if self._state is None:
+        episode (its rows and per-episode attributes), the last measured state and observation
+        and `np_random`. `set_state(saved)` restores it into this env (or one made with the
+        same arguments): the same actions then give the same observations, rewards and infos
+        bit for bit. (Wrappers keep their own state: a TimeLimit's step count is not the env's
+        to save.)"""
+        if self._needs_reset:
             raise gym.error.ResetNeeded("call reset() before get_state()")
         physics = np.empty(mujoco.mj_stateSize(self.model, SAVED_STATE))
         mujoco.mj_getState(self.model, self.data, physics, SAVED_STATE)
-        memo = self._shared_memo()
         episode = copy.deepcopy(
             (
                 _episode_attributes(self.task),
+                self.task.rows.snapshot(),
                 _episode_attributes(self.control),
-                self._state,
+                self.measured.copy(),
+                self.measured_time.copy(),
                 self._last_observation,
             ),
-            memo,
+            self._shared_memo(),
         )
         rng = None
         if self._np_random is not None:
@@ -473,7 +473,7 @@ class ArmEnv(gym.Env):
         return {id(item): item for item in shared}
 
     def _restore_state(self, saved: ArmEnvState) -> None:
-        if self._state is None:
+        if self._needs_reset:
             raise gym.error.ResetNeeded(
                 "call reset() once before set_state(saved): the task makes its episode's "
                 "attributes at reset"
@@ -487,26 +487,31 @@ class ArmEnv(gym.Env):
         size = mujoco.mj_stateSize(self.model, SAVED_STATE)
         if (
             physics.shape != (size,)
-            or len(saved.episode) != 4
+            or len(saved.episode) != 6
             or set(saved.episode[0]) != set(_episode_attributes(self.task))
         ):
             raise ValueError(
                 f"this state was saved from a different env (physics state of {physics.shape} "
                 f"values, this env's has {size}; or another task)"
             )
-        task, control, state, observation = copy.deepcopy(saved.episode, self._shared_memo())
+        task, rows, control, measured, measured_time, observation = copy.deepcopy(
+            saved.episode, self._shared_memo()
+        )
         mujoco.mj_setState(self.model, self.data, physics, SAVED_STATE)
         vars(self.task).update(task)
+        self.task.rows.restore(rows)
         vars(self.control).update(control)
-        self._state, self._last_observation = state, observation
+        self.measured[...] = measured
+        self.measured_time[...] = measured_time
+        self._last_observation = observation
         if saved.rng is not None:
             self.np_random.bit_generator.state = copy.deepcopy(saved.rng)
         # The truncation belongs to this env (a time limit or the task's own end), not to the
         # env that saved the state.
         self._set_truncation()
-        # What a step computes at its final state, from the restored state: the next step goes
-        # on from there exactly as after the step (or reset) that saved it.
-        self._final_stages()
+        # The stages a step computes at its final state, for what reads `data` before the next
+        # step (a frame, the controls).
+        self.physics.final_stages(self.model, self.data)
 
     def set_state(self, qpos: Any, qvel: Any = None) -> None:
         """`set_state(saved)`: restore an `ArmEnvState` from `get_state` (the whole episode's
@@ -514,12 +519,10 @@ class ArmEnv(gym.Env):
         velocities `qvel` mid-episode (as Gymnasium's `MujocoEnv.set_state`); the episode, its
         task, its clock and the control mode's servo target go on.
 
-        Use this rather than writing `env.unwrapped.data` directly: the next step starts from
-        what `data` computed for the current state (see `step_physics`), which a direct write
-        leaves stale. After a change of `model` mid-episode (a link, a mass), call
-        `model_changed` (or this) for the same reason. (A reset computes everything anew.)
-        The values only need to be finite: MuJoCo's own checks in the next step judge whether
-        the simulation can go on from them.
+        Use this rather than writing `env.unwrapped.data` directly: the env's measured state
+        (which the next step's controls and velocities start from) follows. The values only
+        need to be finite: MuJoCo's own checks in the next step judge whether the simulation
+        can go on from them. (Edits of `model` act from the next step's first substep.)
         """
         if isinstance(qpos, ArmEnvState):
             if qvel is not None:
@@ -531,7 +534,7 @@ class ArmEnv(gym.Env):
                 "set_state takes (qpos, qvel) or a state from get_state(), got one "
                 f"{type(qpos).__name__}"
             )
-        if self._state is None:
+        if self._needs_reset:
             raise gym.error.ResetNeeded("call reset() before set_state()")
         model, data = self.model, self.data
         values = []
@@ -544,166 +547,72 @@ class ArmEnv(gym.Env):
             values.append(array)
         data.qpos[:], data.qvel[:] = values
         mujoco.mj_forward(model, data)
-        # The next step is a plain mj_step, whose checks of qpos and qvel see the new state.
-        self._stages_current = False
         velocity = np.zeros(6)  # [angular; linear] in the world frame
         mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_SITE, self._site_id, velocity, 0)
-        self._state = self._measured_state(velocity[3:], self._state.time)
-
-    def model_changed(self) -> None:
-        """Tell the env that `model` was edited since its last step (a mass, a link, a gain),
-        so that the change acts from the next step's first substep.
-
-        The env's next step otherwise goes on from what its last step computed at its final
-        state (mj_step1's position and velocity stages, with the model as it was then), and
-        such a change would act from the second substep. This makes the next step compute
-        everything from the state (`set_state` does it too)."""
-        self._stages_current = False
-
-    @property
-    def reads_substep_sensors(self) -> bool:
-        """Whether the task reads the sensors at every substep (its `after_substeps`), so that
-        physics run elsewhere must record `sensordata` after each for `end_step`."""
-        return self._task_after_substeps is not None
-
-    @property
-    def limits(self) -> ArmLimits:
-        """The limits every physics substep is judged against (`arm_envs.limits`)."""
-        return self._limits.limits
+        self._reader.read(out=self.measured[0])
+        self.measured[0, self._ee_vel] = velocity[3:]
 
     def step(self, action: Any) -> StepOutcome:
-        """Gymnasium's step: `begin_step`, `step_physics`, `end_step`. (To change the arm's
-        state between steps, use `set_state`.)"""
+        """Gymnasium's step: `begin_step` (the action's checks, the controls, the task's
+        inputs), the physics (`StepPhysics`), `end_step` (the measurement and the score)."""
         action = self.begin_step(action)
-        self.step_physics()
-        return self.end_step(action)
+        records = self.physics.step((self.model,), (self.data,))
+        return self.end_step(action, records)
 
-    # A step in three parts, so that code which steps many arms' physics together
-    # (`arm_envs.vector`) can run the env's own work around it: `begin_step`, then the physics
-    # (`step_physics` here, or elsewhere with `adopt_state` taking its final state), then
-    # `end_step`.
     def begin_step(self, action: Any) -> np.ndarray:
         """The first part of a step: validate `action` (the errors `step` raises) and write the
-        controls and the task's inputs (its external forces) into `data`. Returns the action
-        as the step applies it (float64, clipped to [-1, 1]), which `end_step` takes."""
-        if self._state is None:
+        controls and the task's inputs into `data` (`apply_action`). Returns the action as the
+        step applies it (float64, clipped to [-1, 1]), which `end_step` takes."""
+        if self._needs_reset:
             raise gym.error.ResetNeeded("call reset() before step()")
         action = self._validate_action(action)
-        self._set_controls(action)
+        self.apply_action(action)
         return action
 
-    def step_physics(self) -> None:
-        """The physics of a step, on the env's own data: frame_skip substeps, each watched,
-        ending with what the task reads at the final state.
+    def apply_action(self, action: np.ndarray) -> None:
+        """Write the controls for a checked action (float64, clipped to [-1, 1]) and the
+        task's inputs (its external forces) into `data`, for the next step's physics."""
+        self.control.apply(action, self.measured[0, : self.model.nq])
+        self.task.before_step(self.data, float(self.measured_time[0]))
 
-        `mj_step` is `mj_step1` (the position and velocity stages: kinematics, collisions,
-        inertia) followed by `mj_step2` (actuation, constraint forces, integration). The env
-        runs the final state's `mj_step1` at the end of each step, where the task needs the
-        kinematics, and starts the next step at `mj_step2`, whose inputs (the controls, applied
-        forces) are written in between: exactly frame_skip `mj_step`s of work, states bit for
-        bit the same. After every substep the limit monitor records the state it produced and
-        the actuator forces that acted in it, and a task with `after_substeps` gets every
-        substep's `sensordata` (MuJoCo computes the sensors in each substep: a force sensor's
-        reading is the force that acted during it). Tasks that read forces at the final state
-        (`measure`) also get what they read there (`measure_reads`). MuJoCo's checks for bad
-        qpos and qvel are part of `mj_step1`, so a diverging state is caught in the step that
-        produced it.
-        """
-        model, data, limits = self.model, self.data, self._limits
-        sensors = self._sensor_rows if self._record_sensors else None
-        limits.start()
-        for substep in range(self.frame_skip):
-            if substep == 0 and self._stages_current:
-                mujoco.mj_step2(model, data)
-            else:
-                mujoco.mj_step(model, data)
-            limits.record()
-            if sensors is not None:
-                sensors[substep] = data.sensordata
-        self._final_stages()
-
-    def adopt_state(self, state: np.ndarray) -> None:
-        """Take `state` as the final state of this step's physics, run elsewhere (in place of
-        `step_physics`, between `begin_step` and `end_step`): an `ADOPTED_STATE` vector (the
-        physics state and the inputs, as a `mujoco.batch.Batch` row holds it after stepping
-        from this env's state and inputs).
-
-        The env sets it into `data` and computes there what its own physics computes at the
-        final state (`mj_step1`'s stages, with MuJoCo's checks of qpos and qvel, and the
-        task's `measure_reads`), so that `end_step` measures it as after `step_physics` and
-        the next step goes on from there. (Fields that only the last substep's `mj_step2`
-        computes, such as `qacc`, are not recomputed: they keep what `data` held before.)"""
-        mujoco.mj_setState(self.model, self.data, state, ADOPTED_STATE)
-        self._final_stages()
-
-    def _final_stages(self) -> None:
-        """What a step computes at its final state: mj_step1's stages and the task's reads."""
-        model, data = self.model, self.data
-        mujoco.mj_step1(model, data)
-        if self._task_measure is not None:
-            self._measure_stages(model, data)
-        self._stages_current = True
-
-    def end_step(self, action: np.ndarray, records: SubstepRecords | None = None) -> StepOutcome:
-        """The last part of a step: measure the final state, judge the step's substeps (the
-        limit report, the task's `after_substeps` reads), score it; returns what `step` returns.
-
-        Args:
-            action: what `begin_step` returned.
-            records: the step's substep records where its physics ran elsewhere
-                (`adopt_state`); None where it ran here (`step_physics`), whose records the env
-                holds.
-        """
-        data = self.data
-        previous = self._state
-        time = data.time
-        # MuJoCo resets diverging data (qpos, qvel or qacc NaN or beyond its bounds), clock
-        # included, and steps on from t = 0: a clock that did not pass the previous state's
-        # shows it at once. The warning counts settle the first step, which starts at t = 0.
-        if time <= previous.time or (previous.time == 0.0 and diverging(data)):
+    def end_step(self, action: np.ndarray, records: StepRecords) -> StepOutcome:
+        """The last part of a step, after its physics: measure the final state, score it
+        (`score_arms` for a batch of one) and judge its substeps' limits; returns what `step`
+        returns."""
+        scored = score_arms([self], self.task, self.task.rows, action[None], records, self.limits)
+        if scored.diverged:
             return self._diverged(self._divergence_reason())
-        if self._task_after_substeps is not None:
-            self._task_after_substeps(self._sensor_rows if records is None else records.sensordata)
-        state = self._state_of(self._reader.read(), time)  # (ee_vel: filled in here)
-        ee_vel = state.ee_vel
-        np.subtract(state.ee_pos, previous.ee_pos, ee_vel)  # (out positional: cheaper to parse)
-        np.multiply(ee_vel, self._inverse_dt_operand, ee_vel)
-        self._state = state
-        if self._task_outcome is not None:  # the task's one call (see `OutcomeViews`)
-            observation, reward, terminated, truncated, info = self._task_outcome(
-                state, data, action
-            )
-        else:
-            task = self.task
-            if self._task_measure is not None:
-                self._task_measure(state, data)
-            observation = task.observation(state)
-            reward, info = self._score(state, action)
-            terminated = task.terminated(state)
-            truncated = self._task_truncated is not None and self._task_truncated(state)
-        # The step's limit report, and the episode ended by a safety stop where `safety_stop`
-        # asks for one (the sentence naming the violation is built only then).
-        if records is None:
-            verdicts, arm = self._limits.verdicts(), 0
-        else:
-            verdicts, arm = records.verdicts, records.arm
-        info.update(verdicts.info(arm))
+        evaluation, verdicts = scored.evaluation, scored.verdicts
+        observation = row_observation(evaluation.observation, 0)
+        info = row_info(evaluation.info, 0)
+        info.update(verdicts.info(0))
+        terminated = bool(evaluation.terminated[0])
         if self.safety_stop:
-            violation = verdicts.violation(arm, time)
+            violation = verdicts.violation(0, self.data.time)
             if violation is not None:
                 info["safety_stop"] = violation
                 terminated = True
         self._last_observation = observation
         if self.render_mode == "human":
             self.render()
-        return observation, reward, terminated, truncated, info
+        return (
+            observation,
+            float(evaluation.reward[0]),
+            terminated,
+            bool(evaluation.truncated[0]),
+            info,
+        )
 
-    def _set_controls(self, action: np.ndarray) -> None:
-        """Write the controls (and task inputs) for a validated, clipped float64 `action`."""
-        previous = self._state
-        self.control.apply(action, previous.q)
-        if self._task_before_step is not None:
-            self._task_before_step(previous, self.data)
+    def read_state(self, out: np.ndarray) -> float:
+        """Write the state `data` holds (its kinematics current) into `out` (a row of
+        `measured`'s size, the ee velocity left unset); return its time."""
+        self._reader.read(out=out)
+        return self.data.time
+
+    @property
+    def ee_columns(self) -> tuple[slice, slice]:
+        """Where a `measured` row holds the end-effector position and velocity."""
+        return self._ee_pos, self._ee_vel
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -714,7 +623,7 @@ class ArmEnv(gym.Env):
                 "render_mode='human' opens a window and needs a display (DISPLAY or "
                 "WAYLAND_DISPLAY is unset); use render_mode='rgb_array' or 'depth_array' offscreen"
             )
-        if self._moving_marker and self._state is not None:
+        if self.task.moving_marker and not self._needs_reset:
             self._place_marker()
             # The marker body's pose for the frame; the arm's kinematics come out bit for bit
             # the same (mj_kinematics is a function of qpos and the mocap poses only).
@@ -766,23 +675,6 @@ class ArmEnv(gym.Env):
             )
         return array
 
-    def _measured_state(self, ee_vel: np.ndarray, time: float) -> ArmState:
-        """The ArmState of `data` now (its kinematics current), with the given ee velocity."""
-        state = self._state_of(self._reader.read(), time)
-        state.ee_vel[:] = ee_vel
-        return state
-
-    def _state_of(self, vector: np.ndarray, time: float) -> ArmState:
-        """The ArmState over `vector` ([q, dq, ee_pos, ee_vel], `StateReader`'s): views of it."""
-        return ArmState(
-            vector[self._q_slice],
-            vector[self._qvel_slice],
-            vector[self._ee_slice],
-            vector[self._ee_vel_slice],
-            time,
-            vector,
-        )
-
     def _place_marker(self) -> None:
         if self._marker_mocap < 0:
             return
@@ -800,7 +692,7 @@ class ArmEnv(gym.Env):
 
     def _diverged(self, reason: str) -> StepOutcome:
         """End the episode as truncated; the last finite observation stands in for the broken."""
-        self._state = None  # step() now needs a reset
+        self._needs_reset = True
         info = {"diverged": True, "divergence": reason, "is_success": False}
         last = self._last_observation
         observation = (
@@ -811,9 +703,77 @@ class ArmEnv(gym.Env):
         return observation, 0.0, False, True, info
 
 
-def _acceleration_stages(model: mujoco.MjModel, data: mujoco.MjData) -> None:
-    """mj_forward's stages after mj_step1's: actuation, acceleration, constraint forces."""
-    mujoco.mj_forwardSkip(model, data, mujoco.mjtStage.mjSTAGE_VEL, 0)
+class ScoredArms(NamedTuple):
+    """`score_arms`' result: the task's evaluation of the arms, their limit verdicts, and the
+    rows whose physics diverged (their evaluation means nothing; the env ends their episode)."""
+
+    evaluation: Evaluation
+    verdicts: LimitVerdicts
+    diverged: list[int]
+
+
+def score_arms(
+    envs: Sequence[ArmEnv],
+    task: Task,
+    rows: EpisodeRows,
+    actions: np.ndarray,
+    records: StepRecords,
+    limits: ArmLimits,
+    measured: np.ndarray | None = None,
+    measured_time: np.ndarray | None = None,
+) -> ScoredArms:
+    """The one scoring path of a step, for a single env (a batch of one) and a vector env's
+    arms alike: measure each arm's final state (its data holds it, `StepPhysics.step`), derive
+    the end-effector velocities, evaluate the task over all rows at once and judge the
+    substeps' limits (`arm_envs.limits.judge`).
+
+    Args:
+        envs: the arms' envs, row r `envs[r]`, all with `task`'s configuration.
+        task, rows: the task that scores them and their episode rows.
+        actions: the step's checked actions, (n, na).
+        records: the step's substep records (`StepPhysics.step`).
+        limits: the arms' limits, row r arm r's.
+        measured, measured_time: the arms' last measured states and times, (n, size) and
+            (n,), overwritten with the new ones (default: the single env's own).
+    """
+    first = envs[0]
+    if measured is None:
+        measured, measured_time = first.measured, first.measured_time
+    fresh = np.empty(measured.shape)
+    times = np.empty(len(envs))
+    for row, env in enumerate(envs):
+        times[row] = env.read_state(fresh[row])
+    # MuJoCo resets diverging data (qpos, qvel or qacc NaN or beyond its bounds), clock
+    # included, and steps on from t = 0: a clock that did not pass the previous state's shows
+    # it at once. The warning counts settle the first step, which starts at t = 0.
+    went_back = times <= measured_time
+    for row in np.flatnonzero((measured_time == 0.0) & ~went_back):
+        went_back[row] = diverging(envs[row].data)
+    ee_pos, ee_vel = first.ee_columns
+    np.multiply(fresh[:, ee_pos] - measured[:, ee_pos], 1.0 / first.dt, out=fresh[:, ee_vel])
+    model = first.model
+    state = state_of(fresh, model.nq, model.nv, times, task.reads_joint_torque)
+    sensors = records.sensordata if task.reads_sensors else None
+    evaluation = task.evaluate(rows, state, actions, sensors)
+    verdicts = judge(records.state, records.actuator_force, limits)
+    measured[...] = fresh
+    measured_time[...] = times
+    return ScoredArms(evaluation, verdicts, np.flatnonzero(went_back).tolist())
+
+
+def row_observation(observation: Any, row: int) -> Any:
+    """Row `row` of a batched observation (an array, or a dict of arrays)."""
+    if isinstance(observation, dict):
+        return {key: value[row] for key, value in observation.items()}
+    return observation[row]
+
+
+def row_info(info: dict[str, np.ndarray], row: int) -> dict[str, Any]:
+    """Row `row` of a batched info: Python numbers and bools for the per-arm scalars (as
+    Gymnasium's envs report them), arrays for per-arm arrays."""
+    return {
+        key: value[row].item() if value.ndim == 1 else value[row] for key, value in info.items()
+    }
 
 
 def _as_real_array(value: Any, name: str) -> np.ndarray:
@@ -838,7 +798,7 @@ def _episode_attributes(owner: Any) -> dict[str, Any]:
     """The attributes of a task or control mode a saved state copies: all but the shared
     machinery (the model, data, arm, spaces, workspace, bound callables), which a restore
     keeps as they are."""
-    shared = (mujoco.MjModel, mujoco.MjData, Arm, spaces.Space, Workspace)
+    shared = (mujoco.MjModel, mujoco.MjData, Arm, spaces.Space, Workspace, EpisodeRows)
     return {
         key: value
         for key, value in vars(owner).items()
@@ -875,7 +835,88 @@ def _count_dofs(spec: mujoco.MjSpec) -> int:
     return len(spec.actuators)
 
 
-class ArmReachEnv(ArmEnv):
+def task_env(
+    name: str,
+    task_class: type[Task],
+    doc: str,
+    camera: Callable[[dict[str, Any]], dict[str, Any]] | None = None,
+    **members: Any,
+) -> type[ArmEnv]:
+    """An `ArmEnv` class for `task_class`, the entry point of a registered id: its constructor
+    takes `control_mode` (positionally too), the task's arguments and `ArmEnv`'s, by keyword,
+    and its signature lists them all (so `inspect`, `help` and the registry show them).
+
+    Args:
+        name: the class's name; doc: its docstring (the env's manual).
+        task_class: the task, made with the task's arguments.
+        camera: the default camera configuration for the given arguments (default: the reach
+            and track view).
+        members: further class members (methods, properties).
+    """
+    task_parameters = _keyword_parameters(task_class.__init__, ())
+    env_parameters = _keyword_parameters(ArmEnv.__init__, ("task", "control_mode"))
+    task_names = {parameter.name for parameter in task_parameters}
+    env_names = {parameter.name for parameter in env_parameters}
+
+    def initialise(self: ArmEnv, control_mode: str = "torque", **kwargs: Any) -> None:
+        unknown = sorted(set(kwargs) - task_names - env_names)
+        if unknown:
+            raise TypeError(
+                f"{name}() got unexpected keyword argument(s) {unknown}; valid: "
+                f"{sorted(task_names | env_names | {'control_mode'})}"
+            )
+        task = task_class(**{key: kwargs[key] for key in task_names if key in kwargs})
+        env_kwargs = {key: value for key, value in kwargs.items() if key in env_names}
+        if camera is not None and env_kwargs.get("default_camera_config") is None:
+            env_kwargs["default_camera_config"] = camera(kwargs)
+        ArmEnv.__init__(self, task, control_mode=control_mode, **env_kwargs)
+
+    control = inspect.Parameter(
+        "control_mode", inspect.Parameter.POSITIONAL_OR_KEYWORD, default="torque", annotation=str
+    )
+    self_parameter = inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)
+    initialise.__signature__ = inspect.Signature(  # type: ignore[attr-defined]
+        [self_parameter, control, *task_parameters, *env_parameters], return_annotation=None
+    )
+    initialise.__name__, initialise.__qualname__ = "__init__", f"{name}.__init__"
+    return type(name, (ArmEnv,), {"__init__": initialise, "__doc__": doc, **members})
+
+
+def _keyword_parameters(function: Callable[..., Any], leave_out: tuple[str, ...]) -> list[Any]:
+    """`function`'s parameters after self, keyword-only, but those in `leave_out`."""
+    parameters = list(inspect.signature(function).parameters.values())[1:]
+    return [
+        parameter.replace(kind=inspect.Parameter.KEYWORD_ONLY)
+        for parameter in parameters
+        if parameter.name not in leave_out
+    ]
+
+
+def _compute_reward(self: ArmEnv, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
+    """The reward for (batched) achieved and desired goals, as HER relabels them."""
+    return self.task.compute_reward(achieved_goal, desired_goal, info)
+
+
+def _observation_layout(self: ArmEnv) -> dict[str, slice]:
+    """Name -> slice of the flat observation (q, dq, ee_pos, ee_vel, references, phase)."""
+    return dict(self.task.observation_layout)
+
+
+def _episode_steps(self: ArmEnv) -> int:
+    """Env steps per episode: the reference's duration + hold, over dt."""
+    return self.task.episode_steps
+
+
+def _impedance_camera(kwargs: dict[str, Any]) -> dict[str, Any]:
+    # (the reach/track view would look through the wall)
+    return (
+        WALL_CAMERA_CONFIG if kwargs.get("surface", "table") == "wall" else IMPEDANCE_CAMERA_CONFIG
+    )
+
+
+ArmReachEnv = task_env(
+    "ArmReachEnv",
+    ReachTask,
     """`ArmReach-v0`: bring the end effector to a 3-D target (goal-conditioned, Fetch-style).
 
     Observation: a Dict with `observation` (q, dq, ee position, ee velocity: 20 numbers),
@@ -883,65 +924,12 @@ class ArmReachEnv(ArmEnv):
     or sparse -1 until within `distance_threshold`, 0 after; minus `ctrl_cost_weight` * |a|^2.
     `info["is_success"]` is 1 within `distance_threshold`. Episodes never terminate; they are
     truncated after 150 steps (3 s). Reset options: `target` (3,) and `qpos` (7,).
-    """
-
-    def __init__(
-        self,
-        control_mode: str = "torque",
-        distance_threshold: float = 0.05,
-        reward_type: str = "dense",
-        ctrl_cost_weight: float = 0.0,
-        init_qpos_noise: float = 0.1,
-        target_joint_fraction: float = 0.9,
-        min_height: float = 0.1,
-        min_radius: float = 0.3,
-        xml_file: str | Path | None = None,
-        ee_site: str = "ee",
-        frame_skip: int = 10,
-        kp: object = None,
-        kd: object = None,
-        ee_max_step: float = 0.02,
-        safety_stop: bool = False,
-        render_mode: str | None = None,
-        width: int = 480,
-        height: int = 480,
-        camera_name: str | None = None,
-        default_camera_config: dict[str, Any] | None = None,
-        visual_options: dict[int, bool] | None = None,
-    ) -> None:
-        task = ReachTask(
-            distance_threshold=distance_threshold,
-            reward_type=reward_type,
-            ctrl_cost_weight=ctrl_cost_weight,
-            init_qpos_noise=init_qpos_noise,
-            target_joint_fraction=target_joint_fraction,
-            min_height=min_height,
-            min_radius=min_radius,
-        )
-        super().__init__(
-            task,
-            control_mode=control_mode,
-            xml_file=xml_file,
-            ee_site=ee_site,
-            frame_skip=frame_skip,
-            kp=kp,
-            kd=kd,
-            ee_max_step=ee_max_step,
-            safety_stop=safety_stop,
-            render_mode=render_mode,
-            width=width,
-            height=height,
-            camera_name=camera_name,
-            default_camera_config=default_camera_config,
-            visual_options=visual_options,
-        )
-
-    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
-        """The reward for (batched) achieved and desired goals, as HER relabels them."""
-        return self.task.compute_reward(achieved_goal, desired_goal, info)
-
-
-class ArmTrackEnv(ArmEnv):
+    """,
+    compute_reward=_compute_reward,
+)
+ArmTrackEnv = task_env(
+    "ArmTrackEnv",
+    TrackTask,
     """`ArmTrack-v0`: follow a minimum-jerk reference in joint space or task space.
 
     `reference="joint"`: a quintic between two sampled configurations; the observation carries
@@ -964,95 +952,13 @@ class ArmTrackEnv(ArmEnv):
     Control modes: torque and joint_position; ee_delta too for the task reference.
     Reset options: `reference` ({"start_qpos", "goal_qpos"} or {"start_qpos", "goal_pos"}, any
     subset; the rest is sampled) and `qpos` (start somewhere else than the reference's start).
-    """
-
-    def __init__(
-        self,
-        control_mode: str = "torque",
-        reference: str = "joint",
-        duration: float = 2.0,
-        hold: float = 0.5,
-        joint_fraction: float = 0.7,
-        max_joint_delta: float = 1.0,
-        speed_fraction: float = 0.8,
-        torque_fraction: float = 0.8,
-        min_height: float = 0.1,
-        min_radius: float = 0.3,
-        min_distance: float = 0.15,
-        max_distance: float = 0.5,
-        max_ee_speed: float = 1.0,
-        tracking_weight: float = 1.0,
-        effort_weight: float = 0.05,
-        success_joint_rms: float = 0.05,
-        success_ee_rms: float = 0.02,
-        xml_file: str | Path | None = None,
-        ee_site: str = "ee",
-        frame_skip: int = 10,
-        kp: object = None,
-        kd: object = None,
-        ee_max_step: float = 0.02,
-        safety_stop: bool = False,
-        render_mode: str | None = None,
-        width: int = 480,
-        height: int = 480,
-        camera_name: str | None = None,
-        default_camera_config: dict[str, Any] | None = None,
-        visual_options: dict[int, bool] | None = None,
-    ) -> None:
-        task = TrackTask(
-            reference=reference,
-            duration=duration,
-            hold=hold,
-            joint_fraction=joint_fraction,
-            max_joint_delta=max_joint_delta,
-            speed_fraction=speed_fraction,
-            torque_fraction=torque_fraction,
-            min_height=min_height,
-            min_radius=min_radius,
-            min_distance=min_distance,
-            max_distance=max_distance,
-            max_ee_speed=max_ee_speed,
-            tracking_weight=tracking_weight,
-            effort_weight=effort_weight,
-            success_joint_rms=success_joint_rms,
-            success_ee_rms=success_ee_rms,
-        )
-        valid = TRACK_CONTROL_MODES[reference]
-        if not isinstance(control_mode, str) or control_mode not in valid:
-            raise ValueError(
-                f"control_mode {control_mode!r} is not available for ArmTrack-v0 with "
-                f"reference={reference!r}; valid: {list(valid)}"
-            )
-        super().__init__(
-            task,
-            control_mode=control_mode,
-            xml_file=xml_file,
-            ee_site=ee_site,
-            frame_skip=frame_skip,
-            kp=kp,
-            kd=kd,
-            ee_max_step=ee_max_step,
-            safety_stop=safety_stop,
-            render_mode=render_mode,
-            width=width,
-            height=height,
-            camera_name=camera_name,
-            default_camera_config=default_camera_config,
-            visual_options=visual_options,
-        )
-
-    @property
-    def observation_layout(self) -> dict[str, slice]:
-        """Name -> slice of the flat observation (q, dq, ee_pos, ee_vel, references, phase)."""
-        return dict(self.task.observation_layout)
-
-    @property
-    def episode_steps(self) -> int:
-        """Env steps per episode: (duration + hold) / dt."""
-        return self.task.episode_steps
-
-
-class ArmImpedanceEnv(ArmEnv):
+    """,
+    observation_layout=property(_observation_layout),
+    episode_steps=property(_episode_steps),
+)
+ArmImpedanceEnv = task_env(
+    "ArmImpedanceEnv",
+    ImpedanceTask,
     """`ArmImpedance-v0`: follow an end-effector reference under force pulses and surface contact.
 
     The reference p0(t) (minimum-jerk segments: a free move, an approach to 3 cm outside the
@@ -1082,94 +988,8 @@ class ArmImpedanceEnv(ArmEnv):
     Control modes: torque, joint_position, ee_delta.
     Reset options: `reference` ({"start_qpos", "free_move", "slide"}, any subset), `disturbance`
     (True: random pulses, False: none, or a list of {"time", "duration", "force"}), `qpos`.
-    """
-
-    def __init__(
-        self,
-        control_mode: str = "torque",
-        surface: str | None = "table",
-        penetration: float = 0.03,
-        free_distance: float = 0.15,
-        slide_distance: float = 0.1,
-        segment_durations: tuple[float, ...] = (1.0, 0.8, 0.8, 1.0, 0.8),
-        hold: float = 0.6,
-        init_qpos_noise: float = 0.1,
-        num_pulses: int = 2,
-        pulse_force: tuple[float, float] = (20.0, 60.0),
-        pulse_duration: tuple[float, float] = (0.1, 0.3),
-        recovery_time: float = 0.5,
-        recovery_hold: float = 0.2,
-        return_tolerance: float = 0.03,
-        force_limit: float = 30.0,
-        surface_friction: float = 0.1,
-        surface_timeconst: float = 0.05,
-        position_weight: float = 1.0,
-        force_weight: float = 0.02,
-        effort_weight: float = 0.05,
-        xml_file: str | Path | None = None,
-        ee_site: str = "ee",
-        frame_skip: int = 10,
-        kp: object = None,
-        kd: object = None,
-        ee_max_step: float = 0.02,
-        safety_stop: bool = False,
-        render_mode: str | None = None,
-        width: int = 480,
-        height: int = 480,
-        camera_name: str | None = None,
-        default_camera_config: dict[str, Any] | None = None,
-        visual_options: dict[int, bool] | None = None,
-    ) -> None:
-        task = ImpedanceTask(
-            surface=surface,
-            penetration=penetration,
-            free_distance=free_distance,
-            slide_distance=slide_distance,
-            segment_durations=segment_durations,
-            hold=hold,
-            init_qpos_noise=init_qpos_noise,
-            num_pulses=num_pulses,
-            pulse_force=pulse_force,
-            pulse_duration=pulse_duration,
-            recovery_time=recovery_time,
-            recovery_hold=recovery_hold,
-            return_tolerance=return_tolerance,
-            force_limit=force_limit,
-            surface_friction=surface_friction,
-            surface_timeconst=surface_timeconst,
-            position_weight=position_weight,
-            force_weight=force_weight,
-            effort_weight=effort_weight,
-        )
-        if default_camera_config is None:
-            # (the reach/track view would look through the wall)
-            default_camera_config = (
-                WALL_CAMERA_CONFIG if surface == "wall" else IMPEDANCE_CAMERA_CONFIG
-            )
-        super().__init__(
-            task,
-            control_mode=control_mode,
-            xml_file=xml_file,
-            ee_site=ee_site,
-            frame_skip=frame_skip,
-            kp=kp,
-            kd=kd,
-            ee_max_step=ee_max_step,
-            safety_stop=safety_stop,
-            render_mode=render_mode,
-            width=width,
-            height=height,
-            camera_name=camera_name,
-            default_camera_config=default_camera_config,
-            visual_options=visual_options,
-        )
-
-    @property
-    def observation_layout(self) -> dict[str, slice]:
-        """Name -> slice of the flat observation (q, dq, ee_pos, ee_vel, references, phase)."""
-        return dict(self.task.observation_layout)
-
-    @property
-    def episode_steps(self) -> int:
-        """Env steps per episode: (sum(segment_durations) + hold) / dt."""
-        return self.task.episode_steps
+    """,
+    camera=_impedance_camera,
+    observation_layout=property(_observation_layout),
+    episode_steps=property(_episode_steps),
+)

@@ -192,7 +192,8 @@ def non_negative_float(name: str, value: object) -> float:
 class Task:
     """The base of every task. A task declares, as data:
 
-    - `control_modes`: the control modes it can be run in (the env refuses others);
+    - `control_modes`: the control modes it can be run in (the env refuses others; a task
+      whose variants differ sets it per instance);
     - `option_keys`: its reset options;
     - `reward_terms`: the info keys holding its reward's terms (not in a reset's info);
     - `reads_joint_torque`: whether `evaluate` reads `ArmState.joint_torque` (the env then
@@ -227,6 +228,11 @@ class Task:
 
     observation_space: spaces.Space
     rows: EpisodeRows
+
+    @property
+    def description(self) -> str:
+        """The task for messages: its class, and the variant where it has one."""
+        return type(self).__name__
 
     def build(self, spec: mujoco.MjSpec) -> None:
         """Add task-specific scene elements before the model is compiled (none by default)."""

@@ -167,6 +167,7 @@ class TrackTask(Task):
         if not isinstance(reference, str) or reference not in REFERENCE_TYPES:
             raise ValueError(f"unknown reference {reference!r}; valid: {list(REFERENCE_TYPES)}")
         self.reference = reference
+        self.control_modes = CONTROL_MODES[reference]
         self.duration = positive_float("duration", duration)
         if self.duration < 0.02:  # shorter than one env step: no motion to track
             raise ValueError(f"duration must be at least 0.02 s (one env step), got {duration!r}")
@@ -198,9 +199,11 @@ class TrackTask(Task):
         self.truncation_steps = 0
         self.rows = EpisodeRows(1)
 
+    @property
+    def description(self) -> str:
+        return f"ArmTrack-v0 with reference={self.reference!r}"
+
     # ----------------------------------------------------------------- set-up
-    def build(self, spec: mujoco.MjSpec) -> None:
-        """The scene's target marker shows the end-effector reference; nothing to add."""
 
     def bind(self, model: mujoco.MjModel, arm: Arm, control_dt: float) -> None:
         n = arm.n

@@ -334,10 +334,14 @@ def case_spec(case: dict[str, Any]) -> str:
 
 # ----------------------------------------------------------------- hashing
 def type_label(value: Any) -> str:
-    """The value's type as the diff reports it: numpy scalars as numpy.<name> (numpy 2 names
-    np.bool_ "bool"), arrays with their dtype and shape."""
+    """The value's type as the diff reports it: arrays with their dtype and shape; numpy
+    float64, bool and int64 scalars as the Python float, bool and int they equal (the envs
+    report per-arm scalars as Python numbers; a value that is bit for bit the same in a numpy
+    scalar is the same behaviour), other numpy scalars as numpy.<name>."""
     if isinstance(value, np.ndarray):
         return f"ndarray[{value.dtype}]{tuple(value.shape)}"
+    if isinstance(value, (np.float64, np.bool_, np.int64)):
+        return type(value.item()).__name__
     if isinstance(value, np.generic):
         return f"numpy.{type(value).__name__}"
     return type(value).__name__
@@ -345,6 +349,8 @@ def type_label(value: Any) -> str:
 
 def encode(value: Any) -> bytes:
     """Bytes that pin `value` down exactly: its type label, then its contents."""
+    if isinstance(value, (np.float64, np.bool_, np.int64)):  # as the Python number it equals
+        value = value.item()
     label = type_label(value).encode()
     if isinstance(value, np.ndarray):
         if value.dtype == object:

@@ -1,0 +1,160 @@
+"""The physics of one env step for a batch of arms, every substep recorded.
+
+`StepPhysics` steps each arm's MuJoCo state `frame_skip` substeps in one
+`mujoco.batch.Batch.rollout` (each arm on its own model, on the batch's threads), recording after
+every substep what the step is judged on:
+
+- the physics state the substep produced (`RECORDED_STATE`: time, qpos, qvel, ...);
+- the actuator forces that acted during it (`actuator_force`: MuJoCo computes them at the state
+  the substep starts from and holds them through the substep);
+- the sensor readings (`sensordata`), where the task reads them: each row holds what the
+  substep computed at the state it started from, so a force sensor reads the force that acted
+  during it.
+
+Each arm's final state then goes back into its own `MjData`, where MuJoCo's position and velocity
+stages (`mj_step1`: kinematics, with MuJoCo's checks of qpos and qvel) and, where the task reads
+joint torques, the actuation stage are computed, so that the env measures it there.
+
+The batch steps each arm with plain `mj_step`s from the state and inputs its data holds, and the
+env's models start the constraint solver cold (warm start is off), so the states are bit for bit
+those of `mj_step` on the arm's own data. An arm whose MuJoCo warning counters rise in the
+rollout (a diverging arm, which MuJoCo resets mid-step, or any other warning) stops stepping
+there, and one in which MuJoCo raises an error keeps its state; such an arm steps again on its
+own data, recording the same way, so that its env sees MuJoCo's warning (or error) exactly as
+plain `mj_step`s would show it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+from mujoco import batch as mujoco_batch
+
+#: A recorded substep's physics state, in `mj_getState`'s layout (time, qpos, qvel, act, ...).
+RECORDED_STATE = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+#: What a batch row holds: the physics state and the user inputs (controls, applied forces).
+ROW_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+_SENSORS = "sensordata"
+
+
+class StepRecords(NamedTuple):
+    """One env step's substep records of n arms, row i arm i's: `state` (n, substeps,
+    nstate) as `RECORDED_STATE`, `actuator_force` (n, substeps, nu), `sensordata`
+    (n, substeps, nsensordata; no columns where the task reads no sensors)."""
+
+    state: np.ndarray
+    actuator_force: np.ndarray
+    sensordata: np.ndarray
+
+
+class StepPhysics:
+    """Steps a batch of arms' physics one env step at a time (see the module's docs).
+
+    Args:
+        models: each arm's model (they must share MjData's layout: one scene, maybe edited).
+        frame_skip: substeps per env step.
+        record_sensors: record `sensordata` after every substep.
+        joint_torques: compute the actuation stage at the final state (the joint torques
+            `qfrc_actuator` there), for a task that reads them.
+        num_threads: the batch's threads, the calling thread included.
+    """
+
+    def __init__(
+        self,
+        models: Sequence[mujoco.MjModel],
+        frame_skip: int,
+        record_sensors: bool,
+        joint_torques: bool,
+        num_threads: int = 1,
+    ) -> None:
+        first = models[0]
+        self.frame_skip = int(frame_skip)
+        self._batch = mujoco_batch.Batch(first, nsim=len(models), nthread=num_threads)
+        self._batch.set_models(list(models))
+        self._rows = list(self._batch.state)
+        self._warnings = self._batch.warning[:, :, 1]  # (arms, mjNWARNING) warning counts
+        self._joint_torques = bool(joint_torques)
+        self._sizes = {
+            RECORDED_STATE: mujoco.mj_stateSize(first, RECORDED_STATE),
+            "actuator_force": first.nu,
+            _SENSORS: first.nsensordata if record_sensors else 0,
+        }
+        self._recorded = tuple(item for item, size in self._sizes.items() if size)
+        self._records: dict[int, StepRecords] = {}  # by the number of arms stepped
+
+    @property
+    def num_threads(self) -> int:
+        return self._batch.nthread
+
+    @property
+    def batch(self) -> mujoco_batch.Batch:
+        """The `mujoco.batch.Batch` that steps the arms (simulation i: arm i)."""
+        return self._batch
+
+    def step(
+        self,
+        models: Sequence[mujoco.MjModel],
+        datas: Sequence[mujoco.MjData],
+        ids: Sequence[int] | None = None,
+    ) -> StepRecords:
+        """One env step of the arms `ids` (all when None; `models` and `datas` are theirs, in
+        that order): rollout, final states back into the datas, their final stages. Returns
+        the records, row r the r-th arm stepped (the arrays are reused by the next call of the
+        same count: copy what you keep)."""
+        count = len(datas)
+        records = self._records.get(count)
+        if records is None:
+            records = StepRecords(
+                *(
+                    np.zeros((count, self.frame_skip, size))
+                    for size in self._sizes.values()
+                )
+            )
+            self._records[count] = records
+        rows = self._rows if ids is None else [self._rows[i] for i in ids]
+        for model, data, row in zip(models, datas, rows, strict=True):
+            mujoco.mj_getState(model, data, row, ROW_STATE)
+        self._warnings[...] = 0
+        out = {RECORDED_STATE: records.state, "actuator_force": records.actuator_force}
+        if _SENSORS in self._recorded:
+            out[_SENSORS] = records.sensordata
+        failed: Sequence[int] = ()
+        batch_ids = None if ids is None else np.asarray(ids, dtype=np.int32)
+        try:
+            self._batch.rollout(self.frame_skip, record=self._recorded, ids=batch_ids, out=out)
+        except mujoco_batch.SimulationError as error:  # the others ran to completion
+            failed = error.ids.tolist()
+        warned = self._warnings.any(axis=1)
+        again = (warned if batch_ids is None else warned[batch_ids]).tolist()
+        for sim in failed:
+            again[sim if ids is None else list(ids).index(sim)] = True
+        for arm, (model, data, row) in enumerate(zip(models, datas, rows, strict=True)):
+            if again[arm]:
+                self._step_own(model, data, records, arm)
+            else:
+                mujoco.mj_setState(model, data, row, ROW_STATE)
+            self.final_stages(model, data)
+        return records
+
+    def final_stages(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        """What the env measures at a step's final state: mj_step1's stages and, for a task
+        that reads joint torques, the actuation stage."""
+        mujoco.mj_step1(model, data)
+        if self._joint_torques:
+            mujoco.mj_fwdActuation(model, data)
+
+    def _step_own(
+        self, model: mujoco.MjModel, data: mujoco.MjData, records: StepRecords, arm: int
+    ) -> None:
+        """The step on the arm's own data (its state before the step), recorded into row
+        `arm`: plain mj_steps, so MuJoCo's warnings and resets act as they would anyway."""
+        sensors = _SENSORS in self._recorded
+        for substep in range(self.frame_skip):
+            mujoco.mj_step(model, data)
+            mujoco.mj_getState(model, data, records.state[arm, substep], RECORDED_STATE)
+            records.actuator_force[arm, substep] = data.actuator_force
+            if sensors:
+                records.sensordata[arm, substep] = data.sensordata
