@@ -581,7 +581,7 @@ class ArmEnv(gym.Env):
         returns."""
         scored = score_arms([self], self.task, self.task.rows, action[None], records, self.limits)
         if scored.diverged:
-            return self._diverged(self._divergence_reason())
+            return self.diverged_outcome(self._last_observation)
         evaluation, verdicts = scored.evaluation, scored.verdicts
         observation = row_observation(evaluation.observation, 0)
         info = row_info(evaluation.info, 0)
@@ -690,17 +690,44 @@ class ArmEnv(gym.Env):
         fired = [kind.name for kind in _DIVERGENCE_WARNINGS if self.data.warning[kind].number]
         return f"MuJoCo warning {', '.join(fired)} by t={self.data.time:.3f} s"
 
-    def _diverged(self, reason: str) -> StepOutcome:
-        """End the episode as truncated; the last finite observation stands in for the broken."""
+    def diverged_outcome(self, last_observation: Any) -> StepOutcome:
+        """End the episode as truncated after its physics diverged (the next step needs a
+        reset); `last_observation`, the last finite one, stands in for the broken."""
         self._needs_reset = True
-        info = {"diverged": True, "divergence": reason, "is_success": False}
-        last = self._last_observation
+        info = {"diverged": True, "divergence": self._divergence_reason(), "is_success": False}
         observation = (
-            {key: value.copy() for key, value in last.items()}
-            if isinstance(last, dict)
-            else last.copy()
+            {key: value.copy() for key, value in last_observation.items()}
+            if isinstance(last_observation, dict)
+            else last_observation.copy()
         )
         return observation, 0.0, False, True, info
+
+    # ------------------------------------------------------ for a vector env
+    def share_rows(
+        self, rows: EpisodeRows, measured: np.ndarray, measured_time: np.ndarray, row: int
+    ) -> None:
+        """Keep this env's episode rows and measured state in row `row` of a vector env's
+        shared arrays (`rows`, like the task's rows, and `measured`/`measured_time`, like
+        this env's), so that one `score_arms` call scores every arm."""
+        self.task.rows.share(rows, row)
+        measured[row] = self.measured[0]
+        measured_time[row] = self.measured_time[0]
+        self.measured = measured[row : row + 1]
+        self.measured_time = measured_time[row : row + 1]
+
+    @property
+    def last_observation(self) -> Any:
+        """The observation of the last reset or step (what `get_state` saves)."""
+        return self._last_observation
+
+    @last_observation.setter
+    def last_observation(self, observation: Any) -> None:
+        self._last_observation = observation
+
+    @property
+    def needs_reset(self) -> bool:
+        """Whether the env must be reset before it steps (never reset, or diverged)."""
+        return self._needs_reset
 
 
 class ScoredArms(NamedTuple):

@@ -6,16 +6,10 @@ substep is recorded, the state it produced (qpos, qvel) and the actuator forces 
 during it (MuJoCo computes `actuator_force` at the state the substep starts from and holds it
 through the substep), and `judge` judges a step's records all at once after the step.
 
-The records come from one of two places, and end in the same `judge`:
-
-- a single env's own physics: `LimitMonitor.record` after each substep, `LimitMonitor.report`
-  after the step;
-- a batch of arms stepped together (`arm_envs.vector`): `mujoco.batch.Batch.rollout` records
-  the same fields after every substep, for every arm, and `judge` takes all the arms at once
-  (each against its own limits, `ArmLimits.stack`).
-
-Both hold a substep's state as MuJoCo's `mjSTATE_FULLPHYSICS` row (`RECORDED_STATE`: time,
-qpos, qvel, ...), as `mj_getState` writes it and the batch records it.
+The records come from `arm_envs.physics.StepPhysics` (a `mujoco.batch.Batch` rollout, for a
+single env as for a vector env's arms), and `judge` takes a batch of arms at once, each against
+its own limits (`ArmLimits.stack`). A substep's state is MuJoCo's `mjSTATE_FULLPHYSICS` row
+(`RECORDED_STATE`: time, qpos, qvel, ...), as `mj_getState` writes it and the batch records it.
 
 What counts as a violation:
 
@@ -170,6 +164,16 @@ class LimitVerdicts:
             "peak_joint_speed_ratio": peak,
         }
 
+    def columns(self) -> dict[str, np.ndarray]:
+        """Every arm's limit info (`LIMIT_KEYS`), one (arms,) array per key."""
+        peak = np.array(self.peak)
+        return {
+            "joint_limit_violation": np.array(self.beyond_range),
+            "joint_velocity_violation": peak > 1.0,
+            "torque_saturation": np.array(self.saturated),
+            "peak_joint_speed_ratio": peak,
+        }
+
     def violation(self, arm: int, time: float) -> str | None:
         """If arm `arm` violated a limit, a sentence naming the first violation (the joint, the
         value and the limit; the step ended at `time` s), else None. (Saturation is the drives'
@@ -201,56 +205,11 @@ def judge(states: np.ndarray, forces: np.ndarray, limits: ArmLimits) -> LimitVer
     `limits` for arm i): `states` (arms, substeps, nstate) the `RECORDED_STATE` each substep
     produced, `forces` (arms, substeps, nu) the actuator forces that acted during it.
 
-    The one judging function: a single env's records (`LimitMonitor`, one arm) and a batch's
-    (`arm_envs.vector`) both end here, so that an arm gets the same verdict either way."""
+    The one judging function, for a single env (a batch of one) and a vector env's arms alike,
+    so that an arm gets the same verdict either way."""
     q = states[:, :, limits.q]
     dq = states[:, :, limits.dq]
     speed_ratio = np.abs(dq) / limits.velocity
     beyond = (q < limits.low) | (q > limits.high)
     saturated = np.abs(forces) >= limits.saturated_at
     return LimitVerdicts(limits, q, dq, speed_ratio, beyond, saturated)
-
-
-class LimitMonitor:
-    """A single env's limit judge: records one env step's substeps (`record` after each) and
-    reports its limit violations (`report`, through `judge`).
-
-    Args:
-        model, data: the simulation (the env's own).
-        arm: the simulated arm (its joint, velocity and torque limits).
-        substeps: the physics substeps of one env step (the env's frame_skip).
-    """
-
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, arm: Arm, substeps: int):
-        self._model, self._data = model, data
-        self.limits = ArmLimits.of(model, arm)
-        self._states = np.zeros((substeps, mujoco.mj_stateSize(model, RECORDED_STATE)))
-        self._forces = np.zeros((substeps, model.nu))  # actuator_force during each substep
-        self._count = 0
-
-    def start(self) -> None:
-        """A new env step begins."""
-        self._count = 0
-
-    def record(self) -> None:
-        """After a substep: the state it produced and the actuator forces that acted in it."""
-        row = self._count
-        mujoco.mj_getState(self._model, self._data, self._states[row], RECORDED_STATE)
-        self._forces[row] = self._data.actuator_force
-        self._count = row + 1
-
-    @property
-    def recorded(self) -> int:
-        """How many substeps of the current step have been recorded."""
-        return self._count
-
-    def verdicts(self) -> LimitVerdicts:
-        """The recorded substeps judged, as a batch of one arm (arm 0)."""
-        count = self._count
-        states, forces = self._states[np.newaxis, :count], self._forces[np.newaxis, :count]
-        return judge(states, forces, self.limits)
-
-    def report(self, time: float) -> tuple[dict[str, Any], str | None]:
-        """The step's limit info (`LIMIT_KEYS`) and, if a limit was violated, a sentence naming
-        the first violation (the joint, the value and the limit; the step ended at `time` s)."""
-        return self.verdicts().report(0, time)

@@ -33,8 +33,8 @@ import mujoco
 import numpy as np
 from mujoco import batch as mujoco_batch
 
-#: A recorded substep's physics state, in `mj_getState`'s layout (time, qpos, qvel, act, ...).
-RECORDED_STATE = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+from arm_envs.limits import RECORDED_STATE
+
 #: What a batch row holds: the physics state and the user inputs (controls, applied forces).
 ROW_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 _SENSORS = "sensordata"

@@ -8,32 +8,22 @@ limit report, impedance's substep contact forces).
 
 A step of the arms that step (the others are autoreset):
 
-1. each arm's env does its own work before the physics (`ArmEnv.begin_step`: the action's
-   checks, the controls, the task's inputs), and the arm's physics state and inputs are read
-   from its data into its row of a `mujoco.batch.Batch` (each arm on its own model);
-2. one `Batch.rollout` steps them all frame_skip substeps, on `num_threads` threads that include
-   the calling thread, recording after every substep the physics state, the actuator forces
-   and, where the task reads sensors, the sensor readings;
-3. every arm's substeps are judged against its limits at once (`arm_envs.limits.judge`, the
-   function a single env's own records end in);
-4. each arm's data takes its final state with what the env's own step computes there
-   (`ArmEnv.adopt_state`: mj_step1 and the task's `measure_reads`), and its env scores the
-   step from its records (`ArmEnv.end_step`).
+1. each arm's env writes its controls and the task's inputs into its data
+   (`ArmEnv.apply_action`, after the actions' checks, made for the whole batch at once);
+2. `arm_envs.physics.StepPhysics` steps them all frame_skip substeps in one
+   `mujoco.batch.Batch.rollout`, on `num_threads` threads that include the calling thread,
+   recording every substep, and puts each arm's final state back into its data;
+3. `arm_envs.env.score_arms`, the single env's scoring path, measures the arms, evaluates the
+   task over all their rows at once and judges every substep against each arm's limits.
 
-The batch steps each arm from the state and inputs its data holds, with plain `mj_step`s, and
-the env's model starts the constraint solver cold (warm start is off): the states are bit for
-bit those of the env's own physics. A simulation whose MuJoCo warning counters rise in the
-rollout (a diverging arm, which MuJoCo resets mid-step; or any other warning) stops stepping
-there, and one in which MuJoCo raises an error keeps its state; such an arm steps again on its
-own data (`ArmEnv.step_physics`), which still holds its state before the step, so that its env
-sees MuJoCo's warning (or error) as a single env does. That covers an episode's first step too,
-whose clock alone would not show a reset in its first substep.
+The sub-envs' tasks keep their episodes in rows of arrays the vector env shares
+(`ArmEnv.share_rows`), so one evaluation scores every arm; the info comes out in columns
+(`arm_envs.infos`). The states are bit for bit those of single envs (see `arm_envs.physics`).
 
 Sub-envs between steps: `envs`, `call`, `get_attr` and `set_attr` reach the sub-envs
 themselves, whose data always hold their last state (and what mj_step1 computes there).
 `set_state`, writes to their data, and changes of their model made through them act as on a
-single env; a model change acts from the next step's first substep (as after
-`ArmEnv.model_changed`).
+single env, from the next step's first substep.
 
 Autoreset follows Gymnasium's default NEXT_STEP mode: after a sub-env terminates or truncates,
 the next `step` resets it (its action is ignored) and returns the first observation of the new
@@ -45,32 +35,30 @@ The time limit is the registered `max_episode_steps`, applied per sub-env (trunc
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from mujoco import batch as mujoco_batch
 
 from arm_envs.env import (
-    ADOPTED_STATE,
     ArmEnv,
     ArmImpedanceEnv,
     ArmReachEnv,
     ArmTrackEnv,
-    SubstepRecords,
+    row_info,
+    row_observation,
+    score_arms,
 )
-from arm_envs.limits import RECORDED_STATE, ArmLimits, judge
+from arm_envs.infos import columns_info, merge_infos
+from arm_envs.limits import ArmLimits
 from arm_envs.numeric import clip
+from arm_envs.physics import StepPhysics
 
 #: The default physics threads: one per this many arms (at least one, at most one per CPU).
 ARMS_PER_THREAD = 8
-#: What the batch records after every substep: the physics state (`RECORDED_STATE`) and the
-#: actuator forces, for the limits, and the sensor readings where the task reads them.
-_SENSORS = "sensordata"
 
 
 class ArmVectorEnv(VectorEnv):
@@ -134,7 +122,6 @@ class ArmVectorEnv(VectorEnv):
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._all_envs = list(range(self.num_envs))
-        self._every = np.ones(self.num_envs, dtype=bool)  # an info mask, copied for each key
         self._dict_obs = isinstance(self.single_observation_space, gym.spaces.Dict)
         self._observations = self._empty_observations()
 
@@ -144,28 +131,23 @@ class ArmVectorEnv(VectorEnv):
             # num_threads.
             num_threads = max(1, min(os.cpu_count() or 1, self.num_envs // ARMS_PER_THREAD))
         self.num_threads = int(min(num_threads, self.num_envs))
-        self._frame_skip = first.frame_skip
+        task = first.task
+        self._task = task
+        # Every sub-env's episode rows and measured state in rows of shared arrays.
+        self._rows = task.rows.stacked(self.num_envs)
+        self._measured = np.zeros((self.num_envs, first.measured.shape[1]))
+        self._measured_time = np.zeros(self.num_envs)
+        for i, env in enumerate(self._envs):
+            env.share_rows(self._rows, self._measured, self._measured_time, i)
         self._models = [env.model for env in self._envs]
-        self._physics = mujoco_batch.Batch(
-            first.model, nsim=self.num_envs, nthread=self.num_threads
+        self._datas = [env.data for env in self._envs]
+        self._physics = StepPhysics(
+            self._models,
+            first.frame_skip,
+            record_sensors=task.reads_sensors,
+            joint_torques=task.reads_joint_torque,
+            num_threads=self.num_threads,
         )
-        self._physics.set_models(self._models)
-        # Row i of the batch's state is arm i's (mjSTATE_INTEGRATION, `ADOPTED_STATE`): read
-        # from its data before every rollout, set back into it after.
-        if self._physics.nstate != mujoco.mj_stateSize(first.model, ADOPTED_STATE):
-            raise RuntimeError("mujoco.batch.Batch's rows are not mjSTATE_INTEGRATION vectors")
-        self._rows = list(self._physics.state)
-        self._warnings = self._physics.warning[:, :, 1]  # (nsim, mjNWARNING) warning counts
-        model = first.model
-        # The records' sizes per substep, by record item.
-        self._record_sizes = {
-            RECORDED_STATE: mujoco.mj_stateSize(model, RECORDED_STATE),
-            "actuator_force": model.nu,
-        }
-        if first.reads_substep_sensors and model.nsensordata:
-            self._record_sizes[_SENSORS] = model.nsensordata
-        self._recorded = tuple(self._record_sizes)
-        self._records: dict[int, dict[Any, np.ndarray]] = {}  # by the number of arms stepped
         self._limits = ArmLimits.stack([env.limits for env in self._envs])
         self._handed_over = False  # see `_hand_over`
 
@@ -193,7 +175,7 @@ class ArmVectorEnv(VectorEnv):
             obs, info = env.reset(seed=seeds[i], options=options)
             self._started(i, obs)
             infos.append((i, info))
-        return self._copy_observations(), self._batch_infos(infos)
+        return self._copy_observations(), merge_infos(infos, self.num_envs)
 
     def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         actions = self._validate(actions)
@@ -202,7 +184,7 @@ class ArmVectorEnv(VectorEnv):
         rewards = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
-        infos: list[tuple[int, dict[str, Any]]] = []
+        resets: list[tuple[int, dict[str, Any]]] = []
         stepping = self._all_envs  # the usual step: every arm steps (never mutated)
         if self._needs_reset.any():
             stepping = []
@@ -210,26 +192,18 @@ class ArmVectorEnv(VectorEnv):
                 if self._needs_reset[i]:
                     obs, info = env.reset()
                     self._started(i, obs)
-                    infos.append((i, info))
+                    resets.append((i, info))
                 else:
                     stepping.append(i)
+        info: dict[str, Any] = {}
         if stepping:
-            results = self._step_arms(stepping, actions)
-            observations, step_rewards, step_terminated, step_truncated, step_infos = zip(
-                *results, strict=True
-            )
-            for i, obs in zip(stepping, observations, strict=True):
-                self._write(i, obs)
-            rows = slice(None) if stepping is self._all_envs else stepping
-            rewards[rows] = step_rewards
-            terminated[rows] = step_terminated
-            truncated[rows] = step_truncated
-            self._elapsed[rows] += 1
-            infos.extend(zip(stepping, step_infos, strict=True))
+            info = self._step_arms(stepping, actions, rewards, terminated, truncated, resets)
+        elif resets:
+            info = merge_infos(resets, self.num_envs)
         if self.max_episode_steps is not None:
             truncated |= self._elapsed >= self.max_episode_steps
         self._needs_reset = terminated | truncated
-        return self._copy_observations(), rewards, terminated, truncated, self._batch_infos(infos)
+        return self._copy_observations(), rewards, terminated, truncated, info
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         if self.render_mode is None:
@@ -244,12 +218,7 @@ class ArmVectorEnv(VectorEnv):
     @property
     def physics(self) -> mujoco_batch.Batch:
         """The `mujoco.batch.Batch` that steps the arms (simulation i: sub-env i's arm)."""
-        return self._physics
-
-    @property
-    def recorded(self) -> tuple[Any, ...]:
-        """What `physics` records after every substep (`Batch.rollout`'s record items)."""
-        return self._recorded
+        return self._physics.batch
 
     @property
     def envs(self) -> list[ArmEnv]:
@@ -285,76 +254,115 @@ class ArmVectorEnv(VectorEnv):
             setattr(env, name, value)
 
     # -------------------------------------------------------------- physics
-    def _step_arms(self, stepping: list[int], actions: np.ndarray) -> list[Any]:
-        """Step the arms in `stepping` (sorted sub-env indices): their envs' work before the
-        physics, one batched physics call, their envs' scoring; returns their step outcomes."""
-        envs, rows = self._envs, self._rows
-        applied = []
+    def _step_arms(
+        self,
+        stepping: list[int],
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        terminated: np.ndarray,
+        truncated: np.ndarray,
+        resets: list[tuple[int, dict[str, Any]]],
+    ) -> dict[str, Any]:
+        """Step the arms in `stepping` (sorted sub-env indices; the others were just reset, with
+        the infos `resets`): their controls and inputs, one batched physics call, one scoring
+        call. Writes their observations, rewards and episode ends; returns the step's info."""
+        envs = self._envs
+        every = stepping is self._all_envs
         for i in stepping:
-            env = envs[i]
-            applied.append(env.begin_step(actions[i]))
-            mujoco.mj_getState(env.model, env.data, rows[i], ADOPTED_STATE)
-        records, again = self._rollout(stepping)
-        states, forces = records[RECORDED_STATE], records["actuator_force"]
-        sensors = records.get(_SENSORS, states[:, :, :0])  # (none read: empty rows)
-        limits = self._limits if stepping is self._all_envs else self._limits.rows(stepping)
-        verdicts = judge(states, forces, limits)
-        outcomes = []
+            envs[i].apply_action(actions[i])
+        task = self._task
+        if every:
+            stepped = envs
+            records = self._physics.step(self._models, self._datas)
+            scored = score_arms(
+                envs,
+                task,
+                self._rows,
+                actions,
+                records,
+                self._limits,
+                self._measured,
+                self._measured_time,
+            )
+        else:
+            stepped = [envs[i] for i in stepping]
+            records = self._physics.step(
+                [self._models[i] for i in stepping], [self._datas[i] for i in stepping], stepping
+            )
+            rows, measured, times = (
+                self._rows.take(stepping),
+                self._measured[stepping],
+                self._measured_time[stepping],
+            )
+            scored = score_arms(
+                stepped,
+                task,
+                rows,
+                actions[stepping],
+                records,
+                self._limits.rows(stepping),
+                measured,
+                times,
+            )
+            self._rows.put(stepping, rows)
+            self._measured[stepping], self._measured_time[stepping] = measured, times
+        evaluation, verdicts = scored.evaluation, scored.verdicts
+        at = slice(None) if every else stepping
+        # Where an arm diverged, its last observation (still in the batch) stands in.
+        diverged = {stepping[row]: row for row in scored.diverged}
+        last = {i: _copied(row_observation(self._observations, i)) for i in diverged}
+        self._write(at, evaluation.observation)
+        rewards[at] = evaluation.reward
+        terminated[at] = evaluation.terminated
+        truncated[at] = evaluation.truncated
+        self._elapsed[at] += 1
+        stops: dict[int, str] = {}
+        if self.safety_stop_arms:
+            for row, i in enumerate(stepping):
+                if envs[i].safety_stop and i not in diverged:
+                    violation = verdicts.violation(row, envs[i].data.time)
+                    if violation is not None:
+                        stops[i] = violation
+                        terminated[i] = True
+        columns = {**evaluation.info, **verdicts.columns()}
+        if every and not diverged and not stops:  # the usual step: one column per key
+            return columns_info(columns, self.num_envs)
+        infos = list(resets)
         for row, i in enumerate(stepping):
-            env = envs[i]
-            if again[row]:  # its env's own physics, on its data (see the module's docs)
-                env.step_physics()
-                outcomes.append(env.end_step(applied[row]))
-            else:
-                env.adopt_state(rows[i])
-                outcomes.append(
-                    env.end_step(applied[row], SubstepRecords(verdicts, row, sensors[row]))
+            if i in diverged:
+                obs, rewards[i], terminated[i], truncated[i], arm_info = envs[i].diverged_outcome(
+                    last[i]
                 )
-        return outcomes
+                self._write(i, obs)
+            else:
+                arm_info = row_info(columns, row)
+                if i in stops:
+                    arm_info["safety_stop"] = stops[i]
+            infos.append((i, arm_info))
+        return merge_infos(infos, self.num_envs)
 
-    def _rollout(self, stepping: list[int]) -> tuple[dict[Any, np.ndarray], list[bool]]:
-        """The arms in `stepping` through one env step of physics in the batch, from their rows.
-        Returns the records (each (len(stepping), frame_skip, ...)) and, per arm, whether it
-        must step again on its own data (its simulation's warning counters rose, or MuJoCo
-        raised an error in it)."""
-        count = len(stepping)
-        records = self._records.get(count)
-        if records is None:  # the arrays to record into, made once per count of arms
-            records = {
-                item: np.zeros((count, self._frame_skip, size))
-                for item, size in self._record_sizes.items()
-            }
-            self._records[count] = records
-        ids = None if stepping is self._all_envs else np.array(stepping, dtype=np.int32)
-        self._warnings[...] = 0
-        failed: Sequence[int] = ()
-        try:
-            self._physics.rollout(self._frame_skip, record=self._recorded, ids=ids, out=records)
-        except mujoco_batch.SimulationError as error:  # the others ran to completion
-            failed = error.ids.tolist()
-        warned = self._warnings.any(axis=1)
-        again = (warned if ids is None else warned[ids]).tolist()
-        for i in failed:
-            again[stepping.index(i)] = True
-        return records, again
+    @property
+    def safety_stop_arms(self) -> bool:
+        """Whether any sub-env stops at a limit violation (`ArmEnv.safety_stop`)."""
+        return any(env.safety_stop for env in self._envs)
 
     def _hand_over(self) -> None:
         """The sub-envs go out of the vector env's hands until the next step, where anything
-        may be done to them: take them back then (`_take_back`)."""
+        may be done to them: take them back then (`_take_back`). Each gets its last observation
+        (what its `get_state` saves), which the vector env keeps between hand-overs."""
         self._handed_over = True
+        for i, env in enumerate(self._envs):
+            env.last_observation = _copied(row_observation(self._observations, i))
 
     def _take_back(self) -> None:
         """At the first step after a hand-over: the batch runs each arm on its model again (as
-        `mujoco.batch.Batch.set_models` asks after an edit), the arms' limits are read again,
-        and every env's next own physics step (one that steps again on its data) computes
-        everything from the state, so that a model change acts from the first substep on
-        every path."""
+        `mujoco.batch.Batch.set_models` asks after an edit) and the arms' limits are read
+        again."""
         self._handed_over = False
         self._models = [env.model for env in self._envs]
-        self._physics.set_models(self._models)
+        self._datas = [env.data for env in self._envs]
+        self._physics.batch.set_models(self._models)
         self._limits = ArmLimits.stack([env.limits for env in self._envs])
-        for env in self._envs:
-            env.model_changed()
 
     # -------------------------------------------------------------- helpers
     def _started(self, i: int, obs: Any) -> None:
@@ -380,53 +388,6 @@ class ArmVectorEnv(VectorEnv):
             raise ValueError(f"actions must be finite; rows {bad.tolist()} are not")
         return clip(array, -1.0, 1.0, out=array)
 
-    def _batch_infos(self, infos: Sequence[tuple[int, dict[str, Any]]]) -> dict[str, Any]:
-        """Gymnasium's vector info layout (`info[key]` an array over envs, `info["_key"]` the
-        mask of envs that reported it). Numbers (and numpy bools) take the type of the first
-        value; anything else (strings, arrays) goes through `VectorEnv._add_info`."""
-        batched: dict[str, Any] = {}
-        if self._same_keys_from_every_arm(infos):  # the usual step: one column per key
-            keys = tuple(infos[0][1])
-            columns = zip(*(info.values() for _, info in infos), strict=True)
-            for key, column in zip(keys, columns, strict=True):
-                first = column[0]
-                kind = type(first)
-                if _is_number(kind):
-                    batched[key], batched[f"_{key}"] = np.array(column, kind), self._every.copy()
-                elif kind is np.ndarray and all(
-                    type(value) is np.ndarray
-                    and value.shape == first.shape
-                    and value.dtype == first.dtype
-                    for value in column
-                ):  # (impedance's substep forces): the rows `_add_info` would fill, at once
-                    batched[key], batched[f"_{key}"] = np.stack(column), self._every.copy()
-                else:
-                    for i, value in enumerate(column):
-                        batched = self._add_info(batched, {key: value}, i)
-            return batched
-        for key in dict.fromkeys(key for _, info in infos for key in info):
-            rows = [(i, info[key]) for i, info in infos if key in info]
-            kind = type(rows[0][1])
-            if not _is_number(kind):
-                for i, value in rows:
-                    batched = self._add_info(batched, {key: value}, i)
-                continue
-            values = np.zeros(self.num_envs, dtype=kind)
-            mask = np.zeros(self.num_envs, dtype=bool)
-            indices = [i for i, _ in rows]
-            values[indices] = [value for _, value in rows]
-            mask[indices] = True
-            batched[key], batched[f"_{key}"] = values, mask
-        return batched
-
-    def _same_keys_from_every_arm(self, infos: Sequence[tuple[int, dict[str, Any]]]) -> bool:
-        """Whether `infos` holds one info per arm, in the order of the arms, all with the same
-        keys in the same order: then each key's values are one column, batched at once."""
-        if len(infos) != self.num_envs or [i for i, _ in infos] != self._all_envs:
-            return False
-        keys = tuple(infos[0][1])
-        return all(tuple(info) == keys for _, info in infos)
-
     def _empty_observations(self) -> Any:
         space = self.single_observation_space
         if self._dict_obs:
@@ -451,10 +412,10 @@ class ArmVectorEnv(VectorEnv):
         return self._observations.copy()
 
 
-def _is_number(kind: type) -> bool:
-    """Whether info values of this type batch into a plain array of it: numbers, as
-    `VectorEnv._add_info` does, and numpy bools too (which it would put in an object array)."""
-    return kind in (int, float, bool) or issubclass(kind, np.number | np.bool_)
+def _copied(observation: Any) -> Any:
+    if isinstance(observation, dict):
+        return {key: value.copy() for key, value in observation.items()}
+    return observation.copy()
 
 
 def _entry(env_class: type[ArmEnv]):

@@ -25,7 +25,7 @@ What a task may read and write of the simulation:
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar, NamedTuple
 
@@ -119,6 +119,19 @@ class EpisodeRows:
             shared = getattr(other, name)[row : row + 1]
             shared[...] = getattr(self, name)
             object.__setattr__(self, name, shared)
+
+    def take(self, arms: Sequence[int]) -> EpisodeRows:
+        """Copies of the rows `arms` (see `put`)."""
+        taken = EpisodeRows(0)
+        object.__setattr__(taken, "_names", self._names)
+        for name in self._names:
+            object.__setattr__(taken, name, getattr(self, name)[arms])
+        return taken
+
+    def put(self, arms: Sequence[int], rows: EpisodeRows) -> None:
+        """Write `rows` (from `take(arms)`) back into the rows `arms`."""
+        for name in self._names:
+            getattr(self, name)[arms] = getattr(rows, name)
 
     def snapshot(self) -> dict[str, np.ndarray]:
         """Copies of the arrays (for a saved state)."""
