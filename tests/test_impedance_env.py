@@ -209,8 +209,8 @@ def replay_contact_forces(env: gym.Env, seed: int, actions) -> list[list[float]]
         applied = unwrapped.begin_step(action)  # the step's inputs ...
         held = np.empty(mujoco.mj_stateSize(model, inputs))
         mujoco.mj_getState(model, unwrapped.data, held, inputs)
-        unwrapped.step_physics()  # ... and its physics, as env.step runs them
-        unwrapped.end_step(applied)
+        physics = unwrapped.physics.step((model,), (unwrapped.data,))  # ... its physics,
+        unwrapped.end_step(applied, physics)  # as env.step runs them
         records.append((before, held))
     data = mujoco.MjData(model)
     bodies = np.flatnonzero(model.body_rootid == model.body("base").id)
@@ -527,8 +527,8 @@ def test_the_contact_sensor_reads_the_summed_contact_forces_at_every_substep():
         mujoco.mj_getState(model, unwrapped.data, before, full)
         action = unwrapped.begin_step(action)
         mujoco.mj_getState(model, unwrapped.data, held, inputs)
-        unwrapped.step_physics()
-        obs, _, _, _, info = unwrapped.end_step(action)
+        records = unwrapped.physics.step((model,), (unwrapped.data,))
+        obs, _, _, _, info = unwrapped.end_step(action, records)
         mujoco.mj_setState(model, data, before, full)
         mujoco.mj_setState(model, data, held, inputs)
         for reported in info["contact_force_substeps"]:

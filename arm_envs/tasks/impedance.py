@@ -30,7 +30,7 @@ The contact force between the arm and the surface is read at physics resolution,
 acted during every physics substep: a MuJoCo contact sensor (`mjSENS_CONTACT` between the surface
 geom and the arm's subtree, reducing the matching contacts to their net force in the world frame)
 computed by MuJoCo in every substep, its readings taken from each substep's `sensordata` after
-the step (`after_substeps`; the same readings whether the arm stepped alone or in a batch of
+the step (`reads_sensors`; the same readings whether the arm stepped alone or in a batch of
 arms). The force limit, the success, the reward's force term and
 `info["contact_force_peak"]` use the largest of a step's substeps; `info["contact_force"]` is the
 step's final substep's. A stiff controller's contact transients last a few milliseconds, shorter
@@ -52,12 +52,16 @@ from gymnasium import spaces
 from arm_envs.robot import Arm
 from arm_envs.tasks.base import (
     ArmState,
-    OutcomeViews,
-    ReferenceTable,
-    StepOutcome,
+    EpisodeRows,
+    Evaluation,
+    Task,
     check_option_keys,
     non_negative_float,
+    norm3,
     positive_float,
+    reference_rows,
+    step_times,
+    sum_of_squares,
 )
 from arm_envs.tasks.reach import as_position
 from arm_envs.tasks.track import make_layout, validate_qpos
@@ -157,7 +161,7 @@ def _as_range(name: str, value: object, positive: bool) -> tuple[float, float]:
     return low, high
 
 
-class ImpedanceTask(OutcomeViews):
+class ImpedanceTask(Task):
     """Track p0(t) under force pulses; press into a surface without exceeding a force limit.
 
     Sampling: the start configuration is the surface's nominal posture plus uniform noise of
@@ -197,9 +201,10 @@ class ImpedanceTask(OutcomeViews):
     option_keys = ("reference", "disturbance", "qpos")
     #: The target marker follows p0 (ArmEnv places it whenever a frame is drawn).
     moving_marker = True
-    #: `measure` reads the actuators' joint torques at the final state (the contact forces come
-    #: from the contact sensor's readings at every substep, `after_substeps`).
-    measure_reads = "actuator forces"
+    #: The effort term reads the actuators' joint torques at the final state.
+    reads_joint_torque = True
+    #: The contact force is the contact sensor's reading at every physics substep.
+    reads_sensors = True
     reward_terms = ("reward_position", "reward_force", "reward_effort")
 
     def __init__(
@@ -277,7 +282,7 @@ class ImpedanceTask(OutcomeViews):
         self._dt = 0.02
         self.episode_steps = 0
         self.truncation_steps = 0
-        self._reset_statistics()
+        self.rows = EpisodeRows(1)
 
     # ----------------------------------------------------------------- set-up
     def build(self, spec: mujoco.MjSpec) -> None:
@@ -336,7 +341,6 @@ class ImpedanceTask(OutcomeViews):
         low[-1], high[-1] = 0.0, 1.0
         self.observation_space = spaces.Box(low, high, dtype=np.float64)
         self._model = model
-        self._arm = arm
         self.workspace = Workspace.of(arm)
         self._dt = float(control_dt)
         self.episode_steps = max(1, round((self.duration + self.hold) / self._dt))
@@ -353,21 +357,34 @@ class ImpedanceTask(OutcomeViews):
             else slice(model.sensor_adr[sensor], model.sensor_adr[sensor] + 3)
         )
         self._scratch = mujoco.MjData(model)
-        self._site = arm.site_id
-        self._substep_forces: list[float] = []  # the current step's, one per substep
         if arm.n != self.surface.posture.size:
             raise ValueError(
                 f"ImpedanceTask's start postures are for a 7-joint arm; this one has {arm.n}"
             )
-
-    def _reset_statistics(self) -> None:
-        self._max_contact_force = 0.0
-        self._pulses_checked = 0
-        self._pulses_recovered = 0
-        self._window_failed = [False] * len(self.pulses)
-        self._substep_forces = []
-        self._marker_step = 0
-        self._outcome_state = None
+        # The episode's per-step tables (`step_times`: steps 0..episode_steps + 1) and running
+        # statistics, which `evaluate` reads. The reference: the observation's part (p0, its
+        # velocity, the phase), p0, the phase, whether it is in free motion. The felt force: its
+        # magnitude during the step that ended at each step, then 0.0 for every later step (the
+        # schedule has ended). The recovery windows (they never overlap, see `_tabulate_pulses`):
+        # whether each step lies in one and whether it is its last, then False for every later
+        # step. The statistics: the largest contact force so far, the pulses checked and
+        # recovered, whether the window in progress has failed; the marker's row.
+        steps = self.episode_steps + 2
+        self.rows = EpisodeRows(
+            1,
+            table=(steps, 7),
+            ee=(steps, 3),
+            phase=(steps,),
+            free=((steps,), bool),
+            felt=(steps + 1,),
+            in_window=((steps + 1,), bool),
+            window_end=((steps + 1,), bool),
+            max_contact_force=(),
+            pulses_checked=((), np.int64),
+            pulses_recovered=((), np.int64),
+            window_failed=((), bool),
+            marker_step=((), np.int64),
+        )
 
     # ---------------------------------------------------------------- episode
     def reset(
@@ -379,31 +396,43 @@ class ImpedanceTask(OutcomeViews):
         self.start_qpos = start_qpos
         self.path = MinJerkPath(waypoints, self.segment_durations)
         # The episode's reference at every step: the observation's part (p0, its velocity, the
-        # phase) and p0 itself.
-        times = ReferenceTable.times(self.episode_steps, self._dt)
+        # phase), p0 itself, the phase and the free motion (the step after the last: the last's).
+        times = step_times(self.episode_steps, self._dt)
         pos, vel, _ = self.path.sample(times)
         phase = np.clip(times / self.duration, 0.0, 1.0)
-        self._table = ReferenceTable(np.column_stack((pos, vel, phase)), pos, self._dt)
-        self._free = self._free_mask()
-        self._free_steps = self._free.tolist()  # Python bools, as info reports them
-        self._phases = phase.tolist()
+        free = self._free_mask(pos[: self.episode_steps + 1])
+        rows = self.rows
+        rows.table[0] = np.column_stack((pos, vel, phase))
+        rows.ee[0] = pos
+        rows.phase[0] = phase
+        rows.free[0, :-1] = free
+        rows.free[0, -1] = free[-1]
         disturbance = options.get("disturbance", True)
         if disturbance is True:
-            self.pulses = self._sample_pulses(rng)
+            self.pulses = self._sample_pulses(rng, free)
         elif disturbance is False:
             self.pulses = []
         else:
             self.pulses = self._given_pulses(disturbance)
         self._tabulate_pulses()
-        self._reset_statistics()
+        rows.max_contact_force[0] = 0.0
+        rows.pulses_checked[0] = 0
+        rows.pulses_recovered[0] = 0
+        rows.window_failed[0] = False
+        rows.marker_step[0] = 0
         if "qpos" in options:
             return validate_qpos(options["qpos"], arm, "options['qpos']")
         return start_qpos.copy()
 
     def _tabulate_pulses(self) -> None:
         """The episode's pulses as per-step lookups: the force to write where it changes (the
-        step's force holds until the next change), the magnitude the arm felt during the step
-        that ended at each step, and the recovery windows."""
+        step's force holds until the next change, `before_step`), and in row 0 of `rows` the
+        magnitude the arm felt during the step that ended at each step and the recovery windows.
+
+        The windows never overlap: a sampled pulse's steps and its window are placed where no
+        other's lie (`_sample_pulses`); a given pulse's window ends before the next pulse
+        starts, and the next pulse's window starts after that (`_given_pulses`). So a step lies
+        in one window at most, and the one pending failure flag is that window's."""
         steps = self.episode_steps + 1
         # One row per step, and a zero row after the last: no force beyond the schedule.
         schedule = np.zeros((steps + 1, 3))
@@ -414,9 +443,33 @@ class ImpedanceTask(OutcomeViews):
         self._force_changes = {int(k): schedule[k].copy() for k in changed}
         # The step that ends at step k ran under the force of step k - 1 (none before step 0).
         felt = np.vstack((np.zeros((1, 3)), schedule[:-1]))
-        self._felt_force = np.sqrt(np.vecdot(felt, felt)).tolist()
-        # The recovery windows, as (pulse index, first step, last step).
-        self._windows = [(i, p.check, p.until) for i, p in enumerate(self.pulses)]
+        rows = self.rows
+        rows.felt[0, :-1] = np.sqrt(np.vecdot(felt, felt))
+        rows.felt[0, -1] = 0.0
+        # The recovery windows, [check, until] (none where a given pulse's next one starts
+        # before its check). A given pulse's window may end past the tables (a raw env stepped
+        # on past its end judges it): the window tables grow to hold it.
+        windows = [(p.check, p.until) for p in self.pulses if p.check <= p.until]
+        needed = max((last + 2 for _, last in windows), default=0)
+        if needed > rows.in_window.shape[1]:
+            self._grow_windows(needed)
+        rows.in_window[0] = False
+        rows.window_end[0] = False
+        for first, last in windows:
+            rows.in_window[0, first : last + 1] = True
+            rows.window_end[0, last] = True
+
+    def _grow_windows(self, length: int) -> None:
+        """Make the window tables `length` steps long (the last: later steps, in no window)."""
+        rows = self.rows
+        if rows.in_window.base is not None:  # a view of shared rows (a vector env's)
+            raise ValueError(
+                "options['disturbance']: a given pulse's recovery window ends at step "
+                f"{length - 2}, past the {rows.in_window.shape[1] - 1} steps the vector env's "
+                "shared tables hold; give pulses whose windows end by the episode's end"
+            )
+        rows.resize("in_window", (length,))
+        rows.resize("window_end", (length,))
 
     def _reference_option(self, value: object, arm: Arm) -> dict[str, np.ndarray]:
         if value is None:
@@ -508,17 +561,19 @@ class ImpedanceTask(OutcomeViews):
         """Signed distance of points into the surface's plane (negative: outside)."""
         return (points - self.surface.point) @ self.surface.normal
 
-    def _free_mask(self) -> np.ndarray:
-        """Per env step: whether the reference is in free motion (always, without a surface)."""
-        steps = self.episode_steps + 1
+    def _free_mask(self, reference: np.ndarray) -> np.ndarray:
+        """Per point of the reference: whether it is in free motion (always, without a
+        surface)."""
         if self.surface_name is None:
-            return np.ones(steps, dtype=bool)
-        return self._depth(self._table.ee[:steps]) < -FREE_MARGIN
+            return np.ones(len(reference), dtype=bool)
+        return self._depth(reference) < -FREE_MARGIN
 
-    def _sample_pulses(self, rng: np.random.Generator) -> list[Pulse]:
+    def _sample_pulses(self, rng: np.random.Generator, free: np.ndarray) -> list[Pulse]:
+        """`num_pulses` pulses placed where the pulse and its recovery lie in free motion (`free`:
+        per env step) and clear of the other pulses'."""
         recovery = round(self.recovery_time / self._dt)
         hold = round(self.recovery_hold / self._dt)
-        busy = ~self._free
+        busy = ~free
         pulses: list[Pulse] = []
         for _ in range(self.num_pulses):
             length = max(1, round(rng.uniform(*self.pulse_duration) / self._dt))
@@ -570,115 +625,105 @@ class ImpedanceTask(OutcomeViews):
         return pulses
 
     # --------------------------------------------------------------- per step
-    # The env calls `before_step`, then (after the physics) `outcome` (the other hooks are
-    # views of it, see `OutcomeViews`).
+    # The env calls `before_step` (per arm), then, after the physics, `evaluate` (over rows).
     def _step_index(self, time: float) -> int:
         return round(time / self._dt)
 
-    def before_step(self, state: ArmState, data: mujoco.MjData) -> None:
-        """Apply the pulse force of this step to the flange body, written where the schedule
-        changes (the task owns `data.xfrc_applied[flange, :3]`; a value written there by
-        anyone else holds until the schedule's next change), and start the step's substep
-        readings."""
-        self._substep_forces = []
-        force = self._force_changes.get(self._step_index(state.time))
+    def before_step(self, data: mujoco.MjData, time: float) -> None:
+        """Apply the pulse force of the step that starts at `time` to the flange body, written
+        where the schedule changes (the task owns `data.xfrc_applied[flange, :3]`; a value
+        written there by anyone else holds until the schedule's next change)."""
+        force = self._force_changes.get(self._step_index(time))
         if force is not None:
             data.xfrc_applied[self._flange, :3] = force
 
-    def after_substeps(self, sensordata: np.ndarray) -> None:
-        """Read the arm-surface contact force that acted during each physics substep of the
-        step just taken, from the contact sensor's readings in each substep's `sensordata`
-        (substeps, nsensordata)."""
-        force = sensordata[:, self._force_entries]
-        self._substep_forces = np.sqrt(np.vecdot(force, force)).tolist()
-
-    def outcome(self, state: ArmState, data: mujoco.MjData, action: Any) -> StepOutcome:
-        """Measure `state` (the contact forces of the step's substeps, the external force felt
-        during the step, the joint torques, the tool's tilt, the recovery windows) and score
-        it: the step's observation, reward, terminated, truncated (`hold` seconds after the
-        reference's last segment) and info. The env's one call per step; the other hooks are
-        views of it (see `OutcomeViews`). At a reset (no substeps yet) the contact force is the
-        reset state's."""
-        stepped = bool(self._substep_forces)
-        forces = self._substep_forces if stepped else [self._contact_force(data.sensordata)]
-        self._substep_forces = []
-        contact, peak = forces[-1], max(forces)
-        if peak > self._max_contact_force:
-            self._max_contact_force = peak
-        torque = data.qfrc_actuator * self._inverse_torque_limits
-        effort = float(torque.dot(torque))
-        table = self._table
-        step = self._step_index(state.time)
-        k = table.step(state.time)  # the reference's row (its last past the episode's end)
-        free = self._free_steps[min(k, len(self._free_steps) - 1)]
-        if free:
-            error = scored = mujoco.mju_dist3(state.ee_pos, table.ee[k])
-        else:  # in or near the surface: only the error along it counts
-            offset = state.ee_pos - table.ee[k]
-            error = math.sqrt(offset.dot(offset))
-            tangential = offset - (offset @ self.surface.normal) * self.surface.normal
-            scored = math.sqrt(float(tangential @ tangential))
+    def evaluate(
+        self,
+        rows: EpisodeRows,
+        state: ArmState,
+        action: np.ndarray | None,
+        sensordata: np.ndarray | None,
+    ) -> Evaluation:
+        """Score n arms: the contact forces of the step's substeps (`sensordata`, (n, substeps,
+        nsensordata); at a reset, `action` None, the reset state's one reading), the external
+        force felt during the step, the joint torques' effort, the tool's tilt, the position
+        error (judged in the recovery windows) and the reward, success and truncation (`hold`
+        seconds after the reference's last segment). Updates the rows' statistics (the largest
+        contact force, the pulses checked and recovered)."""
+        arms = np.arange(state.time.shape[0])
+        force = sensordata[:, :, self._force_entries]
+        forces = np.sqrt(np.vecdot(force, force))  # (n, substeps)
+        contact, peak = forces[:, -1].copy(), forces.max(axis=1)
+        largest = rows.max_contact_force
+        rows.max_contact_force = np.where(peak > largest, peak, largest)
+        effort = sum_of_squares(state.joint_torque * self._inverse_torque_limits)
+        step = np.rint(state.time / self._dt).astype(np.int64)
+        k = reference_rows(state.time, self._dt, rows.ee.shape[1])  # (the last past the end)
+        free = rows.free[arms, k]
+        offset = state.ee_pos - rows.ee[arms, k]
+        distance = norm3(offset)
+        # In or near the surface only the error along it counts.
+        normal = self.surface.normal
+        tangential = offset - np.vecdot(offset, normal)[:, None] * normal
+        error = np.where(free, distance, np.sqrt(sum_of_squares(offset)))
+        scored = np.where(free, distance, np.sqrt(sum_of_squares(tangential)))
         # (Stepped past the episode's end, the arm feels no pulse: the schedule has ended.)
-        external = self._felt_force[step] if step < len(self._felt_force) else 0.0
-        self._judge_windows(step, error)
-        tool_axis = data.site_xmat[self._site].reshape(3, 3)[:, 2]
-        tilt = math.acos(min(1.0, max(-1.0, float(tool_axis @ self.surface.normal))))
-        info: dict[str, Any] = {
+        external = rows.felt[arms, np.minimum(step, rows.felt.shape[1] - 1)]
+        self._judge_windows(rows, arms, step, error)
+        # (math.acos: numpy's arccos may be a vectorised approximation, not the C library's.)
+        cosine = np.clip(np.vecdot(state.ee_rot[:, :, 2], normal), -1.0, 1.0)
+        tilt = np.array([math.acos(value) for value in cosine.tolist()])
+        excess = peak - self.force_limit
+        info: dict[str, np.ndarray] = {
             "reward_position": -scored,
-            "reward_force": -max(0.0, peak - self.force_limit),
+            "reward_force": -np.where(excess > 0.0, excess, 0.0),
             "reward_effort": -effort,
             "position_error": error,
             "contact_force": contact,
             "contact_force_peak": peak,
-            "max_contact_force": self._max_contact_force,
+            "max_contact_force": rows.max_contact_force.copy(),
             "external_force": external,
             "tool_tilt": tilt,
             "free_motion": free,
-            "pulses_recovered": self._pulses_recovered,
-            "pulses_checked": self._pulses_checked,
-            "phase": self._phases[k],
+            "pulses_recovered": rows.pulses_recovered.copy(),
+            "pulses_checked": rows.pulses_checked.copy(),
+            "phase": rows.phase[arms, k],
             "is_success": (
-                self._max_contact_force <= self.force_limit
-                and self._pulses_recovered == self._pulses_checked
-                and not any(self._window_failed)
+                (rows.max_contact_force <= self.force_limit)
+                & (rows.pulses_recovered == rows.pulses_checked)
+                & ~rows.window_failed
             ),
         }
-        if stepped:  # (a reset has no substeps: its one force is the reset state's)
-            info["contact_force_substeps"] = np.array(forces)
+        if action is not None:  # (a reset has no substeps: its one force is the reset state's)
+            info["contact_force_substeps"] = forces
         reward = (
             self.position_weight * info["reward_position"]
             + self.force_weight * info["reward_force"]
             + self.effort_weight * info["reward_effort"]
         )
-        observation = table.observation(state, k)
-        self._marker_step = k
-        self._outcome_state = state
-        self._outcome = (observation, reward, False, step >= self.truncation_steps, info)
-        return self._outcome
+        observation = np.concatenate((state.vector, rows.table[arms, k]), axis=1)
+        rows.marker_step = k
+        truncated = step >= self.truncation_steps
+        return Evaluation(observation, reward, np.zeros_like(truncated), truncated, info)
 
-    def _judge_windows(self, step: int, error: float) -> None:
+    def _judge_windows(
+        self, rows: EpisodeRows, arms: np.ndarray, step: np.ndarray, error: np.ndarray
+    ) -> None:
         """Count a pulse as checked when its recovery window ends, and as recovered if the
         position error stayed within the return tolerance at every step of it. A window that
-        has failed counts against the success at once."""
-        for index, first, last in self._windows:
-            if first <= step <= last:
-                if error > self.return_tolerance:
-                    self._window_failed[index] = True
-                if step == last:
-                    self._pulses_checked += 1
-                    self._pulses_recovered += not self._window_failed[index]
-                    self._window_failed[index] = False  # judged: no longer pending
-
-    def _contact_force(self, sensordata: np.ndarray) -> float:
-        """The contact sensor's force magnitude (N) in one `sensordata` (0 without a surface)."""
-        force = sensordata[self._force_entries]
-        return math.sqrt(float(force @ force))
+        has failed counts against the success at once (the pending flag, until its end)."""
+        index = np.minimum(step, rows.in_window.shape[1] - 1)
+        rows.window_failed |= rows.in_window[arms, index] & (error > self.return_tolerance)
+        end = rows.window_end[arms, index]
+        rows.pulses_checked += end
+        rows.pulses_recovered += end & ~rows.window_failed
+        rows.window_failed &= ~end  # judged: no longer pending
 
     def marker_position(self) -> np.ndarray | None:
         """p0 at the last measured state (drawn beside the arm)."""
         if self.path is None:
             return None
-        return self._table.ee[self._marker_step]
+        return self.rows.ee[0, self.rows.marker_step[0]]
 
 
 #: `mjtSensorContactReduce`'s netforce: one synthetic contact with the matched contacts' net force.
