@@ -128,6 +128,8 @@ WALL = Surface(
 _SURFACE_GEOM = "impedance_surface"
 #: The contact sensor: the net arm-surface contact force (N, world frame), 3 numbers.
 CONTACT_SENSOR = "impedance_contact_force"
+#: A step's place in the recovery windows (`rows.window`): in none, in one, its last step.
+_NO_WINDOW, _IN_WINDOW, _WINDOW_END = 0, 1, 2
 
 
 @dataclass(eq=False)
@@ -361,14 +363,14 @@ class ImpedanceTask(Task):
             raise ValueError(
                 f"ImpedanceTask's start postures are for a 7-joint arm; this one has {arm.n}"
             )
-        # The episode's per-step tables (`step_times`: steps 0..episode_steps + 1) and running
-        # statistics, which `evaluate` reads. The reference: the observation's part (p0, its
-        # velocity, the phase), p0, the phase, whether it is in free motion. The felt force: its
-        # magnitude during the step that ended at each step, then 0.0 for every later step (the
-        # schedule has ended). The recovery windows (they never overlap, see `_tabulate_pulses`):
-        # whether each step lies in one and whether it is its last, then False for every later
-        # step. The statistics: the largest contact force so far, the pulses checked and
-        # recovered, whether the window in progress has failed; the marker's row.
+        # What `evaluate` reads. The episode's per-step tables (`step_times`: steps
+        # 0..episode_steps + 1): the reference's observation part (p0, its velocity, the phase),
+        # p0, the phase, whether it is in free motion; the felt force, its magnitude during the
+        # step that ended at each step, then 0.0 for every later step (the schedule has ended).
+        # The place in the recovery windows of the step being taken (`before_step` writes it:
+        # a given pulse's window may lie anywhere, past the tables' end too). The statistics:
+        # the largest contact force so far, the pulses checked and recovered, whether the
+        # window in progress has failed; the marker's row.
         steps = self.episode_steps + 2
         self.rows = EpisodeRows(
             1,
@@ -377,8 +379,7 @@ class ImpedanceTask(Task):
             phase=(steps,),
             free=((steps,), bool),
             felt=(steps + 1,),
-            in_window=((steps + 1,), bool),
-            window_end=((steps + 1,), bool),
+            window=((), np.int8),
             max_contact_force=(),
             pulses_checked=((), np.int64),
             pulses_recovered=((), np.int64),
@@ -415,6 +416,7 @@ class ImpedanceTask(Task):
         else:
             self.pulses = self._given_pulses(disturbance)
         self._tabulate_pulses()
+        rows.window[0] = _NO_WINDOW  # (step 0 lies in no window: a check follows a pulse)
         rows.max_contact_force[0] = 0.0
         rows.pulses_checked[0] = 0
         rows.pulses_recovered[0] = 0
@@ -426,8 +428,9 @@ class ImpedanceTask(Task):
 
     def _tabulate_pulses(self) -> None:
         """The episode's pulses as per-step lookups: the force to write where it changes (the
-        step's force holds until the next change, `before_step`), and in row 0 of `rows` the
-        magnitude the arm felt during the step that ended at each step and the recovery windows.
+        step's force holds until the next change) and the steps of the recovery windows (both
+        for `before_step`), and in row 0 of `rows` the magnitude the arm felt during the step
+        that ended at each step.
 
         The windows never overlap: a sampled pulse's steps and its window are placed where no
         other's lie (`_sample_pulses`); a given pulse's window ends before the next pulse
@@ -446,30 +449,13 @@ class ImpedanceTask(Task):
         rows = self.rows
         rows.felt[0, :-1] = np.sqrt(np.vecdot(felt, felt))
         rows.felt[0, -1] = 0.0
-        # The recovery windows, [check, until] (none where a given pulse's next one starts
-        # before its check). A given pulse's window may end past the tables (a raw env stepped
-        # on past its end judges it): the window tables grow to hold it.
-        windows = [(p.check, p.until) for p in self.pulses if p.check <= p.until]
-        needed = max((last + 2 for _, last in windows), default=0)
-        if needed > rows.in_window.shape[1]:
-            self._grow_windows(needed)
-        rows.in_window[0] = False
-        rows.window_end[0] = False
-        for first, last in windows:
-            rows.in_window[0, first : last + 1] = True
-            rows.window_end[0, last] = True
-
-    def _grow_windows(self, length: int) -> None:
-        """Make the window tables `length` steps long (the last: later steps, in no window)."""
-        rows = self.rows
-        if rows.in_window.base is not None:  # a view of shared rows (a vector env's)
-            raise ValueError(
-                "options['disturbance']: a given pulse's recovery window ends at step "
-                f"{length - 2}, past the {rows.in_window.shape[1] - 1} steps the vector env's "
-                "shared tables hold; give pulses whose windows end by the episode's end"
-            )
-        rows.resize("in_window", (length,))
-        rows.resize("window_end", (length,))
+        # The recovery windows' steps, check..until (none where a given pulse's next one starts
+        # before its check). A given pulse's window may lie past the episode's end (a raw env
+        # stepped on past it judges it there), so they are kept by step, not in a table.
+        self._window_steps: dict[int, int] = {}
+        for pulse in self.pulses:
+            for step in range(pulse.check, pulse.until + 1):
+                self._window_steps[step] = _WINDOW_END if step == pulse.until else _IN_WINDOW
 
     def _reference_option(self, value: object, arm: Arm) -> dict[str, np.ndarray]:
         if value is None:
@@ -632,10 +618,13 @@ class ImpedanceTask(Task):
     def before_step(self, data: mujoco.MjData, time: float) -> None:
         """Apply the pulse force of the step that starts at `time` to the flange body, written
         where the schedule changes (the task owns `data.xfrc_applied[flange, :3]`; a value
-        written there by anyone else holds until the schedule's next change)."""
-        force = self._force_changes.get(self._step_index(time))
+        written there by anyone else holds until the schedule's next change), and note in
+        `rows.window` the recovery window of the step it ends at, which `evaluate` judges."""
+        step = self._step_index(time)
+        force = self._force_changes.get(step)
         if force is not None:
             data.xfrc_applied[self._flange, :3] = force
+        self.rows.window[0] = self._window_steps.get(step + 1, _NO_WINDOW)
 
     def evaluate(
         self,
@@ -669,7 +658,7 @@ class ImpedanceTask(Task):
         scored = np.where(free, distance, np.sqrt(sum_of_squares(tangential)))
         # (Stepped past the episode's end, the arm feels no pulse: the schedule has ended.)
         external = rows.felt[arms, np.minimum(step, rows.felt.shape[1] - 1)]
-        self._judge_windows(rows, arms, step, error)
+        self._judge_windows(rows, error)
         # (math.acos: numpy's arccos may be a vectorised approximation, not the C library's.)
         cosine = np.clip(np.vecdot(state.ee_rot[:, :, 2], normal), -1.0, 1.0)
         tilt = np.array([math.acos(value) for value in cosine.tolist()])
@@ -706,15 +695,12 @@ class ImpedanceTask(Task):
         truncated = step >= self.truncation_steps
         return Evaluation(observation, reward, np.zeros_like(truncated), truncated, info)
 
-    def _judge_windows(
-        self, rows: EpisodeRows, arms: np.ndarray, step: np.ndarray, error: np.ndarray
-    ) -> None:
+    def _judge_windows(self, rows: EpisodeRows, error: np.ndarray) -> None:
         """Count a pulse as checked when its recovery window ends, and as recovered if the
         position error stayed within the return tolerance at every step of it. A window that
         has failed counts against the success at once (the pending flag, until its end)."""
-        index = np.minimum(step, rows.in_window.shape[1] - 1)
-        rows.window_failed |= rows.in_window[arms, index] & (error > self.return_tolerance)
-        end = rows.window_end[arms, index]
+        rows.window_failed |= (rows.window != _NO_WINDOW) & (error > self.return_tolerance)
+        end = rows.window == _WINDOW_END
         rows.pulses_checked += end
         rows.pulses_recovered += end & ~rows.window_failed
         rows.window_failed &= ~end  # judged: no longer pending
