@@ -53,6 +53,8 @@ class TorqueControl:
     """`torque`: the action is the joint torque divided by the torque limits."""
 
     name: ClassVar[str] = "torque"
+    #: Whether the controls depend on the action alone (`controls(actions)` for a batch).
+    stateless: ClassVar[bool] = True
 
     def __init__(self, arm_dofs: int) -> None:
         self.action_space = spaces.Box(-1.0, 1.0, shape=(arm_dofs,), dtype=np.float32)
@@ -71,7 +73,7 @@ class TorqueControl:
         """Stateless."""
 
     def apply(self, action: np.ndarray, q: np.ndarray) -> None:
-        np.multiply(action, self._scale, self._data.ctrl)  # out positional: cheaper to parse
+        np.multiply(action, self._scale, out=self._data.ctrl)
 
     def controls(self, actions: np.ndarray) -> np.ndarray:
         """`data.ctrl` for a batch of actions (N, n), row by row what `apply` writes."""
@@ -108,6 +110,7 @@ class JointPositionControl(_ServoControl):
     """`joint_position`: the action maps linearly onto the joint range as the PD target."""
 
     name: ClassVar[str] = "joint_position"
+    stateless: ClassVar[bool] = True
 
     def __init__(self, arm_dofs: int, kp: object = None, kd: object = None) -> None:
         super().__init__(kp, kd, arm_dofs)
@@ -139,6 +142,7 @@ class EEDeltaControl(_ServoControl):
     """
 
     name: ClassVar[str] = "ee_delta"
+    stateless: ClassVar[bool] = False  # (its joint target moves with every step)
 
     def __init__(
         self,

@@ -18,7 +18,7 @@ import inspect
 import math
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, NamedTuple
@@ -28,7 +28,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from arm_envs.control import CONTROL_MODES, ControlMode, make_control
+from arm_envs.control import ControlMode, make_control
 from arm_envs.limits import ArmLimits, LimitVerdicts, judge
 from arm_envs.numeric import clip
 from arm_envs.physics import StepPhysics, StepRecords
@@ -73,9 +73,6 @@ StepOutcome = tuple[Any, float, bool, bool, dict[str, Any]]
 #: The MuJoCo state `ArmEnv.get_state` saves: the whole physics state and the user inputs
 #: (controls, applied forces, mocap poses, ...).
 SAVED_STATE = int(mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_USER)
-# The action bounds as 0-d arrays: a ufunc converts a Python float operand anew on every call
-# (~0.12 us each here), an array it takes as is. The values are the same.
-_MINUS_ONE, _ONE = np.array(-1.0), np.array(1.0)
 
 
 def diverging(data: mujoco.MjData) -> bool:
@@ -268,9 +265,9 @@ class ArmEnv(gym.Env):
         self.xml_file = xml
         self.frame_skip = int(frame_skip)
         if not isinstance(control_mode, str) or control_mode not in task.control_modes:
-            if set(task.control_modes) == set(CONTROL_MODES):
+            if task.control_modes is type(task).control_modes:  # the same for every variant
                 raise ValueError(
-                    f"unknown control_mode {control_mode!r}; valid: {list(CONTROL_MODES)}"
+                    f"unknown control_mode {control_mode!r}; valid: {list(task.control_modes)}"
                 )
             raise ValueError(
                 f"control_mode {control_mode!r} is not available for {task.description}; "
@@ -325,8 +322,18 @@ class ArmEnv(gym.Env):
         self.measured_time = np.zeros(1)
         self._needs_reset = True
         self._last_observation: Any = None
-        ee = self.model.nq + self.model.nv
-        self._ee_pos, self._ee_vel = slice(ee, ee + 3), slice(ee + 3, ee + 6)
+        nq, nv = self.model.nq, self.model.nv
+        ee = nq + nv
+        #: Where a `measured` row holds what.
+        self.layout = StateLayout(
+            nq,
+            nv,
+            ee_pos=slice(ee, ee + 3),
+            ee_vel=slice(ee + 3, ee + 6),
+            ee_rot=slice(ee + 6, ee + 15),
+            joint_torque=slice(ee + 15, ee + 15 + nv),
+            inverse_dt=1.0 / self._dt,
+        )
         marker_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "target")
         self._marker_mocap = int(self.model.body_mocapid[marker_body]) if marker_body >= 0 else -1
 
@@ -369,7 +376,7 @@ class ArmEnv(gym.Env):
         self._place_marker()
         mujoco.mj_forward(self.model, self.data)
         self._reader.read(out=self.measured[0])
-        self.measured[0, self._ee_vel] = 0.0
+        self.measured[0, self.layout.ee_vel] = 0.0
         self.measured_time[0] = self.data.time
         self._needs_reset = False
         sensors = self.data.sensordata[None, None] if self.task.reads_sensors else None
@@ -550,7 +557,7 @@ class ArmEnv(gym.Env):
         velocity = np.zeros(6)  # [angular; linear] in the world frame
         mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_SITE, self._site_id, velocity, 0)
         self._reader.read(out=self.measured[0])
-        self.measured[0, self._ee_vel] = velocity[3:]
+        self.measured[0, self.layout.ee_vel] = velocity[3:]
 
     def step(self, action: Any) -> StepOutcome:
         """Gymnasium's step: `begin_step` (the action's checks, the controls, the task's
@@ -579,7 +586,22 @@ class ArmEnv(gym.Env):
         """The last part of a step, after its physics: measure the final state, score it
         (`score_arms` for a batch of one) and judge its substeps' limits; returns what `step`
         returns."""
-        scored = score_arms([self], self.task, self.task.rows, action[None], records, self.limits)
+        fresh = self._reader.read()[None]
+        times = np.array([self.data.time])
+        warned = np.array([self.measured_time[0] == 0.0 and diverging(self.data)])
+        scored = score_arms(
+            self.task,
+            self.task.rows,
+            action[None],
+            records,
+            self.limits,
+            fresh,
+            times,
+            warned,
+            self.measured,
+            self.measured_time,
+            self.layout,
+        )
         if scored.diverged:
             return self.diverged_outcome(self._last_observation)
         evaluation, verdicts = scored.evaluation, scored.verdicts
@@ -602,17 +624,6 @@ class ArmEnv(gym.Env):
             bool(evaluation.truncated[0]),
             info,
         )
-
-    def read_state(self, out: np.ndarray) -> float:
-        """Write the state `data` holds (its kinematics current) into `out` (a row of
-        `measured`'s size, the ee velocity left unset); return its time."""
-        self._reader.read(out=out)
-        return self.data.time
-
-    @property
-    def ee_columns(self) -> tuple[slice, slice]:
-        """Where a `measured` row holds the end-effector position and velocity."""
-        return self._ee_pos, self._ee_vel
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -657,7 +668,7 @@ class ArmEnv(gym.Env):
         # test.
         if not math.isfinite(mujoco.mju_dot(clipped, clipped)) and not np.isfinite(array).all():
             raise ValueError(f"action must be finite, got {array.tolist()}")
-        return clip(clipped, _MINUS_ONE, _ONE, clipped)  # (out positional: cheaper to parse)
+        return clip(clipped, -1.0, 1.0, out=clipped)
 
     def _convert_action(self, action: Any) -> np.ndarray:
         """Any real array-like as a float64 array of the action shape, or a clear error."""
@@ -730,6 +741,18 @@ class ArmEnv(gym.Env):
         return self._needs_reset
 
 
+class StateLayout(NamedTuple):
+    """Where a measured-state row (`StateReader`'s layout) holds what, for `score_arms`."""
+
+    nq: int
+    nv: int
+    ee_pos: slice
+    ee_vel: slice
+    ee_rot: slice
+    joint_torque: slice
+    inverse_dt: float
+
+
 class ScoredArms(NamedTuple):
     """`score_arms`' result: the task's evaluation of the arms, their limit verdicts, and the
     rows whose physics diverged (their evaluation means nothing; the env ends their episode)."""
@@ -740,46 +763,42 @@ class ScoredArms(NamedTuple):
 
 
 def score_arms(
-    envs: Sequence[ArmEnv],
     task: Task,
     rows: EpisodeRows,
     actions: np.ndarray,
     records: StepRecords,
     limits: ArmLimits,
-    measured: np.ndarray | None = None,
-    measured_time: np.ndarray | None = None,
+    fresh: np.ndarray,
+    times: np.ndarray,
+    warned: np.ndarray,
+    measured: np.ndarray,
+    measured_time: np.ndarray,
+    layout: StateLayout,
 ) -> ScoredArms:
     """The one scoring path of a step, for a single env (a batch of one) and a vector env's
-    arms alike: measure each arm's final state (its data holds it, `StepPhysics.step`), derive
-    the end-effector velocities, evaluate the task over all rows at once and judge the
-    substeps' limits (`arm_envs.limits.judge`).
+    arms alike: from each arm's final state, derive the end-effector velocities, evaluate the
+    task over all rows at once and judge the substeps' limits (`arm_envs.limits.judge`).
 
     Args:
-        envs: the arms' envs, row r `envs[r]`, all with `task`'s configuration.
-        task, rows: the task that scores them and their episode rows.
+        task, rows: the task that scores the arms (all have its configuration) and their
+            episode rows.
         actions: the step's checked actions, (n, na).
-        records: the step's substep records (`StepPhysics.step`).
+        records: the step's substep records (`StepPhysics`).
         limits: the arms' limits, row r arm r's.
-        measured, measured_time: the arms' last measured states and times, (n, size) and
-            (n,), overwritten with the new ones (default: the single env's own).
+        fresh, times: the arms' final states ((n, size), `StateReader`'s layout, the ee
+            velocity still unset) and their clocks.
+        warned: per arm, whether its simulation raised MuJoCo's divergence warnings.
+        measured, measured_time: the arms' previous states and times, overwritten with the
+            new ones.
+        layout: where the rows hold what (`ArmEnv.layout`).
     """
-    first = envs[0]
-    if measured is None:
-        measured, measured_time = first.measured, first.measured_time
-    fresh = np.empty(measured.shape)
-    times = np.empty(len(envs))
-    for row, env in enumerate(envs):
-        times[row] = env.read_state(fresh[row])
     # MuJoCo resets diverging data (qpos, qvel or qacc NaN or beyond its bounds), clock
     # included, and steps on from t = 0: a clock that did not pass the previous state's shows
     # it at once. The warning counts settle the first step, which starts at t = 0.
-    went_back = times <= measured_time
-    for row in np.flatnonzero((measured_time == 0.0) & ~went_back):
-        went_back[row] = diverging(envs[row].data)
-    ee_pos, ee_vel = first.ee_columns
-    np.multiply(fresh[:, ee_pos] - measured[:, ee_pos], 1.0 / first.dt, out=fresh[:, ee_vel])
-    model = first.model
-    state = state_of(fresh, model.nq, model.nv, times, task.reads_joint_torque)
+    went_back = (times <= measured_time) | ((measured_time == 0.0) & warned)
+    ee_pos, ee_vel = layout.ee_pos, layout.ee_vel
+    np.multiply(fresh[:, ee_pos] - measured[:, ee_pos], layout.inverse_dt, out=fresh[:, ee_vel])
+    state = state_of(fresh, layout.nq, layout.nv, times, task.reads_joint_torque)
     sensors = records.sensordata if task.reads_sensors else None
     evaluation = task.evaluate(rows, state, actions, sensors)
     verdicts = judge(records.state, records.actuator_force, limits)

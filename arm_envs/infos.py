@@ -38,9 +38,7 @@ def merge_infos(infos: Sequence[tuple[int, Mapping[str, Any]]], num_envs: int) -
             values = np.zeros(num_envs, dtype=kind)
             values[indices] = [value for _, value in rows]
         elif kind is np.ndarray and all(
-            type(value) is np.ndarray
-            and value.shape == first.shape
-            and value.dtype == first.dtype
+            type(value) is np.ndarray and value.shape == first.shape and value.dtype == first.dtype
             for _, value in rows
         ):
             values = np.zeros((num_envs, *first.shape), dtype=first.dtype)

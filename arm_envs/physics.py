@@ -27,7 +27,7 @@ plain `mj_step`s would show it.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -72,10 +72,9 @@ class StepPhysics:
     ) -> None:
         first = models[0]
         self.frame_skip = int(frame_skip)
-        self._batch = mujoco_batch.Batch(first, nsim=len(models), nthread=num_threads)
-        self._batch.set_models(list(models))
-        self._rows = list(self._batch.state)
-        self._warnings = self._batch.warning[:, :, 1]  # (arms, mjNWARNING) warning counts
+        self._models = list(models)
+        self._num_threads = int(num_threads)
+        self._make_batch()
         self._joint_torques = bool(joint_torques)
         self._sizes = {
             RECORDED_STATE: mujoco.mj_stateSize(first, RECORDED_STATE),
@@ -84,6 +83,31 @@ class StepPhysics:
         }
         self._recorded = tuple(item for item, size in self._sizes.items() if size)
         self._records: dict[int, StepRecords] = {}  # by the number of arms stepped
+
+    def _make_batch(self) -> None:
+        self._batch = mujoco_batch.Batch(
+            self._models[0], nsim=len(self._models), nthread=self._num_threads
+        )
+        self._batch.set_models(self._models)
+        self._rows = list(self._batch.state)
+        self._warnings = self._batch.warning[:, :, 1]  # (arms, mjNWARNING) warning counts
+
+    def set_models(self, models: Sequence[mujoco.MjModel]) -> None:
+        """Run arm i on models[i] from now on (after a model was replaced or edited)."""
+        self._models = list(models)
+        self._batch.set_models(self._models)
+
+    def __getstate__(self) -> dict[str, Any]:
+        # The batch (a thread pool and its buffers) is rebuilt on the models, which pickle.
+        state = dict(vars(self))
+        for name in ("_batch", "_rows", "_warnings"):
+            del state[name]
+        state["_records"] = {}
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        vars(self).update(state)
+        self._make_batch()
 
     @property
     def num_threads(self) -> int:
@@ -104,25 +128,92 @@ class StepPhysics:
         that order): rollout, final states back into the datas, their final stages. Returns
         the records, row r the r-th arm stepped (the arrays are reused by the next call of the
         same count: copy what you keep)."""
-        count = len(datas)
-        records = self._records.get(count)
-        if records is None:
-            records = StepRecords(
-                *(
-                    np.zeros((count, self.frame_skip, size))
-                    for size in self._sizes.values()
-                )
-            )
-            self._records[count] = records
+        records = self._records_for(len(datas))
         rows = self._rows if ids is None else [self._rows[i] for i in ids]
         for model, data, row in zip(models, datas, rows, strict=True):
             mujoco.mj_getState(model, data, row, ROW_STATE)
+        batch_ids = None if ids is None else np.asarray(ids, dtype=np.int32)
+        again = self._rollout(records, batch_ids, ids)
+        for arm, (model, data, row) in enumerate(zip(models, datas, rows, strict=True)):
+            if again[arm]:
+                self._step_own(model, data, records, arm)
+            else:
+                mujoco.mj_setState(model, data, row, ROW_STATE)
+            self.final_stages(model, data)
+        return records
+
+    # ------------------------------------------------------------ resident
+    # A vector env keeps its arms' states in the batch's rows between steps (the rows are the
+    # truth; each arm's MjData is brought up to date only when someone looks at it: `unload`),
+    # so that a step of N arms makes no per-arm call at all.
+    def load(self, arm: int, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        """Take arm `arm`'s state and inputs from its data into its row."""
+        mujoco.mj_getState(model, data, self._rows[arm], ROW_STATE)
+
+    def unload(self, arm: int, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        """Put arm `arm`'s row into its data, with the final stages computed there."""
+        mujoco.mj_setState(model, data, self._rows[arm], ROW_STATE)
+        self.final_stages(model, data)
+
+    def step_resident(
+        self,
+        ids: Sequence[int] | None,
+        models: Sequence[mujoco.MjModel],
+        datas: Sequence[mujoco.MjData],
+    ) -> tuple[StepRecords, list[int]]:
+        """One env step of the arms `ids` (all when None) from their rows (their inputs written
+        there): rollout, then the final stages in the batch (`final_outputs` reads them).
+        `models`/`datas` are those arms' (in that order), used only by an arm that steps again
+        on its own data (see the module's docs), which then holds its final state. Returns the
+        records and those arms' positions in `ids`."""
+        count = len(datas)
+        records = self._records_for(count)
+        batch_ids = None if ids is None else np.asarray(ids, dtype=np.int32)
+        rows = self._batch.state if batch_ids is None else self._batch.state[batch_ids]
+        before = rows.copy()
+        again = self._rollout(records, batch_ids, ids)
+        fell_back = [arm for arm, flag in enumerate(again) if flag]
+        for arm in fell_back:
+            model, data = models[arm], datas[arm]
+            row = arm if ids is None else ids[arm]
+            mujoco.mj_setState(model, data, before[arm], ROW_STATE)
+            self._step_own(model, data, records, arm)
+            mujoco.mj_getState(model, data, self._rows[row], ROW_STATE)
+        stage = mujoco.mjtStage.mjSTAGE_ACC if self._joint_torques else mujoco.mjtStage.mjSTAGE_VEL
+        self._batch.forward(batch_ids, stage=int(stage))
+        return records, fell_back
+
+    def final_outputs(self) -> dict[str, np.ndarray]:
+        """The batch's rows and what its last call computed, (arms, ...) each: qpos, qvel, time
+        (views of the rows) and site_xpos, site_xmat, qfrc_actuator (after `step_resident`,
+        at the final states)."""
+        batch = self._batch
+        return {
+            name: batch.bind(name)
+            for name in ("qpos", "qvel", "time", "site_xpos", "site_xmat", "qfrc_actuator")
+        }
+
+    def _records_for(self, count: int) -> StepRecords:
+        """The arrays to record `count` arms into (made once per count)."""
+        records = self._records.get(count)
+        if records is None:
+            records = StepRecords(
+                *(np.zeros((count, self.frame_skip, size)) for size in self._sizes.values())
+            )
+            self._records[count] = records
+        return records
+
+    def _rollout(
+        self, records: StepRecords, batch_ids: np.ndarray | None, ids: Sequence[int] | None
+    ) -> list[bool]:
+        """The rollout of the arms `batch_ids` (all when None) into `records`; returns, per
+        arm, whether it must step again on its own data (its warning counters rose, or
+        MuJoCo raised an error in it)."""
         self._warnings[...] = 0
         out = {RECORDED_STATE: records.state, "actuator_force": records.actuator_force}
         if _SENSORS in self._recorded:
             out[_SENSORS] = records.sensordata
         failed: Sequence[int] = ()
-        batch_ids = None if ids is None else np.asarray(ids, dtype=np.int32)
         try:
             self._batch.rollout(self.frame_skip, record=self._recorded, ids=batch_ids, out=out)
         except mujoco_batch.SimulationError as error:  # the others ran to completion
@@ -131,13 +222,7 @@ class StepPhysics:
         again = (warned if batch_ids is None else warned[batch_ids]).tolist()
         for sim in failed:
             again[sim if ids is None else list(ids).index(sim)] = True
-        for arm, (model, data, row) in enumerate(zip(models, datas, rows, strict=True)):
-            if again[arm]:
-                self._step_own(model, data, records, arm)
-            else:
-                mujoco.mj_setState(model, data, row, ROW_STATE)
-            self.final_stages(model, data)
-        return records
+        return again
 
     def final_stages(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         """What the env measures at a step's final state: mj_step1's stages and, for a task

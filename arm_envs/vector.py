@@ -48,6 +48,7 @@ from arm_envs.env import (
     ArmImpedanceEnv,
     ArmReachEnv,
     ArmTrackEnv,
+    diverging,
     row_info,
     row_observation,
     score_arms,
@@ -150,6 +151,15 @@ class ArmVectorEnv(VectorEnv):
         )
         self._limits = ArmLimits.stack([env.limits for env in self._envs])
         self._handed_over = False  # see `_hand_over`
+        # The arms' states live in the batch's rows between steps (`StepPhysics.load`); the
+        # inputs are written there, the final states read from there.
+        self._layout = first.layout
+        self._site = first.arm.site_id
+        self._control = first.control  # (every sub-env's has the same configuration)
+        batch = self._physics.batch
+        self._ctrl = batch.bind("ctrl")
+        self._xfrc = batch.bind("xfrc_applied")
+        self._outputs = self._physics.final_outputs()
 
     # ------------------------------------------------------------------ API
     def reset(
@@ -173,6 +183,7 @@ class ArmVectorEnv(VectorEnv):
             if mask is not None and not mask[i]:
                 continue
             obs, info = env.reset(seed=seeds[i], options=options)
+            self._physics.load(i, env.model, env.data)
             self._started(i, obs)
             infos.append((i, info))
         return self._copy_observations(), merge_infos(infos, self.num_envs)
@@ -191,6 +202,7 @@ class ArmVectorEnv(VectorEnv):
             for i, env in enumerate(self._envs):
                 if self._needs_reset[i]:
                     obs, info = env.reset()
+                    self._physics.load(i, env.model, env.data)
                     self._started(i, obs)
                     resets.append((i, info))
                 else:
@@ -209,6 +221,7 @@ class ArmVectorEnv(VectorEnv):
         if self.render_mode is None:
             gym.logger.warn("render() called without render_mode='rgb_array'")
             return None
+        self._hand_over()  # (the frames draw the sub-envs' data)
         return tuple(env.render() for env in self._envs)
 
     def close_extras(self, **kwargs: Any) -> None:
@@ -268,44 +281,47 @@ class ArmVectorEnv(VectorEnv):
         call. Writes their observations, rewards and episode ends; returns the step's info."""
         envs = self._envs
         every = stepping is self._all_envs
-        for i in stepping:
-            envs[i].apply_action(actions[i])
-        task = self._task
+        at = slice(None) if every else stepping
+        self._write_inputs(stepping, at, actions)
+        models, datas = self._models, self._datas
+        if not every:
+            models, datas = [models[i] for i in stepping], [datas[i] for i in stepping]
+        records, fell_back = self._physics.step_resident(None if every else stepping, models, datas)
+        out, layout = self._outputs, self._layout
+        fresh = np.empty((len(stepping), self._measured.shape[1]))
+        fresh[:, : layout.nq] = out["qpos"][at]
+        fresh[:, layout.nq : layout.nq + layout.nv] = out["qvel"][at]
+        fresh[:, layout.ee_pos] = out["site_xpos"][at, self._site]
+        fresh[:, layout.ee_rot] = out["site_xmat"][at, self._site]
+        if self._task.reads_joint_torque:
+            fresh[:, layout.joint_torque] = out["qfrc_actuator"][at]
+        times = out["time"][at].copy()
+        warned = np.zeros(len(stepping), dtype=bool)
+        for row in fell_back:  # (only an arm that stepped on its own data can have warned)
+            warned[row] = diverging(datas[row])
         if every:
-            stepped = envs
-            records = self._physics.step(self._models, self._datas)
-            scored = score_arms(
-                envs,
-                task,
-                self._rows,
-                actions,
-                records,
-                self._limits,
-                self._measured,
-                self._measured_time,
-            )
+            rows, measured, measured_time = self._rows, self._measured, self._measured_time
+            limits, stepped_actions = self._limits, actions
         else:
-            stepped = [envs[i] for i in stepping]
-            records = self._physics.step(
-                [self._models[i] for i in stepping], [self._datas[i] for i in stepping], stepping
-            )
-            rows, measured, times = (
-                self._rows.take(stepping),
-                self._measured[stepping],
-                self._measured_time[stepping],
-            )
-            scored = score_arms(
-                stepped,
-                task,
-                rows,
-                actions[stepping],
-                records,
-                self._limits.rows(stepping),
-                measured,
-                times,
-            )
+            rows = self._rows.take(stepping)
+            measured, measured_time = self._measured[stepping], self._measured_time[stepping]
+            limits, stepped_actions = self._limits.rows(stepping), actions[stepping]
+        scored = score_arms(
+            self._task,
+            rows,
+            stepped_actions,
+            records,
+            limits,
+            fresh,
+            times,
+            warned,
+            measured,
+            measured_time,
+            layout,
+        )
+        if not every:
             self._rows.put(stepping, rows)
-            self._measured[stepping], self._measured_time[stepping] = measured, times
+            self._measured[stepping], self._measured_time[stepping] = measured, measured_time
         evaluation, verdicts = scored.evaluation, scored.verdicts
         at = slice(None) if every else stepping
         # Where an arm diverged, its last observation (still in the batch) stands in.
@@ -320,7 +336,7 @@ class ArmVectorEnv(VectorEnv):
         if self.safety_stop_arms:
             for row, i in enumerate(stepping):
                 if envs[i].safety_stop and i not in diverged:
-                    violation = verdicts.violation(row, envs[i].data.time)
+                    violation = verdicts.violation(row, float(times[row]))
                     if violation is not None:
                         stops[i] = violation
                         terminated[i] = True
@@ -341,6 +357,23 @@ class ArmVectorEnv(VectorEnv):
             infos.append((i, arm_info))
         return merge_infos(infos, self.num_envs)
 
+    def _write_inputs(self, stepping: list[int], at: Any, actions: np.ndarray) -> None:
+        """The stepping arms' controls and task inputs, into their batch rows: computed for
+        all at once where the control mode is stateless, else by each arm's env on its data."""
+        envs, nq = self._envs, self._layout.nq
+        if self._control.stateless:
+            self._ctrl[at] = self._control.controls(actions[at])
+        else:
+            for i in stepping:
+                env = envs[i]
+                env.control.apply(actions[i], self._measured[i, :nq])
+                self._ctrl[i] = env.data.ctrl
+        if self._task.applies_forces:
+            for i in stepping:
+                env = envs[i]
+                env.task.before_step(env.data, float(self._measured_time[i]))
+                self._xfrc[i] = env.data.xfrc_applied
+
     @property
     def safety_stop_arms(self) -> bool:
         """Whether any sub-env stops at a limit violation (`ArmEnv.safety_stop`)."""
@@ -350,19 +383,25 @@ class ArmVectorEnv(VectorEnv):
         """The sub-envs go out of the vector env's hands until the next step, where anything
         may be done to them: take them back then (`_take_back`). Each gets its last observation
         (what its `get_state` saves), which the vector env keeps between hand-overs."""
+        if self._handed_over:
+            return
         self._handed_over = True
         for i, env in enumerate(self._envs):
+            self._physics.unload(i, env.model, env.data)
             env.last_observation = _copied(row_observation(self._observations, i))
 
     def _take_back(self) -> None:
         """At the first step after a hand-over: the batch runs each arm on its model again (as
         `mujoco.batch.Batch.set_models` asks after an edit) and the arms' limits are read
-        again."""
+        again, and each arm's state and inputs are taken from its data again (where they may
+        have been changed)."""
         self._handed_over = False
         self._models = [env.model for env in self._envs]
         self._datas = [env.data for env in self._envs]
-        self._physics.batch.set_models(self._models)
+        self._physics.set_models(self._models)
         self._limits = ArmLimits.stack([env.limits for env in self._envs])
+        for i, env in enumerate(self._envs):
+            self._physics.load(i, env.model, env.data)
 
     # -------------------------------------------------------------- helpers
     def _started(self, i: int, obs: Any) -> None:

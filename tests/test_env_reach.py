@@ -376,33 +376,6 @@ def test_huge_finite_actions_are_clipped_without_numpy_warnings(action):
     assert data_equivalence(got[:4], expected[:4], exact=True)
 
 
-@pytest.mark.parametrize("kwargs", [{}, {"reward_type": "sparse", "ctrl_cost_weight": 0.1}])
-def test_score_equals_reward_info_and_is_success(kwargs):
-    """ReachTask.score (the env's one call per step) gives what reward, info and is_success give
-    together (arm_envs.tasks.base.ComposedScore), for one arm and for a batch."""
-    from arm_envs.tasks.base import ArmState, ComposedScore
-
-    env = make(**kwargs).unwrapped
-    env.reset(seed=0)
-    rng = np.random.default_rng(0)
-    for _ in range(3):
-        env.step(rng.uniform(-1, 1, size=7))
-    task, state, action = env.task, env._state, np.clip(rng.normal(size=7), -1, 1)
-    assert data_equivalence(
-        task.score(state, action), ComposedScore(task)(state, action), exact=True
-    )
-    stacked = ArmState(
-        *(np.stack([x, x + 0.1]) for x in (state.q, state.dq, state.ee_pos)),
-        np.stack([state.ee_vel, state.ee_vel]),
-        np.array([state.time] * 2),
-    )
-    task.target = np.stack([task.target, task.target - 0.2])
-    actions = np.stack([action, -action])
-    assert data_equivalence(
-        task.score(stacked, actions), ComposedScore(task)(stacked, actions), exact=True
-    )
-
-
 @pytest.mark.parametrize("method", ["pickle", "deepcopy"])
 def test_the_measured_state_is_read_from_the_envs_own_data(method: str) -> None:
     """The env gathers q, dq and the ee position out of its MjData in one read

@@ -265,8 +265,8 @@ def test_the_default_camera_frames_the_marker_and_the_arm(env_id, kwargs):
     for seed in range(50):
         env.reset(seed=seed)
         task = base.task
-        table = getattr(task, "_table", None)
-        points.extend(table.ee if table is not None else [task.target])
+        # (every step's end-effector reference; reach's target)
+        points.extend(task.rows.ee[0] if "ee" in task.rows.names else [task.target])
         arm_bodies = base.data.xpos[1:]
         points.extend(arm_bodies)
     worst = []

@@ -112,7 +112,7 @@ def test_safety_stop_must_be_a_bool():
 
 def test_a_batch_of_arms_is_judged_as_each_arm_alone():
     """`judge` over a batch of arms' records (each against its own limits, one arm's narrowed)
-    gives every arm the report its own monitor gives: the same numbers and messages."""
+    gives every arm the report it gets judged alone: the same numbers and messages."""
     envs = [gym.make("ArmReach-v0").unwrapped for _ in range(4)]
     narrowed = envs[2]
     narrowed.arm.joint_limits[:] *= 0.3  # in place: its monitor judges against these too
@@ -124,12 +124,13 @@ def test_a_batch_of_arms_is_judged_as_each_arm_alone():
         states, forces, expected = [], [], []
         for env in envs:
             action = rng.choice([-1.0, 0.0, 1.0], size=7) if t % 3 == 0 else rng.uniform(-1, 1, 7)
-            env.begin_step(action)
-            env.step_physics()
-            states.append(env._limits._states.copy())
-            forces.append(env._limits._forces.copy())
-            expected.append(env._limits.report(float(env.data.time)))
-            env.end_step(np.clip(action, -1, 1))
+            applied = env.begin_step(action)
+            records = env.physics.step((env.model,), (env.data,))
+            states.append(records.state[0].copy())
+            forces.append(records.actuator_force[0].copy())
+            alone = judge(records.state, records.actuator_force, ArmLimits.of(env.model, env.arm))
+            expected.append(alone.report(0, float(env.data.time)))
+            env.end_step(applied, records)
         limits = ArmLimits.stack([env.limits for env in envs])
         verdicts = judge(np.stack(states), np.stack(forces), limits)
         for k, env in enumerate(envs):

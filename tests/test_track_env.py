@@ -11,7 +11,6 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import arm_envs  # noqa: F401  (registers the ids)
 from arm_envs.env import ArmTrackEnv
-from arm_envs.tasks.base import ArmState
 from arm_envs.tasks.track import segment_axis_distance
 from arm_envs.trajectories import PEAK_VELOCITY_FACTOR, min_jerk
 
@@ -179,36 +178,6 @@ def test_reward_is_the_weighted_sum_of_its_terms():
         assert info["reward_effort"] == pytest.approx(-torque @ torque)
 
 
-@pytest.mark.parametrize("env_id", ["ArmTrack-v0", "ArmImpedance-v0"])
-def test_task_hooks_are_views_of_the_step_outcome(env_id):
-    """The env calls the task's `outcome` once per step (OutcomeViews); measure, observation,
-    score, reward, info, is_success, terminated and truncated give the same for the state it
-    measured, past the task's truncation too, and refuse a state it did not measure."""
-    env = gym.make(env_id).unwrapped
-    env.follows_time_limit = False  # the task's own truncation, as constructed directly
-    task = env.task
-    obs, info = env.reset(seed=0)
-    assert np.array_equal(task.observation(env._state), obs)
-    assert {**task.info(env._state), "is_success": task.is_success(env._state)} == info
-    rng = np.random.default_rng(0)
-    for _ in range(env.episode_steps + 2):
-        obs, reward, terminated, truncated, info = env.step(rng.uniform(-0.3, 0.3, 7))
-        state = env._state
-        assert task.observation(state) is obs
-        score = task.score(state, None)
-        assert score == (reward, info) and score[1] is not info  # a fresh dict
-        assert task.reward(state, None) == (reward, {k: info[k] for k in task.reward_terms})
-        metrics = {k: v for k, v in info.items() if k not in (*task.reward_terms, "is_success")}
-        assert task.info(state) == metrics
-        assert task.is_success(state) == info["is_success"]
-        assert task.terminated(state) is terminated is False
-        assert task.truncated(state) == truncated
-    assert truncated
-    other = ArmState(state.q.copy(), state.dq.copy(), state.ee_pos.copy(), state.ee_vel.copy(), 0)
-    with pytest.raises(ValueError, match="has not measured this state: its views answer for"):
-        task.observation(other)
-
-
 # ------------------------------------------------------ episode length
 def test_registered_length_and_task_truncation():
     env = make()
@@ -367,13 +336,3 @@ def test_rgb_frame_renders():
     env.close()
     assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
     assert frame.std() > 10
-
-
-def test_measure_reads_must_name_what_the_env_computes():
-    from arm_envs.env import ArmEnv
-    from arm_envs.tasks.track import TrackTask
-
-    task = TrackTask()
-    task.measure_reads = "everything"
-    with pytest.raises(ValueError, match=r"task.measure_reads must be one of \('actuator forces'"):
-        ArmEnv(task)

@@ -3,6 +3,7 @@
 import os
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import data_equivalence
@@ -357,7 +358,9 @@ def test_a_hand_over_of_arms_scored_one_by_one_reaches_the_physics():
 
 
 @pytest.mark.parametrize(("n", "threads"), [(2, 1), (16, 2)])
-def test_a_divergence_in_an_episodes_first_substep_is_reported_as_by_a_single_env(n, threads):
+def test_a_divergence_in_an_episodes_first_substep_is_reported_as_by_a_single_env(
+    n, threads, monkeypatch
+):
     """MuJoCo resets a diverging arm to t = 0 and steps on, so a divergence in the first
     substep of an episode ends at the clock of a good step; the batch stops that arm at its
     warning, and it steps again on its own data, where its env sees MuJoCo's warning."""
@@ -365,7 +368,7 @@ def test_a_divergence_in_an_episodes_first_substep_is_reported_as_by_a_single_en
     single = gym.make("ArmReach-v0").unwrapped
     vec.reset(seed=0)
     single.reset(seed=0)
-    own = count_own_physics(vec)
+    own = count_own_physics(vec, monkeypatch)
     for env in (vec.envs[0], single):
         env.set_state(env.data.qpos.copy(), np.full(7, 1e11))  # beyond mjMAXVAL
     obs, _, _, truncated, info = vec.step(np.zeros((n, 7)))
@@ -411,29 +414,36 @@ def test_sub_envs_data_are_current_after_a_hand_over_and_after_close():
     np.testing.assert_array_equal(vec.envs[0].data.qpos, obs["observation"][0, :7])
 
 
-def count_own_physics(vec: ArmVectorEnv) -> list[int]:
-    """Count, per sub-env, the steps whose physics ran on the sub-env's own data (its
-    `step_physics`) rather than in the vector env's batch: a live list."""
+def count_own_physics(vec: ArmVectorEnv, monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """Count, per sub-env, the env steps whose physics ran on the sub-env's own data (plain
+    `mj_step`s on it, `arm_envs.physics.StepPhysics`' fallback) rather than in the vector env's
+    batch: a live list."""
     counts = [0] * vec.num_envs
-    for i, env in enumerate(vec.envs):
+    datas = {id(env.data): i for i, env in enumerate(vec.envs)}
+    frame_skip = vec.envs[0].frame_skip
+    substeps = [0] * vec.num_envs
+    step = mujoco.mj_step
 
-        def counted(i=i, own=env.step_physics):
-            counts[i] += 1
-            own()
+    def counted(model: mujoco.MjModel, data: mujoco.MjData, *args: object) -> None:
+        arm = datas.get(id(data))
+        if arm is not None:
+            substeps[arm] += 1
+            counts[arm] = substeps[arm] // frame_skip
+        step(model, data, *args)
 
-        env.step_physics = counted
+    monkeypatch.setattr(mujoco, "mj_step", counted)
     return counts
 
 
 @pytest.mark.parametrize("threads", [1, 2])
-def test_a_diverging_arm_among_16_steps_again_on_its_own_data(threads):
+def test_a_diverging_arm_among_16_steps_again_on_its_own_data(threads, monkeypatch):
     """16 arms on one or two threads: the usual steps run every arm in the batch (none on its
     own data); the step in which one arm diverges (MuJoCo resets it in the batch, whose warning
     counters rise) runs that arm again on its own data, and it ends as a single env does,
     while the other 15 go on bit for bit."""
     n, diverging_arm = 16, 11
     vec, singles = vec_and_singles("ArmTrack-v0", n, seed=20, num_threads=threads)
-    own = count_own_physics(vec)
+    own = count_own_physics(vec, monkeypatch)
     rng = np.random.default_rng(8)
     for t in range(8):
         if t == 5:
@@ -458,14 +468,14 @@ def test_a_diverging_arm_among_16_steps_again_on_its_own_data(threads):
     assert own == [1 if i == diverging_arm else 0 for i in range(n)]
 
 
-def test_the_batch_records_what_the_envs_own_physics_records():
+def test_the_batch_records_what_the_envs_own_physics_records(monkeypatch):
     """An arm's records from the batch (state, actuator forces, sensor readings at every
     substep) are the very numbers its env's own physics records: the batch's final state is
     the arm's data's, and impedance's contact forces at every substep are the single env's,
     bit for bit, while a stiff controller presses on the table."""
     n = 2
     vec, singles = vec_and_singles("ArmImpedance-v0", n, seed=2, num_pulses=0)
-    own = count_own_physics(vec)
+    own = count_own_physics(vec, monkeypatch)
     largest = 0.0
     for _ in range(150):
         actions = np.stack([stiff_press(env) for env in singles])
@@ -484,22 +494,22 @@ def test_the_batch_records_what_the_envs_own_physics_records():
 def stiff_press(env) -> np.ndarray:
     """A stiff Cartesian impedance (4000 N/m) towards the env's reference, which presses into
     the table: torques over the limits."""
-    state = env._state
     layout = env.observation_layout
-    obs = env._last_observation
+    obs = env.last_observation
+    q, dq = obs[layout["q"]], obs[layout["dq"]]
     arm = env.arm
-    position, _, jacobian = arm.fk_jacobian(state.q)
+    position, _, jacobian = arm.fk_jacobian(q)
     force = 4000.0 * (obs[layout["ee_pos_ref"]] - position) + 200.0 * (
-        obs[layout["ee_vel_ref"]] - jacobian[:3] @ state.dq
+        obs[layout["ee_vel_ref"]] - jacobian[:3] @ dq
     )
-    torque = jacobian[:3].T @ force + arm.gravity(state.q) - 2.0 * state.dq
+    torque = jacobian[:3].T @ force + arm.gravity(q) - 2.0 * dq
     return np.clip(torque / arm.torque_limits, -1.0, 1.0)
 
 
 def test_changes_through_set_attr_call_and_get_attr_act_as_on_single_envs():
     """Between steps: `set_attr` turns the safety stop on, a model edited through `get_attr`
-    (with `model_changed` through `call`) and joint limits narrowed in place through `envs`
-    are judged from the next step on, as on single envs changed alike."""
+    and joint limits narrowed in place through `envs` are judged from the next step on, as on
+    single envs changed alike."""
     n = 3
     vec, singles = vec_and_singles("ArmReach-v0", n, seed=30)
     rng = np.random.default_rng(12)
@@ -513,9 +523,6 @@ def test_changes_through_set_attr_call_and_get_attr_act_as_on_single_envs():
         if t == 8:
             for model in (*vec.get_attr("model"), *(env.model for env in singles)):
                 model.dof_damping[:] += 3.0
-            vec.call("model_changed")
-            for env in singles:
-                env.model_changed()
         if t == 12:
             for env in (vec.envs[2], singles[2]):
                 env.arm.joint_limits[:] *= 0.5  # in place: the limit monitor's own arrays

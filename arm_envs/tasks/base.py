@@ -212,6 +212,7 @@ class Task:
     - `reads_joint_torque`: whether `evaluate` reads `ArmState.joint_torque` (the env then
       computes the actuators' forces at the final state);
     - `reads_sensors`: whether `evaluate` reads every substep's `sensordata`;
+    - `applies_forces`: whether `before_step` writes external forces;
     - `moving_marker`: whether the target marker follows `marker_position()` over the episode
       (placed whenever a frame is drawn);
 
@@ -226,8 +227,9 @@ class Task:
       (`data.xfrc_applied`) before its physics;
     - `evaluate(rows, state, action, sensordata) -> Evaluation`: score n arms at once (numpy
       over rows, the same operations on every row). `action` is (n, na), or None at a reset;
-      `sensordata` is (n, substeps, nsensordata) for a task with `reads_sensors`, None at a
-      reset or otherwise. It updates the rows' per-episode statistics (running errors, peak
+      `sensordata`, for a task with `reads_sensors` (else None), is (n, substeps,
+      nsensordata) after a step and (n, 1, nsensordata), the reset state's readings, at a
+      reset. It updates the rows' per-episode statistics (running errors, peak
       forces), so it is called exactly once per reset and per step.
     - `marker_position()`: where the visual target marker goes (None: hidden).
     """
@@ -237,6 +239,7 @@ class Task:
     reward_terms: ClassVar[tuple[str, ...]] = ()
     reads_joint_torque: ClassVar[bool] = False
     reads_sensors: ClassVar[bool] = False
+    applies_forces: ClassVar[bool] = False
     moving_marker: ClassVar[bool] = False
 
     observation_space: spaces.Space

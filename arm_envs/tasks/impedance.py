@@ -206,6 +206,7 @@ class ImpedanceTask(Task):
     #: The effort term reads the actuators' joint torques at the final state.
     reads_joint_torque = True
     #: The contact force is the contact sensor's reading at every physics substep.
+    applies_forces = True
     reads_sensors = True
     reward_terms = ("reward_position", "reward_force", "reward_effort")
 
