@@ -1,6 +1,6 @@
 """env.step cost next to raw mj_step on the same model, in the same process.
 
-    python benchmarks/bench_env.py [--steps 1500] [--repeat 10] [--json FILE]
+    python benchmarks/bench_env.py [--steps 1500] [--repeat 10] [--json FILE] [--quick]
 
 For every registered env id and control mode: raw `mj_step(model, data, nstep=frame_skip)` per
 env step, replaying the very controls, applied forces and start states of an env run;
@@ -18,15 +18,19 @@ Actions are pre-sampled so that sampling is not timed. Raw and env timings alter
 shared VM comes in bursts, which many short rounds leave out and a few long ones average in.
 The rounds go over every case in turn (the first round of every env and mode, then the second,
 ...), so that a burst lasting seconds costs each case a round, not all of its rounds.
+
+--json (benchmarks/common.py's schema): `rows` {env, mode ("(its own)" for Reacher-v5),
+raw_mj_step_us, env_step_us, wrapped_step_us, overhead_us, mujoco_calls_us, python_us,
+env_steps_per_s, raw_steps_per_s, reset_us}.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from collections.abc import Callable
 
+import common  # a sibling module (benchmarks/ is on sys.path when run)
 import gymnasium as gym
 import mujoco
 import numpy as np
@@ -198,47 +202,65 @@ def summary(rounds: list[Round]) -> dict[str, float]:
     }
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--steps", type=int, default=1500)
-    parser.add_argument("--repeat", type=int, default=10)
-    parser.add_argument("--json", default=None)
-    args = parser.parse_args()
-    rows = []
-    print(
-        "| env | mode | raw mj_step (us/step) | env.step (us) | wrapped step (us) | overhead (us) "
-        "| the env's MuJoCo calls, a substep per call (us) | Python alone (us) | env steps/s "
-        "| raw steps/s | reset (us) |"
-    )
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+#: --quick's sizes (a smoke run).
+QUICK = {"steps": 300, "repeat": 3}
+
+HEADER = (
+    "env",
+    "mode",
+    "raw mj_step (us/step)",
+    "env.step (us)",
+    "wrapped step (us)",
+    "overhead (us)",
+    "the env's MuJoCo calls, a substep per call (us)",
+    "Python alone (us)",
+    "env steps/s",
+    "raw steps/s",
+    "reset (us)",
+)
+
+
+def cells(row: dict) -> list[str]:
+    """A row of the printed table (HEADER's columns)."""
+    return [
+        row["env"],
+        row["mode"],
+        *(
+            f"{row[key]:.1f}"
+            for key in (
+                "raw_mj_step_us",
+                "env_step_us",
+                "wrapped_step_us",
+                "overhead_us",
+                "mujoco_calls_us",
+                "python_us",
+            )
+        ),
+        *(f"{row[key]:.0f}" for key in ("env_steps_per_s", "raw_steps_per_s", "reset_us")),
+    ]
+
+
+def parser() -> argparse.ArgumentParser:
+    result = common.parser(__doc__)  # --json FILE, --quick
+    result.add_argument("--steps", type=int, default=1500)
+    result.add_argument("--repeat", type=int, default=10)
+    return result
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = common.parse(parser(), argv, quick=QUICK)
     cases = [(env_id, mode) for env_id in ENV_IDS for mode in MODES]
     timers = {}
     for env_id, mode in [*cases, (REFERENCE_ENV, None)]:
         one_round = round_timer(env_id, mode, args.steps)
         if one_round is not None:
             timers[env_id, mode] = one_round
-    # Round by round over every case, so that each case's rounds spread over the whole run: a
-    # burst of load (they last seconds on a shared VM) then costs each case a round or two, not
-    # all of them.
-    rounds: dict[tuple[str, str | None], list[Round]] = {case: [] for case in timers}
-    for _ in range(args.repeat):
-        for case, one_round in timers.items():
-            rounds[case].append(one_round())
-    for (env_id, mode), case_rounds in rounds.items():
-        result = summary(case_rounds)
-        rows.append({"env": env_id, "mode": mode or "(its own)", **result})
-        print(
-            f"| {env_id} | {mode or '(its own)'} | {result['raw_mj_step_us']:.1f} "
-            f"| {result['env_step_us']:.1f} "
-            f"| {result['wrapped_step_us']:.1f} | {result['overhead_us']:.1f} "
-            f"| {result['mujoco_calls_us']:.1f} | {result['python_us']:.1f} "
-            f"| {result['env_steps_per_s']:.0f} | {result['raw_steps_per_s']:.0f} "
-            f"| {result['reset_us']:.0f} |",
-            flush=True,
-        )
-    if args.json:
-        with open(args.json, "w") as stream:
-            json.dump(rows, stream, indent=2)
+    rows = [
+        {"env": env_id, "mode": mode or "(its own)", **summary(case_rounds)}
+        for (env_id, mode), case_rounds in common.rounds(timers, args.repeat).items()
+    ]
+    print(common.markdown_table(HEADER, [cells(row) for row in rows]))
+    common.write_result(args, "env", rows)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """IK speed and success on random reachable targets, with mink + daqp side by side.
 
-    python benchmarks/bench_ik.py [--n 1000] [--seed 0] [--repeat 3] [--json FILE] [--no-mink]
+    python benchmarks/bench_ik.py [--n 1000] [--seed 0] [--repeat 3] [--json FILE] [--quick]
+        [--no-mink] [--mink-iters 100]
 
 Targets are the forward kinematics of `n` joint configurations drawn uniformly within the limits
 (so every target is reachable); every solve starts from `HOME_QPOS`. Rows:
@@ -21,18 +22,24 @@ angle of R^T fk(q).rotation. Times are per solve; each solve is timed `--repeat`
 fastest time kept, which removes the noise of other processes without hiding slow targets. The
 passes go in rounds over all methods (each method warmed up first), so that a slow spell of the
 shared CPU, which lasts seconds, costs a method one of its passes rather than all of them.
+
+--json (benchmarks/common.py's schema): `rows` {method, n, success, within_limits,
+max_limit_violation, median_ms, p95_ms, mean_ms, median_iterations, max_position_error} (the
+batched row's median_ms and p95_ms null); `values` {ratios: {"position IK": mink median / ours,
+"full-pose IK": ...} (empty without mink), mink: "compared" or why it was skipped,
+posture_distance_plain, posture_distance_nullspace, batch_equals_single}.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import common  # a sibling module (benchmarks/ is on sys.path when run)
 import mujoco
 import numpy as np
 
@@ -294,17 +301,25 @@ def table(rows: list[dict], ratios: dict[str, float]) -> str:
     return "\n".join(lines)
 
 
+#: --quick's sizes (a smoke run).
+QUICK = {"n": 100, "repeat": 1}
+
+
+def parser() -> argparse.ArgumentParser:
+    result = common.parser(__doc__)  # --json FILE, --quick
+    result.add_argument("--n", type=int, default=1000, help="number of random targets")
+    result.add_argument("--seed", type=int, default=0, help="seed of the random targets")
+    result.add_argument("--repeat", type=int, default=3, help="timings per solve (fastest kept)")
+    result.add_argument("--no-mink", action="store_true", help="skip the mink comparison")
+    result.add_argument("--mink-iters", type=int, default=100, help="mink updates per solve")
+    return result
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--n", type=int, default=1000, help="number of random targets")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the random targets")
-    parser.add_argument("--repeat", type=int, default=3, help="timings per solve (fastest kept)")
-    parser.add_argument("--json", type=str, default=None, help="also write the results here")
-    parser.add_argument("--no-mink", action="store_true", help="skip the mink comparison")
-    parser.add_argument("--mink-iters", type=int, default=100, help="mink updates per solve")
-    args = parser.parse_args(argv)
+    arguments = parser()
+    args = common.parse(arguments, argv, quick=QUICK)
     if args.n < 1 or args.repeat < 1:
-        parser.error("--n and --repeat must be >= 1")
+        arguments.error("--n and --repeat must be >= 1")
 
     arm = Arm.from_xml()
     _, positions, rotations = random_poses(arm, args.n, args.seed)
@@ -373,13 +388,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     )
     if isinstance(mink_cases, str):
         print(f"mink: {mink_cases}")
-    results = {"args": vars(args), "rows": rows, "ratios": ratios, **extras}
-    if isinstance(mink_cases, str):
-        results["mink"] = mink_cases
-    if args.json:
-        with open(args.json, "w", encoding="utf-8") as handle:
-            json.dump(results, handle, indent=2)
-    return results
+    mink = mink_cases if isinstance(mink_cases, str) else "compared"
+    return common.write_result(args, "ik", rows, values={"ratios": ratios, "mink": mink, **extras})
 
 
 if __name__ == "__main__":

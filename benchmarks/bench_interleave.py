@@ -1,6 +1,6 @@
 """What Python between physics steps costs: a fixed numpy snippet alone and between `mj_step`s.
 
-    python benchmarks/bench_interleave.py [--steps 250] [--repeat 40] [--json FILE]
+    python benchmarks/bench_interleave.py [--steps 250] [--repeat 40] [--json FILE] [--quick]
 
 For every registered env id (torque mode), the physics of one recorded episode (as `bench_env`
 records it: the env's controls, applied forces and start state) is replayed through `mj_step`
@@ -10,18 +10,21 @@ timed alone, in a warm loop. What it adds to the physics loop, against what it c
 the price of running Python between two physics steps, which `env.step`'s overhead pays: each
 evicts the other's code and data from the caches and the branch predictors. Best of `--repeat`
 rounds, the three alternating.
+
+--json (benchmarks/common.py's schema): `rows` {env, raw_mj_step_us, snippet_alone_us,
+added_between_steps_us, ratio (added / alone)}.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import time
 
+import common  # sibling modules (benchmarks/ is on sys.path when run)
 import gymnasium as gym
 import mujoco
 import numpy as np
-from bench_env import record  # a sibling script (benchmarks/ is on sys.path when run)
+from bench_env import record
 
 from arm_envs import ENV_IDS
 
@@ -63,8 +66,8 @@ def bench(env_id: str, steps: int, repeat: int) -> dict[str, float]:
             snippet()
         return (time.perf_counter() - started) / steps
 
-    rounds = [(physics(False), physics(True), alone()) for _ in range(repeat)]
-    raw, interleaved, warm = (min(column) for column in zip(*rounds, strict=True))
+    cases = {"raw": lambda: physics(False), "interleaved": lambda: physics(True), "warm": alone}
+    raw, interleaved, warm = map(min, common.rounds(cases, repeat).values())
     return {
         "env": env_id,
         "raw_mj_step_us": raw * 1e6,
@@ -74,12 +77,19 @@ def bench(env_id: str, steps: int, repeat: int) -> dict[str, float]:
     }
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--steps", type=int, default=250)
-    parser.add_argument("--repeat", type=int, default=40)
-    parser.add_argument("--json", default=None)
-    args = parser.parse_args()
+#: --quick's sizes (a smoke run).
+QUICK = {"steps": 100, "repeat": 5}
+
+
+def parser() -> argparse.ArgumentParser:
+    result = common.parser(__doc__)  # --json FILE, --quick
+    result.add_argument("--steps", type=int, default=250)
+    result.add_argument("--repeat", type=int, default=40)
+    return result
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = common.parse(parser(), argv, quick=QUICK)
     rows = []
     print(
         "| env | raw mj_step (us/step) | the snippet alone (us) "
@@ -94,9 +104,7 @@ def main() -> None:
             f"| {row['added_between_steps_us']:.2f} | {row['ratio']:.1f} |",
             flush=True,
         )
-    if args.json:
-        with open(args.json, "w") as stream:
-            json.dump(rows, stream, indent=2)
+    common.write_result(args, "interleave", rows)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Controller cost: each classical policy's predict per env per step, single and batched.
 
     python benchmarks/bench_policies.py [--batch 16] [--steps 150] [--repeat 5] [--all-envs]
-                                        [--json FILE]
+                                        [--json FILE] [--quick]
 
 Observations come from real episodes of each policy's env (the first configured entry of
 configs/compare.yaml that lists it; every entry with --all-envs): `--batch` episodes (seeds
@@ -13,16 +13,20 @@ passes is reported; the passes go in rounds over all policies, so that a slow sp
 shared CPU (single passes vary by +-30 %) does not decide a row.
 
 Targets (issue 6): single predict at most 50 us, and batched cheaper per row than single.
+
+--json (benchmarks/common.py's schema): `rows` {policy, env, env_kwargs, batch, steps, single_us,
+batched_per_row_us, batched_over_single, single_within_target, batched_cheaper_per_row}; `values`
+{batch, single_target_us}.
 """
 
 from __future__ import annotations
 
 import argparse
 import gc
-import json
 import time
 from dataclasses import dataclass
 
+import common  # a sibling module (benchmarks/ is on sys.path when run)
 import gymnasium as gym
 import numpy as np
 
@@ -114,19 +118,27 @@ def row(case: Case, batch: int) -> dict:
     }
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--batch", type=int, default=16, help="rows of a batched predict")
-    parser.add_argument("--steps", type=int, default=150, help="steps per episode (at most)")
-    parser.add_argument("--repeat", type=int, default=5, help="timed passes; the best counts")
-    parser.add_argument(
+#: --quick's sizes (a smoke run): every env still, so that run_all's targets see every row.
+QUICK = {"steps": 64, "repeat": 2, "all_envs": True}
+
+
+def parser() -> argparse.ArgumentParser:
+    result = common.parser(__doc__)  # --json FILE, --quick
+    result.add_argument("--batch", type=int, default=16, help="rows of a batched predict")
+    result.add_argument("--steps", type=int, default=150, help="steps per episode (at most)")
+    result.add_argument("--repeat", type=int, default=5, help="timed passes; the best counts")
+    result.add_argument(
         "--all-envs", action="store_true", help="every env of compare.yaml, not just the first"
     )
-    parser.add_argument("--json", default=None, help="also write the rows as JSON here")
-    args = parser.parse_args()
+    return result
+
+
+def main(argv: list[str] | None = None) -> None:
+    arguments = parser()
+    args = common.parse(arguments, argv, quick=QUICK)
     for flag in ("batch", "steps", "repeat"):
         if getattr(args, flag) < 1:
-            parser.error(f"--{flag} must be at least 1")
+            arguments.error(f"--{flag} must be at least 1")
     seen, cases = set(), []
     for entry in load_entries(COMPARE_YAML):
         for name in entry.get("policies", []):
@@ -153,9 +165,8 @@ def main() -> None:
             f"| {'yes' if result['single_within_target'] else 'NO'} "
             f"| {'yes' if result['batched_cheaper_per_row'] else 'NO'} |"
         )
-    if args.json:
-        with open(args.json, "w") as stream:
-            json.dump(rows, stream, indent=2)
+    values = {"batch": args.batch, "single_target_us": SINGLE_TARGET_US}
+    common.write_result(args, "policies", rows, values=values)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Offscreen frame time: ms per `env.render()` (rgb_array) of every env, next to Reacher-v5.
 
     python benchmarks/bench_render.py [--sizes 480x480 320x240] [--frames 10] [--rounds 5] \
-        [--envs ArmReach-v0 ...] [--no-before] [--json FILE]
+        [--envs ArmReach-v0 ...] [--no-before] [--json FILE] [--quick]
 
 For every size and env id, three cases of the same scene, each set on the compiled model before
 its first frame: as shipped (`scene`: what rgb_array frames cost), as the videos of
@@ -18,19 +18,23 @@ in turn (round 1 of every case, then round 2, ...), so that a burst of load cost
 round; the median round is reported, with the fastest beside it. On a machine without a GPU,
 MUJOCO_GL=egl renders on Mesa's llvmpipe (set by default here); these machines' speed varies
 from day to day, so compare only figures of one run.
+
+--json (benchmarks/common.py's schema): `rows` {env, case, width, height, ms_per_frame (the
+median round), ms_min, ms_rounds, first_frame_ms, over_reacher, speedup (our envs' scene and clip
+rows, with the before case: before's median / this row's)}; `values` {sizes, frames, rounds,
+warmup, before}; the renderer (MUJOCO_GL) is in `machine`.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import time
 from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco makes a GL context
 
+import common  # a sibling module (benchmarks/ is on sys.path when run)
 import gymnasium as gym
 import mujoco
 import numpy as np
@@ -120,13 +124,12 @@ def run(
     ours = (SCENE, CLIP, BEFORE) if before else (SCENE, CLIP)
     cases = [(env_id, case, size) for size in sizes for env_id in env_ids for case in ours]
     cases += [(REFERENCE_ENV, SCENE, size) for size in sizes]
-    per_frame: dict[tuple, list[float]] = {case: [] for case in cases}
-    first: dict[tuple, list[float]] = {case: [] for case in cases}
-    for _ in range(rounds):
-        for case in cases:
-            ms, first_ms = measure(*case, frames=frames, warmup=warmup)
-            per_frame[case].append(ms)
-            first[case].append(first_ms)
+    measured = common.rounds(
+        {case: lambda case=case: measure(*case, frames=frames, warmup=warmup) for case in cases},
+        rounds,
+    )
+    per_frame = {case: [ms for ms, _ in times] for case, times in measured.items()}
+    first = {case: [first_ms for _, first_ms in times] for case, times in measured.items()}
     rows = []
     for env_id, case, size in cases:
         key = (env_id, case, size)
@@ -185,25 +188,33 @@ def table(rows: list[dict[str, Any]], before: bool) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument(
+#: --quick's sizes (a smoke run).
+QUICK = {"rounds": 1, "frames": 3}
+
+
+def parser() -> argparse.ArgumentParser:
+    result = common.parser(__doc__)  # --json FILE, --quick
+    result.add_argument(
         "--sizes", nargs="+", type=parse_size, default=[(480, 480), (320, 240)], metavar="WxH"
     )
-    parser.add_argument("--frames", type=int, default=10, help="timed frames per case and round")
-    parser.add_argument("--rounds", type=int, default=5, help="rounds over every case")
-    parser.add_argument("--warmup", type=int, default=2, help="frames before timing (>= 1)")
-    parser.add_argument("--envs", nargs="+", default=list(ENV_IDS), help="env ids (ours)")
-    parser.add_argument(
+    result.add_argument("--frames", type=int, default=10, help="timed frames per case and round")
+    result.add_argument("--rounds", type=int, default=5, help="rounds over every case")
+    result.add_argument("--warmup", type=int, default=2, help="frames before timing (>= 1)")
+    result.add_argument("--envs", nargs="+", default=list(ENV_IDS), help="env ids (ours)")
+    result.add_argument(
         "--no-before", action="store_true", help="skip the pre-issue-19 settings' case"
     )
-    parser.add_argument("--json", default=None, help="also write the results here")
-    args = parser.parse_args(argv)
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    arguments = parser()
+    args = common.parse(arguments, argv, quick=QUICK)
     if args.frames < 1 or args.rounds < 1 or args.warmup < 1:
-        parser.error("--frames, --rounds and --warmup must be positive")
+        arguments.error("--frames, --rounds and --warmup must be positive")
     unknown = sorted(set(args.envs) - set(ENV_IDS))
     if unknown:
-        parser.error(f"unknown env id(s) {unknown}; valid: {list(ENV_IDS)}")
+        arguments.error(f"unknown env id(s) {unknown}; valid: {list(ENV_IDS)}")
     before = not args.no_before
     started = time.perf_counter()
     rows = run(args.envs, args.sizes, args.frames, args.rounds, args.warmup, before)
@@ -213,24 +224,14 @@ def main(argv: list[str] | None = None) -> int:
         f"{args.rounds} rounds of {args.frames} frames; {seconds:.0f} s\n"
     )
     print(table(rows, before))
-    if args.json:
-        result = {
-            "args": {
-                "sizes": [f"{w}x{h}" for w, h in args.sizes],
-                "frames": args.frames,
-                "rounds": args.rounds,
-                "warmup": args.warmup,
-                "envs": args.envs,
-                "before": before,
-            },
-            "mujoco_gl": os.environ.get("MUJOCO_GL"),
-            "mujoco": mujoco.__version__,
-            "platform": platform.platform(),
-            "seconds": seconds,
-            "rows": rows,
-        }
-        with open(args.json, "w", encoding="utf-8") as handle:
-            json.dump(result, handle, indent=2)
+    values = {
+        "sizes": [f"{w}x{h}" for w, h in args.sizes],
+        "frames": args.frames,
+        "rounds": args.rounds,
+        "warmup": args.warmup,
+        "before": before,
+    }
+    common.write_result(args, "render", rows, values=values)
     return 0
 
 

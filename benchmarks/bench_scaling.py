@@ -26,27 +26,30 @@
 Every rate is the best of `--repeat` runs (the machine is shared; the best is the least
 disturbed). Prints Markdown tables; --json writes every number, --plot a PNG of the three.
 A part that raises is reported (its error in the JSON, exit status 1) and the others still run.
+
+--json (benchmarks/common.py's schema): `rows` (a) {num_envs, vector_steps, ceiling: {threads T
+as a string: env steps/s}, native}; `tables` {ik_batch: (b) {batch_size, calls, solves_per_s,
+success}, ik_workers: (b) {kind ("threads" or "processes"), workers, solves_per_s},
+evaluation: (c) {policy, loop, num_envs, episodes, episodes_per_s}}; `values` {env_id,
+control_mode, threads, rollout_nthread, ik_targets, ik_method, plot (the PNG written, else
+null)}; `errors` {part: "Type: message"} for a part that raised (its rows empty).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import multiprocessing
-import os
-import platform
 import sys
 import time
 import traceback
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any, TypeVar
+from typing import Any
 
+import common  # sibling modules (benchmarks/ is on sys.path when run)
 import gymnasium as gym
-import mujoco
 import numpy as np
-from bench_ik import random_poses  # sibling scripts (benchmarks/ is on sys.path when run)
+from bench_ik import random_poses
 from bench_vector import ENV_ID, ceiling, rollout_threads, throughput
 
 import arm_envs  # noqa: F401  (registers the ids)
@@ -54,7 +57,6 @@ from arm_envs.ik import solve_ik_batch
 from arm_envs.robot import Arm
 
 CONTROL_MODE = "torque"
-Result = TypeVar("Result")
 
 FULL = {
     "envs": [1, 2, 4, 8, 16, 32],
@@ -68,8 +70,8 @@ FULL = {
     "eval_rounds": 3,
     "policies": ["ik", "joint_trajectory"],
 }
+#: --quick's sizes (a smoke run); the defaults are FULL's.
 QUICK = {
-    **FULL,
     "envs": [1, 4, 16],
     "env_steps": 800,
     "repeat": 1,
@@ -78,21 +80,6 @@ QUICK = {
     "eval_envs": [1, 4],
     "eval_rounds": 1,
 }
-
-
-def best_rate(repeat: int, measure: Callable[[], float]) -> float:
-    """The highest of `repeat` measured rates (the run least disturbed by other processes)."""
-    return max(measure() for _ in range(repeat))
-
-
-def best_seconds(repeat: int, run: Callable[[], Result]) -> tuple[float, Result]:
-    """The shortest wall time of `repeat` calls of `run`, and what the last call returned."""
-    fastest = math.inf
-    for _ in range(repeat):
-        started = time.perf_counter()
-        result = run()
-        fastest = min(fastest, time.perf_counter() - started)
-    return fastest, result
 
 
 def make_native(num_envs: int) -> gym.vector.VectorEnv:
@@ -115,10 +102,10 @@ def env_scaling(
         row: dict[str, Any] = {"num_envs": n, "vector_steps": steps, "ceiling": {}}
         for t in threads:
             nthread = rollout_threads(t)
-            row["ceiling"][str(t)] = best_rate(
+            row["ceiling"][str(t)] = common.best_rate(
                 repeat, lambda n=n, s=steps, k=nthread: ceiling(n, s, k)
             )
-        row["native"] = best_rate(repeat, lambda n=n, s=steps: throughput(make_native(n), s))
+        row["native"] = common.best_rate(repeat, lambda n=n, s=steps: throughput(make_native(n), s))
         rows.append(row)
         print(f"  env steps: N={n} done", file=sys.stderr, flush=True)
     return {
@@ -189,7 +176,7 @@ def ik_scaling(
     batch_rows = []
     for size in [b for b in batches if b <= count]:
         chunks = [positions[i : i + size] for i in range(0, count, size)]
-        seconds, converged = best_seconds(
+        seconds, converged = common.best_seconds(
             repeat, lambda chunks=chunks: sum(_solve_share(arm, chunk) for chunk in chunks)
         )
         check(converged, f"in batches of {size}")
@@ -210,7 +197,7 @@ def ik_scaling(
         shares = np.array_split(positions, t)
         # Starting the threads (~0.1 ms) is inside the clock: negligible next to the solves.
         with ThreadPoolExecutor(max_workers=t) as pool:
-            seconds, converged = best_seconds(
+            seconds, converged = common.best_seconds(
                 repeat,
                 lambda pool=pool, arms=arms, shares=shares: sum(
                     pool.map(_solve_share, arms, shares)
@@ -225,7 +212,7 @@ def ik_scaling(
         shares = np.array_split(positions, processes)
         with context.Pool(processes, initializer=_init_worker, initargs=(ready,)) as pool:
             ready.wait(timeout=120)  # every worker has imported, built its Arm and warmed up
-            seconds, converged = best_seconds(
+            seconds, converged = common.best_seconds(
                 repeat, lambda: sum(pool.map(_solve_in_worker, shares, chunksize=1))
             )
         check(converged, f"in {processes} processes")
@@ -317,7 +304,7 @@ def eval_scaling(
     rows = []
     for name in policies:
         if 1 in envs:
-            rate = best_rate(repeat, lambda name=name: _single_loop_episodes(name, rounds))
+            rate = common.best_rate(repeat, lambda name=name: _single_loop_episodes(name, rounds))
             rows.append(
                 {
                     "policy": name,
@@ -469,38 +456,28 @@ def plot(results: dict[str, Any], path: str) -> None:
     plt.close(fig)
 
 
-def machine() -> dict[str, Any]:
-    return {
-        "cpu_count": os.cpu_count(),
-        "load_average_at_start": list(os.getloadavg()),
-        "python": platform.python_version(),
-        "mujoco": mujoco.__version__,
-        "numpy": np.__version__,
-    }
+def parser() -> argparse.ArgumentParser:
+    result = common.parser(__doc__)  # --json FILE, --quick
+    result.add_argument("--plot", default=None, help="write the plot (PNG) here")
+    result.add_argument("--envs", type=int, nargs="+", help="N envs for the env steps")
+    result.add_argument(
+        "--threads", type=int, nargs="+", help="thread counts T (the ceiling's, the IK workers')"
+    )
+    result.add_argument("--env-steps", type=int, help="env steps in total per N")
+    result.add_argument("--repeat", type=int, help="runs per measurement (best kept)")
+    result.add_argument("--ik-targets", type=int, help="number of random IK targets")
+    result.add_argument("--ik-batches", type=int, nargs="+", help="targets per batch call")
+    result.add_argument("--ik-workers", type=int, help="processes of the IK process pool (0: none)")
+    result.add_argument("--eval-envs", type=int, nargs="+", help="N envs for the evaluation")
+    result.add_argument("--eval-rounds", type=int, help="episodes per env in the evaluation")
+    result.add_argument("--policies", nargs="+", help="classical policies for the evaluation")
+    result.set_defaults(**FULL)
+    return result
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--quick", action="store_true", help="a smaller, faster smoke run")
-    parser.add_argument("--json", default=None, help="also write the results here")
-    parser.add_argument("--plot", default=None, help="write the plot (PNG) here")
-    parser.add_argument("--envs", type=int, nargs="+", help="N envs for the env steps")
-    parser.add_argument(
-        "--threads", type=int, nargs="+", help="thread counts T (the ceiling's, the IK workers')"
-    )
-    parser.add_argument("--env-steps", type=int, help="env steps in total per N")
-    parser.add_argument("--repeat", type=int, help="runs per measurement (best kept)")
-    parser.add_argument("--ik-targets", type=int, help="number of random IK targets")
-    parser.add_argument("--ik-batches", type=int, nargs="+", help="targets per batch call")
-    parser.add_argument("--ik-workers", type=int, help="processes of the IK process pool (0: none)")
-    parser.add_argument("--eval-envs", type=int, nargs="+", help="N envs for the evaluation")
-    parser.add_argument("--eval-rounds", type=int, help="episodes per env in the evaluation")
-    parser.add_argument("--policies", nargs="+", help="classical policies for the evaluation")
-    args = parser.parse_args(argv)
-    preset = QUICK if args.quick else FULL
-    for key, value in preset.items():
-        if getattr(args, key) is None:
-            setattr(args, key, value)
+    arguments = parser()
+    args = common.parse(arguments, argv, quick=QUICK)
     positive = {
         "--envs": args.envs,
         "--threads": args.threads,
@@ -513,16 +490,15 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     }
     for flag, values in positive.items():
         if min(values) < 1:
-            parser.error(f"{flag} must be >= 1, got {values}")
+            arguments.error(f"{flag} must be >= 1, got {values}")
     if args.ik_workers < 0:
-        parser.error(f"--ik-workers must be >= 0, got {args.ik_workers}")
+        arguments.error(f"--ik-workers must be >= 0, got {args.ik_workers}")
     return args
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    started = time.perf_counter()
-    results: dict[str, Any] = {"args": vars(args), "machine": machine()}
+    results: dict[str, Any] = {}
     sections: list[tuple[str, Callable[[], dict[str, Any]], Callable[[dict[str, Any]], str]]] = [
         (
             "env_steps",
@@ -554,16 +530,34 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{name}: FAILED ({results[name]['error']})\n", flush=True)
             continue
         print(table(results[name]) + "\n", flush=True)
-    results["failed"] = failed
-    results["seconds"] = time.perf_counter() - started
+    plotted = None
     if args.plot and not failed:
         plot(results, args.plot)
+        plotted = args.plot
         print(f"Plot: {args.plot}")
     elif args.plot:
         print(f"No plot: {', '.join(failed)} failed")
-    if args.json:
-        with open(args.json, "w", encoding="utf-8") as handle:
-            json.dump(results, handle, indent=2)
+    env, ik = results["env_steps"], results["ik"]
+    common.write_result(
+        args,
+        "scaling",
+        env.get("rows", []),
+        tables={
+            "ik_batch": ik.get("batch_rows", []),
+            "ik_workers": ik.get("worker_rows", []),
+            "evaluation": results["evaluation"].get("rows", []),
+        },
+        values={
+            "env_id": ENV_ID,
+            "control_mode": CONTROL_MODE,
+            "threads": args.threads,
+            "rollout_nthread": env.get("rollout_nthread"),
+            "ik_targets": args.ik_targets,
+            "ik_method": ik.get("method"),
+            "plot": plotted,
+        },
+        errors={name: results[name]["error"] for name in failed},
+    )
     return 1 if failed else 0
 
 

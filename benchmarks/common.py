@@ -78,6 +78,7 @@ Key = TypeVar("Key", bound=Hashable)
 Value = TypeVar("Value")
 
 _STARTED = time.perf_counter()  # `seconds`, where `parse` did not run
+_UNSET = object()
 
 
 # =============================================================================== command line
@@ -107,13 +108,17 @@ def parse(
     `write_result`."""
     argv = list(sys.argv[1:] if argv is None else argv)
     started = time.perf_counter()
-    args = parser.parse_args(argv)
-    if args.quick and quick:
-        unknown = sorted(set(quick) - set(vars(args)))
-        if unknown:
-            raise ValueError(f"quick values for options the parser lacks: {unknown}")
-        parser.set_defaults(**quick)
-        args = parser.parse_args(argv)
+    quick = dict(quick or {})
+    dests = {action.dest for action in parser._actions}
+    unknown = sorted(set(quick) - dests)
+    if unknown:
+        raise ValueError(f"quick values for options the parser lacks: {unknown}")
+    # argparse leaves an attribute already in the namespace alone unless the option is given:
+    # what is still _UNSET afterwards was not on the command line.
+    args = parser.parse_args(argv, argparse.Namespace(**dict.fromkeys(quick, _UNSET)))
+    for dest, value in quick.items():
+        if getattr(args, dest) is _UNSET:
+            setattr(args, dest, value if args.quick else parser.get_default(dest))
     script = Path(sys.argv[0]) if sys.argv and sys.argv[0] else Path("?")
     if script.is_absolute() and script.is_relative_to(REPO_ROOT):
         script = script.relative_to(REPO_ROOT)
@@ -219,6 +224,35 @@ def write_result(
     if getattr(args, "json", None):
         Path(args.json).write_text(dumps(data) + "\n", encoding="utf-8")
     return data
+
+
+def schema_problem(data: Any, benchmark: str) -> str | None:
+    """Why `data` is not `benchmark`'s result in this schema (None: it is). Every field is
+    checked for its type; a field more or less is a problem too. What readers (run_all) call
+    before they read a field."""
+    if not isinstance(data, Mapping):
+        return f"expected a JSON object, got {type(data).__name__}"
+    if set(data) != set(FIELDS):
+        lacking, unknown = sorted(set(FIELDS) - set(data)), sorted(set(data) - set(FIELDS))
+        return f"not benchmarks/common.py's schema (lacking {lacking}, unknown {unknown})"
+    if data["schema"] != SCHEMA:
+        return f"schema {data['schema']!r}, expected {SCHEMA}"
+    if data["benchmark"] != benchmark:
+        return f"the JSON of benchmark {data['benchmark']!r}, expected {benchmark!r}"
+
+    def is_rows(value: Any) -> bool:
+        return isinstance(value, list) and all(isinstance(row, Mapping) for row in value)
+
+    tables, errors = data["tables"], data["errors"]
+    if not is_rows(data["rows"]):
+        return "'rows' is not a list of objects"
+    if not isinstance(tables, Mapping) or not all(map(is_rows, tables.values())):
+        return "'tables' is not an object of lists of objects"
+    if not isinstance(data["values"], Mapping):
+        return "'values' is not an object"
+    if not isinstance(errors, Mapping) or not all(isinstance(e, str) for e in errors.values()):
+        return "'errors' is not an object of strings"
+    return None
 
 
 # =============================================================================== timing

@@ -1,6 +1,6 @@
 """Soak test: every env id and control mode for many steps of random and adversarial actions.
 
-    python benchmarks/soak.py [--steps 1000000] [--json FILE] [--seed 0]
+    python benchmarks/soak.py [--steps 1000000] [--json FILE] [--quick] [--seed 0]
                               [--rss-tolerance-mb 16] [--warmup-fraction 0.3]
 
 The steps are shared out over every (env id, control mode) in chunks, round robin, so that every
@@ -36,7 +36,11 @@ by default, so that every case has been rebuilt once): a leak raises the floor, 
 only adds spikes. The run fails (exit status 1) if RSS grows by more than `--rss-tolerance-mb`
 or the blocks by more than `--blocks-tolerance`, or on any non-finite value or exception.
 `--inject-leak-kb` keeps that many kB per step alive, to show that the check catches a leak;
-`--only TEXT` runs the matching cases.
+`--only TEXT` runs the matching cases; `--quick` is 20,000 steps.
+
+Its JSON (--json) is not benchmarks/common.py's schema: it is the soak's report, the object
+`run_soak` returns (its fields, `ok`, `steps`, `cases`, `rss_mb`, ..., are what tests/test_soak.py
+reads), written as strict JSON by `common.dumps` (NaN or infinity as null).
 """
 
 from __future__ import annotations
@@ -45,7 +49,6 @@ import argparse
 import ctypes
 import ctypes.util
 import gc
-import json
 import math
 import platform
 import resource
@@ -55,6 +58,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import common  # a sibling module (benchmarks/ is on sys.path when run)
 import gymnasium as gym
 import numpy as np
 
@@ -432,18 +436,21 @@ def run_soak(
     }
 
 
+def parser() -> argparse.ArgumentParser:
+    result = common.parser(__doc__)  # --json FILE, --quick
+    result.add_argument("--steps", type=int, default=1_000_000, help="env steps in total")
+    result.add_argument("--seed", type=int, default=0)
+    result.add_argument("--rss-tolerance-mb", type=float, default=16.0)
+    result.add_argument("--warmup-fraction", type=float, default=0.3)
+    result.add_argument("--blocks-tolerance", type=int, default=100_000)
+    result.add_argument("--inject-leak-kb", type=float, default=0.0, help=argparse.SUPPRESS)
+    result.add_argument("--only", help="run only the cases whose label contains this text")
+    result.add_argument("--quiet", action="store_true")
+    return result
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--steps", type=int, default=1_000_000, help="env steps in total")
-    parser.add_argument("--json", type=Path, help="write the report here")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--rss-tolerance-mb", type=float, default=16.0)
-    parser.add_argument("--warmup-fraction", type=float, default=0.3)
-    parser.add_argument("--blocks-tolerance", type=int, default=100_000)
-    parser.add_argument("--inject-leak-kb", type=float, default=0.0, help=argparse.SUPPRESS)
-    parser.add_argument("--only", help="run only the cases whose label contains this text")
-    parser.add_argument("--quiet", action="store_true")
-    args = parser.parse_args(argv)
+    args = common.parse(parser(), argv, quick={"steps": 20_000})
     report = run_soak(
         args.steps,
         seed=args.seed,
@@ -473,7 +480,7 @@ def main(argv: list[str] | None = None) -> int:
     for failure in report["failures"]:
         print(f"FAIL {failure}")
     if args.json:
-        args.json.write_text(json.dumps(report, indent=2))
+        args.json.write_text(common.dumps(report) + "\n")
     return 0 if report["ok"] else 1
 
 
