@@ -205,39 +205,18 @@ def summary(rounds: list[Round]) -> dict[str, float]:
 #: --quick's sizes (a smoke run).
 QUICK = {"steps": 300, "repeat": 3}
 
-HEADER = (
-    "env",
-    "mode",
-    "raw mj_step (us/step)",
-    "env.step (us)",
-    "wrapped step (us)",
-    "overhead (us)",
-    "the env's MuJoCo calls, a substep per call (us)",
-    "Python alone (us)",
-    "env steps/s",
-    "raw steps/s",
-    "reset (us)",
+#: The printed table's columns after env and mode: (header, field, format).
+COLUMNS = (
+    ("raw mj_step (us/step)", "raw_mj_step_us", "{:.1f}"),
+    ("env.step (us)", "env_step_us", "{:.1f}"),
+    ("wrapped step (us)", "wrapped_step_us", "{:.1f}"),
+    ("overhead (us)", "overhead_us", "{:.1f}"),
+    ("the env's MuJoCo calls, a substep per call (us)", "mujoco_calls_us", "{:.1f}"),
+    ("Python alone (us)", "python_us", "{:.1f}"),
+    ("env steps/s", "env_steps_per_s", "{:.0f}"),
+    ("raw steps/s", "raw_steps_per_s", "{:.0f}"),
+    ("reset (us)", "reset_us", "{:.0f}"),
 )
-
-
-def cells(row: dict) -> list[str]:
-    """A row of the printed table (HEADER's columns)."""
-    return [
-        row["env"],
-        row["mode"],
-        *(
-            f"{row[key]:.1f}"
-            for key in (
-                "raw_mj_step_us",
-                "env_step_us",
-                "wrapped_step_us",
-                "overhead_us",
-                "mujoco_calls_us",
-                "python_us",
-            )
-        ),
-        *(f"{row[key]:.0f}" for key in ("env_steps_per_s", "raw_steps_per_s", "reset_us")),
-    ]
 
 
 def parser() -> argparse.ArgumentParser:
@@ -259,7 +238,8 @@ def main(argv: list[str] | None = None) -> None:
         {"env": env_id, "mode": mode or "(its own)", **summary(case_rounds)}
         for (env_id, mode), case_rounds in common.rounds(timers, args.repeat).items()
     ]
-    print(common.markdown_table(HEADER, [cells(row) for row in rows]))
+    cells = [[row["env"], row["mode"], *(f.format(row[k]) for _, k, f in COLUMNS)] for row in rows]
+    print(common.markdown_table(["env", "mode", *(header for header, _, _ in COLUMNS)], cells))
     common.write_result(args, "env", rows)
 
 
