@@ -22,10 +22,11 @@ import gymnasium as gym
 
 from baselines.config import ConfigError
 from baselines.evaluate import parse_json_arg
+from baselines.rundir import AgentLoadError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from baselines.rl.agents import ALGOS
+    from baselines.rl.agents import ALGOS  # deferred: torch and SB3 (the `rl` extra)
 
     parser = argparse.ArgumentParser(
         prog="python -m baselines.train", description=__doc__.split("\n")[0]
@@ -105,8 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        from baselines.rl.agents import AgentLoadError
+    try:  # deferred: torch and SB3, so that a missing `rl` extra gets this message
         from baselines.rl.training import train
     except ImportError as error:  # the `rl` extra is missing
         print(f"error: {error}; install the rl extra: pip install -e '.[rl]'", file=sys.stderr)

@@ -34,20 +34,12 @@ import arm_envs  # noqa: F401
 from baselines import load_policy
 from baselines.evaluate import evaluate
 from baselines.policy import ObservationError
+from baselines.rl.actor_format import ACTOR_JSON, ACTOR_NPZ
 from baselines.rl.agents import GoalErrorPolicy, SB3Agent, load_agent, load_sb3
-from baselines.rl.export import (
-    ACTOR_JSON,
-    ACTOR_NPZ,
-    TOLERANCE,
-    AgentLoadError,
-    ExportedPolicy,
-    ExportError,
-    compare_with_sb3,
-    export_sb3,
-    load_exported,
-    main,
-)
+from baselines.rl.export import TOLERANCE, ExportError, compare_with_sb3, export_sb3, main
+from baselines.rl.exported_policy import ExportedPolicy, load_exported
 from baselines.rl.training import train
+from baselines.rundir import AgentLoadError
 
 torch.set_num_threads(1)
 
@@ -387,10 +379,12 @@ def test_loading_never_unpickles(exported: dict, monkeypatch: pytest.MonkeyPatch
         active[0] = False
 
 
-def test_the_loader_imports_neither_torch_nor_sb3() -> None:
+@pytest.mark.parametrize("module", ["baselines.rl.exported_policy", "baselines.rl.export"])
+def test_the_loader_imports_neither_torch_nor_sb3(module: str) -> None:
+    """From its own module and from baselines.rl.export, where it has always been importable."""
     code = (
         "import sys, gymnasium as gym, arm_envs\n"
-        "from baselines.rl.export import load_exported\n"
+        f"from {module} import load_exported\n"
         "env = gym.make('ArmReach-v0', control_mode='ee_delta')\n"
         f"policy = load_exported({str(AGENTS / 'ArmReach-v0_ppo')!r}, env)\n"
         "obs, _ = env.reset(seed=0)\n"

@@ -1,6 +1,6 @@
 """kill -9 during training, then --resume: a real subprocess, real SIGKILLs.
 
-What is guaranteed (baselines.rl.training.AtomicCheckpointCallback): checkpoints are taken at the
+What is guaranteed (baselines.rl.callbacks.AtomicCheckpointCallback): checkpoints are taken at the
 start of a rollout, the first one at or after each multiple of --checkpoint-freq F, once the
 previous rollout has been trained on; every file is written to a temporary and renamed into place,
 and latest.json is replaced last. So a run killed at any moment resumes from the newest complete
@@ -29,8 +29,10 @@ import pytest
 pytest.importorskip("stable_baselines3")
 import torch
 
-from baselines.rl.agents import load_model, load_vecnormalize, read_latest_checkpoint
-from baselines.rl.training import read_progress_file
+from baselines.rl.agents import load_model, load_vecnormalize
+from baselines.rl.callbacks import read_progress_file
+from baselines.rl.training import train
+from baselines.rundir import read_latest_checkpoint
 
 torch.set_num_threads(1)
 
@@ -208,8 +210,6 @@ def test_a_ppo_checkpoint_holds_the_weights_trained_on_every_step_it_counts(
 ) -> None:
     """The checkpoint at the end of a run (taken at the last rollout's end, before PPO's update,
     until this was fixed) must equal the final model: resuming from it loses no update."""
-    from baselines.rl.training import train
-
     config = tmp_path / "ppo.yml"
     config.write_text(CONFIG)
     out = tmp_path / "run"

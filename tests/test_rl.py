@@ -23,20 +23,12 @@ import arm_envs  # noqa: F401
 from baselines import load_policy
 from baselines.config import ConfigError
 from baselines.evaluate import evaluate
-from baselines.rl.agents import (
-    AgentLoadError,
-    GoalErrorExtractor,
-    GoalErrorPolicy,
-    SB3Agent,
-    load_agent,
-)
-from baselines.rl.training import (
-    atomic_write,
-    load_config_file,
-    parse_zoo_value,
-    read_curve,
-    train,
-)
+from baselines.rl.agents import GoalErrorExtractor, GoalErrorPolicy, SB3Agent, load_agent
+from baselines.rl.callbacks import LearningCurveCallback
+from baselines.rl.curves import read_curve
+from baselines.rl.training import train
+from baselines.rl.zoo_config import load_config_file, parse_zoo_value
+from baselines.rundir import AgentLoadError, atomic_write
 from baselines.train import main
 
 torch.set_num_threads(1)
@@ -197,15 +189,13 @@ def test_goal_error_extractor_appends_the_scaled_goal_error() -> None:
 def test_interrupted_run_leaves_a_checkpoint_to_resume_from(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from baselines.rl import training
-
-    def ctrl_c(self: training.LearningCurveCallback) -> bool:
+    def ctrl_c(self: LearningCurveCallback) -> bool:
         raise KeyboardInterrupt
 
     config = _write(tmp_path / "ppo.yml", PPO_YML)
     out = tmp_path / "run"
     with monkeypatch.context() as patch:
-        patch.setattr(training.LearningCurveCallback, "evaluate_now", ctrl_c)
+        patch.setattr(LearningCurveCallback, "evaluate_now", ctrl_c)
         with pytest.raises(KeyboardInterrupt):
             train("ppo", "ArmReach-v0", config=config, out=out, eval_freq=300, **QUIET)
     latest = json.loads((out / "checkpoints" / "latest.json").read_text())

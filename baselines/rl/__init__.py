@@ -1,30 +1,45 @@
-"""Stable-Baselines3 agents on arm_envs: training (`training.train`), loading (`load_agent`),
-and a weights-only export that loads without unpickling (`export.load_exported`).
+"""Stable-Baselines3 agents on arm_envs: training, loading, and a weights-only export.
 
-Needs the `rl` extra (stable-baselines3, torch, tensorboard, tqdm, rich), except
-`baselines.rl.export`'s loader, which needs numpy only. The names below are imported on first
-use, so that importing `baselines.rl.export` does not pull in torch and SB3. The classical half
-of `baselines` imports nothing from here, so it works without torch.
+The modules, each importing only those above it:
+
+    actor_format      the weights-only actor.json + actor.npz format and its strict readers
+    exported_policy   an exported actor as a `Policy` (a numpy forward pass): `load_exported`
+    agents            trained SB3 models as a `Policy` (`load_agent`), GoalErrorPolicy
+    export            the SB3 -> actor.json + actor.npz writer (python -m baselines.rl.export)
+    zoo_config        hyperparameter files in RL Zoo's format (`load_run_config`)
+    train_envs        the vectorised envs a run trains and evaluates on
+    curves            learning_curve.csv and its plot
+    callbacks         evaluation, checkpoints and progress while training
+    training          a training run (`train`), python -m baselines.train's engine
+    vec_env           SB3's VecEnv over arm_envs' own vector env
+
+The run directory's files and atomic writes are `baselines.rundir`'s. All need the `rl` extra
+(stable-baselines3, torch, tensorboard, tqdm, rich) except actor_format, exported_policy and
+export's loader names, which need numpy only. The names below are imported on first use, so that
+importing `baselines.rl` or its numpy-only modules does not pull in torch and SB3. The classical
+half of `baselines` imports nothing from here, so it works without torch.
 """
 
 from __future__ import annotations
 
-import importlib
 from typing import Any
 
-_WHERE = {
-    "ALGOS": "baselines.rl.agents",
-    "SB3Agent": "baselines.rl.agents",
-    "load_agent": "baselines.rl.agents",
-    "AgentLoadError": "baselines.rl.export",
-    "ExportedPolicy": "baselines.rl.export",
-    "load_exported": "baselines.rl.export",
-}
+from baselines.rundir import AgentLoadError
+
+_FROM_AGENTS = ("ALGOS", "SB3Agent", "load_agent")
+_FROM_EXPORTED_POLICY = ("ExportedPolicy", "load_exported")
 
 
 def __getattr__(name: str) -> Any:
-    if name in _WHERE:
-        return getattr(importlib.import_module(_WHERE[name]), name)
+    # Deferred so that `import baselines.rl` stays light: agents imports torch and SB3.
+    if name in _FROM_AGENTS:
+        from baselines.rl import agents
+
+        return getattr(agents, name)
+    if name in _FROM_EXPORTED_POLICY:
+        from baselines.rl import exported_policy
+
+        return getattr(exported_policy, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 

@@ -5,19 +5,13 @@ env's raw observations: the VecNormalize statistics saved next to the model are 
 policy, so `baselines.evaluate`, `evaluate_policy` and plain `env.step` loops all feed it what the
 env produces, exactly as they feed the classical controllers.
 
-What a run directory holds (written by `baselines.rl.training`):
-
-    model.zip                 the final model (SB3 format, plus our run metadata in `arm_envs_run`)
-    vecnormalize.pkl          its observation-normalisation statistics (absent when not normalised)
-    checkpoints/latest.json   the newest complete checkpoint: rl_model_<N>_steps.zip and its
-                              rl_model_vecnormalize_<N>_steps.pkl (and, for SAC, the replay buffer)
-
-A PATH given to `load_agent` may be the directory (model.zip, else the latest checkpoint) or any
-model .zip; the statistics are found beside it by the same naming rules.
+A PATH given to `load_agent` may be a training run directory (model.zip, else the latest
+checkpoint; the layout is `baselines.rundir`'s) or any model .zip; the statistics are found beside
+it by the same naming rules. The model zip records how it was trained in `arm_envs_run`.
 
 Both SB3 files are pickles: loading one runs whatever code its author put in it. A directory that
-also holds an exported actor (actor.json + actor.npz, `baselines.rl.export`) is loaded from that
-instead, without unpickling anything; `exported:PATH` insists on it.
+also holds an exported actor (actor.json + actor.npz, `baselines.rl.actor_format`) is loaded from
+that instead, without unpickling anything; `exported:PATH` insists on it.
 """
 
 from __future__ import annotations
@@ -25,8 +19,6 @@ from __future__ import annotations
 import hashlib
 import json
 import pickle
-import re
-import struct
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -39,47 +31,26 @@ from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import MultiInputActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import VecNormalize
 
 from baselines.policy import Policy, _batch_size
-from baselines.rl.export import (
-    EXPORTED_ALGO,
+from baselines.rl.actor_format import EXPORTED_ALGO, find_exported
+from baselines.rl.exported_policy import ExportedPolicy, Observation, load_exported
+from baselines.rundir import (
+    CORRUPT_FILE_ERRORS,
+    MODEL_FILE,
     AgentLoadError,
-    ExportedPolicy,
-    find_exported,
-    load_exported,
+    expected_statistics,
+    read_latest_checkpoint,
+    resolve_agent_path,
 )
 
 #: algorithm name (as in `--algo` and `ALGO:PATH`) -> SB3 class
 ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
 
-MODEL_FILE = "model.zip"
-VECNORMALIZE_FILE = "vecnormalize.pkl"
-CHECKPOINT_DIR = "checkpoints"
-LATEST_FILE = "latest.json"
 #: the attribute of the SB3 model (saved inside its zip) that records how it was trained
 RUN_INFO_ATTRIBUTE = "arm_envs_run"
-
-_CHECKPOINT_NAME = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps\.zip$")
-#: errors that a truncated, garbage or foreign file raises somewhere inside zipfile/pickle/torch
-CORRUPT_FILE_ERRORS = (
-    zipfile.BadZipFile,
-    pickle.UnpicklingError,
-    EOFError,
-    KeyError,
-    ValueError,
-    RuntimeError,
-    TypeError,
-    AttributeError,
-    ImportError,
-    IndexError,
-    OSError,
-    # what unpickling arbitrary bytes can also raise
-    OverflowError,
-    MemoryError,
-    RecursionError,
-    struct.error,
-)
 
 
 def algo_class(algo: str) -> type[BaseAlgorithm]:
@@ -89,69 +60,7 @@ def algo_class(algo: str) -> type[BaseAlgorithm]:
     return ALGOS[algo.lower()]
 
 
-# ------------------------------------------------------------------ file layout
-def checkpoint_paths(directory: Path, steps: int, prefix: str = "rl_model") -> dict[str, Path]:
-    """The files of the checkpoint at `steps` (SB3 CheckpointCallback's naming)."""
-    return {
-        "model": directory / f"{prefix}_{steps}_steps.zip",
-        "vecnormalize": directory / f"{prefix}_vecnormalize_{steps}_steps.pkl",
-        "replay_buffer": directory / f"{prefix}_replay_buffer_{steps}_steps.pkl",
-    }
-
-
-def read_latest_checkpoint(run_dir: str | Path) -> dict[str, Any]:
-    """The record of the newest complete checkpoint in `run_dir`, with absolute file paths.
-
-    The record is written last and atomically (after every file it names), so it never names a
-    half-written file, whatever moment a run was killed at.
-    """
-    latest = Path(run_dir) / CHECKPOINT_DIR / LATEST_FILE
-    if not latest.is_file():
-        raise FileNotFoundError(f"no checkpoint to resume from: {latest} does not exist")
-    try:
-        record = json.loads(latest.read_text())
-        files = record["files"]
-        record["files"] = {key: latest.parent / name for key, name in files.items() if name}
-        record["num_timesteps"] = int(record["num_timesteps"])
-    except (ValueError, KeyError, TypeError, AttributeError) as error:
-        raise AgentLoadError(f"{latest}: not a valid checkpoint record ({error})") from error
-    for key, path in record["files"].items():
-        if not path.is_file():
-            raise FileNotFoundError(f"{latest} names a missing {key} file: {path}")
-    return record
-
-
-def resolve_agent_path(path: str | Path) -> tuple[Path, Path | None]:
-    """(model zip, its VecNormalize statistics or None) for a run directory or a model .zip."""
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"agent path not found: {path}")
-    if path.is_dir():
-        if (path / MODEL_FILE).is_file():
-            model = path / MODEL_FILE
-        elif (path / CHECKPOINT_DIR / LATEST_FILE).is_file():
-            model = read_latest_checkpoint(path)["files"]["model"]
-        else:
-            raise FileNotFoundError(
-                f"agent directory {path} holds neither {MODEL_FILE} nor "
-                f"{CHECKPOINT_DIR}/{LATEST_FILE}; pass a model .zip or a training run's --out"
-            )
-    else:
-        model = path
-    return model, _statistics_beside(model)
-
-
-def _statistics_beside(model: Path) -> Path | None:
-    match = _CHECKPOINT_NAME.match(model.name)
-    if match:
-        paths = checkpoint_paths(model.parent, int(match["steps"]), match["prefix"])
-        candidates = [paths["vecnormalize"]]
-    else:
-        candidates = [model.with_name(f"{model.stem}_{VECNORMALIZE_FILE}")]
-    candidates.append(model.parent / VECNORMALIZE_FILE)
-    return next((c for c in candidates if c.is_file()), None)
-
-
+# ------------------------------------------------------------------ model files
 def read_run_info(model_path: str | Path) -> dict[str, Any]:
     """What a model zip says about itself without building it: our run metadata and its policy.
 
@@ -193,7 +102,9 @@ def load_vecnormalize(path: str | Path) -> VecNormalize:
     return statistics
 
 
-def load_model(algo: str, model_path: str | Path, env: Any = None, **kwargs: Any) -> BaseAlgorithm:
+def load_model(
+    algo: str, model_path: str | Path, env: GymEnv | None = None, **kwargs: Any
+) -> BaseAlgorithm:
     """`ALGO.load` with the errors of a missing, corrupt or mismatched file made clear.
 
     With `env=None` (inference) the replay buffer is built empty and tiny: a HER buffer needs an
@@ -312,7 +223,7 @@ class SB3Agent(Policy):
         if vecnormalize is not None:
             vecnormalize.training = False  # frozen: evaluation must not move the statistics
 
-    def normalize(self, observation: Any) -> Any:
+    def normalize(self, observation: Observation) -> Observation:
         """The observation as the network saw it during training."""
         if self.vecnormalize is None:
             return observation
@@ -322,7 +233,7 @@ class SB3Agent(Policy):
 
     def predict(
         self,
-        observation: np.ndarray | dict[str, np.ndarray],
+        observation: Observation,
         state: tuple[np.ndarray, ...] | None = None,
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
@@ -396,7 +307,7 @@ def load_sb3(
     if run.get("normalize") and statistics_path is None:
         raise AgentLoadError(
             f"{model_path} was trained with VecNormalize but its statistics are missing: "
-            f"expected {_statistics_beside_expected(model_path)}"
+            f"expected {expected_statistics(model_path)}"
         )
     vecnormalize = load_vecnormalize(statistics_path) if statistics_path is not None else None
     if vecnormalize is not None:
@@ -429,13 +340,6 @@ def _check_exported_matches_model(actor: Path, model_path: Path, policy: Exporte
         )
 
 
-def _statistics_beside_expected(model: Path) -> Path:
-    match = _CHECKPOINT_NAME.match(model.name)
-    if match:
-        return checkpoint_paths(model.parent, int(match["steps"]), match["prefix"])["vecnormalize"]
-    return model.parent / VECNORMALIZE_FILE
-
-
 def _check_spaces(model: BaseAlgorithm, env: gym.Env, path: Path, run: dict[str, Any]) -> None:
     trained = (
         f" (trained on {run['env_id']} with env_kwargs {run.get('env_kwargs', {})})" if run else ""
@@ -464,6 +368,7 @@ def _same_shape(a: spaces.Space, b: spaces.Space) -> bool:
 
 __all__ = [
     "ALGOS",
+    "RUN_INFO_ATTRIBUTE",
     "AgentLoadError",
     "ExportedPolicy",
     "GoalErrorExtractor",
@@ -476,6 +381,7 @@ __all__ = [
     "load_sb3",
     "load_vecnormalize",
     "read_latest_checkpoint",
+    "read_run_info",
     "resolve_agent_path",
     "trained_algo",
 ]

@@ -1,0 +1,70 @@
+"""The vectorised envs a training run learns and is evaluated on.
+
+`build_vec_env` makes `n_envs` monitored copies of a config's env (gym.make plus the config's
+wrappers; the Monitor records `is_success`, which the learning curve reads); `check_goal_env`
+refuses HER on an env without goals before any file is written.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import gymnasium as gym
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+
+import arm_envs  # noqa: F401  (registers the env ids)
+from baselines.rl.zoo_config import EnvWrapper, RunConfig
+
+VEC_ENVS: dict[str, type[VecEnv]] = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv}
+GOAL_KEYS = ("observation", "achieved_goal", "desired_goal")
+
+
+def make_env_factory(env_id: str, wrappers: Sequence[EnvWrapper]) -> Callable[..., gym.Env]:
+    """A picklable-enough env constructor: gym.make plus the config's wrappers."""
+    spec = gym.spec(env_id)
+
+    def make(**kwargs: Any) -> gym.Env:
+        env = spec.make(**kwargs)
+        for wrapper, wrapper_kwargs in wrappers:
+            env = wrapper(env, **wrapper_kwargs)
+        return env
+
+    return make
+
+
+def check_goal_env(env: gym.Env, env_id: str) -> None:
+    """HER needs a goal-conditioned env: a Dict observation with goals, and compute_reward."""
+    space = env.observation_space
+    if not (isinstance(space, gym.spaces.Dict) and all(key in space.spaces for key in GOAL_KEYS)):
+        raise ValueError(
+            f"SAC+HER (replay_buffer_class: HerReplayBuffer) needs a goal-conditioned env with a "
+            f"Dict observation {list(GOAL_KEYS)}; {env_id} observes {space}. Use PPO, or a config "
+            f"entry without HerReplayBuffer"
+        )
+    if not callable(getattr(env.unwrapped, "compute_reward", None)):
+        raise ValueError(
+            f"SAC+HER needs {env_id} to define compute_reward(achieved, desired, info)"
+        )
+
+
+def build_vec_env(
+    config: RunConfig,
+    env_kwargs: dict[str, Any],
+    n_envs: int,
+    seed: int,
+    vec_env: str = "dummy",
+) -> VecEnv:
+    """`n_envs` monitored copies of the env (success rate in the episode records)."""
+    return make_vec_env(
+        make_env_factory(config.env_id, config.env_wrappers),
+        n_envs=n_envs,
+        seed=seed,
+        env_kwargs=env_kwargs,
+        vec_env_cls=VEC_ENVS[vec_env],
+        monitor_kwargs={"info_keywords": ("is_success",)},
+    )
+
+
+__all__ = ["GOAL_KEYS", "VEC_ENVS", "build_vec_env", "check_goal_env", "make_env_factory"]
