@@ -26,6 +26,11 @@ import numpy as np
 import arm_envs  # noqa: F401
 from baselines.config import CONFIG_DIR, ConfigError, load_yaml
 from baselines.evaluate import evaluate, format_table
+from baselines.output_names import entry_slug
+from baselines.rundir import RUN_JSON
+from baselines.video import check_video_dir
+
+# entry_slug is defined in baselines.output_names; baselines.watch imports it from here.
 
 AGENTS_DIR = Path(__file__).resolve().parent.parent / "data" / "agents"
 COMPARE_YAML = CONFIG_DIR / "compare.yaml"
@@ -135,25 +140,10 @@ def table_columns(entry: dict[str, Any], results: list[dict[str, Any]]) -> list[
     return [m for m in wanted if any(m in r["metrics"] for r in results)]
 
 
-def entry_slug(env_id: str, env_kwargs: dict[str, Any]) -> str:
-    """The file name stem of an entry's outputs: the env id, then each string kwarg's value
-    (ArmTrack-v0_torque_task), each true flag's name and each other kwarg as name-value
-    (ArmReach-v0_torque_safety_stop), so that entries differing in any kwarg get their own."""
-    parts = [env_id]
-    for key, value in env_kwargs.items():
-        if isinstance(value, str):
-            parts.append(value)
-        elif value is True:
-            parts.append(str(key))
-        else:
-            parts.append(f"{key}-{value}")
-    return "_".join(parts)
-
-
 def shipped_agents(env_id: str) -> list[tuple[str, dict[str, Any]]]:
     """(policy spec, env kwargs) of every agent in data/agents/ trained on `env_id`."""
     found = []
-    for meta_path in sorted(AGENTS_DIR.glob("*/run.json")):
+    for meta_path in sorted(AGENTS_DIR.glob(f"*/{RUN_JSON}")):
         meta = json.loads(meta_path.read_text())
         if meta.get("env_id") != env_id:
             continue
@@ -216,6 +206,7 @@ def run_entry(
 
 
 def _bar_chart(results: list[dict], columns: list[str], path: Path, title: str) -> None:
+    # deferred: matplotlib is heavy, and only a comparison's end draws
     import matplotlib
 
     matplotlib.use("Agg")
@@ -275,8 +266,6 @@ def main(argv: list[str] | None = None) -> int:
         entries = load_entries(args.config)
         video_dir = None
         if args.video is not None:  # before any episode: a bad folder fails at once
-            from baselines.video import check_video_dir
-
             video_dir = check_video_dir(args.video)
         sections, everything = [], []
         for entry in entries:

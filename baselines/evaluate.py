@@ -37,19 +37,21 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 import arm_envs  # noqa: F401  (registers the env ids)
-from baselines.policy import Policy
+from baselines import load_policy
+from baselines.output_names import entry_slug
+from baselines.rollout import EpisodeTrace, run_episode
+from baselines.rundir import trained_env_kwargs
+from baselines.video import EpisodeRecorder, check_video_dir, policy_stem, safe_stem
 
-if TYPE_CHECKING:
-    from baselines.video import EpisodeRecorder
+# EpisodeTrace, run_episode (baselines.rollout) and trained_env_kwargs (baselines.rundir) are
+# also imported from here by baselines.watch, the benchmarks and the tests.
 
 #: The per-step end-effector error (m) the strict success rates read, by the first key present:
 #: ArmReach-v0's `distance`, ArmTrack-v0's `ee_error`, ArmImpedance-v0's `position_error`.
@@ -64,27 +66,6 @@ VIOLATION_KEYS = ("joint_velocity_violation", "joint_limit_violation", "torque_s
 STEP_RATE_KEYS = tuple(f"{key}_rate" for key in VIOLATION_KEYS)
 
 
-@dataclass
-class EpisodeTrace:
-    """What one episode did, step by step (for metrics and plots)."""
-
-    time: list[float] = field(default_factory=list)
-    q: list[np.ndarray] = field(default_factory=list)
-    dq: list[np.ndarray] = field(default_factory=list)
-    ee_pos: list[np.ndarray] = field(default_factory=list)
-    ee_vel: list[np.ndarray] = field(default_factory=list)
-    tau: list[np.ndarray] = field(default_factory=list)
-    desired: list[dict[str, np.ndarray]] = field(default_factory=list)
-    infos: list[dict[str, Any]] = field(default_factory=list)
-    predict_seconds: list[float] = field(default_factory=list)
-    success_steps: list[int] = field(default_factory=list)
-    rewards: list[float] = field(default_factory=list)
-    #: the env step (s), the physics substep (s), and the task's force limit (N) if it has one
-    dt: float = 0.0
-    substep_seconds: float = 0.0
-    force_limit: float | None = None
-
-
 def parse_json_arg(text: str | None, name: str) -> dict[str, Any]:
     if not text:
         return {}
@@ -97,108 +78,6 @@ def parse_json_arg(text: str | None, name: str) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise SystemExit(f"{name} must be a JSON object, got {text!r}")
     return value
-
-
-def trained_env_kwargs(path: str) -> dict[str, Any]:
-    """The env kwargs recorded in a training run's run.json (beside the model or in the run
-    directory); empty if there is none."""
-    location = Path(path)
-    for candidate in (
-        location / "run.json",
-        location.parent / "run.json",
-        location.parent.parent / "run.json",
-    ):
-        if candidate.is_file():
-            try:
-                return dict(json.loads(candidate.read_text()).get("env_kwargs") or {})
-            except (json.JSONDecodeError, AttributeError, TypeError):
-                return {}
-    return {}
-
-
-def run_episode(
-    env: gym.Env,
-    policy: Policy,
-    seed: int,
-    record: bool = True,
-    video: EpisodeRecorder | None = None,
-) -> EpisodeTrace:
-    """One episode of `policy` on `env` from reset(seed=seed). `video`: a recorder that gets
-    a frame after the reset and after every step (steps + 1 frames)."""
-    base = env.unwrapped
-    layout = base.task.observation_layout
-    trace = EpisodeTrace(
-        dt=float(base.dt),
-        substep_seconds=float(base.model.opt.timestep),
-        force_limit=_optional_float(getattr(base.task, "force_limit", None)),
-    )
-    obs, info = env.reset(seed=seed)
-    if video is not None:
-        video.start_episode(seed)
-        video.frame(info)
-    episode_start = np.ones(1, dtype=bool)
-    policy_reset = getattr(policy, "reset", None)
-    if policy_reset is not None:
-        policy_reset()
-    step = 0
-    while True:
-        started = time.perf_counter()
-        action, _ = policy.predict(obs, episode_start=episode_start, deterministic=True)
-        trace.predict_seconds.append(time.perf_counter() - started)
-        episode_start = np.zeros(1, dtype=bool)
-        if record:
-            vector = obs["observation"] if isinstance(obs, dict) else obs
-            trace.time.append(step * base.dt)
-            trace.q.append(vector[layout["q"]].copy())
-            trace.dq.append(vector[layout["dq"]].copy())
-            trace.ee_pos.append(vector[layout["ee_pos"]].copy())
-            trace.ee_vel.append(vector[layout["ee_vel"]].copy())
-            trace.desired.append(desired_reference(policy, obs, layout))
-        obs, reward, terminated, truncated, info = env.step(action)
-        step += 1
-        trace.rewards.append(float(reward))
-        trace.tau.append(base.data.qfrc_actuator.copy())
-        if "contact_force_substeps" in info:  # own copy: an env may reuse its buffer
-            info = {**info, "contact_force_substeps": np.array(info["contact_force_substeps"])}
-        trace.infos.append(info)
-        if video is not None:
-            video.frame(info)
-        if info.get("is_success"):
-            trace.success_steps.append(step)
-        if terminated or truncated:
-            break
-    if record:  # the final state too
-        vector = obs["observation"] if isinstance(obs, dict) else obs
-        trace.time.append(step * base.dt)
-        trace.q.append(vector[layout["q"]].copy())
-        trace.dq.append(vector[layout["dq"]].copy())
-        trace.ee_pos.append(vector[layout["ee_pos"]].copy())
-        trace.ee_vel.append(vector[layout["ee_vel"]].copy())
-        trace.desired.append(trace.desired[-1])
-    return trace
-
-
-def _optional_float(value: Any) -> float | None:
-    try:
-        return None if value is None else float(value)
-    except (TypeError, ValueError):
-        return None
-
-
-def desired_reference(policy: Policy, obs: Any, layout: dict[str, slice]) -> dict[str, np.ndarray]:
-    """The reference to plot against: the policy's own (if it exposes one), else the env's."""
-    desired: dict[str, np.ndarray] = {}
-    vector = obs["observation"] if isinstance(obs, dict) else obs
-    for key, name in (("q", "q_ref"), ("dq", "dq_ref"), ("x", "ee_pos_ref"), ("dx", "ee_vel_ref")):
-        if name in layout:
-            desired[key] = vector[layout[name]].copy()
-    if isinstance(obs, dict) and "desired_goal" in obs:
-        desired.setdefault("target", obs["desired_goal"].copy())
-    own = getattr(policy, "last_reference", None)
-    if callable(own):
-        for key, value in (own(0) or {}).items():
-            desired.setdefault(key, np.array(value))
-    return desired
 
 
 def episode_metrics(
@@ -426,13 +305,9 @@ def evaluate(
     compare names its files), captioned with `video_label` (default: the policy's name); the
     result's "video" is its path. The folder is checked before any episode runs. Recording
     changes nothing the policy or the metrics see (frames are drawn between steps)."""
-    from baselines import load_policy
-
     if not (isinstance(episodes, int) and episodes > 0):
         raise ValueError(f"episodes must be a positive int, got {episodes!r}")
     if video_dir is not None:
-        from baselines.video import check_video_dir
-
         if isinstance(video_episodes, bool) or not (
             isinstance(video_episodes, int) and video_episodes > 0
         ):
@@ -457,9 +332,6 @@ def evaluate(
         policy = load_policy(policy_spec, env, **(gains or {}))
         base = env.unwrapped
         if video_dir is not None:
-            from baselines.compare import entry_slug
-            from baselines.video import EpisodeRecorder, policy_stem, safe_stem
-
             stem = video_name or f"{entry_slug(env_id, user_kwargs)}_{policy_stem(policy_spec)}"
             recorder = EpisodeRecorder(
                 env,
@@ -499,7 +371,7 @@ def evaluate(
     if video_dir is not None:
         result["video"] = str(video_path)
     if plot_dir is not None and first_trace is not None:
-        from baselines.plots import plot_episode
+        from baselines.plots import plot_episode  # deferred: matplotlib, for --plot only
 
         result["plots"] = [
             str(p)

@@ -1,10 +1,13 @@
 """The course's figures: desired vs actual joint and end-effector positions and velocities, and
-for contact tasks the contact force over time at physics-substep resolution."""
+for contact tasks the contact force over time at physics-substep resolution.
+
+Drawn from an episode's `EpisodeTrace` (`baselines.rollout`); `baselines.evaluate --plot` writes
+them for its first episode.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -12,8 +15,7 @@ matplotlib.use("Agg")  # files only; no display needed
 import matplotlib.pyplot as plt
 import numpy as np
 
-if TYPE_CHECKING:
-    from baselines.evaluate import EpisodeTrace
+from baselines.rollout import EpisodeTrace
 
 #: The force limit (N) drawn on the contact-force plot when the task names none.
 DEFAULT_FORCE_LIMIT = 30.0

@@ -213,6 +213,24 @@ def expected_statistics(model: Path) -> Path:
     return model.parent / VECNORMALIZE_FILE
 
 
+# ================================================================================= run.json
+def trained_env_kwargs(path: str | Path) -> dict[str, Any]:
+    """The env kwargs recorded in a training run's run.json (beside the model or in the run
+    directory); empty if there is none."""
+    location = Path(path)
+    for candidate in (
+        location / RUN_JSON,
+        location.parent / RUN_JSON,
+        location.parent.parent / RUN_JSON,
+    ):
+        if candidate.is_file():
+            try:
+                return dict(json.loads(candidate.read_text()).get("env_kwargs") or {})
+            except (json.JSONDecodeError, AttributeError, TypeError):
+                return {}
+    return {}
+
+
 __all__ = [
     "CHECKPOINT_DIR",
     "CORRUPT_FILE_ERRORS",
@@ -232,4 +250,5 @@ __all__ = [
     "remove_stale_temporaries",
     "resolve_agent_path",
     "statistics_beside",
+    "trained_env_kwargs",
 ]

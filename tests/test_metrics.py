@@ -14,14 +14,10 @@ import pytest
 
 from baselines import compare
 from baselines.config import ConfigError
-from baselines.evaluate import (
-    EpisodeTrace,
-    episode_metrics,
-    format_table,
-    held_within,
-    summarise,
-)
+from baselines.evaluate import episode_metrics, format_table, held_within, summarise
+from baselines.output_names import entry_slug
 from baselines.plots import contact_force_series, plot_contact_force, plot_episode
+from baselines.rollout import EpisodeTrace
 
 DT = 0.02  # the envs' step: 50 Hz
 SUBSTEPS = 10
@@ -401,6 +397,7 @@ def test_comparison_config_metrics_must_be_a_list_of_names(tmp_path):
 
 
 def test_entries_differing_in_a_non_string_kwarg_get_their_own_files():
+    assert compare.entry_slug is entry_slug  # where baselines.watch imports it from
     assert compare.entry_slug("ArmTrack-v0", {"control_mode": "torque", "reference": "task"}) == (
         "ArmTrack-v0_torque_task"
     )
