@@ -9,6 +9,14 @@ table per entry and all results as JSON to OUT, a bar chart per entry (success, 
 compute time) and an example trajectory per policy, and prints the tables. `--video DIR`: one MP4
 per policy and entry in DIR (`<entry>_<policy>.mp4`, the first `--video-episodes` episodes,
 default 1), every policy on the same seeds, so clips of one entry compare side by side.
+
+What OUT receives, `<entry>` being `entry_slug(env, env_kwargs)` (e.g. ArmTrack-v0_torque_task):
+
+    comparison.md                    every entry's table, one after the other (what it prints)
+    <entry>.md                       one entry's table and its bar chart, for the README to link
+    comparison.json                  every result with every metric (the tables show a selection)
+    <entry>.png                      the entry's bar chart
+    trajectories/<entry>/<policy>/   the first episode's plots (baselines.plots)
 """
 
 from __future__ import annotations
@@ -201,8 +209,22 @@ def run_entry(
         result["table_metrics"] = {m: result["metrics"].get(m, float("nan")) for m in columns}
     table = format_table([{**r, "metrics": r["table_metrics"]} for r in results])
     header = f"### {title}: {count} episodes, seeds {seed}..{seed + count - 1}"
-    _bar_chart(results, columns, out / f"{slug}.png", header)
-    return f"{header}\n\n{table}\n", results
+    section = f"{header}\n\n{table}\n"
+    chart = out / f"{slug}.png"
+    _bar_chart(results, columns, chart, header)
+    write_entry_table(out / f"{slug}.md", section, chart if columns else None)
+    return section, results
+
+
+def write_entry_table(path: Path, section: str, chart: Path | None) -> Path:
+    """One entry's Markdown file: its section of comparison.md and, where there is one, its bar
+    chart (linked by a path relative to the file)."""
+    text = section
+    if chart is not None:
+        text += f"\n![{chart.stem}]({chart.relative_to(path.parent).as_posix()})\n"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return path
 
 
 def _bar_chart(results: list[dict], columns: list[str], path: Path, title: str) -> None:
@@ -284,7 +306,8 @@ def main(argv: list[str] | None = None) -> int:
     print(markdown)
     videos = [r["video"] for r in everything if "video" in r]
     print(
-        f"wrote {out / 'comparison.md'}, {out / 'comparison.json'} and PNGs"
+        f"wrote {out / 'comparison.md'} (and each entry's table, {out / '<entry>.md'}), "
+        f"{out / 'comparison.json'} and PNGs"
         + (f", {len(videos)} videos in {args.video}" if videos else "")
         + f" in {time.perf_counter() - started:.0f} s"
     )

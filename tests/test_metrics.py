@@ -7,6 +7,7 @@ averaged per episode instead of pooled over steps, tilt over every step instead 
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 import numpy as np
@@ -405,3 +406,37 @@ def test_entries_differing_in_a_non_string_kwarg_get_their_own_files():
     stopping = compare.entry_slug("ArmReach-v0", {"control_mode": "torque", "safety_stop": True})
     assert plain == "ArmReach-v0_torque" and stopping == "ArmReach-v0_torque_safety_stop"
     assert compare.entry_slug("ArmReach-v0", {"frame_skip": 5}) == "ArmReach-v0_frame_skip-5"
+
+
+def test_comparison_writes_each_entrys_table_beside_the_whole(tmp_path, monkeypatch):
+    """comparison.md holds every table, <entry>.md each one with its chart, and the JSON every
+    result: the files the README links."""
+    monkeypatch.setattr(compare, "shipped_agents", lambda env_id: [])  # classical only: quick
+    config = tmp_path / "tiny.yaml"
+    config.write_text(
+        "comparisons:\n"
+        "  - env: ArmReach-v0\n"
+        "    env_kwargs: {control_mode: torque, max_episode_steps: 30}\n"
+        "    policies: [ik, joint_trajectory]\n"
+        "    episodes: 1\n"
+        "  - env: ArmTrack-v0\n"
+        "    env_kwargs: {reference: joint, max_episode_steps: 30}\n"
+        "    policies: [computed_torque]\n"
+        "    episodes: 1\n"
+    )
+    out = tmp_path / "out"
+    assert compare.main(["--config", str(config), "--out", str(out)]) == 0
+    whole = (out / "comparison.md").read_text()
+    sections = whole.split("\n### ")
+    assert len(sections) == 2 and sections[0].startswith("### ArmReach-v0")
+    for stem, section in (
+        ("ArmReach-v0_torque_max_episode_steps-30", sections[0]),
+        ("ArmTrack-v0_joint_max_episode_steps-30", "### " + sections[1]),
+    ):
+        entry = (out / f"{stem}.md").read_text()
+        assert entry == f"{section.rstrip()}\n\n![{stem}]({stem}.png)\n"
+        assert (out / f"{stem}.png").is_file()
+    reach_rows = [line for line in sections[0].splitlines() if line.startswith("| ")]
+    assert [row.split(" | ")[0] for row in reach_rows] == ["| policy", "| ik", "| joint_trajectory"]
+    results = json.loads((out / "comparison.json").read_text())
+    assert [r["policy"] for r in results] == ["ik", "joint_trajectory", "computed_torque"]
