@@ -275,8 +275,9 @@ def _shape_text(shape: tuple[int, ...]) -> str:
 
 
 def _fits(actual: tuple[int, ...], shape: tuple[int, ...]) -> bool:
-    return len(actual) == len(shape) and all(
-        size in (-1, got) for size, got in zip(shape, actual, strict=True)
+    return actual == shape or (
+        len(actual) == len(shape)
+        and all(size in (-1, got) for size, got in zip(shape, actual, strict=True))
     )
 
 
@@ -339,12 +340,17 @@ def real_array(
     if (
         type(value) is np.ndarray
         and value.dtype == np.float64
-        and (shape is None or _fits(value.shape, shape))
         and ndim is None
-        and (dtype is None or dtype is np.float64)
+        and (dtype is np.float64 or dtype is None)
+        and (shape is None or value.shape == shape or _fits(value.shape, shape))
     ):
-        # The common case (a controller's vector): no conversion and no shape inference.
-        if finite:
+        # The common case (a controller's vector, checked per call): no conversion and no
+        # shape inference; the finiteness test of `_all_finite`, inlined.
+        if finite and not (
+            value.ndim == 1
+            and value.flags.c_contiguous
+            and math.isfinite(mujoco.mju_dot(value, value))
+        ):
             finite_array(name, value, expected if restate else None)
         return value.copy() if copy else value
     try:
