@@ -24,10 +24,13 @@ the limits rule out), the solve restarts from seeded random configurations: resu
 deterministic for a given `seed`, and a target solved by the first attempt is never affected by
 the restarts. Collisions (the floor, the arm's own links) are not modelled.
 
-Only `solve_ik` / `solve_ik_batch` validate their arguments; the inner loop calls MuJoCo directly
-on the arm's own `MjData` with preallocated buffers (it overwrites `arm.data`, never an env's),
-and solves the small SPD system by Cholesky (MuJoCo's mju_cholFactor / mju_cholSolve), which is
-np.linalg.solve's answer at about a fifth of its per-call cost.
+The options (tolerances, damping, step, restarts, seed) are one frozen `IKOptions`, validated
+when made: `IKSolver` and an `options=` argument validate them once, keywords to `solve_ik` on
+each call. Only `solve_ik` / `solve_ik_batch` / `IKSolver` validate their arguments; the inner
+loop calls MuJoCo directly on the arm's own `MjData` with preallocated buffers (it overwrites
+`arm.data`, never an env's), and solves the small SPD system by Cholesky (MuJoCo's
+mju_cholFactor / mju_cholSolve), which is np.linalg.solve's answer at about a fifth of its
+per-call cost.
 
 Measured on 1000 random reachable targets from HOME_QPOS (benchmarks/bench_ik.py, 2 cores):
 position IK to 1e-4 m 100 % in ~0.05 ms median (6 updates of ~7 us), full pose to 1e-5 m /
@@ -40,15 +43,24 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass
-from numbers import Integral, Real
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 
+from arm_envs.checks import instance, integer, non_negative_number, positive_number, real_array
 from arm_envs.numeric import clip
 from arm_envs.robot import HOME_QPOS, Arm
 
-__all__ = ["BatchIKResult", "IKResult", "IKSolver", "solve_ik", "solve_ik_batch"]
+__all__ = [
+    "DEFAULT_OPTIONS",
+    "BatchIKResult",
+    "IKOptions",
+    "IKResult",
+    "IKSolver",
+    "solve_ik",
+    "solve_ik_batch",
+]
 
 #: Rotation matrices must satisfy max|R^T R - I| <= this, and det(R) > 0.
 ORTHONORMAL_TOL = 1e-6
@@ -115,90 +127,142 @@ class BatchIKResult:
         return float(np.mean(self.converged)) if len(self) else math.nan
 
 
-# ------------------------------------------------------------------------------ validation
-def _show(value: object, limit: int = 120) -> str:
-    """repr(value), shortened for error messages (a 10**400 or a huge array stays readable)."""
-    text = repr(value)
-    return text if len(text) <= limit else f"{text[: limit - 20]}...{text[-15:]}"
+# ------------------------------------------------------------------------------ options
+def _positive(name: str, value: object) -> float:
+    # (`type(...) is` first: the common case, a float, in ~50 ns; an option may be given on
+    # every call)
+    if type(value) is float and 0.0 < value < math.inf:
+        return value
+    return positive_number(name, value, expected="a positive finite number")
 
 
-def _finite_array(value: object, shape: tuple[int, ...], name: str, form: str) -> np.ndarray:
-    """`value` as a finite float64 array of `shape` (-1: any length), else an error naming `name`.
+def _non_negative(name: str, value: object) -> float:
+    if type(value) is float and 0.0 <= value < math.inf:
+        return value
+    return non_negative_number(name, value, expected="a non-negative finite number")
 
-    The messages give the argument, the expected form and what was given. The result may be
-    `value` itself: read it, never write into it or keep it.
+
+def _at_least_one(name: str, value: object) -> int:
+    if type(value) is int and value >= 1:
+        return value
+    return integer(name, value, low=1)
+
+
+def _count(name: str, value: object) -> int:
+    if type(value) is int and value >= 0:
+        return value
+    return integer(name, value, low=0)
+
+
+def _seed(name: str, value: object) -> int:
+    if type(value) is int and value >= 0:
+        return value
+    return integer(name, value, low=0, expected="a non-negative integer")
+
+
+#: The check of each option (see IKOptions), in the order of its fields.
+_CHECKS = {
+    "tol": _positive,
+    "rot_tol": _positive,
+    "max_iters": _at_least_one,
+    "damping": _positive,
+    "error_damping": _non_negative,
+    "max_step": _positive,
+    "posture_gain": _positive,
+    "restarts": _count,
+    "seed": _seed,
+}
+
+
+@dataclass(frozen=True)
+class IKOptions:
+    """The options of an IK solve, validated when made and immutable after.
+
+    `solve_ik`, `solve_ik_batch` and `IKSolver` take them as `options=IKOptions(...)` or as
+    keywords (`solve_ik(arm, target, tol=1e-5)`: the fields below, over `options` where both
+    are given). Numbers are stored as Python floats and ints (a numpy scalar is converted).
+
+    Attributes:
+        tol: the position tolerance, metres (positive).
+        rot_tol: the rotation tolerance, rad (positive; only with an orientation).
+        max_iters: DLS updates per attempt (an integer >= 1).
+        damping: the least damping, m^2 (rad^2 for the rotation rows), which is what remains
+            as the error vanishes (positive). Small, so that solves near a singularity (a
+            straight elbow) still converge fast: with 1e-4 such full-pose solves crawl, and
+            0.1 % of random poses failed; with 1e-6, none in 5000.
+        error_damping: the damping added per squared error, error_damping |e|^2 (|e| in m,
+            with the rotation rows' rad; non-negative); 0 gives plain DLS with `damping`. 0.15
+            took the fewest updates on random targets while keeping the residuals on
+            unreachable ones (0.1: a little fewer updates but ~1 cm farther from targets beyond
+            reach; 0.3 and more: more updates).
+        max_step: the largest joint step per update (Euclidean norm over joints), rad
+            (positive).
+        posture_gain: the nullspace gain per update (positive; only with a posture).
+        restarts: random restarts after a failed attempt from q0 (an integer >= 0; 0: none).
+        seed: seeds the restart configurations (a non-negative integer).
+
+    Raises:
+        ValueError: a non-positive or non-finite tol, rot_tol, damping, max_step or
+            posture_gain, a negative or non-finite error_damping, or a bad max_iters, restarts
+            or seed (bools are not numbers here); the message names the option, what it must
+            be and what was given.
     """
-    if (
-        type(value) is np.ndarray
-        and value.dtype == np.float64
-        and value.ndim == 1
-        and len(shape) == 1
-        and shape[0] in (-1, value.shape[0])
-    ):
-        # The common case (a controller's vector): no conversion, no shape inference, no copy
-        # (every use copies what it keeps into the solver's own buffers). x . x is finite
-        # exactly when every entry is finite and below ~1e154 in magnitude: with MuJoCo's dot
-        # (no floating-point warnings) a test at a third of isfinite().all()'s cost, which then
-        # decides only where that one fails.
-        if math.isfinite(mujoco.mju_dot(value, value)) or np.isfinite(value).all():
-            return value
-        raise ValueError(f"{name} must be {form} with finite entries, got {_show(value.tolist())}")
-    try:
-        array = np.array(value, dtype=np.float64)
-    except OverflowError as error:  # a Python int beyond float64, e.g. 10**400
-        raise ValueError(
-            f"{name} must be {form} with finite entries, got {_show(value)}"
-        ) from error
-    except (TypeError, ValueError) as error:
-        raise TypeError(f"{name} must be {form}, got {_show(value)}") from error
-    matches = array.ndim == len(shape) and all(
-        s in (-1, a) for s, a in zip(shape, array.shape, strict=False)
-    )
-    if not matches:
-        dims = ", ".join("N" if s == -1 else str(s) for s in shape)
-        expected = f"({dims},)" if len(shape) == 1 else f"({dims})"
-        raise ValueError(f"{name} must be {form} with shape {expected}, got shape {array.shape}")
-    if not np.isfinite(array).all():
-        raise ValueError(f"{name} must be {form} with finite entries, got {_show(array.tolist())}")
-    return array
+
+    tol: float = 1e-4
+    rot_tol: float = 1e-4
+    max_iters: int = 100
+    damping: float = 1e-6
+    error_damping: float = 0.15
+    max_step: float = 1.5
+    posture_gain: float = 0.5
+    restarts: int = 20
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        fields = self.__dict__  # (a frozen dataclass: set its fields through its __dict__)
+        for name, check in _CHECKS.items():
+            fields[name] = check(name, fields[name])
+
+    def replace(self, **changes: float) -> IKOptions:
+        """These options with `changes` (fields by name), validated; `self` without changes.
+
+        Raises TypeError for a name that is not an option (as a misspelt keyword argument
+        would), naming it and the valid ones, and ValueError for a bad value (see the class).
+        """
+        return self._replaced(changes) if changes else self
+
+    def _replaced(self, changes: dict[str, object]) -> IKOptions:
+        # Only the changes are checked (self is valid), into a copy of the fields made without
+        # __init__: ~0.5 us for one change, where IKOptions(**fields) checks all nine in ~2.5 us
+        # (an option given on every call, as in `solve_ik(arm, target, restarts=0)`).
+        options = object.__new__(IKOptions)
+        fields = options.__dict__
+        fields.update(self.__dict__)
+        for name, value in changes.items():
+            check = _CHECKS.get(name)
+            if check is None:
+                unknown = sorted(str(key) for key in changes if key not in _CHECKS)
+                raise TypeError(f"unknown IK option(s) {unknown}; valid: {list(_CHECKS)}")
+            fields[name] = check(name, value)
+        return options
 
 
-def _positive_float(value: object, name: str) -> float:
-    return _finite_float(value, name, positive=True)
+#: The options of a call that gives none (an immutable constant, not a cache).
+DEFAULT_OPTIONS = IKOptions()
 
 
-def _non_negative_float(value: object, name: str) -> float:
-    return _finite_float(value, name, positive=False)
+def _options(options: IKOptions | None, changes: dict[str, object]) -> IKOptions:
+    """The options of a call: `options` (None: the defaults) with the keyword `changes`."""
+    if options is None:
+        options = DEFAULT_OPTIONS
+    elif type(options) is not IKOptions:
+        instance("options", options, IKOptions, "an arm_envs.ik.IKOptions or None")
+    return options._replaced(changes) if changes else options
 
 
-def _finite_float(value: object, name: str, *, positive: bool) -> float:
-    """`value` as a finite float, > 0 (`positive`) or >= 0, or a ValueError naming `name`."""
-    # `type(...) is` first: the numbers.Real ABC check costs ~0.4 us, and this runs per call.
-    if (
-        type(value) is float
-        or type(value) is int
-        or (isinstance(value, Real) and not isinstance(value, bool))
-    ):
-        try:
-            number = float(value)  # type: ignore[arg-type]
-        except OverflowError:  # a Python int beyond float64
-            number = math.inf
-        if math.isfinite(number) and (number > 0 if positive else number >= 0):
-            return number
-    kind = "positive" if positive else "non-negative"
-    raise ValueError(f"{name} must be a {kind} finite number, got {_show(value)}")
-
-
-def _int_at_least(value: object, low: int, name: str) -> int:
-    if type(value) is int or (isinstance(value, Integral) and not isinstance(value, bool)):
-        number = int(value)  # type: ignore[arg-type]
-        if number >= low:
-            return number
-    raise ValueError(f"{name} must be an integer >= {low}, got {_show(value)}")
-
-
-def _rotation(value: object, name: str) -> np.ndarray:
-    matrix = _finite_array(value, (3, 3), name, "a 3x3 rotation matrix")
+# ------------------------------------------------------------------------------ validation
+def _rotation(value: ArrayLike, name: str) -> np.ndarray:
+    matrix = real_array(name, value, (3, 3), expected="a 3x3 rotation matrix", restate=True)
     largest = float(np.abs(matrix).max())
     if largest > 1.0 + ORTHONORMAL_TOL:  # (checked first: R^T R could overflow)
         raise ValueError(
@@ -214,66 +278,10 @@ def _rotation(value: object, name: str) -> np.ndarray:
     return matrix
 
 
-def _check_arm(arm: object) -> Arm:
-    if not isinstance(arm, Arm):
-        raise TypeError(f"arm must be an arm_envs.robot.Arm, got {type(arm).__name__}")
-    return arm
-
-
-@dataclass(slots=True)
-class _Params:
-    tol: float
-    rot_tol: float
-    max_iters: int
-    damping: float
-    error_damping: float
-    max_step: float
-    posture_gain: float
-    restarts: int
-    seed: int
-
-
-def _params(*options: object) -> _Params:
-    """The validated options; the last set is remembered, as callers pass the same every call."""
-    global _LAST_PARAMS
-    # Compared with their types: 1 == 1.0 == True, but only some of them are valid.
-    key = (options, tuple(map(type, options)))
-    if _LAST_PARAMS is not None and _LAST_PARAMS[0] == key:
-        return _LAST_PARAMS[1]
-    params = _validated_params(*options)
-    _LAST_PARAMS = (key, params)
-    return params
-
-
-_LAST_PARAMS: tuple[tuple, _Params] | None = None
-
-
-def _validated_params(
-    tol: object,
-    rot_tol: object,
-    max_iters: object,
-    damping: object,
-    error_damping: object,
-    max_step: object,
-    posture_gain: object,
-    restarts: object,
-    seed: object,
-) -> _Params:
-    if (
-        type(seed) is not int and (isinstance(seed, bool) or not isinstance(seed, Integral))
-    ) or seed < 0:  # type: ignore[operator]
-        raise ValueError(f"seed must be a non-negative integer, got {_show(seed)}")
-    return _Params(
-        tol=_positive_float(tol, "tol"),
-        rot_tol=_positive_float(rot_tol, "rot_tol"),
-        max_iters=_int_at_least(max_iters, 1, "max_iters"),
-        damping=_positive_float(damping, "damping"),
-        error_damping=_non_negative_float(error_damping, "error_damping"),
-        max_step=_positive_float(max_step, "max_step"),
-        posture_gain=_positive_float(posture_gain, "posture_gain"),
-        restarts=_int_at_least(restarts, 0, "restarts"),
-        seed=int(seed),
-    )
+def _check_arm(arm: Arm) -> Arm:
+    if type(arm) is Arm:
+        return arm
+    return instance("arm", arm, Arm, "an arm_envs.robot.Arm")
 
 
 # ------------------------------------------------------------------------------ the solver
@@ -323,12 +331,12 @@ class _Solver:
         self.qpos = self.data.qpos
         self.xpos = self.data.site_xpos[self.site]
         self.xmat = self.data.site_xmat[self.site]
-        self.params: _Params | None = None
+        self.params: IKOptions = DEFAULT_OPTIONS
         self.posture: np.ndarray | None = None
         self.limits: np.ndarray | None = None
         self.lo = self.hi = np.zeros(n)
 
-    def configure(self, arm: Arm, params: _Params, posture: np.ndarray | None) -> None:
+    def configure(self, arm: Arm, params: IKOptions, posture: np.ndarray | None) -> None:
         self.params = params
         # The limits are a public attribute of the arm: follow a new array assigned to it (the
         # views below see changes made in place).
@@ -510,7 +518,7 @@ def _configured(
     solvers: dict[bool, _Solver],
     arm: Arm,
     pose: bool,
-    params: _Params,
+    options: IKOptions,
     posture: np.ndarray | None,
 ) -> _Solver:
     """The solver in `solvers` for position-only or full-pose IK on `arm`, set up for this call
@@ -518,40 +526,49 @@ def _configured(
     solver = solvers.get(pose)
     if solver is None or solver.data is not arm.data or solver.model is not arm.model:
         solver = solvers[pose] = _Solver(arm, pose)
-    solver.configure(arm, params, posture)
+    solver.configure(arm, options, posture)
     return solver
 
 
 def _solve(
     arm: Arm,
-    params: _Params,
+    options: IKOptions,
     solvers: dict[bool, _Solver],
-    target: object,
-    q0: object,
-    posture: object,
-    orientation: object,
+    target: ArrayLike,
+    q0: ArrayLike | None,
+    posture: ArrayLike | None,
+    orientation: ArrayLike | None,
 ) -> IKResult:
-    """One validated solve: `solve_ik` and `IKSolver.solve` (options already validated)."""
-    target_vec = _finite_array(target, (3,), "target", "a position (x, y, z) in metres")
+    """One solve with validated options: `solve_ik` and `IKSolver.solve`."""
+    # (Read, never kept: set_target copies the target and turns the rotation into a quaternion.)
+    target_vec = real_array(
+        "target", target, (3,), expected="a position (x, y, z) in metres", restate=True
+    )
     start = _default_start(arm) if q0 is None else _joint_vector(arm, q0, "q0")
     posture_vec = None if posture is None else _joint_vector(arm, posture, "posture")
     rotation = None if orientation is None else _rotation(orientation, "orientation")
-    solver = _configured(solvers, arm, rotation is not None, params, posture_vec)
+    solver = _configured(solvers, arm, rotation is not None, options, posture_vec)
     solver.set_target(target_vec, rotation)
     return solver.solve(start)
 
 
 def _solve_batch(
     arm: Arm,
-    params: _Params,
+    options: IKOptions,
     solvers: dict[bool, _Solver],
-    targets: object,
-    q0: object,
-    posture: object,
-    orientations: object,
+    targets: ArrayLike,
+    q0: ArrayLike | None,
+    posture: ArrayLike | None,
+    orientations: ArrayLike | None,
 ) -> BatchIKResult:
-    """Validated solves of every row: `solve_ik_batch` and `IKSolver.solve_batch`."""
-    targets_arr = _finite_array(targets, (-1, 3), "targets", "positions in metres")
+    """Solves of every row with validated options: `solve_ik_batch` and `IKSolver.solve_batch`.
+
+    The targets, starts and orientations are copied: a row's solve overwrites the arm's MjData,
+    which they may be views of.
+    """
+    targets_arr = real_array(
+        "targets", targets, (-1, 3), expected="positions in metres", restate=True, copy=True
+    )
     count, n = len(targets_arr), arm.n
     if q0 is None:
         starts = np.broadcast_to(_default_start(arm), (count, n))
@@ -559,15 +576,29 @@ def _solve_batch(
         # A copy: q0 may be the arm's own qpos, which every row's solve overwrites.
         starts = np.broadcast_to(_joint_vector(arm, q0, "q0").copy(), (count, n))
     else:
-        starts = _finite_array(q0, (count, n), "q0", f"joint angles, (n,) or (N, n) with n={n}")
+        starts = real_array(
+            "q0",
+            q0,
+            (count, n),
+            expected=f"joint angles, (n,) or (N, n) with n={n}",
+            restate=True,
+            copy=True,
+        )
     posture_vec = None if posture is None else _joint_vector(arm, posture, "posture")
     rotations = None
     if orientations is not None:
-        rotations = _finite_array(orientations, (count, 3, 3), "orientations", "rotation matrices")
+        rotations = real_array(
+            "orientations",
+            orientations,
+            (count, 3, 3),
+            expected="rotation matrices",
+            restate=True,
+            copy=True,
+        )
         for i, rotation in enumerate(rotations):
             _rotation(rotation, f"orientations[{i}]")
 
-    solver = _configured(solvers, arm, rotations is not None, params, posture_vec)
+    solver = _configured(solvers, arm, rotations is not None, options, posture_vec)
     q_out = np.zeros((count, n))
     converged = np.zeros(count, dtype=bool)
     error = np.zeros(count)
@@ -597,20 +628,13 @@ def _cached_solvers(arm: Arm) -> dict[bool, _Solver]:
 # ------------------------------------------------------------------------------ public API
 def solve_ik(
     arm: Arm,
-    target: object,
-    q0: object = None,
-    posture: object = None,
+    target: ArrayLike,
+    q0: ArrayLike | None = None,
+    posture: ArrayLike | None = None,
     *,
-    orientation: object = None,
-    tol: float = 1e-4,
-    rot_tol: float = 1e-4,
-    max_iters: int = 100,
-    damping: float = 1e-6,
-    error_damping: float = 0.15,
-    max_step: float = 1.5,
-    posture_gain: float = 0.5,
-    restarts: int = 20,
-    seed: int = 0,
+    orientation: ArrayLike | None = None,
+    options: IKOptions | None = None,
+    **changes: float,
 ) -> IKResult:
     """Joint angles that put the end-effector site at `target` (and optionally `orientation`).
 
@@ -637,22 +661,11 @@ def solve_ik(
         orientation: None for position only; else the site's target rotation matrix (3, 3) in the
             world frame. The error is then 6-D: position and the world-frame rotation vector
             (axis * angle, from MuJoCo's quaternion difference).
-        tol: the position tolerance, metres.
-        rot_tol: the rotation tolerance, rad (only with `orientation`).
-        max_iters: DLS updates per attempt.
-        damping: the least damping, m^2 (rad^2 for the rotation rows), which is what remains
-            as the error vanishes. Small, so that solves near a singularity (a straight elbow)
-            still converge fast: with 1e-4 such full-pose solves crawl, and 0.1 % of random
-            poses failed; with 1e-6, none in 5000.
-        error_damping: the damping added per squared error, error_damping |e|^2 (|e| in m,
-            with the rotation rows' rad); 0 gives plain DLS with `damping`. 0.15 took the fewest
-            updates on random targets while keeping the residuals on unreachable ones (0.1: a
-            little fewer updates but ~1 cm farther from targets beyond reach; 0.3 and more:
-            more updates).
-        max_step: the largest joint step per update (Euclidean norm over joints), rad.
-        posture_gain: the nullspace gain per update (only with `posture`).
-        restarts: random restarts after a failed attempt from q0 (0: none).
-        seed: seeds the restart configurations (a non-negative integer).
+        options: the solver's options (`IKOptions`: tolerances, damping, step, restarts, seed);
+            None: the defaults.
+        **changes: options by name over `options` (`tol=1e-5, restarts=0`; see `IKOptions`).
+            A call that repeats the same changes validates them on every call: an `IKSolver`
+            or an `options=` made once validates them once.
 
     Returns:
         An `IKResult`. When no attempt converges (an unreachable target, for example) it holds
@@ -665,19 +678,17 @@ def solve_ik(
 
     Raises:
         TypeError, ValueError: a wrongly shaped or non-finite target, q0, posture or orientation
-            (or an orientation that is not a rotation), or a non-positive or non-finite tol,
-            rot_tol, damping, max_step, posture_gain, a negative or non-finite error_damping,
-            or a bad max_iters, restarts or seed. The
-            message names the argument, the expected form and what was given.
+            (or an orientation that is not a rotation, or one that is not real numbers), a bad
+            option (see `IKOptions`; TypeError for a name that is not one). The message names
+            the argument, the expected form and what was given.
     """
     arm = _check_arm(arm)
-    params = _params(
-        tol, rot_tol, max_iters, damping, error_damping, max_step, posture_gain, restarts, seed
-    )
-    return _solve(arm, params, _cached_solvers(arm), target, q0, posture, orientation)
+    # (No options at all, the common call, skips even the function call.)
+    options = DEFAULT_OPTIONS if not changes and options is None else _options(options, changes)
+    return _solve(arm, options, _cached_solvers(arm), target, q0, posture, orientation)
 
 
-def _ndim(value: object) -> int:
+def _ndim(value: ArrayLike) -> int:
     """np.ndim, with ragged nesting reported as "not one vector" (the shape check then names it)."""
     try:
         return np.ndim(value)
@@ -687,20 +698,13 @@ def _ndim(value: object) -> int:
 
 def solve_ik_batch(
     arm: Arm,
-    targets: object,
-    q0: object = None,
-    posture: object = None,
+    targets: ArrayLike,
+    q0: ArrayLike | None = None,
+    posture: ArrayLike | None = None,
     *,
-    orientations: object = None,
-    tol: float = 1e-4,
-    rot_tol: float = 1e-4,
-    max_iters: int = 100,
-    damping: float = 1e-6,
-    error_damping: float = 0.15,
-    max_step: float = 1.5,
-    posture_gain: float = 0.5,
-    restarts: int = 20,
-    seed: int = 0,
+    orientations: ArrayLike | None = None,
+    options: IKOptions | None = None,
+    **changes: float,
 ) -> BatchIKResult:
     """`solve_ik` for each row of `targets` (N, 3): row i equals `solve_ik(arm, targets[i], ...)`.
 
@@ -711,10 +715,8 @@ def solve_ik_batch(
     buffers are reused, which saves the per-call overhead of `solve_ik` (~5 us a row).
     """
     arm = _check_arm(arm)
-    params = _params(
-        tol, rot_tol, max_iters, damping, error_damping, max_step, posture_gain, restarts, seed
-    )
-    return _solve_batch(arm, params, _cached_solvers(arm), targets, q0, posture, orientations)
+    options = _options(options, changes)
+    return _solve_batch(arm, options, _cached_solvers(arm), targets, q0, posture, orientations)
 
 
 class IKSolver:
@@ -724,55 +726,41 @@ class IKSolver:
     re-solves for a moving target) pays only for checking its own target and start:
     `IKSolver(arm, **options).solve(target, q0, posture, orientation=R)` returns exactly what
     `solve_ik(arm, target, q0, posture, orientation=R, **options)` returns, and `solve_batch`
-    what `solve_ik_batch` returns. The options mean what they mean for `solve_ik`.
+    what `solve_ik_batch` returns. The options (`self.options`, an `IKOptions`) are given as
+    `options=IKOptions(...)`, as keywords, or both (the keywords over `options`).
 
     Like `solve_ik`, it uses the arm's own MjData as scratch space and is not thread-safe for
     one arm.
     """
 
-    def __init__(
-        self,
-        arm: Arm,
-        *,
-        tol: float = 1e-4,
-        rot_tol: float = 1e-4,
-        max_iters: int = 100,
-        damping: float = 1e-6,
-        error_damping: float = 0.15,
-        max_step: float = 1.5,
-        posture_gain: float = 0.5,
-        restarts: int = 20,
-        seed: int = 0,
-    ) -> None:
+    def __init__(self, arm: Arm, *, options: IKOptions | None = None, **changes: float) -> None:
         self.arm = _check_arm(arm)
-        self.params = _validated_params(
-            tol, rot_tol, max_iters, damping, error_damping, max_step, posture_gain, restarts, seed
-        )
+        self.options = _options(options, changes)
         # Its own solvers (buffers), set up once for these options.
         self._solvers: dict[bool, _Solver] = {}
 
     def solve(
         self,
-        target: object,
-        q0: object = None,
-        posture: object = None,
+        target: ArrayLike,
+        q0: ArrayLike | None = None,
+        posture: ArrayLike | None = None,
         *,
-        orientation: object = None,
+        orientation: ArrayLike | None = None,
     ) -> IKResult:
         """`solve_ik(self.arm, target, q0, posture, orientation=orientation, **options)`."""
-        return _solve(self.arm, self.params, self._solvers, target, q0, posture, orientation)
+        return _solve(self.arm, self.options, self._solvers, target, q0, posture, orientation)
 
     def solve_batch(
         self,
-        targets: object,
-        q0: object = None,
-        posture: object = None,
+        targets: ArrayLike,
+        q0: ArrayLike | None = None,
+        posture: ArrayLike | None = None,
         *,
-        orientations: object = None,
+        orientations: ArrayLike | None = None,
     ) -> BatchIKResult:
         """`solve_ik_batch(self.arm, targets, q0, posture, orientations=..., **options)`."""
         return _solve_batch(
-            self.arm, self.params, self._solvers, targets, q0, posture, orientations
+            self.arm, self.options, self._solvers, targets, q0, posture, orientations
         )
 
 
@@ -781,5 +769,7 @@ def _default_start(arm: Arm) -> np.ndarray:
     return HOME_QPOS if arm.n == len(HOME_QPOS) else np.zeros(arm.n)
 
 
-def _joint_vector(arm: Arm, value: object, name: str) -> np.ndarray:
-    return _finite_array(value, (arm.n,), name, f"joint angles ({arm.n} values, rad)")
+def _joint_vector(arm: Arm, value: ArrayLike, name: str) -> np.ndarray:
+    return real_array(
+        name, value, (arm.n,), expected=f"joint angles ({arm.n} values, rad)", restate=True
+    )

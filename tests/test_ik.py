@@ -1,5 +1,6 @@
 """solve_ik / solve_ik_batch: success on random reachable targets, limits, the nullspace posture,
-full poses, unreachable targets, bad input, determinism and the batch.
+full poses, unreachable targets, bad input, determinism, the batch, the options (IKOptions) and
+the recorded answers of a set of solves (bit for bit).
 
 Thresholds are set below what was measured (seeds 0 and 1, 300 targets each: 100 % position,
 100 % full pose, 100 % nullspace success; median 6 iterations, 9 for full poses).
@@ -7,14 +8,25 @@ Thresholds are set below what was measured (seeds 0 and 1, 300 targets each: 100
 
 from __future__ import annotations
 
+import dataclasses
 import gc
+import hashlib
 import math
 import weakref
 
 import numpy as np
 import pytest
 
-from arm_envs.ik import BatchIKResult, IKResult, IKSolver, solve_ik, solve_ik_batch
+from arm_envs import ik
+from arm_envs.ik import (
+    DEFAULT_OPTIONS,
+    BatchIKResult,
+    IKOptions,
+    IKResult,
+    IKSolver,
+    solve_ik,
+    solve_ik_batch,
+)
 from arm_envs.robot import COURSE_POSTURE, HOME_QPOS, Arm
 
 COUNT = 300
@@ -482,3 +494,104 @@ def test_prepared_solver_follows_new_joint_limits():
     arm.joint_limits = arm.joint_limits * 0.5  # a new array: narrower limits
     result = solver.solve([0.5, 0.1, 0.6])
     assert arm.within_limits(result.q, tol=0.0)
+
+
+# ------------------------------------------------------------------------ the options
+def test_options_are_one_frozen_validated_dataclass(arm, poses):
+    options = IKOptions(tol=np.float64(1e-5), max_iters=np.int64(50), seed=np.int32(2))
+    assert (options.tol, options.max_iters, options.seed) == (1e-5, 50, 2)
+    assert type(options.tol) is float and type(options.max_iters) is int
+    assert type(options.seed) is int
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        options.tol = 1.0  # type: ignore[misc]
+    assert IKOptions() == DEFAULT_OPTIONS
+    assert options.replace(tol=1e-4, max_iters=100, seed=0) == DEFAULT_OPTIONS
+    assert options.replace() is options
+    with pytest.raises(ValueError, match=r"max_step must be a positive finite number, got -1"):
+        IKOptions(max_step=-1.0)
+    with pytest.raises(ValueError, match=r"restarts must be an integer >= 0, got True"):
+        DEFAULT_OPTIONS.replace(restarts=True)
+    with pytest.raises(TypeError, match=r"unknown IK option\(s\) \['tl'\]; valid: \['tol'"):
+        DEFAULT_OPTIONS.replace(tl=1e-5)
+    with pytest.raises(TypeError, match=r"unknown IK option\(s\) \['tl'\]"):
+        solve_ik(arm, poses[0][0], tl=1e-5)
+    with pytest.raises(TypeError, match=r"options must be an arm_envs.ik.IKOptions or None"):
+        solve_ik(arm, poses[0][0], options={"tol": 1e-5})
+    # no options remembered between calls (the module keeps no last options)
+    assert not [name for name in vars(ik) if "LAST" in name.upper()]
+
+
+def test_options_argument_equals_the_keywords(arm, poses):
+    positions, rotations = poses[0][:20], poses[1][:20]
+    options = IKOptions(tol=1e-5, restarts=1, seed=5, max_step=0.5)
+    for i in range(20):
+        by_keywords = solve_ik(
+            arm, positions[i], orientation=rotations[i], tol=1e-5, restarts=1, seed=5, max_step=0.5
+        )
+        given = solve_ik(arm, positions[i], orientation=rotations[i], options=options)
+        # keywords over options=
+        mixed = solve_ik(
+            arm, positions[i], orientation=rotations[i], options=options.replace(tol=1.0), tol=1e-5
+        )
+        for other in (given, mixed):
+            np.testing.assert_array_equal(other.q, by_keywords.q)
+            assert other.iterations == by_keywords.iterations
+    batch = solve_ik_batch(arm, positions, options=options)
+    np.testing.assert_array_equal(batch.q, IKSolver(arm, options=options).solve_batch(positions).q)
+    assert IKSolver(arm, options=options, tol=1e-3).options == options.replace(tol=1e-3)
+
+
+#: The digest of the answers of `recorded_solves` (q, error, rotation_error, converged,
+#: iterations, restarts of every solve, as float64 / int64 bytes), recorded at b6bb028 (before
+#: IKOptions): 335 solves, 7004 iterations in all, 316 converged. Another CPU or MuJoCo build
+#: may round differently; re-record there only from code known to give the same answers.
+RECORDED_DIGEST = "2490a4b6af2720536691a7f7247cd8a7d6354d9522281cfb725a669f679b422e"
+
+
+def recorded_solves(arm: Arm) -> list[IKResult]:
+    """Solves of reachable and unreachable targets through every entry point and many options."""
+    rng = np.random.default_rng(2024)
+    q = rng.uniform(arm.joint_limits[:, 0], arm.joint_limits[:, 1], size=(40, arm.n))
+    pos = np.array([arm.fk(x)[0] for x in q])
+    rot = np.array([arm.fk(x)[1] for x in q])
+    far = np.array([[3.0, 0.0, 0.36], [0.0, 0.05, 0.2], [0.9, 0.3, 0.1]])
+    targets = np.concatenate([pos, far])
+    starts = rng.uniform(-1, 1, size=(len(targets), arm.n))
+    out = []
+    for p in targets:
+        out.append(solve_ik(arm, p))
+        out.append(solve_ik(arm, p, posture=COURSE_POSTURE))
+    for p, r in zip(pos, rot, strict=True):
+        out.append(solve_ik(arm, p, orientation=r, tol=1e-5))
+        out.append(solve_ik(arm, p, HOME_QPOS, COURSE_POSTURE, orientation=r, restarts=0))
+    options = {
+        "damping": 1e-4,
+        "error_damping": 0.0,
+        "max_step": 0.3,
+        "restarts": 3,
+        "seed": 7,
+        "max_iters": 30,
+        "tol": 1e-6,
+    }
+    for p, s in zip(targets, starts, strict=True):
+        out.append(solve_ik(arm, p, s, **options))
+    batch = solve_ik_batch(arm, targets, starts, COURSE_POSTURE, posture_gain=0.2, restarts=2)
+    out.extend(batch[i] for i in range(len(batch)))
+    batch = solve_ik_batch(arm, pos, None, orientations=rot, rot_tol=1e-3)
+    out.extend(batch[i] for i in range(len(batch)))
+    solver = IKSolver(arm, tol=1e-5, restarts=1, seed=3)
+    for p, s in zip(targets, starts, strict=True):
+        out.append(solver.solve(p, s))
+    return out
+
+
+def test_answers_are_bit_for_bit_the_recorded_ones():
+    results = recorded_solves(Arm.from_xml())
+    digest = hashlib.sha256()
+    for r in results:
+        digest.update(np.ascontiguousarray(r.q, dtype=np.float64).tobytes())
+        digest.update(np.array([r.error, r.rotation_error], dtype=np.float64).tobytes())
+        digest.update(np.array([r.converged, r.iterations, r.restarts], dtype=np.int64).tobytes())
+    summary = (len(results), sum(r.iterations for r in results), sum(r.converged for r in results))
+    assert summary == (335, 7004, 316)
+    assert digest.hexdigest() == RECORDED_DIGEST
