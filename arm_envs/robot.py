@@ -16,6 +16,9 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
+
+from arm_envs.checks import instance, real_array
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 IIWA14_XML = ASSETS / "iiwa14.xml"
@@ -32,27 +35,14 @@ def _site_names(model: mujoco.MjModel) -> list[str]:
     return [model.site(i).name for i in range(model.nsite)]
 
 
-def as_joint_vector(value: object, n: int, name: str) -> np.ndarray:
+def as_joint_vector(value: ArrayLike, n: int, name: str) -> np.ndarray:
     """`value` as a finite float64 vector of length n (a fresh copy).
 
-    Raises TypeError for non-numeric input and ValueError for a wrong shape or non-finite
-    (or float64-overflowing) values, naming `name`.
+    Raises TypeError for input that is not real numbers (strings, bools, complex numbers, ...;
+    see `arm_envs.checks.real_array`) and ValueError for a wrong shape or non-finite (or
+    float64-overflowing) values, naming `name`.
     """
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,):
-        if np.isfinite(value).all():  # the common case, checked cheaply (controllers' hot path)
-            return value.copy()
-        raise ValueError(f"{name} must be finite, got {value.tolist()}")
-    try:
-        array = np.array(value, dtype=np.float64)
-    except OverflowError as error:
-        raise ValueError(f"{name} must be finite float64 values, got {value!r}") from error
-    except (TypeError, ValueError) as error:
-        raise TypeError(f"{name} must be a sequence of {n} numbers, got {value!r}") from error
-    if array.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},), got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be finite, got {array.tolist()}")
-    return array
+    return real_array(name, value, (n,), copy=True, expected=f"a sequence of {n} numbers")
 
 
 @dataclass
@@ -76,8 +66,7 @@ class Arm:
     """
 
     def __init__(self, model: mujoco.MjModel, ee_site: str = "ee") -> None:
-        if not isinstance(model, mujoco.MjModel):
-            raise TypeError(f"model must be a mujoco.MjModel, got {type(model).__name__}")
+        instance("model", model, mujoco.MjModel, "a mujoco.MjModel")
         if model.nq != model.nv:
             raise ValueError(
                 "Arm supports hinge and slide joints only (nq == nv); "
@@ -85,8 +74,7 @@ class Arm:
             )
         if model.nv == 0:
             raise ValueError("model has no joints")
-        if not isinstance(ee_site, str):
-            raise TypeError(f"ee_site must be a site name (str), got {type(ee_site).__name__}")
+        instance("ee_site", ee_site, str, "a site name (str)")
         site_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, ee_site)
         if site_id < 0:
             raise ValueError(f"site {ee_site!r} not found; available: {_site_names(model)}")
@@ -149,14 +137,14 @@ class Arm:
         return values
 
     # ------------------------------------------------------------------ state
-    def _set_q(self, q: object, name: str = "q") -> None:
+    def _set_q(self, q: ArrayLike, name: str = "q") -> None:
         self.data.qpos[:] = as_joint_vector(q, self.n, name)
 
-    def _set_dq(self, dq: object, name: str = "dq") -> None:
+    def _set_dq(self, dq: ArrayLike, name: str = "dq") -> None:
         self.data.qvel[:] = as_joint_vector(dq, self.n, name)
 
     # ------------------------------------------------------------ kinematics
-    def fk(self, q: object) -> tuple[np.ndarray, np.ndarray]:
+    def fk(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """End-effector site position (3,) and rotation matrix (3, 3) in the world frame."""
         self._set_q(q)
         mujoco.mj_kinematics(self.model, self.data)
@@ -165,17 +153,12 @@ class Arm:
             self.data.site_xmat[self.site_id].reshape(3, 3).copy(),
         )
 
-    def site_positions(self, q: object) -> np.ndarray:
+    def site_positions(self, q: ArrayLike) -> np.ndarray:
         """End-effector positions (k, 3) of the configurations q (k, n): `fk`'s positions row by
         row (the same MuJoCo call), for a whole trajectory at once."""
-        try:
-            rows = np.array(q, dtype=np.float64)
-        except (TypeError, ValueError) as error:
-            raise TypeError(
-                f"q must be a (k, {self.n}) array of joint angles, got {q!r}"
-            ) from error
-        if rows.ndim != 2 or rows.shape[1] != self.n or not np.isfinite(rows).all():
-            raise ValueError(f"q must be a finite (k, {self.n}) array, got shape {rows.shape}")
+        rows = real_array(
+            "q", q, (-1, self.n), copy=True, expected=f"a (k, {self.n}) array of joint angles"
+        )
         positions = np.empty((len(rows), 3))
         qpos, site = self.data.qpos, self.data.site_xpos[self.site_id]
         for i, row in enumerate(rows):
@@ -184,7 +167,7 @@ class Arm:
             positions[i] = site
         return positions
 
-    def jacobian(self, q: object) -> np.ndarray:
+    def jacobian(self, q: ArrayLike) -> np.ndarray:
         """The 6 x n site Jacobian, world-aligned, rows [linear; angular]."""
         self._set_q(q)
         mujoco.mj_kinematics(self.model, self.data)
@@ -192,7 +175,7 @@ class Arm:
         mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.site_id)
         return np.vstack((self._jacp, self._jacr))
 
-    def fk_jacobian(self, q: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def fk_jacobian(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position, rotation and Jacobian from one kinematics pass (see also `evaluate`)."""
         self._set_q(q)
         mujoco.mj_kinematics(self.model, self.data)
@@ -206,8 +189,8 @@ class Arm:
 
     def evaluate(
         self,
-        q: object,
-        dq: object = None,
+        q: ArrayLike,
+        dq: ArrayLike | None = None,
         *,
         mass: bool = False,
         gravity: bool = False,
@@ -247,7 +230,7 @@ class Arm:
             mujoco.mj_rne(model, data, 0, result.bias)
         return result
 
-    def jacobian_dot(self, q: object, dq: object) -> np.ndarray:
+    def jacobian_dot(self, q: ArrayLike, dq: ArrayLike) -> np.ndarray:
         """The time derivative of the site Jacobian along the motion dq (6 x n, rows [linear;
         angular], world-aligned, MuJoCo's `mj_jacDot`).
 
@@ -271,7 +254,7 @@ class Arm:
         return np.vstack((jacp, jacr))
 
     # -------------------------------------------------------------- dynamics
-    def mass_matrix(self, q: object) -> np.ndarray:
+    def mass_matrix(self, q: ArrayLike) -> np.ndarray:
         """The joint-space inertia matrix M(q) (n x n, armature included)."""
         self._set_q(q)
         mujoco.mj_kinematics(self.model, self.data)
@@ -280,13 +263,13 @@ class Arm:
         mujoco.mj_fullM(self.model, self.data, self._mass)
         return self._mass.copy()
 
-    def bias(self, q: object, dq: object) -> np.ndarray:
+    def bias(self, q: ArrayLike, dq: ArrayLike) -> np.ndarray:
         """Coriolis, centrifugal and gravity torques c(q, dq) + g(q): RNEA at zero acceleration."""
         self._set_q(q)
         self._set_dq(dq)
         return self._rne()
 
-    def gravity(self, q: object) -> np.ndarray:
+    def gravity(self, q: ArrayLike) -> np.ndarray:
         """Gravity torques g(q) = RNEA(q, 0, 0): the torque that holds the arm still at q."""
         self._set_q(q)
         self.data.qvel[:] = 0.0
@@ -300,7 +283,7 @@ class Arm:
         mujoco.mj_rne(self.model, self.data, 0, out)
         return out
 
-    def inverse_dynamics(self, q: object, dq: object, ddq: object) -> np.ndarray:
+    def inverse_dynamics(self, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike) -> np.ndarray:
         """Joint torques that give acceleration ddq in free space.
 
         tau = M(q) ddq + c(q, dq) + g(q) + D dq, where D is the model's joint damping (the drive
@@ -320,7 +303,7 @@ class Arm:
         """q clipped into the joint limits (no validation: callers pass finite (n,) arrays)."""
         return np.minimum(np.maximum(q, self.joint_limits[:, 0]), self.joint_limits[:, 1])
 
-    def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> bool:
+    def within_limits(self, q: ArrayLike, tol: float = 1e-9) -> bool:
         q = np.asarray(q)
         return bool(
             np.all(q >= self.joint_limits[:, 0] - tol)

@@ -26,6 +26,9 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+from arm_envs.checks import finite_array, real_array, real_number
 
 #: |v|max T / |delta| of the minimum-jerk profile (at s = 1/2).
 PEAK_VELOCITY_FACTOR = 15.0 / 8.0
@@ -36,49 +39,34 @@ _Trajectory = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 # --------------------------------------------------------------------------- validation
-def _as_point(value: object, name: str) -> np.ndarray:
+def _as_point(value: ArrayLike, name: str) -> np.ndarray:
     """A finite float64 scalar or 1-D array, or an error naming `name`."""
-    try:
-        array = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as error:
-        raise TypeError(
-            f"{name} must be a number or a 1-D sequence of numbers, got {value!r}"
-        ) from error
-    if array.ndim > 1:
-        raise ValueError(f"{name} must be a number or a 1-D array, got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be finite, got {array.tolist()}")
-    return array
-
-
-def _as_duration(value: object, name: str = "duration") -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a positive number of seconds, got {value!r}")
-    if not (math.isfinite(value) and value >= MIN_DURATION):
-        raise ValueError(
-            f"{name} must be a positive, finite number of seconds (>= {MIN_DURATION:g}), "
-            f"got {value!r}"
-        )
-    return float(value)
+    return real_array(
+        name, value, ndim=(0, 1), copy=True, expected="a number or a 1-D sequence of numbers"
+    )
 
 
 #: Shorter motions are meaningless at any physics step, and 1 / T^2 must stay finite.
 MIN_DURATION = 1e-6
 
 
-def _as_times(value: object) -> np.ndarray:
-    try:
-        times = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as error:
-        raise TypeError(f"t must be a number or a 1-D array of times (s), got {value!r}") from error
-    if times.ndim > 1:
-        raise ValueError(f"t must be a number or a 1-D array of times, got shape {times.shape}")
-    if not np.all(np.isfinite(times)):
-        raise ValueError(f"t must be finite, got {times.tolist()}")
-    return times
+def _as_duration(value: float, name: str = "duration") -> float:
+    """A duration in seconds, at least MIN_DURATION: a TypeError for what is not a number, a
+    ValueError for one out of range."""
+    return real_number(
+        name,
+        value,
+        low=MIN_DURATION,
+        expected=f"a positive number of seconds (finite, >= {MIN_DURATION:g})",
+        type_error=TypeError,
+    )
 
 
-def _matching(start: object, goal: object) -> tuple[np.ndarray, np.ndarray]:
+def _as_times(value: ArrayLike) -> np.ndarray:
+    return real_array("t", value, ndim=(0, 1), expected="a number or a 1-D array of times (s)")
+
+
+def _matching(start: ArrayLike, goal: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     start_array = _as_point(start, "start")
     goal_array = _as_point(goal, "goal")
     if start_array.shape != goal_array.shape:
@@ -90,7 +78,7 @@ def _matching(start: object, goal: object) -> tuple[np.ndarray, np.ndarray]:
 
 
 # ------------------------------------------------------------------------------ profile
-def min_jerk_profile(s: object) -> _Trajectory:
+def min_jerk_profile(s: ArrayLike) -> _Trajectory:
     """sigma(s), dsigma/ds and d2sigma/ds2 of the minimum-jerk profile, s clipped to [0, 1].
 
     The normalised shape every minimum-jerk reference is built from; vectorised over s.
@@ -103,7 +91,7 @@ def min_jerk_profile(s: object) -> _Trajectory:
     return sigma, dsigma, ddsigma
 
 
-def min_jerk(start: object, goal: object, duration: float, t: object) -> _Trajectory:
+def min_jerk(start: ArrayLike, goal: ArrayLike, duration: float, t: ArrayLike) -> _Trajectory:
     """Position, velocity and acceleration of the minimum-jerk motion from start to goal.
 
     Args:
@@ -128,7 +116,7 @@ def min_jerk(start: object, goal: object, duration: float, t: object) -> _Trajec
     return pos, vel, acc
 
 
-def min_jerk_line(start: object, goal: object, duration: float, t: object) -> _Trajectory:
+def min_jerk_line(start: ArrayLike, goal: ArrayLike, duration: float, t: ArrayLike) -> _Trajectory:
     """The minimum-jerk straight line between two 3-D points (m): position, velocity, acceleration.
 
     Every point of the motion lies on the segment [start, goal]; only the time scaling is the
@@ -142,10 +130,10 @@ def min_jerk_line(start: object, goal: object, duration: float, t: object) -> _T
 
 
 def min_jerk_duration(
-    start: object,
-    goal: object,
-    max_velocity: object,
-    max_acceleration: object | None = None,
+    start: ArrayLike,
+    goal: ArrayLike,
+    max_velocity: float | ArrayLike,
+    max_acceleration: float | ArrayLike | None = None,
 ) -> float:
     """The shortest T for which the minimum-jerk motion stays within the given limits.
 
@@ -163,13 +151,11 @@ def min_jerk_duration(
     return duration
 
 
-def _as_limit(value: object, shape: tuple[int, ...], name: str) -> np.ndarray:
-    try:
-        limit = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as error:
-        raise TypeError(
-            f"{name} must be a positive number or one per coordinate, got {value!r}"
-        ) from error
+def _as_limit(value: float | ArrayLike, shape: tuple[int, ...], name: str) -> np.ndarray:
+    """A positive limit per coordinate of `shape` (a number, broadcast; inf for none)."""
+    limit = real_array(
+        name, value, finite=False, expected="a positive number or one per coordinate"
+    )
     try:
         limit = np.broadcast_to(limit, shape)
     except ValueError as error:
@@ -189,7 +175,7 @@ class MinJerk:
     (returned arrays are fresh), without re-validating, which matters at 50 Hz inside an env.
     """
 
-    def __init__(self, start: object, goal: object, duration: float) -> None:
+    def __init__(self, start: ArrayLike, goal: ArrayLike, duration: float) -> None:
         self.start, self.goal = _matching(start, goal)
         self.duration = _as_duration(duration)
         self.delta = self.goal - self.start
@@ -220,7 +206,7 @@ class MinJerk:
             ddsigma * self.delta,
         )
 
-    def sample(self, t: object) -> _Trajectory:
+    def sample(self, t: ArrayLike) -> _Trajectory:
         """The motion at an array of times (vectorised, as `min_jerk`)."""
         return min_jerk(self.start, self.goal, self.duration, t)
 
@@ -240,32 +226,30 @@ class MinJerkPath:
     computed-torque and impedance controllers alike.
     """
 
-    def __init__(self, waypoints: object, durations: Sequence[float] | np.ndarray) -> None:
-        try:
-            points = np.array(waypoints, dtype=np.float64)
-        except (TypeError, ValueError) as error:
-            raise TypeError(
-                f"waypoints must be an (m, d) array of numbers, got {waypoints!r}"
-            ) from error
+    def __init__(self, waypoints: ArrayLike, durations: Sequence[float] | np.ndarray) -> None:
+        points = real_array(
+            "waypoints",
+            waypoints,
+            finite=False,
+            copy=True,
+            expected="an (m, d) array of numbers",
+        )
         if points.ndim != 2 or points.shape[0] < 2:
             raise ValueError(
                 f"waypoints must have shape (m, d) with m >= 2, got shape {points.shape}"
             )
-        if not np.all(np.isfinite(points)):
-            raise ValueError(f"waypoints must be finite, got {points.tolist()}")
-        try:
-            times = [float(value) for value in durations]
-        except (TypeError, ValueError) as error:
-            raise TypeError(
-                f"durations must be a sequence of numbers, got {durations!r}"
-            ) from error
+        finite_array("waypoints", points)
+        times = real_array(
+            "durations", durations, ndim=(1,), finite=False, expected="a sequence of numbers"
+        )
         if len(times) != points.shape[0] - 1:
             raise ValueError(
                 f"durations must have one entry per segment ({points.shape[0] - 1}), "
                 f"got {len(times)}"
             )
-        for index, value in enumerate(times):
-            _as_duration(value, f"durations[{index}]")
+        times = [
+            _as_duration(float(value), f"durations[{index}]") for index, value in enumerate(times)
+        ]
         self.waypoints = points
         self.durations = np.array(times)
         self.segments = [MinJerk(points[i], points[i + 1], times[i]) for i in range(len(times))]
@@ -282,7 +266,7 @@ class MinJerkPath:
         index = self.segment_index(t)
         return self.segments[index](t - self.knots[index])
 
-    def sample(self, t: object) -> _Trajectory:
+    def sample(self, t: ArrayLike) -> _Trajectory:
         """The path at an array of times: (pos, vel, acc), each (k, d) (or (d,) for a scalar t)."""
         times = _as_times(t)
         flat = np.atleast_1d(times)

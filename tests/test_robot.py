@@ -152,11 +152,26 @@ def test_missing_file():
         (np.zeros(6), r"q must have shape \(7,\), got shape \(6,\)"),
         ([0, 0, 0, np.nan, 0, 0, 0], "q must be finite"),
         ("abc", "q must be a sequence of 7 numbers"),
+        # real numbers only (arm_envs.checks.real_array): no strings or bools converted
+        (["0.1"] * 7, "q must be a sequence of 7 numbers, got dtype <U3"),
+        ([True] * 7, "q must be a sequence of 7 numbers, got dtype bool"),
+        ([10**400] * 7, r"q must be finite, got \[1000"),
     ],
 )
 def test_bad_configuration(arm, q, message):
     with pytest.raises((ValueError, TypeError), match=message):
         arm.fk(q)
+
+
+def test_site_positions_checks_the_rows(arm):
+    with pytest.raises(ValueError, match=r"q must have shape \(N, 7\), got shape \(7,\)"):
+        arm.site_positions(np.zeros(7))
+    with pytest.raises(ValueError, match=r"q must be finite"):
+        arm.site_positions(np.full((2, 7), np.nan))
+    with pytest.raises(TypeError, match=r"q must be a \(k, 7\) array of joint angles"):
+        arm.site_positions([["a"] * 7])
+    q = np.zeros((3, 7))
+    np.testing.assert_array_equal(arm.site_positions(q), [arm.fk(row)[0] for row in q])
 
 
 def test_other_arm_plugs_in(tmp_path):

@@ -181,3 +181,23 @@ def test_bad_line_and_path_input():
         min_jerk_duration([0.0, 0.0], [1.0, 1.0], [1.0, 1.0, 1.0])
     with pytest.raises(ValueError, match="duration must be a positive"):
         MinJerk([0.0], [1.0], 0.0)
+
+
+@pytest.mark.parametrize(
+    ("call", "error", "message"),
+    [
+        # real numbers only (arm_envs.checks): no strings or bools converted, and a Python int
+        # beyond float64 refused by name rather than numpy's OverflowError
+        (lambda: MinJerk(["0.5"], [1.0], 1.0), TypeError, "start must be a number or a 1-D"),
+        (lambda: MinJerk([True], [1.0], 1.0), TypeError, "start must be a number or a 1-D"),
+        (lambda: MinJerk([10**400], [1.0], 1.0), ValueError, "start must be finite"),
+        (lambda: MinJerkPath([[0.0], ["1"]], [1.0]), TypeError, "waypoints must be an"),
+        (lambda: MinJerkPath([[0.0], [1.0]], ["1"]), TypeError, "durations must be a sequence"),
+        (lambda: MinJerkPath([[0.0], [1.0]], [True]), TypeError, "durations must be a sequence"),
+        (lambda: min_jerk_duration([0.0], [1.0], "1"), TypeError, "max_velocity must be a"),
+        (lambda: min_jerk([0.0], [1.0], 1.0, "0.5"), TypeError, "t must be a number or a 1-D"),
+    ],
+)
+def test_only_real_numbers_are_taken(call, error, message):
+    with pytest.raises(error, match=message):
+        call()
