@@ -15,15 +15,22 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from numpy.typing import ArrayLike
+
+from arm_envs.checks import real_array
 
 #: An observation as the classical controllers see it: float64, finite, with a leading row axis
 #: (rows, *shape); a dict of such arrays for a Dict observation space.
 Batch = dict[str, np.ndarray] | np.ndarray
+#: An observation as a caller gives it: an array (or nested sequences of numbers), or a dict of
+#: them for a Dict observation space; one observation or a batch (a leading row axis).
+Observation = ArrayLike | Mapping[str, ArrayLike]
 
 
 class Policy(ABC):
@@ -51,15 +58,14 @@ class ObservationError(ValueError):
     """An observation that does not fit the policy's observation space."""
 
 
-def _entry(value: Any, shape: tuple[int, ...], name: str) -> tuple[np.ndarray, int, bool]:
-    """`value` as an array (not copied when it is one) of `shape` or a batch of them:
-    (array, rows, batched), or an ObservationError naming `name`."""
+def _entry(value: ArrayLike, shape: tuple[int, ...], name: str) -> tuple[np.ndarray, int, bool]:
+    """`value` as an array of real numbers (not copied when it is one) of `shape` or a batch of
+    them: (array, rows, batched), or an ObservationError naming `name`."""
     try:
-        array = value if type(value) is np.ndarray else np.asarray(value)
-    except (ValueError, OverflowError) as error:  # ragged nesting, ints beyond int64
-        raise ObservationError(f"{name} must be a regular numeric array: {error}") from error
-    if array.dtype.kind not in "fiu":  # float, signed or unsigned int
-        raise ObservationError(f"{name} must be real numbers, got dtype {array.dtype}")
+        # (finiteness: `_finite_rows`, which names the row)
+        array = real_array(name, value, finite=False, dtype=None)
+    except (TypeError, ValueError) as error:  # strings, bools, ragged nesting, ...
+        raise ObservationError(str(error)) from error
     if array.shape == shape:
         return array, 1, False
     if array.ndim == len(shape) + 1 and array.shape[1:] == shape:
@@ -79,7 +85,9 @@ def _entry_shapes(space: spaces.Space) -> dict[str, tuple[int, ...]]:
 
 
 def _entries(
-    observation: Any, space: spaces.Space, shapes: dict[str, tuple[int, ...]] | None = None
+    observation: Observation,
+    space: spaces.Space,
+    shapes: dict[str, tuple[int, ...]] | None = None,
 ) -> tuple[dict[str, np.ndarray], int, bool]:
     """The observation's arrays by key ('observation' for a Box space), with (rows, batched)."""
     shapes = _entry_shapes(space) if shapes is None else shapes
@@ -104,7 +112,7 @@ def _entries(
     return arrays, rows, batched
 
 
-def _batch_size(observation: Any, space: spaces.Space) -> tuple[int, bool]:
+def _batch_size(observation: Observation, space: spaces.Space) -> tuple[int, bool]:
     """(rows, batched) of an observation, or an ObservationError saying what was expected."""
     _, rows, batched = _entries(observation, space)
     return rows, batched
@@ -202,7 +210,7 @@ class ClassicalPolicy(Policy):
         clipped = clipped.astype(self.action_space.dtype, copy=False)
         return (clipped if batched else clipped[0]), state
 
-    def observation_rows(self, observation: Any) -> tuple[Batch, int, bool]:
+    def observation_rows(self, observation: Observation) -> tuple[Batch, int, bool]:
         """The observation as a validated `Batch`, with (rows, batched)."""
         if not self._goal_conditioned:  # a Box: its one array, as _entries would check it
             array, rows, batched = _entry(observation, self._shapes["observation"], "observation")
@@ -210,7 +218,7 @@ class ClassicalPolicy(Policy):
         arrays, rows, batched = _entries(observation, self.observation_space, self._shapes)
         return {key: _finite_rows(a, batched, key) for key, a in arrays.items()}, rows, batched
 
-    def _rows_to_plan(self, obs: Batch, rows: int, episode_start: Any) -> np.ndarray:
+    def _rows_to_plan(self, obs: Batch, rows: int, episode_start: ArrayLike | None) -> np.ndarray:
         """Which rows start an episode now: episode_start, new goals, or never planned."""
         if len(self._planned) != rows or self._state is None:
             # A new batch layout: every row starts afresh.
@@ -243,7 +251,7 @@ class ClassicalPolicy(Policy):
         return {key: np.array(value[row]) for key, value in reference.items()}
 
 
-def _take(obs: Batch, index: Any) -> Batch:
+def _take(obs: Batch, index: np.ndarray | Sequence[int]) -> Batch:
     """The rows `index` of a batch (a copy)."""
     if isinstance(obs, dict):
         return {key: value[index] for key, value in obs.items()}

@@ -160,6 +160,11 @@ def test_unknown_policy_lists_the_valid_ones():
         ),
         ({"kd": 0.0}, ValueError, "gain 'kd' must be at least"),
         ({"kp": "stiff"}, TypeError, "gain 'kp' must be a number or 7 numbers"),
+        # real numbers only (arm_envs.checks.real_array): no strings or bools converted
+        ({"kp": "100"}, TypeError, "gain 'kp' must be a number or 7 numbers, got dtype <U3"),
+        ({"kd": [True] * 7}, TypeError, "gain 'kd' must be a number or 7 numbers, got dtype bool"),
+        ({"posture": ["0.5"] * 7}, TypeError, "'posture' must be 'course' or 7 joint angles"),
+        ({"duration": True}, ValueError, "'duration' must be a positive number"),
         ({"duration": -2.0}, ValueError, "'duration' must be a positive number"),
         ({"stifness": 1.0}, ConfigError, r"unknown gain\(s\) \['stifness'\]"),
     ],

@@ -29,30 +29,26 @@ from typing import ClassVar
 import gymnasium as gym
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 
+from arm_envs.checks import instance, positive_number, real_array, real_number
 from arm_envs.robot import IIWA14_XML, SCENE_XML, Arm
 from arm_envs.trajectories import PEAK_VELOCITY_FACTOR
 from baselines.policy import Batch, ClassicalPolicy
 
 
-def as_gain(value: object, size: int, name: str) -> np.ndarray:
-    """A non-negative finite gain: a number (broadcast) or `size` numbers."""
-    try:
-        gain = np.array(value, dtype=np.float64)  # a copy: never the caller's array
-    except (TypeError, ValueError, OverflowError) as error:
-        raise TypeError(
-            f"gain {name!r} must be a number or {size} numbers, got {value!r}"
-        ) from error
+def as_gain(value: float | ArrayLike, size: int, name: str) -> np.ndarray:
+    """A non-negative finite gain, at most MAX_GAIN: a number (broadcast) or `size` numbers (a
+    fresh array, never the caller's)."""
+    label = f"gain {name!r}"
+    gain = real_array(label, value, finite=False, copy=True, expected=f"a number or {size} numbers")
     if gain.ndim == 0:
         gain = np.full(size, float(gain))
     if gain.shape != (size,):
-        raise ValueError(
-            f"gain {name!r} must be a number or {size} numbers, got shape {gain.shape}"
-        )
+        raise ValueError(f"{label} must be a number or {size} numbers, got shape {gain.shape}")
     if not np.all(np.isfinite(gain)) or np.any(gain < 0) or np.any(gain > MAX_GAIN):
         raise ValueError(
-            f"gain {name!r} must be finite, non-negative and at most {MAX_GAIN:g}, "
-            f"got {gain.tolist()}"
+            f"{label} must be finite, non-negative and at most {MAX_GAIN:g}, got {gain.tolist()}"
         )
     return gain
 
@@ -61,22 +57,16 @@ def as_gain(value: object, size: int, name: str) -> np.ndarray:
 MAX_GAIN = 1e9
 
 
-def as_positive(value: object, name: str, minimum: float = 0.0, maximum: float = 1e9) -> float:
+def as_positive(value: float, name: str, minimum: float = 0.0, maximum: float = 1e9) -> float:
     """A finite number in (0, maximum] (and >= minimum), or a ValueError naming `name`."""
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, (int, float))
-        or not np.isfinite(value)
-        or value <= 0
-        or value < minimum
-        or value > maximum
-    ):
-        bound = f" in [{minimum:g}, {maximum:g}]" if minimum else f" at most {maximum:g}"
-        raise ValueError(f"{name!r} must be a positive number{bound}, got {value!r}")
-    return float(value)
+    if minimum:
+        expected = f"a positive number in [{minimum:g}, {maximum:g}]"
+        return real_number(repr(name), value, low=minimum, high=maximum, expected=expected)
+    expected = f"a positive number at most {maximum:g}"
+    return positive_number(repr(name), value, high=maximum, expected=expected)
 
 
-def as_duration(value: object, name: str) -> float:
+def as_duration(value: float, name: str) -> float:
     """A planning duration in seconds: at least a millisecond."""
     return as_positive(value, name, minimum=1e-3)
 
@@ -172,17 +162,17 @@ class JointLimits:
         self.velocity_margin = as_positive(velocity_margin, "velocity_margin", maximum=1.0)
         low, high = arm.joint_limits[:, 0], arm.joint_limits[:, 1]
         half_range = float(np.min(0.5 * (high - low)))
-        if (
-            isinstance(joint_margin, bool)
-            or not isinstance(joint_margin, (int, float))
-            or not np.isfinite(joint_margin)
-            or not 0.0 <= joint_margin < half_range
-        ):
-            raise ValueError(
-                f"'joint_margin' must be a number of radians in [0, {half_range:g}) (less than "
-                f"half the smallest joint range), got {joint_margin!r}"
-            )
-        self.joint_margin = float(joint_margin)
+        self.joint_margin = real_number(
+            "'joint_margin'",
+            joint_margin,
+            low=0.0,
+            high=half_range,
+            high_open=True,
+            expected=(
+                f"a number of radians in [0, {half_range:g}) (less than half the smallest "
+                "joint range)"
+            ),
+        )
         self.braking_acceleration = as_positive(braking_acceleration, "braking_acceleration")
         self.dt = float(dt)
         #: v_max (1, n), and the shrunk range (1, n)
@@ -416,11 +406,9 @@ def nominal_model_path(env: gym.Env, model_xml: str | Path | None = None) -> Pat
     read from disk again: the controller never shares the env's compiled model).
     """
     if model_xml is not None:
-        if not isinstance(model_xml, (str, Path)):
-            raise TypeError(
-                "'model_xml' must be the path of an MJCF file (str or Path) or None, "
-                f"got {type(model_xml).__name__}"
-            )
+        instance(
+            "'model_xml'", model_xml, (str, Path), "the path of an MJCF file (str or Path) or None"
+        )
         return Path(model_xml)
     xml_file = getattr(env.unwrapped, "xml_file", None)
     if xml_file is None or Path(xml_file).resolve() == SCENE_XML.resolve():

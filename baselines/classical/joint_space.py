@@ -22,7 +22,9 @@ from typing import ClassVar
 
 import gymnasium as gym
 import numpy as np
+from numpy.typing import ArrayLike
 
+from arm_envs.checks import boolean, real_array
 from arm_envs.ik import IKSolver
 from arm_envs.robot import COURSE_POSTURE, Arm, ArmRows
 from baselines.classical.common import (
@@ -122,8 +124,8 @@ class JointReferenceController(ArmController):
     def __init__(
         self,
         env: gym.Env,
-        kp: object = DEFAULT_KP,
-        kd: object = DEFAULT_KD,
+        kp: float | ArrayLike = DEFAULT_KP,
+        kd: float | ArrayLike = DEFAULT_KD,
         feedforward: bool = False,
         model_xml: str | Path | None = None,
         velocity_margin: float = VELOCITY_MARGIN,
@@ -143,9 +145,7 @@ class JointReferenceController(ArmController):
             raise ValueError(
                 f"gain 'kd' must be at least 1e-6 for every joint, got {self.kd.tolist()}"
             )
-        if not isinstance(feedforward, bool):
-            raise TypeError(f"'feedforward' must be True or False, got {feedforward!r}")
-        self.feedforward = feedforward
+        self.feedforward = boolean("'feedforward'", feedforward)
         self._kp_over_kd = as_row(self.kp / self.kd)
         self._torque_limits = as_row(self.arm.torque_limits)
         self._kd = as_row(self.kd)
@@ -164,7 +164,7 @@ class JointReferenceController(ArmController):
         """Dimensions of the planned trajectory (None: no trajectory)."""
         return None
 
-    def ik_solver(self, **options: object) -> IKSolver:
+    def ik_solver(self, **options: float) -> IKSolver:
         """An IK solver on a copy of the nominal arm whose joint range is shrunk by the joint
         margin, so that its solutions (and what it iterates through) keep that distance from
         the range's ends: a solution at a range's end would be a target the PD could only
@@ -219,9 +219,9 @@ class IKController(JointReferenceController):
     def __init__(
         self,
         env: gym.Env,
-        kp: object = DEFAULT_KP,
-        kd: object = DEFAULT_KD,
-        posture: object = None,
+        kp: float | ArrayLike = DEFAULT_KP,
+        kd: float | ArrayLike = DEFAULT_KD,
+        posture: str | ArrayLike | None = None,
         model_xml: str | Path | None = None,
         velocity_margin: float = VELOCITY_MARGIN,
         joint_margin: float = JOINT_MARGIN,
@@ -262,12 +262,12 @@ class JointTrajectoryController(JointReferenceController):
     def __init__(
         self,
         env: gym.Env,
-        kp: object = DEFAULT_KP,
-        kd: object = DEFAULT_KD,
+        kp: float | ArrayLike = DEFAULT_KP,
+        kd: float | ArrayLike = DEFAULT_KD,
         duration: float = 1.0,
         max_duration: float = 2.2,
         feedforward: bool = False,
-        posture: object = None,
+        posture: str | ArrayLike | None = None,
         model_xml: str | Path | None = None,
         velocity_margin: float = VELOCITY_MARGIN,
         joint_margin: float = JOINT_MARGIN,
@@ -329,14 +329,14 @@ class ResolvedRateController(JointReferenceController):
     def __init__(
         self,
         env: gym.Env,
-        kp: object = DEFAULT_KP,
-        kd: object = DEFAULT_KD,
+        kp: float | ArrayLike = DEFAULT_KP,
+        kd: float | ArrayLike = DEFAULT_KD,
         duration: float = 1.0,
         max_duration: float = 2.2,
         max_speed: float = 1.0,
         p_gain: float = 10.0,
         damping: float = 0.02,
-        posture: object = None,
+        posture: str | ArrayLike | None = None,
         nullspace_gain: float = 1.0,
         model_xml: str | Path | None = None,
         velocity_margin: float = VELOCITY_MARGIN,
@@ -406,17 +406,20 @@ class ResolvedRateController(JointReferenceController):
         return plans.q_integrated, dq_des, np.zeros(dq_des.shape)
 
 
-def as_posture(value: object, n: int) -> np.ndarray:
+def as_posture(value: str | ArrayLike, n: int) -> np.ndarray:
+    """A nullspace posture: "course" (`COURSE_POSTURE`) or n finite joint angles within +-2 pi
+    rad (a fresh array)."""
     if isinstance(value, str):
         if value != "course":
             raise ValueError(f"'posture' must be 'course' or {n} joint angles, got {value!r}")
         return COURSE_POSTURE[:n].copy()
-    try:
-        posture = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError, OverflowError) as error:
-        raise TypeError(
-            f"'posture' must be 'course' or {n} joint angles (rad), got {value!r}"
-        ) from error
+    posture = real_array(
+        "'posture'",
+        value,
+        finite=False,
+        copy=True,
+        expected=f"'course' or {n} joint angles (rad)",
+    )
     if posture.shape != (n,) or not np.all(np.isfinite(posture)):
         raise ValueError(f"'posture' must be {n} finite joint angles (rad), got {value!r}")
     if np.any(np.abs(posture) > 2 * np.pi):
@@ -440,8 +443,8 @@ class StiffJointController(JointReferenceController):
     def __init__(
         self,
         env: gym.Env,
-        kp: object = 900.0,
-        kd: object = 60.0,
+        kp: float | ArrayLike = 900.0,
+        kd: float | ArrayLike = 60.0,
         model_xml: str | Path | None = None,
         velocity_margin: float = VELOCITY_MARGIN,
         joint_margin: float = JOINT_MARGIN,

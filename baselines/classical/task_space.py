@@ -36,7 +36,9 @@ from pathlib import Path
 import gymnasium as gym
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 
+from arm_envs.checks import boolean, one_of
 from arm_envs.robot import ArmRows
 from baselines.classical.common import (
     BRAKING_ACCELERATION,
@@ -210,10 +212,7 @@ class CartesianController(ArmController):
         self.max_speed = as_positive(max_speed, "max_speed")
         self.observed_reference = "ee_pos_ref" in self.layout
         self.require_goal_or("ee_pos_ref")
-        if not isinstance(orientation, str) or orientation not in ORIENTATIONS:
-            raise ValueError(
-                f"'orientation' must be one of {list(ORIENTATIONS)}, got {orientation!r}"
-            )
+        one_of("'orientation'", orientation, list(ORIENTATIONS))
         task = env.unwrapped.task
         surface = getattr(task, "surface", None) if getattr(task, "surface_name", None) else None
         if orientation == "surface" and surface is None:
@@ -373,14 +372,14 @@ class ImpedanceController(CartesianController):
     def __init__(
         self,
         env: gym.Env,
-        stiffness: object = 400.0,
-        rotational_stiffness: object = 50.0,
-        damping: object = None,
-        rotational_damping: object = None,
+        stiffness: float | ArrayLike = 400.0,
+        rotational_stiffness: float | ArrayLike = 50.0,
+        damping: float | ArrayLike | None = None,
+        rotational_damping: float | ArrayLike | None = None,
         damping_ratio: float = 1.0,
         nullspace_damping: float = 5.0,
         nullspace_stiffness: float = 0.0,
-        posture: object = None,
+        posture: str | ArrayLike | None = None,
         duration: float = 1.0,
         max_duration: float = 2.2,
         max_speed: float = 1.0,
@@ -516,16 +515,16 @@ class OSCController(CartesianController):
     def __init__(
         self,
         env: gym.Env,
-        kp: object = 100.0,
-        kd: object = 20.0,
-        kp_rot: object = 100.0,
-        kd_rot: object = 20.0,
+        kp: float | ArrayLike = 100.0,
+        kd: float | ArrayLike = 20.0,
+        kp_rot: float | ArrayLike = 100.0,
+        kd_rot: float | ArrayLike = 20.0,
         nullspace_kp: float = 10.0,
         nullspace_kd: float = 5.0,
         duration: float = 1.0,
         max_duration: float = 2.2,
         max_speed: float = 1.0,
-        posture: object = None,
+        posture: str | ArrayLike | None = None,
         jacobian_dot: bool = True,
         orientation: str = "auto",
         singularity_floor: float = SINGULARITY_FLOOR,
@@ -557,9 +556,7 @@ class OSCController(CartesianController):
         self.nullspace_kp = float(as_gain(nullspace_kp, 1, "nullspace_kp")[0])
         self.nullspace_kd = float(as_gain(nullspace_kd, 1, "nullspace_kd")[0])
         self.posture = None if posture is None else as_posture(posture, self.n)
-        if not isinstance(jacobian_dot, bool):
-            raise TypeError(f"'jacobian_dot' must be True or False, got {jacobian_dot!r}")
-        self.jacobian_dot = jacobian_dot
+        self.jacobian_dot = boolean("'jacobian_dot'", jacobian_dot)
         self._kp = self.task_gains(self.kp, self.kp_rot)
         self._kd = self.task_gains(self.kd, self.kd_rot)
         self._posture = None if self.posture is None else as_row(self.posture)
