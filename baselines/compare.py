@@ -9,6 +9,14 @@ table per entry and all results as JSON to OUT, a bar chart per entry (success, 
 compute time) and an example trajectory per policy, and prints the tables. `--video DIR`: one MP4
 per policy and entry in DIR (`<entry>_<policy>.mp4`, the first `--video-episodes` episodes,
 default 1), every policy on the same seeds, so clips of one entry compare side by side.
+
+What OUT receives, `<entry>` being `entry_slug(env, env_kwargs)` (e.g. ArmTrack-v0_torque_task):
+
+    comparison.md                    every entry's table, one after the other (what it prints)
+    <entry>.md                       one entry's table and its bar chart, for the README to link
+    comparison.json                  every result with every metric (the tables show a selection)
+    <entry>.png                      the entry's bar chart
+    trajectories/<entry>/<policy>/   the first episode's plots (baselines.plots)
 """
 
 from __future__ import annotations
@@ -26,6 +34,11 @@ import numpy as np
 import arm_envs  # noqa: F401
 from baselines.config import CONFIG_DIR, ConfigError, load_yaml
 from baselines.evaluate import evaluate, format_table
+from baselines.output_names import entry_slug
+from baselines.rundir import RUN_JSON
+from baselines.video import check_video_dir
+
+# entry_slug is defined in baselines.output_names; baselines.watch imports it from here.
 
 AGENTS_DIR = Path(__file__).resolve().parent.parent / "data" / "agents"
 COMPARE_YAML = CONFIG_DIR / "compare.yaml"
@@ -135,25 +148,10 @@ def table_columns(entry: dict[str, Any], results: list[dict[str, Any]]) -> list[
     return [m for m in wanted if any(m in r["metrics"] for r in results)]
 
 
-def entry_slug(env_id: str, env_kwargs: dict[str, Any]) -> str:
-    """The file name stem of an entry's outputs: the env id, then each string kwarg's value
-    (ArmTrack-v0_torque_task), each true flag's name and each other kwarg as name-value
-    (ArmReach-v0_torque_safety_stop), so that entries differing in any kwarg get their own."""
-    parts = [env_id]
-    for key, value in env_kwargs.items():
-        if isinstance(value, str):
-            parts.append(value)
-        elif value is True:
-            parts.append(str(key))
-        else:
-            parts.append(f"{key}-{value}")
-    return "_".join(parts)
-
-
 def shipped_agents(env_id: str) -> list[tuple[str, dict[str, Any]]]:
     """(policy spec, env kwargs) of every agent in data/agents/ trained on `env_id`."""
     found = []
-    for meta_path in sorted(AGENTS_DIR.glob("*/run.json")):
+    for meta_path in sorted(AGENTS_DIR.glob(f"*/{RUN_JSON}")):
         meta = json.loads(meta_path.read_text())
         if meta.get("env_id") != env_id:
             continue
@@ -211,11 +209,26 @@ def run_entry(
         result["table_metrics"] = {m: result["metrics"].get(m, float("nan")) for m in columns}
     table = format_table([{**r, "metrics": r["table_metrics"]} for r in results])
     header = f"### {title}: {count} episodes, seeds {seed}..{seed + count - 1}"
-    _bar_chart(results, columns, out / f"{slug}.png", header)
-    return f"{header}\n\n{table}\n", results
+    section = f"{header}\n\n{table}\n"
+    chart = out / f"{slug}.png"
+    _bar_chart(results, columns, chart, header)
+    write_entry_table(out / f"{slug}.md", section, chart if columns else None)
+    return section, results
+
+
+def write_entry_table(path: Path, section: str, chart: Path | None) -> Path:
+    """One entry's Markdown file: its section of comparison.md and, where there is one, its bar
+    chart (linked by a path relative to the file)."""
+    text = section
+    if chart is not None:
+        text += f"\n![{chart.stem}]({chart.relative_to(path.parent).as_posix()})\n"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return path
 
 
 def _bar_chart(results: list[dict], columns: list[str], path: Path, title: str) -> None:
+    # deferred: matplotlib is heavy, and only a comparison's end draws
     import matplotlib
 
     matplotlib.use("Agg")
@@ -275,8 +288,6 @@ def main(argv: list[str] | None = None) -> int:
         entries = load_entries(args.config)
         video_dir = None
         if args.video is not None:  # before any episode: a bad folder fails at once
-            from baselines.video import check_video_dir
-
             video_dir = check_video_dir(args.video)
         sections, everything = [], []
         for entry in entries:
@@ -295,7 +306,8 @@ def main(argv: list[str] | None = None) -> int:
     print(markdown)
     videos = [r["video"] for r in everything if "video" in r]
     print(
-        f"wrote {out / 'comparison.md'}, {out / 'comparison.json'} and PNGs"
+        f"wrote {out / 'comparison.md'} (and each entry's table, {out / '<entry>.md'}), "
+        f"{out / 'comparison.json'} and PNGs"
         + (f", {len(videos)} videos in {args.video}" if videos else "")
         + f" in {time.perf_counter() - started:.0f} s"
     )
