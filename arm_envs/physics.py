@@ -110,6 +110,11 @@ class StepPhysics:
         self._make_batch()
 
     @property
+    def recorded(self) -> tuple[int | str, ...]:
+        """What the rollout records after every substep (`Batch.rollout`'s record items)."""
+        return self._recorded
+
+    @property
     def num_threads(self) -> int:
         return self._batch.nthread
 

@@ -234,6 +234,11 @@ class ArmVectorEnv(VectorEnv):
         return self._physics.batch
 
     @property
+    def recorded(self) -> tuple[int | str, ...]:
+        """What `physics` records after every substep (`Batch.rollout`'s record items)."""
+        return self._physics.recorded
+
+    @property
     def envs(self) -> list[ArmEnv]:
         """The sub-envs themselves (handed over: see `_hand_over`)."""
         self._hand_over()

@@ -6,11 +6,11 @@ For every registered env id and control mode: raw `mj_step(model, data, nstep=fr
 env step, replaying the very controls, applied forces and start states of an env run;
 `env.unwrapped.step` (the env itself); `gym.make(...)` with its default wrappers (TimeLimit,
 OrderEnforcing, PassiveEnvChecker); the overhead per step (unwrapped minus raw mj_step: the
-issue's figure); the env's own physics calls replayed alone, as the env makes them (its split
-physics one substep per call: mj_step2, frame_skip - 1 single mj_steps, the final state's
-mj_step1, plus the force stages track and impedance read there), and so the Python work alone
-(unwrapped minus those: the action, the limit monitor's and the task's reads after every
-substep, the scoring); and `reset` cost. Gymnasium's Reacher-v5 is measured the same way in the
+issue's figure); the env's own physics calls replayed alone, as the env makes them (a batch of
+one: one `mujoco.batch` rollout recording every substep, the final state's mj_step1, plus the
+actuation stage where the task reads joint torques), and so the Python work alone (unwrapped
+minus those: the action, the measurement, the scoring, the limits' judgement); and `reset`
+cost. Gymnasium's Reacher-v5 is measured the same way in the
 same run, for scale.
 Episodes run to their registered length; only the steps are timed (resets are reported apart).
 Actions are pre-sampled so that sampling is not timed. Raw and env timings alternate in
@@ -127,18 +127,24 @@ def round_timer(
         return elapsed / steps
 
     def same_calls() -> float:
-        """The env's own physics calls per step, replayed without its Python: the split physics
-        one substep per call, as `ArmEnv.step_physics` makes them (mj_step2, then frame_skip - 1
-        single mj_steps, then the final state's mj_step1) and, for tasks that measure forces, the
-        final state's force stages. What the env reads between the substeps (the limit monitor's
-        state copy, impedance's contact forces) is left out: it is the env's per-substep work,
-        counted in the Python part. env.step minus this is the Python work alone."""
+        """The env's own physics calls per step, replayed without its Python: a batch of one
+        (`arm_envs.physics.StepPhysics`): the state into the batch's row, one
+        `mujoco.batch.Batch.rollout` of frame_skip substeps recording what the env records, the
+        final state back into the data, its mj_step1 and, for tasks that read joint torques,
+        its actuation stage. env.step minus this is the Python work alone."""
+        from mujoco import batch as mujoco_batch
+
+        from arm_envs.physics import ROW_STATE
+
         model, frame_skip = env.model, env.frame_skip
         data = mujoco.MjData(model)
         full = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        measure_stages = env._measure_stages if env._task_measure is not None else None
-        step, step1, step2 = mujoco.mj_step, mujoco.mj_step1, mujoco.mj_step2
-        singles = range(frame_skip - 1)
+        physics = mujoco_batch.Batch(model, nsim=1, nthread=1)
+        physics.set_models([model])
+        row = physics.state[0]
+        record = env.physics.recorded
+        out = physics.rollout(frame_skip, record=record)
+        torques = env.task.reads_joint_torque
         elapsed = 0.0
         for first in range(0, steps, episode):
             mujoco.mj_setState(model, data, starts[first // episode], full)
@@ -147,16 +153,16 @@ def round_timer(
             for i in range(first, min(first + episode, steps)):
                 data.ctrl[:] = controls[i]
                 data.xfrc_applied[:] = forces[i]
-                step2(model, data)
-                for _ in singles:
-                    step(model, data)
-                step1(model, data)
-                if measure_stages is not None:
-                    measure_stages(model, data)
+                mujoco.mj_getState(model, data, row, ROW_STATE)
+                physics.rollout(frame_skip, record=record, out=out)
+                mujoco.mj_setState(model, data, row, ROW_STATE)
+                mujoco.mj_step1(model, data)
+                if torques:
+                    mujoco.mj_fwdActuation(model, data)
             elapsed += time.perf_counter() - started
         return elapsed / steps
 
-    if not hasattr(env, "_measure_stages"):  # Reacher-v5: its own calls are plain mj_steps
+    if not hasattr(env, "physics"):  # Reacher-v5: its own calls are plain mj_steps
         same_calls = raw
 
     def stepping(target: gym.Env) -> float:
@@ -211,7 +217,7 @@ COLUMNS = (
     ("env.step (us)", "env_step_us", "{:.1f}"),
     ("wrapped step (us)", "wrapped_step_us", "{:.1f}"),
     ("overhead (us)", "overhead_us", "{:.1f}"),
-    ("the env's MuJoCo calls, a substep per call (us)", "mujoco_calls_us", "{:.1f}"),
+    ("the env's MuJoCo calls (us)", "mujoco_calls_us", "{:.1f}"),
     ("Python alone (us)", "python_us", "{:.1f}"),
     ("env steps/s", "env_steps_per_s", "{:.0f}"),
     ("raw steps/s", "raw_steps_per_s", "{:.0f}"),

@@ -1,5 +1,5 @@
-"""Where env.step's overhead goes: the env's own work, its limit monitor's and its task's, per
-env (torque mode).
+"""Where env.step's overhead goes: the env's own work, its limits' judgement and its task's
+scoring, per env (torque mode).
 
     python benchmarks/bench_step_parts.py [--steps 1500] [--repeat 10] [--json FILE] [--quick]
 
@@ -7,23 +7,21 @@ For every registered env id, `bench_env`'s overhead (env.step minus raw `mj_step
 physics, best of `--repeat` rounds, which go over every case in turn) three times in one run:
 
 - as the env is;
-- without the task's work: its per-step scoring replaced by a constant outcome (the reset's
-  observation, reward 0, an empty info) and its reads after every physics substep
-  (`after_substeps`: impedance's contact forces) left out;
-- without the limit monitor: `arm_envs.limits.LimitMonitor` replaced by one that records
-  nothing and reports a constant (no violations), so that its copy of the state after every
-  substep and its judgement after the step are left out (the empty calls to it remain).
+- without the task's work: its `evaluate` replaced by a constant (the reset's observation,
+  reward 0, an empty info);
+- without the limits' judgement: `arm_envs.limits.judge` replaced by a stand-in that finds
+  no violation (its every-substep comparisons left out; the records are still made).
 
-The differences are what the task's observation, reward, info, flags and substep reads cost, and
-what judging the limits at every substep costs, on top of the physics. What is left without both
-is the env's own work per step: validating and applying the action, the task's inputs before the
-physics (impedance's pulses), the physics one substep per call with the force stages the task
-reads at the final state, and the measured state. Beside them: the env's physics calls beyond
-raw `mj_step` (bench_env's replay of the env's split physics, a substep per call, minus raw
-`mj_step(model, data, frame_skip)`), the price of stepping the substeps one by one from Python.
+The differences are what the task's observation, reward, info and flags cost, and what judging
+the limits at every substep costs, on top of the physics. What is left without both is the env's
+own work per step: validating and applying the action, the task's inputs before the physics
+(impedance's pulses), the physics as a batch of one, the measured state. Beside them: the env's
+physics calls beyond raw `mj_step` (bench_env's replay of the env's MuJoCo calls minus raw
+`mj_step(model, data, frame_skip)`): the price of recording every substep in a batch rollout.
 
 --json (benchmarks/common.py's schema): `rows` {env, overhead_us, without_task_scoring_us,
-task_scoring_us, without_limit_monitor_us, limit_monitor_us, mujoco_calls_beyond_raw_us}.
+task_scoring_us, without_limit_monitor_us, limit_monitor_us, mujoco_calls_beyond_raw_us} (the
+"limit_monitor" fields: the limits' judgement).
 """
 
 from __future__ import annotations
@@ -34,58 +32,72 @@ from typing import Any
 
 import common  # bench_env, common: sibling modules (benchmarks/ is on sys.path when run)
 import gymnasium as gym
+import numpy as np
 from bench_env import round_timer, summary
 
 from arm_envs import ENV_IDS
 from arm_envs.limits import LIMIT_KEYS
-from arm_envs.tasks.base import StepOutcome
+from arm_envs.tasks.base import Evaluation
 
 
 def without_task_scoring(env: gym.Env) -> None:
-    """Make `env`'s steps return a constant outcome instead of the task's (see ArmEnv's
-    `_task_outcome`, which every step calls where it is set) and leave out the task's reads
-    after every step (`_task_after_substeps`, its substeps' sensor readings), which only its
-    outcome uses."""
-    observation, _ = env.reset(seed=0)
+    """Make `env`'s task evaluate every step to a constant (the reset's observation, reward 0,
+    no info) instead of scoring it: what is left is the env's work around the task."""
+    _, _ = env.reset(seed=0)
+    task = env.task
+    reset = task.evaluate(
+        task.rows,
+        env.state,
+        None,
+        None if not task.reads_sensors else np.zeros((1, 1, env.model.nsensordata)),
+    )
+    never = np.zeros(1, dtype=bool)
 
-    def constant(state: Any, data: Any, action: Any) -> StepOutcome:
-        return observation, 0.0, False, False, {}  # a fresh info: the env adds to it
+    def constant(rows: Any, state: Any, action: Any, sensordata: Any) -> Evaluation:
+        # (the reward terms only, which a reset's info drops)
+        info = {term: np.zeros(1) for term in task.reward_terms}
+        return Evaluation(reset.observation, np.zeros(1), never, never, info)
 
-    env._task_outcome = constant
-    env._task_after_substeps = None
-    env._record_sensors = False
+    task.evaluate = constant  # (this env's task only)
 
 
-class _SilentMonitor:
-    """A limit monitor that records nothing and always reports no violation."""
+class _NoViolations:
+    """Limit verdicts that find nothing (for `judge`'s stand-in)."""
 
-    def __init__(self) -> None:
-        self._info = dict.fromkeys(LIMIT_KEYS, False)
-        self._info["peak_joint_speed_ratio"] = 0.0
-
-    def start(self) -> None:
-        pass
-
-    def record(self) -> None:
-        pass
-
-    def verdicts(self) -> _SilentMonitor:
-        return self  # (as LimitVerdicts: its info and violation for arm 0)
+    def __init__(self, arms: int) -> None:
+        self._columns = {key: np.zeros(arms, dtype=bool) for key in LIMIT_KEYS}
+        self._columns["peak_joint_speed_ratio"] = np.zeros(arms)
 
     def info(self, arm: int) -> dict[str, Any]:
-        return dict(self._info)
+        return {key: value[arm].item() for key, value in self._columns.items()}
+
+    def columns(self) -> dict[str, np.ndarray]:
+        return dict(self._columns)
 
     def violation(self, arm: int, time: float) -> None:
         return None
 
 
-def without_limit_monitor(env: gym.Env) -> None:
-    """Replace `env`'s limit monitor (see ArmEnv's `step_physics` and `end_step`)."""
-    env._limits = _SilentMonitor()
+def without_limit_judging(env: gym.Env) -> None:
+    """Judge `env`'s limits by a stand-in that finds nothing, instead of `judge` (every
+    substep's records against the joint ranges, speeds and torque limits)."""
+    import arm_envs.env as env_module
+
+    end_step = env.end_step
+
+    def unjudged(action: Any, records: Any) -> Any:
+        judge = env_module.judge
+        env_module.judge = lambda states, forces, limits: _NoViolations(states.shape[0])
+        try:
+            return end_step(action, records)
+        finally:
+            env_module.judge = judge
+
+    env.end_step = unjudged
 
 
 #: The cases measured per env id: (name, what `round_timer` is given to prepare the env).
-CASES = (("whole", None), ("no_task", without_task_scoring), ("no_limits", without_limit_monitor))
+CASES = (("whole", None), ("no_task", without_task_scoring), ("no_limits", without_limit_judging))
 
 
 #: --quick's sizes (a smoke run).

@@ -74,11 +74,21 @@ def _cases() -> list[tuple[str, str, int, Callable[[], Any], Callable[[], Any]]]
         return bool(np.isfinite(action).all())
 
     return [
-        ("StateReader gather (as_strided + take)", "np.concatenate of the fields", 1,
-         gathered, concatenated),
+        (
+            "StateReader gather (as_strided + take)",
+            "np.concatenate of the fields",
+            1,
+            gathered,
+            concatenated,
+        ),
         ("clip ufunc (np._core.umath.clip)", "np.clip", 1, ufunc_clip, numpy_clip),
-        ("0-d array bounds in the clip ufunc", "Python float bounds", 1, ufunc_clip,
-         ufunc_clip_floats),
+        (
+            "0-d array bounds in the clip ufunc",
+            "Python float bounds",
+            1,
+            ufunc_clip,
+            ufunc_clip_floats,
+        ),
         ("finite check by mju_dot", "np.isfinite(a).all()", 1, dot_finite, isfinite_all),
     ]
 

@@ -19,8 +19,8 @@ Rounds alternate native, ceiling and sync; the best of each is kept. Reports env
 second (total) and the ratios.
 
 --parts: where the native env's time goes at each N, from a separate run of its step with a
-timer around every part (begin_step, the state reads, the rollout, the judging, adopt_state,
-end_step, the rest): per-arm microseconds, for the reading, not a throughput.
+timer around every part (the rollout, the final stages, the task's evaluation, the judging,
+the rest): per-arm microseconds, for the reading, not a throughput.
 --sensor-cost: what impedance's contact sensor costs per env step: the same recorded physics
 through a batch of the impedance model with and without the sensor (compiled without it),
 interleaved rounds, best of each.
@@ -48,7 +48,8 @@ from mujoco import batch as mujoco_batch
 from mujoco import rollout
 
 import arm_envs  # noqa: F401
-from arm_envs.env import ADOPTED_STATE, ArmEnv
+from arm_envs.env import ArmEnv
+from arm_envs.physics import ROW_STATE
 from arm_envs.tasks.impedance import CONTACT_SENSOR
 from arm_envs.vector import ArmVectorEnv
 
@@ -166,15 +167,15 @@ class BatchReplay:
 
 
 # --------------------------------------------------------------- where the native time goes
-PARTS = ("begin_step", "state reads", "rollout", "judge", "adopt_state", "end_step", "rest")
+PARTS = ("rollout", "final stages", "evaluate", "judge", "rest")
 
 
 def native_parts(vec: ArmVectorEnv, steps: int) -> dict[str, float]:
     """Microseconds per arm and env step in each part of the native env's step (`PARTS`), from
-    a run with a timer around every part (the timers cost a little themselves): the sub-envs'
-    `begin_step`, `adopt_state` and `end_step`, the batch's rollout and the judging, the
-    state reads (what the rollout's rows get from the data) from the step's total minus all
-    that and the rest (validation, resets, observations and infos)."""
+    a run with a timer around every part (the timers cost a little themselves): the batch's
+    rollout, its final stages (`Batch.forward` at the final states), the task's evaluation,
+    the judging of the limits, and the rest (the actions' checks, the controls and inputs,
+    the measured states, resets, observations and infos) from the step's total."""
     totals = dict.fromkeys(PARTS, 0.0)
     clock = time.perf_counter
 
@@ -187,15 +188,14 @@ def native_parts(vec: ArmVectorEnv, steps: int) -> dict[str, float]:
 
         return call
 
-    for env in vec.envs:
-        for part in ("begin_step", "adopt_state", "end_step"):
-            setattr(env, part, timed(part, getattr(env, part)))
-    vec.physics.rollout = timed("rollout", vec.physics.rollout)
-    import arm_envs.vector as vector_module
+    import arm_envs.env as env_module
 
-    judge = vector_module.judge
-    vector_module.judge = timed("judge", judge)
-    state_reads = 0.0
+    batch, task = vec.physics, vec.envs[0].task  # (the task that scores every arm)
+    batch.rollout = timed("rollout", batch.rollout)
+    batch.forward = timed("final stages", batch.forward)
+    task.evaluate = timed("evaluate", task.evaluate)
+    judge = env_module.judge
+    env_module.judge = timed("judge", judge)
     try:
         vec.reset(seed=0)
         actions = actions_for(vec, steps)
@@ -206,15 +206,9 @@ def native_parts(vec: ArmVectorEnv, steps: int) -> dict[str, float]:
         for action in actions[1:]:
             vec.step(action)
         elapsed = clock() - started
-        # The state reads: one mj_getState per arm, timed alone on the same data.
-        reads_started = clock()
-        for _ in range(steps):
-            for env, row in zip(vec.envs, vec.physics.state, strict=True):
-                mujoco.mj_getState(env.model, env.data, row, ADOPTED_STATE)
-        state_reads = clock() - reads_started
     finally:
-        vector_module.judge = judge
-    totals["state reads"] = state_reads
+        env_module.judge = judge
+        del batch.rollout, batch.forward, task.evaluate
     totals["rest"] = elapsed - sum(totals.values())
     per = 1e6 / (steps * vec.num_envs)
     return {part: value * per for part, value in totals.items()}
@@ -229,8 +223,8 @@ def without_contact_sensor(env: ArmEnv) -> mujoco.MjModel:
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_WARMSTART
     spec.delete(spec.sensor(CONTACT_SENSOR))
     model = spec.compile()
-    if model.nsensordata != 0 or mujoco.mj_stateSize(model, ADOPTED_STATE) != mujoco.mj_stateSize(
-        env.model, ADOPTED_STATE
+    if model.nsensordata != 0 or mujoco.mj_stateSize(model, ROW_STATE) != mujoco.mj_stateSize(
+        env.model, ROW_STATE
     ):
         raise RuntimeError("the model without the sensor differs beyond the sensor")
     return model
