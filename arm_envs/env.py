@@ -28,6 +28,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from arm_envs import checks
 from arm_envs.control import ControlMode, make_control
 from arm_envs.limits import ArmLimits, LimitVerdicts, judge
 from arm_envs.numeric import clip
@@ -222,22 +223,17 @@ class ArmEnv(gym.Env):
         visual_options: dict[int, bool] | None = None,
     ) -> None:
         visual_options = _checked_visual_options(visual_options)
-        if not isinstance(safety_stop, (bool, np.bool_)):
-            raise TypeError(f"safety_stop must be True or False, got {safety_stop!r}")
-        if not (isinstance(frame_skip, (int, np.integer)) and 1 <= frame_skip <= 10_000):
-            raise ValueError(f"frame_skip must be an int in [1, 10000], got {frame_skip!r}")
-        if xml_file is not None and not isinstance(xml_file, (str, Path)):
-            raise TypeError(f"xml_file must be a path (str or Path), got {type(xml_file).__name__}")
+        safety_stop = checks.boolean("safety_stop", safety_stop)
+        frame_skip = checks.integer(
+            "frame_skip", frame_skip, low=1, high=10_000, expected="an int in [1, 10000]"
+        )
+        if xml_file is not None:
+            checks.instance("xml_file", xml_file, (str, Path), "a path (str or Path)")
         for name, value in (("width", width), ("height", height)):
-            if (
-                isinstance(value, bool)
-                or not isinstance(value, (int, np.integer))
-                or not (1 <= value <= 8192)
-            ):
-                raise ValueError(f"{name} must be an int in [1, 8192] pixels, got {value!r}")
+            checks.integer(name, value, low=1, high=8192, expected="an int in [1, 8192] pixels")
         for name, value in (("ee_site", ee_site), ("camera_name", camera_name)):
-            if value is not None and not isinstance(value, str):
-                raise TypeError(f"{name} must be a string, got {type(value).__name__}")
+            if value is not None:
+                checks.instance(name, value, str, "a string")
         if default_camera_config is not None:
             if not isinstance(default_camera_config, dict):
                 raise TypeError(
@@ -412,9 +408,7 @@ class ArmEnv(gym.Env):
 
     @follows_time_limit.setter
     def follows_time_limit(self, value: bool) -> None:
-        if not isinstance(value, (bool, np.bool_)):
-            raise TypeError(f"follows_time_limit must be True or False, got {value!r}")
-        self._follows_time_limit = bool(value)
+        self._follows_time_limit = checks.boolean("follows_time_limit", value)
         self._set_truncation()
 
     def _set_truncation(self) -> None:
@@ -546,7 +540,7 @@ class ArmEnv(gym.Env):
         model, data = self.model, self.data
         values = []
         for name, value, size in (("qpos", qpos, model.nq), ("qvel", qvel, model.nv)):
-            array = _as_real_array(value, name).astype(np.float64)
+            array = checks.real_array(name, value, dtype=None, finite=False).astype(np.float64)
             if array.shape != (size,):
                 raise ValueError(f"{name} must have shape ({size},), got shape {array.shape}")
             if not np.isfinite(array).all():
@@ -672,7 +666,7 @@ class ArmEnv(gym.Env):
 
     def _convert_action(self, action: Any) -> np.ndarray:
         """Any real array-like as a float64 array of the action shape, or a clear error."""
-        raw = _as_real_array(action, "action")
+        raw = checks.real_array("action", action, dtype=None, finite=False)
         try:
             array = raw.astype(np.float64)
         except (TypeError, ValueError, OverflowError) as error:
@@ -820,24 +814,6 @@ def row_info(info: dict[str, np.ndarray], row: int) -> dict[str, Any]:
     return {
         key: value[row].item() if value.ndim == 1 else value[row] for key, value in info.items()
     }
-
-
-def _as_real_array(value: Any, name: str) -> np.ndarray:
-    """`value` as an array of real numbers (ints or floats), or a TypeError/ValueError naming
-    `name`: strings, bools, complex numbers, objects and ragged nesting are refused rather than
-    silently converted."""
-    try:
-        array = np.asarray(value)
-    except (ValueError, OverflowError) as error:
-        raise ValueError(f"{name} must be a regular array of numbers, got {value!r}") from error
-    if array.dtype.kind == "O":  # python ints beyond int64, or mixed objects
-        try:
-            array = np.asarray(value, dtype=np.float64)
-        except (TypeError, ValueError, OverflowError) as error:
-            raise TypeError(f"{name} must be real numbers, got {value!r}") from error
-    if array.dtype.kind not in "fiu":
-        raise TypeError(f"{name} must be real numbers, got dtype {array.dtype} ({value!r})")
-    return array
 
 
 def _episode_attributes(owner: Any) -> dict[str, Any]:

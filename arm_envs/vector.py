@@ -43,6 +43,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from mujoco import batch as mujoco_batch
 
+from arm_envs import checks
 from arm_envs.env import (
     ArmEnv,
     ArmImpedanceEnv,
@@ -87,20 +88,13 @@ class ArmVectorEnv(VectorEnv):
         num_threads: int | None = None,
         **env_kwargs: Any,
     ) -> None:
-        if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
-            raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
-        if num_threads is not None and (
-            isinstance(num_threads, bool)
-            or not isinstance(num_threads, (int, np.integer))
-            or not 1 <= num_threads <= 1024
-        ):
-            raise ValueError(
-                f"num_threads must be an int in [1, 1024] or None, got {num_threads!r}"
+        num_envs = checks.integer("num_envs", num_envs, low=1, expected="a positive int")
+        if num_threads is not None:
+            checks.integer(
+                "num_threads", num_threads, low=1, high=1024, expected="an int in [1, 1024] or None"
             )
-        if max_episode_steps is not None and not (
-            isinstance(max_episode_steps, (int, np.integer)) and max_episode_steps >= 1
-        ):
-            raise ValueError(f"max_episode_steps must be a positive int, got {max_episode_steps!r}")
+        if max_episode_steps is not None:
+            checks.integer("max_episode_steps", max_episode_steps, low=1, expected="a positive int")
         render_mode = env_kwargs.get("render_mode")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(

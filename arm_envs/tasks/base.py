@@ -24,7 +24,6 @@ What a task may read and write of the simulation:
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar, NamedTuple
@@ -157,49 +156,6 @@ def _field(field: Any) -> tuple[tuple[int, ...], Any]:
     if len(field) == 2 and isinstance(field[0], tuple):
         return tuple(field[0]), field[1]
     return tuple(field), np.float64
-
-
-def check_option_keys(
-    options: dict[str, Any] | None,
-    valid: tuple[str, ...],
-    name: str = "options",
-    unknown_label: str = "reset option(s)",
-    context: str = "",
-) -> dict[str, Any]:
-    """`options` (a dict named `name`) as a dict, or an error naming the unknown keys (as
-    `unknown_label`, then `context`) and the valid ones."""
-    if options is None:
-        return {}
-    if not isinstance(options, dict):
-        expected = "a dict or None" if name == "options" else f"a dict with keys from {list(valid)}"
-        raise TypeError(f"{name} must be {expected}, got {type(options).__name__}")
-    unknown = sorted(
-        (repr(key) if not isinstance(key, str) else key) for key in options if key not in valid
-    )
-    if unknown:
-        raise ValueError(f"unknown {unknown_label} {unknown}{context}; valid: {list(valid)}")
-    return options
-
-
-def is_number(value: object) -> bool:
-    """A real scalar (Python or numpy int/float), not a bool."""
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-        value, (bool, np.bool_)
-    )
-
-
-def positive_float(name: str, value: object) -> float:
-    """`value` as a positive finite float, or an error naming `name`."""
-    if not (is_number(value) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a positive number, got {value!r}")
-    return float(value)
-
-
-def non_negative_float(name: str, value: object) -> float:
-    """`value` as a non-negative finite float, or an error naming `name`."""
-    if not (is_number(value) and math.isfinite(value) and value >= 0):
-        raise ValueError(f"{name} must be a non-negative number, got {value!r}")
-    return float(value)
 
 
 class Task:

@@ -49,16 +49,14 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from arm_envs.checks import non_negative_number, option_keys, positive_number
 from arm_envs.robot import Arm
 from arm_envs.tasks.base import (
     ArmState,
     EpisodeRows,
     Evaluation,
     Task,
-    check_option_keys,
-    non_negative_float,
     norm3,
-    positive_float,
     reference_rows,
     step_times,
     sum_of_squares,
@@ -236,9 +234,9 @@ class ImpedanceTask(Task):
             raise ValueError(f"unknown surface {surface!r}; valid: {list(SURFACES)}")
         self.surface_name = surface
         self.surface = WALL if surface == "wall" else TABLE
-        self.penetration = non_negative_float("penetration", penetration)
-        self.free_distance = non_negative_float("free_distance", free_distance)
-        self.slide_distance = non_negative_float("slide_distance", slide_distance)
+        self.penetration = non_negative_number("penetration", penetration)
+        self.free_distance = non_negative_number("free_distance", free_distance)
+        self.slide_distance = non_negative_number("slide_distance", slide_distance)
         try:
             durations = tuple(float(v) for v in segment_durations)
         except (TypeError, ValueError) as error:
@@ -251,15 +249,15 @@ class ImpedanceTask(Task):
                 f"got {len(durations)}"
             )
         for index, value in enumerate(durations):
-            positive_float(f"segment_durations[{index}]", value)
+            positive_number(f"segment_durations[{index}]", value)
             if value < 0.02:  # shorter than one env step: not a motion the arm can make
                 raise ValueError(
                     f"segment_durations[{index}] must be at least 0.02 s (one env step), "
                     f"got {value!r}"
                 )
         self.segment_durations = durations
-        self.hold = non_negative_float("hold", hold)
-        self.init_qpos_noise = non_negative_float("init_qpos_noise", init_qpos_noise)
+        self.hold = non_negative_number("hold", hold)
+        self.init_qpos_noise = non_negative_number("init_qpos_noise", init_qpos_noise)
         if not (isinstance(num_pulses, (int, np.integer)) and not isinstance(num_pulses, bool)):
             raise TypeError(f"num_pulses must be an int, got {num_pulses!r}")
         if num_pulses < 0:
@@ -267,15 +265,15 @@ class ImpedanceTask(Task):
         self.num_pulses = int(num_pulses)
         self.pulse_force = _as_range("pulse_force", pulse_force, positive=False)
         self.pulse_duration = _as_range("pulse_duration", pulse_duration, positive=True)
-        self.recovery_time = non_negative_float("recovery_time", recovery_time)
-        self.recovery_hold = non_negative_float("recovery_hold", recovery_hold)
-        self.return_tolerance = positive_float("return_tolerance", return_tolerance)
-        self.force_limit = positive_float("force_limit", force_limit)
-        self.surface_friction = non_negative_float("surface_friction", surface_friction)
-        self.surface_timeconst = positive_float("surface_timeconst", surface_timeconst)
-        self.position_weight = non_negative_float("position_weight", position_weight)
-        self.force_weight = non_negative_float("force_weight", force_weight)
-        self.effort_weight = non_negative_float("effort_weight", effort_weight)
+        self.recovery_time = non_negative_number("recovery_time", recovery_time)
+        self.recovery_hold = non_negative_number("recovery_hold", recovery_hold)
+        self.return_tolerance = positive_number("return_tolerance", return_tolerance)
+        self.force_limit = positive_number("force_limit", force_limit)
+        self.surface_friction = non_negative_number("surface_friction", surface_friction)
+        self.surface_timeconst = positive_number("surface_timeconst", surface_timeconst)
+        self.position_weight = non_negative_number("position_weight", position_weight)
+        self.force_weight = non_negative_number("force_weight", force_weight)
+        self.effort_weight = non_negative_number("effort_weight", effort_weight)
         self.duration = float(sum(durations))
         self.observation_space: spaces.Box | None = None
         self.observation_layout: dict[str, slice] = {}
@@ -392,7 +390,7 @@ class ImpedanceTask(Task):
     def reset(
         self, rng: np.random.Generator, arm: Arm, options: dict[str, Any] | None
     ) -> np.ndarray:
-        options = check_option_keys(options, self.option_keys)
+        options = option_keys(options, self.option_keys)
         given = self._reference_option(options.get("reference"), arm)
         start_qpos, waypoints = self._sample_reference(rng, arm, given)
         self.start_qpos = start_qpos
@@ -461,7 +459,7 @@ class ImpedanceTask(Task):
     def _reference_option(self, value: object, arm: Arm) -> dict[str, np.ndarray]:
         if value is None:
             return {}
-        check_option_keys(
+        option_keys(
             value,
             tuple(REFERENCE_KEYS),
             name="options['reference']",
@@ -596,9 +594,9 @@ class ImpedanceTask(Task):
                 raise ValueError(
                     f"{name} must be a dict with keys {list(PULSE_KEYS)}, got {item!r}"
                 )
-            start = round(non_negative_float(f"{name}['time']", item["time"]) / self._dt)
+            start = round(non_negative_number(f"{name}['time']", item["time"]) / self._dt)
             length = max(
-                1, round(positive_float(f"{name}['duration']", item["duration"]) / self._dt)
+                1, round(positive_number(f"{name}['duration']", item["duration"]) / self._dt)
             )
             force = as_position(item["force"], f"{name}['force']")
             check = start + length + recovery

@@ -7,16 +7,22 @@ from typing import Any
 import mujoco
 import numpy as np
 from gymnasium import spaces
+from numpy.typing import ArrayLike
 
+from arm_envs.checks import (
+    known,
+    non_negative_number,
+    option_keys,
+    positive_number,
+    real_array,
+    real_number,
+)
 from arm_envs.robot import HOME_QPOS, Arm, as_joint_vector
 from arm_envs.tasks.base import (
     ArmState,
     EpisodeRows,
     Evaluation,
     Task,
-    check_option_keys,
-    non_negative_float,
-    positive_float,
     sum_of_squares,
 )
 from arm_envs.workspace import Workspace
@@ -24,19 +30,9 @@ from arm_envs.workspace import Workspace
 REWARD_TYPES = ("dense", "sparse")
 
 
-def as_position(value: object, name: str) -> np.ndarray:
-    """A finite 3-vector, or an error naming `name`."""
-    try:
-        array = np.array(value, dtype=np.float64)  # a copy: the caller may reuse its array
-    except OverflowError as error:
-        raise ValueError(f"{name} must be finite float64 values, got {value!r}") from error
-    except (TypeError, ValueError) as error:
-        raise TypeError(f"{name} must be 3 numbers (x, y, z in metres), got {value!r}") from error
-    if array.shape != (3,):
-        raise ValueError(f"{name} must have shape (3,), got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be finite, got {array.tolist()}")
-    return array
+def as_position(value: ArrayLike, name: str) -> np.ndarray:
+    """A finite 3-vector (a copy), or an error naming `name`."""
+    return real_array(name, value, (3,), copy=True, expected="3 numbers (x, y, z in metres)")
 
 
 class ReachTask(Task):
@@ -61,21 +57,20 @@ class ReachTask(Task):
         min_height: float = 0.1,
         min_radius: float = 0.3,
     ) -> None:
-        if not isinstance(reward_type, str) or reward_type not in REWARD_TYPES:
-            raise ValueError(f"unknown reward_type {reward_type!r}; valid: {list(REWARD_TYPES)}")
-        positive_float("distance_threshold", distance_threshold)
-        non_negative_float("ctrl_cost_weight", ctrl_cost_weight)
-        non_negative_float("init_qpos_noise", init_qpos_noise)
-        non_negative_float("min_height", min_height)
-        non_negative_float("min_radius", min_radius)
-        if not (
-            isinstance(target_joint_fraction, (int, float))
-            and not isinstance(target_joint_fraction, bool)
-            and 0.0 < target_joint_fraction <= 1.0
-        ):
-            raise ValueError(
-                f"target_joint_fraction must be in (0, 1], got {target_joint_fraction!r}"
-            )
+        known("reward_type", reward_type, REWARD_TYPES)
+        positive_number("distance_threshold", distance_threshold)
+        non_negative_number("ctrl_cost_weight", ctrl_cost_weight)
+        non_negative_number("init_qpos_noise", init_qpos_noise)
+        non_negative_number("min_height", min_height)
+        non_negative_number("min_radius", min_radius)
+        real_number(
+            "target_joint_fraction",
+            target_joint_fraction,
+            low=0.0,
+            high=1.0,
+            low_open=True,
+            expected="in (0, 1]",
+        )
         self.distance_threshold = float(distance_threshold)
         self.reward_type = reward_type
         self.ctrl_cost_weight = float(ctrl_cost_weight)
@@ -117,7 +112,7 @@ class ReachTask(Task):
     def reset(
         self, rng: np.random.Generator, arm: Arm, options: dict[str, Any] | None
     ) -> np.ndarray:
-        options = check_option_keys(options, self.option_keys)
+        options = option_keys(options, self.option_keys)
         if "qpos" in options:
             qpos = as_joint_vector(options["qpos"], arm.n, "options['qpos']")
             if not arm.within_limits(qpos):

@@ -19,17 +19,14 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from arm_envs.checks import known, non_negative_number, option_keys, positive_number, real_number
 from arm_envs.robot import Arm, as_joint_vector
 from arm_envs.tasks.base import (
     ArmState,
     EpisodeRows,
     Evaluation,
     Task,
-    check_option_keys,
-    is_number,
-    non_negative_float,
     norm3,
-    positive_float,
     reference_rows,
     step_times,
     sum_of_squares,
@@ -52,11 +49,9 @@ _MAX_TRIES = 10_000
 
 
 # ---------------------------------------------------------------- shared validation helpers
-def unit_fraction(name: str, value: object) -> float:
+def unit_fraction(name: str, value: float) -> float:
     """`value` in (0, 1], or an error naming `name`."""
-    if not (is_number(value) and 0.0 < value <= 1.0):
-        raise ValueError(f"{name} must be a number in (0, 1], got {value!r}")
-    return float(value)
+    return real_number(name, value, low=0.0, high=1.0, low_open=True)
 
 
 def make_layout(parts: list[tuple[str, int]]) -> dict[str, slice]:
@@ -164,31 +159,30 @@ class TrackTask(Task):
         success_joint_rms: float = 0.05,
         success_ee_rms: float = 0.02,
     ) -> None:
-        if not isinstance(reference, str) or reference not in REFERENCE_TYPES:
-            raise ValueError(f"unknown reference {reference!r}; valid: {list(REFERENCE_TYPES)}")
+        known("reference", reference, REFERENCE_TYPES)
         self.reference = reference
         self.control_modes = CONTROL_MODES[reference]
-        self.duration = positive_float("duration", duration)
+        self.duration = positive_number("duration", duration)
         if self.duration < 0.02:  # shorter than one env step: no motion to track
             raise ValueError(f"duration must be at least 0.02 s (one env step), got {duration!r}")
-        self.hold = non_negative_float("hold", hold)
+        self.hold = non_negative_number("hold", hold)
         self.joint_fraction = unit_fraction("joint_fraction", joint_fraction)
-        self.max_joint_delta = positive_float("max_joint_delta", max_joint_delta)
+        self.max_joint_delta = positive_number("max_joint_delta", max_joint_delta)
         self.speed_fraction = unit_fraction("speed_fraction", speed_fraction)
         self.torque_fraction = unit_fraction("torque_fraction", torque_fraction)
-        self.min_height = non_negative_float("min_height", min_height)
-        self.min_radius = non_negative_float("min_radius", min_radius)
-        self.min_distance = non_negative_float("min_distance", min_distance)
-        self.max_distance = positive_float("max_distance", max_distance)
+        self.min_height = non_negative_number("min_height", min_height)
+        self.min_radius = non_negative_number("min_radius", min_radius)
+        self.min_distance = non_negative_number("min_distance", min_distance)
+        self.max_distance = positive_number("max_distance", max_distance)
         if self.min_distance > self.max_distance:
             raise ValueError(
                 f"min_distance ({min_distance!r}) must not exceed max_distance ({max_distance!r})"
             )
-        self.max_ee_speed = positive_float("max_ee_speed", max_ee_speed)
-        self.tracking_weight = non_negative_float("tracking_weight", tracking_weight)
-        self.effort_weight = non_negative_float("effort_weight", effort_weight)
-        self.success_joint_rms = positive_float("success_joint_rms", success_joint_rms)
-        self.success_ee_rms = positive_float("success_ee_rms", success_ee_rms)
+        self.max_ee_speed = positive_number("max_ee_speed", max_ee_speed)
+        self.tracking_weight = non_negative_number("tracking_weight", tracking_weight)
+        self.effort_weight = non_negative_number("effort_weight", effort_weight)
+        self.success_joint_rms = positive_number("success_joint_rms", success_joint_rms)
+        self.success_ee_rms = positive_number("success_ee_rms", success_ee_rms)
         self.observation_space: spaces.Box | None = None
         self.observation_layout: dict[str, slice] = {}
         self.motion: MinJerk | None = None
@@ -261,7 +255,7 @@ class TrackTask(Task):
     def reset(
         self, rng: np.random.Generator, arm: Arm, options: dict[str, Any] | None
     ) -> np.ndarray:
-        options = check_option_keys(options, self.option_keys)
+        options = option_keys(options, self.option_keys)
         given = self._reference_option(options.get("reference"), arm)
         if self.reference == "joint":
             start, goal = self._sample_joint(rng, arm, given)
@@ -297,7 +291,7 @@ class TrackTask(Task):
     def _reference_option(self, value: object, arm: Arm) -> dict[str, np.ndarray]:
         if value is None:
             return {}
-        check_option_keys(
+        option_keys(
             value,
             tuple(REFERENCE_KEYS[self.reference]),
             name="options['reference']",
