@@ -23,6 +23,7 @@ from typing import ClassVar
 import mujoco
 import numpy as np
 from gymnasium import spaces
+from numpy.typing import ArrayLike
 
 from arm_envs.robot import Arm
 
@@ -34,7 +35,11 @@ DEFAULT_KP = np.array([800.0, 800.0, 400.0, 400.0, 200.0, 100.0, 50.0])
 DEFAULT_KD = np.array([80.0, 80.0, 40.0, 40.0, 15.0, 8.0, 4.0])
 
 
-def _as_gain(value: object, n: int, name: str) -> np.ndarray:
+#: A PD gain: one number for every joint, or one per joint.
+Gain = float | ArrayLike
+
+
+def _as_gain(value: float | ArrayLike, n: int, name: str) -> np.ndarray:
     """A fresh float64 gain vector (never the caller's or the module's array)."""
     try:
         gain = np.array(value, dtype=np.float64)
@@ -83,7 +88,7 @@ class TorqueControl:
 class _ServoControl:
     """Shared set-up of the position-servo modes: PD actuators plus MuJoCo gravity compensation."""
 
-    def __init__(self, kp: object, kd: object, arm_dofs: int) -> None:
+    def __init__(self, kp: Gain | None, kd: Gain | None, arm_dofs: int) -> None:
         self.kp = _as_gain(DEFAULT_KP if kp is None else kp, arm_dofs, "kp")
         self.kd = _as_gain(DEFAULT_KD if kd is None else kd, arm_dofs, "kd")
 
@@ -112,7 +117,7 @@ class JointPositionControl(_ServoControl):
     name: ClassVar[str] = "joint_position"
     stateless: ClassVar[bool] = True
 
-    def __init__(self, arm_dofs: int, kp: object = None, kd: object = None) -> None:
+    def __init__(self, arm_dofs: int, kp: Gain | None = None, kd: Gain | None = None) -> None:
         super().__init__(kp, kd, arm_dofs)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(arm_dofs,), dtype=np.float32)
 
@@ -147,8 +152,8 @@ class EEDeltaControl(_ServoControl):
     def __init__(
         self,
         arm_dofs: int,
-        kp: object = None,
-        kd: object = None,
+        kp: Gain | None = None,
+        kd: Gain | None = None,
         max_step: float = 0.02,
         damping: float = 0.05,
         max_lag: float = 0.3,
@@ -183,8 +188,8 @@ ControlMode = TorqueControl | JointPositionControl | EEDeltaControl
 def make_control(
     control_mode: str,
     arm_dofs: int,
-    kp: object = None,
-    kd: object = None,
+    kp: Gain | None = None,
+    kd: Gain | None = None,
     ee_max_step: float = 0.02,
 ) -> ControlMode:
     """The control mode named `control_mode`, or a ValueError listing the valid ones."""

@@ -27,6 +27,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 from gymnasium import spaces
+from numpy.typing import ArrayLike
 
 from arm_envs import checks
 from arm_envs.control import ControlMode, make_control
@@ -211,8 +212,8 @@ class ArmEnv(gym.Env):
         xml_file: str | Path | None = None,
         ee_site: str = "ee",
         frame_skip: int = 10,
-        kp: object = None,
-        kd: object = None,
+        kp: float | ArrayLike | None = None,
+        kd: float | ArrayLike | None = None,
         ee_max_step: float = 0.02,
         safety_stop: bool = False,
         render_mode: str | None = None,

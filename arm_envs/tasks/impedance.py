@@ -42,12 +42,14 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import mujoco
 import numpy as np
 from gymnasium import spaces
+from numpy.typing import ArrayLike
 
 from arm_envs.checks import non_negative_number, option_keys, positive_number
 from arm_envs.robot import Arm
@@ -147,7 +149,7 @@ class Pulse:
     until: int = -1
 
 
-def _as_range(name: str, value: object, positive: bool) -> tuple[float, float]:
+def _as_range(name: str, value: tuple[float, float], positive: bool) -> tuple[float, float]:
     try:
         low, high = (float(v) for v in value)  # type: ignore[union-attr]
     except (TypeError, ValueError) as error:
@@ -456,7 +458,9 @@ class ImpedanceTask(Task):
             for step in range(pulse.check, pulse.until + 1):
                 self._window_steps[step] = _WINDOW_END if step == pulse.until else _IN_WINDOW
 
-    def _reference_option(self, value: object, arm: Arm) -> dict[str, np.ndarray]:
+    def _reference_option(
+        self, value: Mapping[str, ArrayLike] | None, arm: Arm
+    ) -> dict[str, np.ndarray]:
         if value is None:
             return {}
         option_keys(
@@ -579,7 +583,7 @@ class ImpedanceTask(Task):
             pulses.append(Pulse(start, start + length, magnitude * direction, check, check + hold))
         return sorted(pulses, key=lambda pulse: pulse.start)
 
-    def _given_pulses(self, value: object) -> list[Pulse]:
+    def _given_pulses(self, value: Sequence[Mapping[str, Any]]) -> list[Pulse]:
         if not isinstance(value, (list, tuple)):
             raise TypeError(
                 "options['disturbance'] must be True (random pulses), False (none) or a list of "

@@ -130,7 +130,7 @@ class ReachTask(Task):
             self.rows.target[0] = self.sample_target(rng, arm)
         return qpos
 
-    def validate_target(self, value: object) -> np.ndarray:
+    def validate_target(self, value: ArrayLike) -> np.ndarray:
         """A finite 3-D target the end effector can reach (see `arm_envs.workspace`), or a
         ValueError naming the reason: below the floor, inside the base, beyond the reach or
         inside the workspace's inner hollow."""

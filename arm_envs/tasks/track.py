@@ -13,11 +13,13 @@ task truncates the episode (so a changed duration changes the episode length).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import mujoco
 import numpy as np
 from gymnasium import spaces
+from numpy.typing import ArrayLike
 
 from arm_envs.checks import known, non_negative_number, option_keys, positive_number, real_number
 from arm_envs.robot import Arm, as_joint_vector
@@ -72,7 +74,7 @@ def arm_link_bodies(model: mujoco.MjModel, arm: Arm) -> np.ndarray:
 
 
 def validate_reachable(
-    value: object, name: str, workspace: Workspace, min_height: float = 0.0
+    value: ArrayLike, name: str, workspace: Workspace, min_height: float = 0.0
 ) -> np.ndarray:
     """A 3-D point at least `min_height` above the floor that the end effector can reach (see
     `arm_envs.workspace`), or an error naming `name` and the reason."""
@@ -85,7 +87,7 @@ def validate_reachable(
     return point
 
 
-def validate_qpos(value: object, arm: Arm, name: str) -> np.ndarray:
+def validate_qpos(value: ArrayLike, arm: Arm, name: str) -> np.ndarray:
     """A joint vector within the joint limits, or an error naming `name`."""
     qpos = as_joint_vector(value, arm.n, name)
     if not arm.within_limits(qpos):
@@ -288,7 +290,9 @@ class TrackTask(Task):
         rows.samples[0] = 0
         rows.marker_step[0] = 0
 
-    def _reference_option(self, value: object, arm: Arm) -> dict[str, np.ndarray]:
+    def _reference_option(
+        self, value: Mapping[str, ArrayLike] | None, arm: Arm
+    ) -> dict[str, np.ndarray]:
         if value is None:
             return {}
         option_keys(
