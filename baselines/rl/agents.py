@@ -34,9 +34,9 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import VecNormalize
 
-from baselines.policy import Policy, _batch_size
+from baselines.policy import Observation, Policy, _batch_size
 from baselines.rl.actor_format import EXPORTED_ALGO, find_exported
-from baselines.rl.exported_policy import ExportedPolicy, Observation, load_exported
+from baselines.rl.exported_policy import ExportedPolicy, load_exported
 from baselines.rundir import (
     CORRUPT_FILE_ERRORS,
     MODEL_FILE,
@@ -223,7 +223,7 @@ class SB3Agent(Policy):
         if vecnormalize is not None:
             vecnormalize.training = False  # frozen: evaluation must not move the statistics
 
-    def normalize(self, observation: Observation) -> Observation:
+    def normalize(self, observation: Observation) -> np.ndarray | dict[str, np.ndarray]:
         """The observation as the network saw it during training."""
         if self.vecnormalize is None:
             return observation

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from gymnasium import spaces
 
+from baselines.policy import Observation
 from baselines.rl.actor_format import (
     ACTOR_JSON,
     ACTOR_NPZ,
@@ -41,7 +42,7 @@ from baselines.rl.actor_format import (
     find_exported,
     statistics_prefix,
 )
-from baselines.rl.exported_policy import ExportedPolicy, Observation, load_exported
+from baselines.rl.exported_policy import ExportedPolicy, load_exported
 from baselines.rundir import RUN_JSON, AgentLoadError, atomic_write, resolve_agent_path
 
 if TYPE_CHECKING:  # the writer's own imports of SB3 and torch wait until it runs (see above)
@@ -315,7 +316,9 @@ def export_sb3(
     return ExportReport(json_path, npz_path, difference, check)
 
 
-def sample_observations(space: spaces.Space, n: int, seed: int = 0) -> Observation:
+def sample_observations(
+    space: spaces.Space, n: int, seed: int = 0
+) -> np.ndarray | dict[str, np.ndarray]:
     """`n` observations of `space` as one batch (a dict of stacked arrays for a Dict space)."""
     space = _copy_space(space)
     space.seed(seed)
@@ -363,7 +366,9 @@ def compare_with_sb3(
     return float(np.max(np.abs(actual.astype(np.float64) - expected.astype(np.float64))))
 
 
-def _like_training(observations: Observation, vecnormalize: VecNormalize, seed: int) -> Observation:
+def _like_training(
+    observations: np.ndarray | dict[str, np.ndarray], vecnormalize: VecNormalize, seed: int
+) -> np.ndarray | dict[str, np.ndarray]:
     rng = np.random.default_rng(seed)
 
     def draw(rms: RunningMeanStd, like: np.ndarray) -> np.ndarray:

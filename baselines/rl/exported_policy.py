@@ -20,7 +20,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike
 
-from baselines.policy import Policy, _batch_size
+from baselines.policy import Observation, Policy, _batch_size
 from baselines.rl.actor_format import (
     ACTOR_JSON,
     check_env,
@@ -33,9 +33,6 @@ from baselines.rl.actor_format import (
 )
 from baselines.rundir import AgentLoadError
 
-#: An observation as an env gives it: one array, or a dict of arrays for a Dict space; either
-#: with a leading batch axis or without.
-Observation = np.ndarray | dict[str, np.ndarray]
 #: An activation function of the forward pass: float32 array in, float32 array out.
 Activation = Callable[[np.ndarray], np.ndarray]
 
@@ -232,4 +229,4 @@ def load_exported(path: str | Path, env: gym.Env | None = None) -> ExportedPolic
     )
 
 
-__all__ = ["ExportedPolicy", "Observation", "load_exported"]
+__all__ = ["ExportedPolicy", "load_exported"]
