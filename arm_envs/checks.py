@@ -52,6 +52,7 @@ __all__ = [
 
 T = TypeVar("T")
 
+_FLOAT64 = np.dtype(np.float64)  # (numpy's one float64 dtype: `is` is the cheap test)
 #: Reprs longer than this are shortened in messages (a 10**400 or a large array stays readable).
 DESCRIBE_LIMIT = 120
 
@@ -285,15 +286,9 @@ def _all_finite(array: np.ndarray) -> bool:
     # x . x is finite exactly when every entry is finite and below ~1e154 in magnitude: with
     # MuJoCo's dot (no floating-point warnings) a test at a third of isfinite().all()'s cost,
     # which then decides only where that one fails.
-    return bool(
-        (
-            array.ndim == 1
-            and array.dtype == np.float64
-            and array.flags.c_contiguous
-            and math.isfinite(mujoco.mju_dot(array, array))
-        )
-        or np.isfinite(array).all()
-    )
+    if array.ndim == 1 and array.dtype is _FLOAT64 and math.isfinite(mujoco.mju_dot(array, array)):
+        return True
+    return bool(np.isfinite(array).all())
 
 
 def finite_array(name: str, array: np.ndarray, expected: str | None = None) -> np.ndarray:
@@ -339,20 +334,17 @@ def real_array(
     """
     if (
         type(value) is np.ndarray
-        and value.dtype == np.float64
+        and value.dtype is _FLOAT64
         and ndim is None
         and (dtype is np.float64 or dtype is None)
-        and (shape is None or value.shape == shape or _fits(value.shape, shape))
     ):
-        # The common case (a controller's vector, checked per call): no conversion and no
-        # shape inference; the finiteness test of `_all_finite`, inlined.
-        if finite and not (
-            value.ndim == 1
-            and value.flags.c_contiguous
-            and math.isfinite(mujoco.mju_dot(value, value))
-        ):
-            finite_array(name, value, expected if restate else None)
-        return value.copy() if copy else value
+        # The common case (a controller's vector, checked on every call): no conversion and no
+        # shape inference; `_all_finite`'s test inlined.
+        actual = value.shape
+        if shape is None or actual == shape or _fits(actual, shape):
+            if finite and not (len(actual) == 1 and math.isfinite(mujoco.mju_dot(value, value))):
+                finite_array(name, value, expected if restate else None)
+            return value.copy() if copy else value
     try:
         array = np.asarray(value)
     except (ValueError, OverflowError) as error:  # ragged nesting

@@ -238,12 +238,14 @@ class IKOptions:
         options = object.__new__(IKOptions)
         fields = options.__dict__
         fields.update(self.__dict__)
-        for name, value in changes.items():
-            check = _CHECKS.get(name)
-            if check is None:
-                unknown = sorted(str(key) for key in changes if key not in _CHECKS)
-                raise TypeError(f"unknown IK option(s) {unknown}; valid: {list(_CHECKS)}")
-            fields[name] = check(name, value)
+        try:
+            for name, value in changes.items():
+                fields[name] = _CHECKS[name](name, value)
+        except KeyError:
+            unknown = sorted(str(key) for key in changes if key not in _CHECKS)
+            if not unknown:
+                raise  # (from a check: not a misspelt name)
+            raise TypeError(f"unknown IK option(s) {unknown}; valid: {list(_CHECKS)}") from None
         return options
 
 
@@ -683,8 +685,10 @@ def solve_ik(
             the argument, the expected form and what was given.
     """
     arm = _check_arm(arm)
-    # (No options at all, the common call, skips even the function call.)
-    options = DEFAULT_OPTIONS if not changes and options is None else _options(options, changes)
+    if options is None:  # (the common calls, without a function call more)
+        options = DEFAULT_OPTIONS._replaced(changes) if changes else DEFAULT_OPTIONS
+    else:
+        options = _options(options, changes)
     return _solve(arm, options, _cached_solvers(arm), target, q0, posture, orientation)
 
 
