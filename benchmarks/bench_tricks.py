@@ -73,7 +73,28 @@ def _cases() -> list[tuple[str, str, int, Callable[[], Any], Callable[[], Any]]]
     def isfinite_all() -> Any:
         return bool(np.isfinite(action).all())
 
+    reach = gym.make("ArmReach-v0").unwrapped
+    reach.reset(seed=0)
+    agent_action = np.random.default_rng(1).uniform(-1, 1, size=7).astype(np.float32)
+
+    def fast_path() -> Any:
+        return reach._validate_action(agent_action)
+
+    def always_converted() -> Any:
+        array = reach._convert_action(agent_action)
+        clipped = array.astype(np.float64)
+        if not math.isfinite(mujoco.mju_dot(clipped, clipped)) and not np.isfinite(array).all():
+            raise ValueError("not finite")
+        return clip(clipped, -1.0, 1.0, out=clipped)
+
     return [
+        (
+            "action fast path (an array of the shape)",
+            "the general conversion",
+            1,
+            fast_path,
+            always_converted,
+        ),
         (
             "StateReader gather (as_strided + take)",
             "np.concatenate of the fields",
@@ -83,7 +104,7 @@ def _cases() -> list[tuple[str, str, int, Callable[[], Any], Callable[[], Any]]]
         ),
         ("clip ufunc (np._core.umath.clip)", "np.clip", 1, ufunc_clip, numpy_clip),
         (
-            "0-d array bounds in the clip ufunc",
+            "0-d clip bounds (removed: too little)",
             "Python float bounds",
             1,
             ufunc_clip,
