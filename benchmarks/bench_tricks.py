@@ -1,22 +1,25 @@
 """What each speed trick left in the env's step buys, against the plain code it replaces.
 
-    python benchmarks/bench_tricks.py [--repeat 30] [--number 2000] [--json FILE]
+    python benchmarks/bench_tricks.py [--repeat 30] [--number 2000] [--json FILE] [--quick]
 
 A trick stays only where it buys at least `KEEP_US` microseconds per env step (or 5 % of a
 throughput): measured here, per call, in interleaved rounds (best of `--repeat`), on the arrays
 an ArmReach-v0 / ArmImpedance-v0 step uses. Each row: the trick, the plain version, their times
 and the saving per step (calls per step x the saving per call).
+
+--json (benchmarks/common.py's schema): `rows` {trick, plain, calls_per_step, trick_us, plain_us,
+saving_us_per_step, keep}; `values` {keep_us}.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import timeit
 from collections.abc import Callable
 from typing import Any
 
+import common  # (benchmarks/ is on sys.path when run)
 import gymnasium as gym
 import mujoco
 import numpy as np
@@ -137,24 +140,38 @@ def measure(repeat: int, number: int) -> list[dict[str, Any]]:
     return rows
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=30)
-    parser.add_argument("--number", type=int, default=2000)
-    parser.add_argument("--json", type=str, default=None)
-    args = parser.parse_args(argv)
+#: --quick's sizes (a smoke run).
+QUICK = {"repeat": 3, "number": 500}
+
+
+def parser() -> argparse.ArgumentParser:
+    result = common.parser(__doc__)  # --json FILE, --quick
+    result.add_argument("--repeat", type=int, default=30, help="rounds; the best is kept")
+    result.add_argument("--number", type=int, default=2000, help="calls per round")
+    return result
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = common.parse(parser(), argv, quick=QUICK)
     rows = measure(args.repeat, args.number)
-    print(f"{'trick':42s} {'vs':30s} {'trick us':>9s} {'plain us':>9s} {'saves/step':>10s} keep")
-    for row in rows:
-        print(
-            f"{row['trick']:42s} {row['plain']:30s} {row['trick_us']:9.3f} {row['plain_us']:9.3f} "
-            f"{row['saving_us_per_step']:10.3f} {'yes' if row['keep'] else 'NO'}"
-        )
-    if args.json:
-        with open(args.json, "w") as handle:
-            json.dump({"benchmark": "tricks", "keep_us": KEEP_US, "rows": rows}, handle, indent=2)
-    return 0
+    header = ("trick", "instead of", "trick (us)", "plain (us)", "saves per step (us)", "keep")
+    table = common.markdown_table(
+        header,
+        [
+            (
+                row["trick"],
+                row["plain"],
+                f"{row['trick_us']:.3f}",
+                f"{row['plain_us']:.3f}",
+                f"{row['saving_us_per_step']:.3f}",
+                "yes" if row["keep"] else "no",
+            )
+            for row in rows
+        ],
+    )
+    print(table)
+    common.write_result(args, "tricks", rows, values={"keep_us": KEEP_US})
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    main()
