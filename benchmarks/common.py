@@ -24,7 +24,7 @@ The JSON (`--json FILE`), schema 1, is one object with exactly these fields:
       "command": ["python", "benchmarks/bench_env.py", "--steps", "300", ...],
       "quick": false,              # run with --quick
       "seconds": 41.2,             # wall time of the run (from `parse` to `write_result`)
-      "machine": {                 # `machine()`: where and on what it ran
+      "machine": {                 # `machine()` at the end: where and on what it ran
         "cpu_count": 2, "load_average": [0.5, 0.4, 0.3], "python": "3.12.3",
         "platform": "Linux-...", "mujoco_gl": "egl",
         "versions": {"mujoco": "3.3.7", "gymnasium": "1.2.0", "numpy": "2.3.4", "mink": null},

@@ -64,6 +64,30 @@ def machine_sentence(info: Mapping[str, Any]) -> str:
     )
 
 
+def load_sentence(info: Mapping[str, Any], results: Mapping[str, Any]) -> str:
+    """The 1-minute load average at each benchmark's end (its JSON's machine), and a caution
+    where it (or the start's) exceeds the CPUs: other processes then shared them."""
+    ends = {
+        name: data["machine"]["load_average"][0]
+        for name, data in results.items()
+        if isinstance(data, Mapping) and common.schema_problem(data, name) is None
+    }
+    if not ends:
+        return ""
+    cpus = info["machine"]["cpu_count"] or 1
+    peak = max([info["machine"]["load_average"][0], *ends.values()])
+    sentence = "Load average (1 min) at each benchmark's end: " + ", ".join(
+        f"{name} {load:.2f}" for name, load in ends.items()
+    )
+    if peak <= cpus:
+        return sentence + "."
+    return (
+        f"{sentence}. **The machine was busy during this run** (load up to {peak:.1f} on "
+        f"{cpus} CPUs: other processes shared them), so its figures are disturbed; rerun "
+        "`make bench` on a quiet machine before reading them closely."
+    )
+
+
 # =============================================================================== tables
 def number(fmt: str, key: str) -> Callable[[Row], str]:
     """A cell: `row[key]` formatted, "-" where it is absent or not a number."""
@@ -362,6 +386,7 @@ def fields(
         "command": shown_command(info["command"]),
         "run": run_sentence(info),
         "machine": machine_sentence(info),
+        "load": load_sentence(info, results),
         "targets_counts": (
             f"{counts['met']} met, {counts['not met']} not met, {counts['missing']} missing."
         ),

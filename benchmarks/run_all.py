@@ -491,6 +491,7 @@ def write_report(
         docs_page.run_sentence(info),
         "",
         docs_page.machine_sentence(info),
+        docs_page.load_sentence(info, results),
         "",
         "## Targets (issue 6; 19: the frame time)",
         "",

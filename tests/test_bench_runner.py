@@ -421,6 +421,21 @@ def test_the_docs_page_is_made_from_the_json(tmp_path: Path):
     assert "targets 1, 4 and 5 not met in this run" in page
     assert "| 480x480 | ArmReach-v0 | 20.0 (-) | 40.0 | 180.0 | 9.0x | 2.0x |" in page
     assert "Not measured" not in page
+    assert "Load average (1 min) at each benchmark's end: env " in page
+
+
+def test_the_page_says_when_the_machine_was_busy(tmp_path: Path):
+    results = all_results(tmp_path)
+    quiet, busy = info(), info()
+    quiet["machine"] = {**MACHINE, "cpu_count": 2, "load_average": [0.5, 0.5, 0.5]}
+    busy["machine"] = {**MACHINE, "cpu_count": 2, "load_average": [3.5, 3.0, 2.0]}
+    for data in results.values():
+        data["machine"] = {**MACHINE, "load_average": [1.2, 1.0, 1.0]}
+    assert "busy" not in docs_page.load_sentence(quiet, results)
+    assert "env 1.20, vector 1.20" in docs_page.load_sentence(quiet, results)
+    assert "load up to 3.5 on 2 CPUs" in docs_page.load_sentence(busy, results)
+    results["render"]["machine"] = {**MACHINE, "load_average": [4.0, 1.0, 1.0]}
+    assert "load up to 4.0 on 2 CPUs" in docs_page.load_sentence(quiet, results)
 
 
 def test_a_partial_run_makes_a_page_that_says_what_it_lacks(tmp_path: Path):
