@@ -583,7 +583,8 @@ class ArmEnv(gym.Env):
         returns."""
         fresh = self._reader.read()[None]
         times = np.array([self.data.time])
-        warned = np.array([self.measured_time[0] == 0.0 and diverging(self.data)])
+        # (MuJoCo's warnings settle an episode's first step: see `score_arms`)
+        warned = np.array([diverging(self.data)]) if self.measured_time[0] == 0.0 else None
         scored = score_arms(
             self.task,
             self.task.rows,
@@ -765,7 +766,7 @@ def score_arms(
     limits: ArmLimits,
     fresh: np.ndarray,
     times: np.ndarray,
-    warned: np.ndarray,
+    warned: np.ndarray | None,
     measured: np.ndarray,
     measured_time: np.ndarray,
     layout: StateLayout,
@@ -782,7 +783,8 @@ def score_arms(
         limits: the arms' limits, row r arm r's.
         fresh, times: the arms' final states ((n, size), `StateReader`'s layout, the ee
             velocity still unset) and their clocks.
-        warned: per arm, whether its simulation raised MuJoCo's divergence warnings.
+        warned: per arm, whether its simulation raised MuJoCo's divergence warnings (None:
+            none did).
         measured, measured_time: the arms' previous states and times, overwritten with the
             new ones.
         layout: where the rows hold what (`ArmEnv.layout`).
@@ -790,7 +792,9 @@ def score_arms(
     # MuJoCo resets diverging data (qpos, qvel or qacc NaN or beyond its bounds), clock
     # included, and steps on from t = 0: a clock that did not pass the previous state's shows
     # it at once. The warning counts settle the first step, which starts at t = 0.
-    went_back = (times <= measured_time) | ((measured_time == 0.0) & warned)
+    went_back = times <= measured_time
+    if warned is not None:
+        went_back |= (measured_time == 0.0) & warned
     ee_pos, ee_vel = layout.ee_pos, layout.ee_vel
     np.multiply(fresh[:, ee_pos] - measured[:, ee_pos], layout.inverse_dt, out=fresh[:, ee_vel])
     state = state_of(fresh, layout.nq, layout.nv, times, task.reads_joint_torque)
@@ -799,7 +803,8 @@ def score_arms(
     verdicts = judge(records.state, records.actuator_force, limits)
     measured[...] = fresh
     measured_time[...] = times
-    return ScoredArms(evaluation, verdicts, np.flatnonzero(went_back).tolist())
+    diverged = np.flatnonzero(went_back).tolist() if went_back.any() else []
+    return ScoredArms(evaluation, verdicts, diverged)
 
 
 def row_observation(observation: Any, row: int) -> Any:

@@ -141,37 +141,36 @@ class LimitVerdicts:
     ) -> None:
         self._limits, self._q, self._dq = limits, q, dq
         self._speed_ratio, self._beyond = speed_ratio, beyond
-        # Per arm, as Python values: the peak |dq_i| / limit_i over the substeps and joints,
-        # whether a joint left its range, whether an actuator saturated.
+        # Per arm: the peak |dq_i| / limit_i over the substeps and joints, whether a joint left
+        # its range, whether an actuator saturated.
         if speed_ratio.shape[1]:
-            self.peak: list[float] = speed_ratio.max(axis=(1, 2)).tolist()
+            self.peak: np.ndarray = speed_ratio.max(axis=(1, 2))
         else:  # nothing recorded (no substep yet)
-            self.peak = [0.0] * speed_ratio.shape[0]
-        self.beyond_range: list[bool] = beyond.any(axis=(1, 2)).tolist()
-        self.saturated: list[bool] = saturated.any(axis=(1, 2)).tolist()
+            self.peak = np.zeros(speed_ratio.shape[0])
+        self.beyond_range: np.ndarray = beyond.any(axis=(1, 2))
+        self.saturated: np.ndarray = saturated.any(axis=(1, 2))
 
     def report(self, arm: int, time: float) -> tuple[dict[str, Any], str | None]:
         """Arm `arm`'s limit info and violation (`info`, `violation`)."""
         return self.info(arm), self.violation(arm, time)
 
     def info(self, arm: int) -> dict[str, Any]:
-        """Arm `arm`'s limit info (`LIMIT_KEYS`)."""
-        peak = self.peak[arm]
+        """Arm `arm`'s limit info (`LIMIT_KEYS`), as Python values."""
+        peak = self.peak[arm].item()
         return {
-            "joint_limit_violation": self.beyond_range[arm],
+            "joint_limit_violation": self.beyond_range[arm].item(),
             "joint_velocity_violation": peak > 1.0,
-            "torque_saturation": self.saturated[arm],
+            "torque_saturation": self.saturated[arm].item(),
             "peak_joint_speed_ratio": peak,
         }
 
     def columns(self) -> dict[str, np.ndarray]:
         """Every arm's limit info (`LIMIT_KEYS`), one (arms,) array per key."""
-        peak = np.array(self.peak)
         return {
-            "joint_limit_violation": np.array(self.beyond_range),
-            "joint_velocity_violation": peak > 1.0,
-            "torque_saturation": np.array(self.saturated),
-            "peak_joint_speed_ratio": peak,
+            "joint_limit_violation": self.beyond_range,
+            "joint_velocity_violation": self.peak > 1.0,
+            "torque_saturation": self.saturated,
+            "peak_joint_speed_ratio": self.peak,
         }
 
     def violation(self, arm: int, time: float) -> str | None:

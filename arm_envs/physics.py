@@ -83,6 +83,7 @@ class StepPhysics:
         }
         self._recorded = tuple(item for item, size in self._sizes.items() if size)
         self._records: dict[int, StepRecords] = {}  # by the number of arms stepped
+        self._outs: dict[int, dict[int | str, np.ndarray]] = {}  # (rollout's `out`, by count)
 
     def _make_batch(self) -> None:
         self._batch = mujoco_batch.Batch(
@@ -102,7 +103,7 @@ class StepPhysics:
         state = dict(vars(self))
         for name in ("_batch", "_rows", "_warnings"):
             del state[name]
-        state["_records"] = {}
+        state["_records"], state["_outs"] = {}, {}
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -140,7 +141,7 @@ class StepPhysics:
         batch_ids = None if ids is None else np.asarray(ids, dtype=np.int32)
         again = self._rollout(records, batch_ids, ids)
         for arm, (model, data, row) in enumerate(zip(models, datas, rows, strict=True)):
-            if again[arm]:
+            if again is not None and again[arm]:
                 self._step_own(model, data, records, arm)
             else:
                 mujoco.mj_setState(model, data, row, ROW_STATE)
@@ -177,7 +178,7 @@ class StepPhysics:
         rows = self._batch.state if batch_ids is None else self._batch.state[batch_ids]
         before = rows.copy()
         again = self._rollout(records, batch_ids, ids)
-        fell_back = [arm for arm, flag in enumerate(again) if flag]
+        fell_back = [] if again is None else [arm for arm, flag in enumerate(again) if flag]
         for arm in fell_back:
             model, data = models[arm], datas[arm]
             row = arm if ids is None else ids[arm]
@@ -206,24 +207,30 @@ class StepPhysics:
                 *(np.zeros((count, self.frame_skip, size)) for size in self._sizes.values())
             )
             self._records[count] = records
+            self._outs[count] = {
+                item: array
+                for item, array in zip(self._sizes, records, strict=True)
+                if item in self._recorded
+            }
         return records
 
     def _rollout(
         self, records: StepRecords, batch_ids: np.ndarray | None, ids: Sequence[int] | None
-    ) -> list[bool]:
+    ) -> list[bool] | None:
         """The rollout of the arms `batch_ids` (all when None) into `records`; returns, per
         arm, whether it must step again on its own data (its warning counters rose, or
-        MuJoCo raised an error in it)."""
-        self._warnings[...] = 0
-        out = {RECORDED_STATE: records.state, "actuator_force": records.actuator_force}
-        if _SENSORS in self._recorded:
-            out[_SENSORS] = records.sensordata
+        MuJoCo raised an error in it), or None where none must."""
+        warnings = self._warnings
+        warnings.fill(0)
+        out = self._outs[records.state.shape[0]]
         failed: Sequence[int] = ()
         try:
             self._batch.rollout(self.frame_skip, record=self._recorded, ids=batch_ids, out=out)
         except mujoco_batch.SimulationError as error:  # the others ran to completion
             failed = error.ids.tolist()
-        warned = self._warnings.any(axis=1)
+        if not failed and not warnings.any():  # the usual step
+            return None
+        warned = warnings.any(axis=1)
         again = (warned if batch_ids is None else warned[batch_ids]).tolist()
         for sim in failed:
             again[sim if ids is None else list(ids).index(sim)] = True

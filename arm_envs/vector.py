@@ -295,9 +295,11 @@ class ArmVectorEnv(VectorEnv):
         if self._task.reads_joint_torque:
             fresh[:, layout.joint_torque] = out["qfrc_actuator"][at]
         times = out["time"][at].copy()
-        warned = np.zeros(len(stepping), dtype=bool)
-        for row in fell_back:  # (only an arm that stepped on its own data can have warned)
-            warned[row] = diverging(datas[row])
+        warned = None
+        if fell_back:  # (only an arm that stepped on its own data can have warned)
+            warned = np.zeros(len(stepping), dtype=bool)
+            for row in fell_back:
+                warned[row] = diverging(datas[row])
         if every:
             rows, measured, measured_time = self._rows, self._measured, self._measured_time
             limits, stepped_actions = self._limits, actions

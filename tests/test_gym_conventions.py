@@ -266,7 +266,7 @@ def test_the_default_camera_frames_the_marker_and_the_arm(env_id, kwargs):
         env.reset(seed=seed)
         task = base.task
         # (every step's end-effector reference; reach's target)
-        points.extend(task.rows.ee[0] if "ee" in task.rows.names else [task.target])
+        points.extend(task.ee_reference() if env_id != "ArmReach-v0" else [task.target])
         arm_bodies = base.data.xpos[1:]
         points.extend(arm_bodies)
     worst = []

@@ -91,10 +91,13 @@ class EpisodeRows:
         return self._names
 
     def __setattr__(self, name: str, value: Any) -> None:
-        # Assignments write into the arrays, so that shared rows stay shared.
+        # Assignments write into the arrays, so that shared rows stay shared (an augmented
+        # assignment, `rows.x += y`, has already written in place: nothing left to do).
         if name not in self._names:
             raise AttributeError(f"EpisodeRows has no field {name!r}; fields: {list(self._names)}")
-        getattr(self, name)[...] = value
+        array = getattr(self, name)
+        if value is not array:
+            array[...] = value
 
     def resize(self, name: str, shape: tuple[int, ...]) -> None:
         """Give field `name` a new per-row shape (zeroed): for values whose size is set at bind
@@ -235,20 +238,14 @@ class Task:
 
 def norm3(vectors: np.ndarray) -> np.ndarray:
     """|v| of 3-vectors over the last axis, summed x, y, z in order as `mujoco.mju_norm3` and
-    `mju_dist3` do (so one arm's and a batch's are bit for bit equal)."""
-    x, y, z = vectors[..., 0], vectors[..., 1], vectors[..., 2]
-    return np.sqrt(x * x + y * y + z * z)
+    `mju_dist3` do, so that one arm's and a batch's are bit for bit equal (numpy sums fewer
+    than 8 numbers along an axis one after the other; `np.vecdot`'s kernel does not)."""
+    return np.sqrt((vectors * vectors).sum(axis=-1))
 
 
 def sum_of_squares(values: np.ndarray) -> np.ndarray:
     """x . x over the last axis (`np.vecdot`: numpy's dot kernel on every row)."""
     return np.vecdot(values, values)
-
-
-def reference_rows(times: np.ndarray, dt: float, length: int) -> np.ndarray:
-    """The row of a per-step table for each arm's clock: the nearest env step, the last row
-    past the table's end (every reference holds its final value once its motion has ended)."""
-    return np.minimum(np.rint(times / dt).astype(np.intp), length - 1)
 
 
 def step_times(episode_steps: int, dt: float) -> np.ndarray:

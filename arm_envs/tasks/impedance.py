@@ -52,6 +52,7 @@ from gymnasium import spaces
 from numpy.typing import ArrayLike
 
 from arm_envs.checks import non_negative_number, option_keys, positive_number
+from arm_envs.numeric import clip
 from arm_envs.robot import Arm
 from arm_envs.tasks.base import (
     ArmState,
@@ -59,7 +60,6 @@ from arm_envs.tasks.base import (
     Evaluation,
     Task,
     norm3,
-    reference_rows,
     step_times,
     sum_of_squares,
 )
@@ -375,10 +375,8 @@ class ImpedanceTask(Task):
         steps = self.episode_steps + 2
         self.rows = EpisodeRows(
             1,
-            table=(steps, 7),
-            ee=(steps, 3),
-            phase=(steps,),
-            free=((steps,), bool),
+            # [the observation's part: p0 (3), its velocity (3), the phase; free motion (1.0)]
+            table=(steps, 8),
             felt=(steps + 1,),
             window=((), np.int8),
             max_contact_force=(),
@@ -398,17 +396,13 @@ class ImpedanceTask(Task):
         self.start_qpos = start_qpos
         self.path = MinJerkPath(waypoints, self.segment_durations)
         # The episode's reference at every step: the observation's part (p0, its velocity, the
-        # phase), p0 itself, the phase and the free motion (the step after the last: the last's).
+        # phase) and the free motion (the step after the last: the last's), one row per step.
         times = step_times(self.episode_steps, self._dt)
         pos, vel, _ = self.path.sample(times)
         phase = np.clip(times / self.duration, 0.0, 1.0)
         free = self._free_mask(pos[: self.episode_steps + 1])
         rows = self.rows
-        rows.table[0] = np.column_stack((pos, vel, phase))
-        rows.ee[0] = pos
-        rows.phase[0] = phase
-        rows.free[0, :-1] = free
-        rows.free[0, -1] = free[-1]
+        rows.table[0] = np.column_stack((pos, vel, phase, np.append(free, free[-1])))
         disturbance = options.get("disturbance", True)
         if disturbance is True:
             self.pulses = self._sample_pulses(rng, free)
@@ -642,17 +636,18 @@ class ImpedanceTask(Task):
         error (judged in the recovery windows) and the reward, success and truncation (`hold`
         seconds after the reference's last segment). Updates the rows' statistics (the largest
         contact force, the pulses checked and recovered)."""
-        arms = np.arange(state.time.shape[0])
         force = sensordata[:, :, self._force_entries]
         forces = np.sqrt(np.vecdot(force, force))  # (n, substeps)
         contact, peak = forces[:, -1].copy(), forces.max(axis=1)
-        largest = rows.max_contact_force
-        rows.max_contact_force = np.where(peak > largest, peak, largest)
+        # (fmax: a NaN reading leaves the largest as it is, as `if peak > largest` did)
+        rows.max_contact_force = np.fmax(rows.max_contact_force, peak)
         effort = sum_of_squares(state.joint_torque * self._inverse_torque_limits)
         step = np.rint(state.time / self._dt).astype(np.int64)
-        k = reference_rows(state.time, self._dt, rows.ee.shape[1])  # (the last past the end)
-        free = rows.free[arms, k]
-        offset = state.ee_pos - rows.ee[arms, k]
+        k = np.minimum(step, rows.table.shape[1] - 1)  # (the last row past the end)
+        arms = np.arange(k.shape[0])
+        reference = rows.table[arms, k]  # this step's: p0, its velocity, the phase, free motion
+        free = reference[:, _FREE] != 0.0
+        offset = state.ee_pos - reference[:, :3]
         distance = norm3(offset)
         # In or near the surface only the error along it counts.
         normal = self.surface.normal
@@ -663,12 +658,12 @@ class ImpedanceTask(Task):
         external = rows.felt[arms, np.minimum(step, rows.felt.shape[1] - 1)]
         self._judge_windows(rows, error)
         # (math.acos: numpy's arccos may be a vectorised approximation, not the C library's.)
-        cosine = np.clip(np.vecdot(state.ee_rot[:, :, 2], normal), -1.0, 1.0)
+        cosine = clip(np.vecdot(state.ee_rot[:, :, 2], normal), -1.0, 1.0)
         tilt = np.array([math.acos(value) for value in cosine.tolist()])
         excess = peak - self.force_limit
         info: dict[str, np.ndarray] = {
             "reward_position": -scored,
-            "reward_force": -np.where(excess > 0.0, excess, 0.0),
+            "reward_force": -np.fmax(excess, 0.0),  # (Python's max(0.0, x), NaN included)
             "reward_effort": -effort,
             "position_error": error,
             "contact_force": contact,
@@ -679,7 +674,7 @@ class ImpedanceTask(Task):
             "free_motion": free,
             "pulses_recovered": rows.pulses_recovered.copy(),
             "pulses_checked": rows.pulses_checked.copy(),
-            "phase": rows.phase[arms, k],
+            "phase": reference[:, _PHASE],
             "is_success": (
                 (rows.max_contact_force <= self.force_limit)
                 & (rows.pulses_recovered == rows.pulses_checked)
@@ -693,10 +688,10 @@ class ImpedanceTask(Task):
             + self.force_weight * info["reward_force"]
             + self.effort_weight * info["reward_effort"]
         )
-        observation = np.concatenate((state.vector, rows.table[arms, k]), axis=1)
+        observation = np.concatenate((state.vector, reference[:, :_FREE]), axis=1)
         rows.marker_step = k
         truncated = step >= self.truncation_steps
-        return Evaluation(observation, reward, np.zeros_like(truncated), truncated, info)
+        return Evaluation(observation, reward, np.zeros(k.shape, dtype=bool), truncated, info)
 
     def _judge_windows(self, rows: EpisodeRows, error: np.ndarray) -> None:
         """Count a pulse as checked when its recovery window ends, and as recovered if the
@@ -712,9 +707,15 @@ class ImpedanceTask(Task):
         """p0 at the last measured state (drawn beside the arm)."""
         if self.path is None:
             return None
-        return self.rows.ee[0, self.rows.marker_step[0]]
+        return self.ee_reference()[self.rows.marker_step[0]]
+
+    def ee_reference(self) -> np.ndarray:
+        """The episode's p0 at every step (steps, 3)."""
+        return self.rows.table[0, :, :3]
 
 
+#: Where a row of the reference table holds the phase and the free-motion flag.
+_PHASE, _FREE = 6, 7
 #: `mjtSensorContactReduce`'s netforce: one synthetic contact with the matched contacts' net force.
 _NETFORCE = 3
 

@@ -29,7 +29,6 @@ from arm_envs.tasks.base import (
     Evaluation,
     Task,
     norm3,
-    reference_rows,
     step_times,
     sum_of_squares,
 )
@@ -236,13 +235,19 @@ class TrackTask(Task):
         # The episode's reference at every step (`step_times`): the observation's part (pos,
         # vel, acc, phase), the end-effector reference, the joint reference (joint only), the
         # phase; and the running statistics.
+        # One row per step, read with one gather per step: [the observation's reference part
+        # (pos, vel, acc, phase), the end-effector reference, the joint reference (joint only)].
         steps = self.episode_steps + 2
+        observed = 3 * ref + 1
+        self._columns = {
+            "observed": slice(0, observed),
+            "phase": observed - 1,
+            "ee": slice(observed, observed + 3),
+            "q": slice(observed + 3, observed + 3 + (n if self.reference == "joint" else 0)),
+        }
         self.rows = EpisodeRows(
             1,
-            table=(steps, 3 * ref + 1),
-            ee=(steps, 3),
-            q_ref=(steps, n if self.reference == "joint" else 0),
-            phase=(steps,),
+            reference=(steps, self._columns["q"].stop),
             squared_error_sum=(),
             samples=((), np.int64),
             marker_step=((), np.int64),
@@ -281,11 +286,8 @@ class TrackTask(Task):
         ee = self._arm.site_positions(pos) if self.reference == "joint" else pos
         phase = np.clip(times / self.duration, 0.0, 1.0)
         rows = self.rows
-        rows.table[0] = np.column_stack((pos, vel, acc, phase))
-        rows.ee[0] = ee
-        if self.reference == "joint":
-            rows.q_ref[0] = pos
-        rows.phase[0] = phase
+        joint = (pos,) if self.reference == "joint" else ()
+        rows.reference[0] = np.column_stack((pos, vel, acc, phase, ee, *joint))
         rows.squared_error_sum[0] = 0.0
         rows.samples[0] = 0
         rows.marker_step[0] = 0
@@ -401,11 +403,13 @@ class TrackTask(Task):
         """Score n arms: each row's tracking error at its reference's current step (added to
         the episode's RMS), the effort of the actuators' joint torques, the reward, success
         (the RMS so far under the threshold) and truncation `hold` s after the motion."""
-        arms = np.arange(state.time.shape[0])
-        k = reference_rows(state.time, self._dt, rows.ee.shape[1])
-        ee_error = norm3(state.ee_pos - rows.ee[arms, k])
+        steps = np.rint(state.time / self._dt)
+        k = np.minimum(steps.astype(np.intp), rows.reference.shape[1] - 1)
+        reference = rows.reference[np.arange(k.shape[0]), k]  # (n, columns): this step's
+        columns = self._columns
+        ee_error = norm3(state.ee_pos - reference[:, columns["ee"]])
         if self.reference == "joint":
-            joint_error = tracking = np.sqrt(sum_of_squares(state.q - rows.q_ref[arms, k]))
+            joint_error = tracking = np.sqrt(sum_of_squares(state.q - reference[:, columns["q"]]))
         else:
             tracking = ee_error
         rows.squared_error_sum += tracking * tracking
@@ -417,19 +421,23 @@ class TrackTask(Task):
             "reward_effort": -effort,
             "ee_error": ee_error,
             "tracking_rms": rms,
-            "phase": rows.phase[arms, k],
+            "phase": reference[:, columns["phase"]],
         }
         if self.reference == "joint":
             info["joint_error"] = joint_error
         info["is_success"] = rms < self._success_rms
         reward = self.tracking_weight * -tracking + self.effort_weight * -effort
-        observation = np.concatenate((state.vector, rows.table[arms, k]), axis=1)
+        observation = np.concatenate((state.vector, reference[:, columns["observed"]]), axis=1)
         rows.marker_step[...] = k
-        truncated = np.rint(state.time / self._dt) >= self.truncation_steps
-        return Evaluation(observation, reward, np.zeros_like(truncated), truncated, info)
+        truncated = steps >= self.truncation_steps
+        return Evaluation(observation, reward, np.zeros(k.shape, dtype=bool), truncated, info)
 
     def marker_position(self) -> np.ndarray | None:
         """The end-effector reference at the last measured state (drawn beside the arm)."""
         if self.motion is None:
             return None
-        return self.rows.ee[0, self.rows.marker_step[0]]
+        return self.ee_reference()[self.rows.marker_step[0]]
+
+    def ee_reference(self) -> np.ndarray:
+        """The episode's end-effector reference at every step (steps, 3)."""
+        return self.rows.reference[0, :, self._columns["ee"]]
