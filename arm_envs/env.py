@@ -30,7 +30,7 @@ from gymnasium import spaces
 from numpy.typing import ArrayLike
 
 from arm_envs import checks
-from arm_envs.control import ControlMode, make_control
+from arm_envs.control import CONTROL_MODES, ControlMode, make_control
 from arm_envs.limits import ArmLimits, LimitVerdicts, judge
 from arm_envs.numeric import clip
 from arm_envs.physics import StepPhysics, StepRecords
@@ -262,7 +262,9 @@ class ArmEnv(gym.Env):
         self.xml_file = xml
         self.frame_skip = int(frame_skip)
         if not isinstance(control_mode, str) or control_mode not in task.control_modes:
-            if task.control_modes is type(task).control_modes:  # the same for every variant
+            # (a task whose variants differ names the variant for any refused mode)
+            variant = task.control_modes is not type(task).control_modes
+            if not variant and control_mode not in CONTROL_MODES:
                 raise ValueError(
                     f"unknown control_mode {control_mode!r}; valid: {list(task.control_modes)}"
                 )
