@@ -178,7 +178,7 @@ def integer(
     "an integer >= 1", "an integer in [1, 10000]", ... from the bounds.
     """
     if type(value) is int or (isinstance(value, Integral) and not isinstance(value, bool)):
-        number = int(value)  # type: ignore[arg-type]
+        number = int(value)
         if (low is None or number >= low) and (high is None or number <= high):
             return number
         error: type[Exception] = ValueError
@@ -308,7 +308,7 @@ def real_array(
     *,
     ndim: Collection[int] | None = None,
     finite: bool = True,
-    dtype: DTypeLike = np.float64,
+    dtype: DTypeLike | None = np.float64,
     copy: bool = False,
     expected: str = "real numbers",
     restate: bool = False,

@@ -18,10 +18,10 @@ import inspect
 import math
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, cast
 
 import gymnasium as gym
 import mujoco
@@ -40,6 +40,9 @@ from arm_envs.tasks.impedance import ImpedanceTask
 from arm_envs.tasks.reach import ReachTask
 from arm_envs.tasks.track import TrackTask
 from arm_envs.workspace import Workspace
+
+if TYPE_CHECKING:
+    from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
 
 #: The free camera of reach and track: far enough back that the arm and the marker at every
 #: sampled target / reference point stay inside a square frame (tests/test_gym_conventions.py
@@ -162,7 +165,7 @@ class ArmEnvState:
 
     physics: np.ndarray
     episode: tuple[Any, ...]
-    rng: dict[str, Any] | None
+    rng: Mapping[str, Any] | None
     origin: tuple[Any, ...] = ()
 
 
@@ -200,7 +203,8 @@ class ArmEnv(gym.Env):
     task with a reference (track, impedance) truncates at its own end, duration + hold.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {
+    # (no ClassVar: Gymnasium declares metadata an instance attribute, and __init__ sets it)
+    metadata: dict[str, Any] = {  # noqa: RUF012
         "render_modes": ["human", "rgb_array", "depth_array"],
         "render_fps": 50,
     }
@@ -232,9 +236,9 @@ class ArmEnv(gym.Env):
             checks.instance("xml_file", xml_file, (str, Path), "a path (str or Path)")
         for name, value in (("width", width), ("height", height)):
             checks.integer(name, value, low=1, high=8192, expected="an int in [1, 8192] pixels")
-        for name, value in (("ee_site", ee_site), ("camera_name", camera_name)):
-            if value is not None:
-                checks.instance(name, value, str, "a string")
+        for name, text in (("ee_site", ee_site), ("camera_name", camera_name)):
+            if text is not None:
+                checks.instance(name, text, str, "a string")
         if default_camera_config is not None:
             if not isinstance(default_camera_config, dict):
                 raise TypeError(
@@ -338,8 +342,8 @@ class ArmEnv(gym.Env):
 
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
-        self._renderer = None
-        self._render_kwargs = {
+        self._renderer: MujocoRenderer | None = None
+        self._render_kwargs: dict[str, Any] = {
             "default_cam_config": DEFAULT_CAMERA_CONFIG
             if default_camera_config is None
             else default_camera_config,
@@ -924,17 +928,17 @@ def _keyword_parameters(function: Callable[..., Any], leave_out: tuple[str, ...]
 
 def _compute_reward(self: ArmEnv, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
     """The reward for (batched) achieved and desired goals, as HER relabels them."""
-    return self.task.compute_reward(achieved_goal, desired_goal, info)
+    return cast(ReachTask, self.task).compute_reward(achieved_goal, desired_goal, info)
 
 
 def _observation_layout(self: ArmEnv) -> dict[str, slice]:
     """Name -> slice of the flat observation (q, dq, ee_pos, ee_vel, references, phase)."""
-    return dict(self.task.observation_layout)
+    return dict(cast("TrackTask | ImpedanceTask", self.task).observation_layout)
 
 
 def _episode_steps(self: ArmEnv) -> int:
     """Env steps per episode: the reference's duration + hold, over dt."""
-    return self.task.episode_steps
+    return cast("TrackTask | ImpedanceTask", self.task).episode_steps
 
 
 def _impedance_camera(kwargs: dict[str, Any]) -> dict[str, Any]:

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import math
 import weakref
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import mujoco
@@ -231,7 +232,7 @@ class IKOptions:
         """
         return self._replaced(changes) if changes else self
 
-    def _replaced(self, changes: dict[str, object]) -> IKOptions:
+    def _replaced(self, changes: Mapping[str, object]) -> IKOptions:
         # Only the changes are checked (self is valid), into a copy of the fields made without
         # __init__: ~0.5 us for one change, where IKOptions(**fields) checks all nine in ~2.5 us
         # (an option given on every call, as in `solve_ik(arm, target, restarts=0)`).
@@ -253,7 +254,7 @@ class IKOptions:
 DEFAULT_OPTIONS = IKOptions()
 
 
-def _options(options: IKOptions | None, changes: dict[str, object]) -> IKOptions:
+def _options(options: IKOptions | None, changes: Mapping[str, object]) -> IKOptions:
     """The options of a call: `options` (None: the defaults) with the keyword `changes`."""
     if options is None:
         options = DEFAULT_OPTIONS
@@ -411,7 +412,7 @@ class _Solver:
         held, free = self.held, self.free
         clip(q0, lo, hi, out=q)
         side.fill(0.0)
-        locked = False  # whether some joint is held at a limit (side != 0)
+        locked: bool | np.bool = False  # whether some joint is held at a limit (side != 0)
         best = best_pos = best_rot = math.inf
         stall_ref, stall_since = math.inf, 0
         k = 0

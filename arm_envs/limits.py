@@ -147,8 +147,9 @@ class LimitVerdicts:
             self.peak: np.ndarray = speed_ratio.max(axis=(1, 2))
         else:  # nothing recorded (no substep yet)
             self.peak = np.zeros(speed_ratio.shape[0])
-        self.beyond_range: np.ndarray = beyond.any(axis=(1, 2))
-        self.saturated: np.ndarray = saturated.any(axis=(1, 2))
+        # (numpy's stubs give any(axis=...) `np.bool | ndarray`: here always an (arms,) array)
+        self.beyond_range: np.ndarray = beyond.any(axis=(1, 2))  # type: ignore[assignment]
+        self.saturated: np.ndarray = saturated.any(axis=(1, 2))  # type: ignore[assignment]
 
     def report(self, arm: int, time: float) -> tuple[dict[str, Any], str | None]:
         """Arm `arm`'s limit info and violation (`info`, `violation`)."""
@@ -179,6 +180,8 @@ class LimitVerdicts:
         own limit at work, not a hazard: no violation.)"""
         limits = self._limits
         names = limits.names
+        substep: int | np.intp
+        joint: int | np.intp
         if self.peak[arm] > 1.0:
             ratio = self._speed_ratio[arm]
             substep, joint = np.unravel_index(int(np.argmax(ratio)), ratio.shape)

@@ -8,6 +8,6 @@ import numpy as np
 #: call (the IK solver clips every iterate, the env every action). numpy keeps it at
 #: `np._core.umath.clip`; a numpy that keeps it elsewhere gets the public function, only slower.
 try:
-    clip = np._core.umath.clip
+    clip = np._core.umath.clip  # type: ignore[attr-defined]  # private: not in numpy's stubs
 except AttributeError:
     clip = np.clip

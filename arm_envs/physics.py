@@ -76,7 +76,7 @@ class StepPhysics:
         self._num_threads = int(num_threads)
         self._make_batch()
         self._joint_torques = bool(joint_torques)
-        self._sizes = {
+        self._sizes: dict[int | str, int] = {  # by rollout record item
             RECORDED_STATE: mujoco.mj_stateSize(first, RECORDED_STATE),
             "actuator_force": first.nu,
             _SENSORS: first.nsensordata if record_sensors else 0,

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import mujoco
 import numpy as np
@@ -383,6 +384,7 @@ class ArmRows:
         jacobian, jacobian_minv, mass, gravity, bias, jacobian_dot = self.flags
         if (bias or jacobian_dot) and dq is None:
             raise ValueError("ArmRows with bias or jacobian_dot needs dq")
+        dq = cast(np.ndarray, dq)  # read only where bias or jacobian_dot: not None (just above)
         angular, body = self.angular, self._site_body
         jdot = self._jacobian_dot
         jdot_p, jdot_r = jdot[:3], jdot[3:]

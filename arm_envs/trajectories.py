@@ -247,12 +247,12 @@ class MinJerkPath:
                 f"durations must have one entry per segment ({points.shape[0] - 1}), "
                 f"got {len(times)}"
             )
-        times = [
+        seconds = [
             _as_duration(float(value), f"durations[{index}]") for index, value in enumerate(times)
         ]
         self.waypoints = points
-        self.durations = np.array(times)
-        self.segments = [MinJerk(points[i], points[i + 1], times[i]) for i in range(len(times))]
+        self.durations = np.array(seconds)
+        self.segments = [MinJerk(points[i], points[i + 1], seconds[i]) for i in range(len(seconds))]
         #: start time of each segment, and the total duration at the end
         self.knots = np.concatenate(([0.0], np.cumsum(self.durations)))
         self.duration = float(self.knots[-1])

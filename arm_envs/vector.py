@@ -35,7 +35,7 @@ The time limit is the registered `max_episode_steps`, applied per sub-env (trunc
 from __future__ import annotations
 
 import os
-from typing import Any, ClassVar
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -75,7 +75,8 @@ class ArmVectorEnv(VectorEnv):
         **env_kwargs: passed to every sub-env.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {
+    # (no ClassVar: Gymnasium declares metadata an instance attribute, and __init__ sets it)
+    metadata: dict[str, Any] = {  # noqa: RUF012
         "autoreset_mode": AutoresetMode.NEXT_STEP,
         "render_modes": ["rgb_array"],
     }
@@ -168,6 +169,7 @@ class ArmVectorEnv(VectorEnv):
                 raise ValueError(f"seed must be an int or {self.num_envs} seeds, got {len(seeds)}")
         mask = None if options is None else options.get("reset_mask")
         if mask is not None:
+            assert options is not None  # (mask came from it)
             options = {k: v for k, v in options.items() if k != "reset_mask"} or None
             mask = np.asarray(mask, dtype=bool)
             if mask.shape != (self.num_envs,):
@@ -201,7 +203,7 @@ class ArmVectorEnv(VectorEnv):
                     resets.append((i, info))
                 else:
                     stepping.append(i)
-        info: dict[str, Any] = {}
+        info = {}
         if stepping:
             info = self._step_arms(stepping, actions, rewards, terminated, truncated, resets)
         elif resets:
@@ -216,7 +218,7 @@ class ArmVectorEnv(VectorEnv):
             gym.logger.warn("render() called without render_mode='rgb_array'")
             return None
         self._hand_over()  # (the frames draw the sub-envs' data)
-        return tuple(env.render() for env in self._envs)
+        return cast("tuple[np.ndarray, ...]", tuple(env.render() for env in self._envs))
 
     def close_extras(self, **kwargs: Any) -> None:
         for env in self._envs:
@@ -363,7 +365,8 @@ class ArmVectorEnv(VectorEnv):
         all at once where the control mode is stateless, else by each arm's env on its data."""
         envs, nq = self._envs, self._layout.nq
         if self._control.stateless:
-            self._ctrl[at] = self._control.controls(actions[at])
+            # (stateless: torque or joint_position control, which have controls())
+            self._ctrl[at] = self._control.controls(actions[at])  # type: ignore[union-attr]
         else:
             for i in stepping:
                 env = envs[i]
@@ -429,7 +432,7 @@ class ArmVectorEnv(VectorEnv):
         return clip(array, -1.0, 1.0, out=array)
 
     def _empty_observations(self) -> Any:
-        space = self.single_observation_space
+        space: Any = self.single_observation_space  # a Box, or (dict observations) a Dict of Boxes
         if self._dict_obs:
             return {
                 key: np.zeros((self.num_envs, *sub.shape), dtype=sub.dtype)
