@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar, NamedTuple
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 
 import mujoco
 import numpy as np
@@ -79,6 +79,12 @@ class EpisodeRows:
     (n, 3) and `rows.samples` (n,). `share(other, i)` makes every array a view of row i of the
     same-named array of `other` (a vector env's shared rows): writes go to the shared row.
     """
+
+    _names: tuple[str, ...]
+
+    if TYPE_CHECKING:  # the fields: one array per name given to __init__, set at run time
+
+        def __getattr__(self, name: str) -> np.ndarray: ...
 
     def __init__(self, arms: int, **fields: tuple[Any, ...] | tuple[tuple[int, ...], Any]) -> None:
         object.__setattr__(self, "_names", tuple(fields))

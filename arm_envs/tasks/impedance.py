@@ -151,7 +151,7 @@ class Pulse:
 
 def _as_range(name: str, value: tuple[float, float], positive: bool) -> tuple[float, float]:
     try:
-        low, high = (float(v) for v in value)  # type: ignore[union-attr]
+        low, high = (float(v) for v in value)
     except (TypeError, ValueError) as error:
         raise TypeError(f"{name} must be a (low, high) pair of numbers, got {value!r}") from error
     bound_ok = low > 0 if positive else low >= 0
@@ -277,7 +277,7 @@ class ImpedanceTask(Task):
         self.force_weight = non_negative_number("force_weight", force_weight)
         self.effort_weight = non_negative_number("effort_weight", effort_weight)
         self.duration = float(sum(durations))
-        self.observation_space: spaces.Box | None = None
+        self.observation_space: spaces.Box = None  # type: ignore[assignment]  # (made by bind)
         self.observation_layout: dict[str, slice] = {}
         self.path: MinJerkPath | None = None
         self.pulses: list[Pulse] = []
@@ -636,12 +636,13 @@ class ImpedanceTask(Task):
         error (judged in the recovery windows) and the reward, success and truncation (`hold`
         seconds after the reference's last segment). Updates the rows' statistics (the largest
         contact force, the pulses checked and recovered)."""
-        force = sensordata[:, :, self._force_entries]
+        # (reads_sensors and reads_joint_torque: sensordata and state.joint_torque are arrays)
+        force = sensordata[:, :, self._force_entries]  # type: ignore[index]
         forces = np.sqrt(np.vecdot(force, force))  # (n, substeps)
         contact, peak = forces[:, -1].copy(), forces.max(axis=1)
         # (fmax: a NaN reading leaves the largest as it is, as `if peak > largest` did)
         rows.max_contact_force = np.fmax(rows.max_contact_force, peak)
-        effort = sum_of_squares(state.joint_torque * self._inverse_torque_limits)
+        effort = sum_of_squares(state.joint_torque * self._inverse_torque_limits)  # type: ignore[operator]
         step = np.rint(state.time / self._dt).astype(np.int64)
         k = np.minimum(step, rows.table.shape[1] - 1)  # (the last row past the end)
         arms = np.arange(k.shape[0])

@@ -79,7 +79,7 @@ class ReachTask(Task):
         self.min_height = float(min_height)
         self.min_radius = float(min_radius)
         self.workspace: Workspace | None = None
-        self.observation_space: spaces.Dict | None = None
+        self.observation_space: spaces.Dict = None  # type: ignore[assignment]  # (made by bind)
         self.rows = EpisodeRows(1, target=(3,))
 
     @property
@@ -134,6 +134,7 @@ class ReachTask(Task):
         """A finite 3-D target the end effector can reach (see `arm_envs.workspace`), or a
         ValueError naming the reason: below the floor, inside the base, beyond the reach or
         inside the workspace's inner hollow."""
+        assert self.workspace is not None  # (made by bind)
         return self.workspace.check(as_position(value, "options['target']"), "options['target']")
 
     def sample_target(self, rng: np.random.Generator, arm: Arm) -> np.ndarray:

@@ -14,7 +14,7 @@ task truncates the episode (so a changed duration changes the episode length).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, cast
 
 import mujoco
 import numpy as np
@@ -162,7 +162,7 @@ class TrackTask(Task):
     ) -> None:
         known("reference", reference, REFERENCE_TYPES)
         self.reference = reference
-        self.control_modes = CONTROL_MODES[reference]
+        self.control_modes = CONTROL_MODES[reference]  # type: ignore[misc]  # (its reference's)
         self.duration = positive_number("duration", duration)
         if self.duration < 0.02:  # shorter than one env step: no motion to track
             raise ValueError(f"duration must be at least 0.02 s (one env step), got {duration!r}")
@@ -184,7 +184,7 @@ class TrackTask(Task):
         self.effort_weight = non_negative_number("effort_weight", effort_weight)
         self.success_joint_rms = positive_number("success_joint_rms", success_joint_rms)
         self.success_ee_rms = positive_number("success_ee_rms", success_ee_rms)
-        self.observation_space: spaces.Box | None = None
+        self.observation_space: spaces.Box = None  # type: ignore[assignment]  # (made by bind)
         self.observation_layout: dict[str, slice] = {}
         self.motion: MinJerk | None = None
         self._success_rms = self.success_joint_rms if reference == "joint" else self.success_ee_rms
@@ -239,7 +239,7 @@ class TrackTask(Task):
         # (pos, vel, acc, phase), the end-effector reference, the joint reference (joint only)].
         steps = self.episode_steps + 2
         observed = 3 * ref + 1
-        self._columns = {
+        self._columns: dict[str, Any] = {  # slices of the reference table, and the phase's index
             "observed": slice(0, observed),
             "phase": observed - 1,
             "ee": slice(observed, observed + 3),
@@ -281,6 +281,7 @@ class TrackTask(Task):
         """Row 0 for a new episode: the reference at every step (pos, vel, acc of the
         reference and the phase; the end-effector reference, the forward kinematics of a joint
         reference) and zeroed statistics."""
+        assert self.motion is not None and self._arm is not None  # (made by reset and bind)
         times = step_times(self.episode_steps, self._dt)
         pos, vel, acc = self.motion.sample(times)
         ee = self._arm.site_positions(pos) if self.reference == "joint" else pos
@@ -339,7 +340,7 @@ class TrackTask(Task):
             return given["start_qpos"], given["goal_qpos"]
         for _ in range(_MAX_TRIES):
             if "start_qpos" in given or "goal_qpos" in given:
-                anchor = given.get("start_qpos", given.get("goal_qpos"))
+                anchor = cast(np.ndarray, given.get("start_qpos", given.get("goal_qpos")))
             else:
                 anchor = rng.uniform(self._low, self._high)
                 if not self._links_above(arm, anchor)[0]:
@@ -362,6 +363,7 @@ class TrackTask(Task):
         if start_qpos is not None:
             start_pos, _ = arm.fk(start_qpos)
         if start_qpos is not None and "goal_pos" in given:
+            assert start_pos is not None  # (with start_qpos)
             return start_qpos, start_pos, given["goal_pos"]
         for _ in range(_MAX_TRIES):
             if start_qpos is None:
@@ -370,6 +372,7 @@ class TrackTask(Task):
                 if not above:
                     continue
             else:
+                assert start_pos is not None  # (with start_qpos)
                 candidate, candidate_pos = start_qpos, start_pos
             if "goal_pos" in given:
                 goal_pos = given["goal_pos"]
@@ -414,7 +417,8 @@ class TrackTask(Task):
             tracking = ee_error
         rows.squared_error_sum += tracking * tracking
         rows.samples += 1
-        effort = sum_of_squares(state.joint_torque * self._inverse_torque_limits)
+        # (reads_joint_torque: state.joint_torque is an array)
+        effort = sum_of_squares(state.joint_torque * self._inverse_torque_limits)  # type: ignore[operator]
         rms = np.sqrt(rows.squared_error_sum / rows.samples)
         info: dict[str, np.ndarray] = {
             "reward_tracking": -tracking,
