@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test test-fast lint bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -19,14 +19,19 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(PY) -m baselines.compare --out results
 
+# Every test: the fast tier and the slow one (training, kill/resume, soak, spawn, videos).
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# The edit-test loop: the tests not marked slow (under 2 minutes here).
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -m "not slow"
 
 # The benchmark suite (a few minutes); mink + daqp (the `bench` extra) for the IK comparison,
 # installed only when missing.
 bench: $(STAMP)
 	$(PY) -c "import mink, daqp" 2>/dev/null || $(PY) -m pip install --quiet -e ".[bench]"
-	$(PY) benchmarks/run_all.py --out results/bench
+	$(PY) benchmarks/run_all.py --out results/bench --docs docs/benchmarks.md
 
 lint: $(STAMP)
 	$(PY) -m ruff check arm_envs baselines tests benchmarks

@@ -74,8 +74,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--vec-env",
         default="dummy",
-        choices=["dummy", "subproc"],
-        help="DummyVecEnv (default) or SubprocVecEnv",
+        choices=["dummy", "subproc", "native"],
+        help="DummyVecEnv (default), SubprocVecEnv, or arm_envs' native vector env (one "
+        "process, the arms' physics batched)",
     )
     parser.add_argument(
         "--threads",

@@ -2,6 +2,7 @@
 
 import gymnasium as gym
 import numpy as np
+import pytest
 import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv
@@ -53,3 +54,38 @@ def test_ppo_learns_on_the_native_vector_env():
     obs = env.reset()
     actions, _ = model.predict(obs, deterministic=True)
     assert actions.shape == (4, 3)
+
+
+@pytest.mark.slow
+def test_training_on_the_native_vector_env_equals_training_on_dummy_vec_env(tmp_path):
+    """`python -m baselines.train --vec-env native` learns exactly what it learns on
+    DummyVecEnv with the same seed: the same observations reach the same network, so the
+    trained weights are equal bit for bit."""
+    from baselines.train import main
+
+    weights = {}
+    for kind in ("native", "dummy"):
+        out = tmp_path / kind
+        main(
+            [
+                "--algo",
+                "ppo",
+                "--env",
+                "ArmReach-v0",
+                "--timesteps",
+                "512",
+                "--n-envs",
+                "2",
+                "--vec-env",
+                kind,
+                "--out",
+                str(out),
+                "--no-progress-bar",
+                "--seed",
+                "4",
+            ]
+        )
+        weights[kind] = PPO.load(out / "model.zip", device="cpu").policy.state_dict()
+    assert weights["native"].keys() == weights["dummy"].keys()
+    for name, tensor in weights["native"].items():
+        assert torch.equal(tensor, weights["dummy"][name]), name

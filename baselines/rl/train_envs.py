@@ -12,12 +12,17 @@ from typing import Any
 
 import gymnasium as gym
 from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
 
 import arm_envs  # noqa: F401  (registers the env ids)
+from baselines.rl.vec_env import ArmSB3VecEnv
 from baselines.rl.zoo_config import EnvWrapper, RunConfig
 
-VEC_ENVS: dict[str, type[VecEnv]] = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv}
+VEC_ENVS: dict[str, type[VecEnv]] = {
+    "dummy": DummyVecEnv,
+    "subproc": SubprocVecEnv,
+    "native": ArmSB3VecEnv,  # arm_envs' own vector env: all arms' physics in one batch
+}
 GOAL_KEYS = ("observation", "achieved_goal", "desired_goal")
 
 
@@ -56,7 +61,21 @@ def build_vec_env(
     seed: int,
     vec_env: str = "dummy",
 ) -> VecEnv:
-    """`n_envs` monitored copies of the env (success rate in the episode records)."""
+    """`n_envs` monitored copies of the env (success rate in the episode records): SB3's
+    DummyVecEnv or SubprocVecEnv over single envs, or the native vector env (`native`, one
+    process, the arms' physics batched; it takes no env wrappers)."""
+    if vec_env == "native":
+        if config.env_wrappers:
+            raise ValueError(
+                f"the native vector env runs the registered env without wrappers; "
+                f"{config.env_id}'s config has env_wrapper {config.env_wrappers}: use "
+                "--vec-env dummy or subproc"
+            )
+        native = VecMonitor(
+            ArmSB3VecEnv.make(config.env_id, n_envs, **env_kwargs), info_keywords=("is_success",)
+        )
+        native.seed(seed)
+        return native
     return make_vec_env(
         make_env_factory(config.env_id, config.env_wrappers),
         n_envs=n_envs,

@@ -418,7 +418,10 @@ def _build_envs(settings: _Settings, vec_env: str) -> tuple[VecEnv, VecEnv]:
         else:
             train_env = VecNormalize(train_env, **run_config.normalize)
     n_eval_envs = min(settings.eval_episodes, 10)
-    eval_env = build_vec_env(run_config, settings.env_kwargs, n_eval_envs, EVAL_SEED, "dummy")
+    # (evaluated in the training env's kind, so that normalisation statistics sync through the
+    # same wrappers; a subprocess pool is not worth it for evaluation)
+    eval_kind = "native" if vec_env == "native" else "dummy"
+    eval_env = build_vec_env(run_config, settings.env_kwargs, n_eval_envs, EVAL_SEED, eval_kind)
     if run_config.normalize is not None:
         eval_kwargs = {**run_config.normalize, "norm_reward": False}
         eval_env = VecNormalize(eval_env, training=False, **eval_kwargs)
