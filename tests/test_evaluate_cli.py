@@ -9,6 +9,7 @@ from baselines import evaluate as evaluate_cli
 from baselines import reach_analysis
 
 
+@pytest.mark.slow
 def test_evaluate_cli_writes_json_and_plots(tmp_path, capsys):
     out = tmp_path / "result.json"
     plots = tmp_path / "plots"
@@ -66,6 +67,7 @@ def test_evaluate_cli_writes_json_and_plots(tmp_path, capsys):
         assert key not in result["metrics"]
 
 
+@pytest.mark.slow
 def test_evaluate_impedance_contact_metrics_and_force_plot(tmp_path, capsys):
     out = tmp_path / "result.json"
     plots = tmp_path / "plots"

@@ -630,6 +630,7 @@ ArmReach-v0:
 """
 
 
+@pytest.mark.slow
 def test_export_cli_and_train_export(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     config = tmp_path / "ppo.yml"
     config.write_text(SMALL_PPO)

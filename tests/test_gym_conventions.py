@@ -252,6 +252,7 @@ FRAMED = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("env_id", "kwargs"), FRAMED)
 def test_the_default_camera_frames_the_marker_and_the_arm(env_id, kwargs):
     """Over 50 seeds, the marker at every step of the reference (the target for reach) and the

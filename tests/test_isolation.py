@@ -403,6 +403,7 @@ def _reach_factory() -> gym.Env:
     return gym.make("ArmReach-v0")
 
 
+@pytest.mark.slow
 def test_async_vector_env_with_spawn() -> None:
     """AsyncVectorEnv(context="spawn") with env factories: a module-level function and a
     `partial(gym.make, "arm_envs:...")` that a child resolves without importing this module."""
@@ -424,6 +425,7 @@ def test_async_vector_env_with_spawn() -> None:
         vector.close()
 
 
+@pytest.mark.slow
 def test_sb3_subproc_vec_env_with_spawn() -> None:
     from stable_baselines3.common.vec_env import SubprocVecEnv
 

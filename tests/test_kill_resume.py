@@ -36,6 +36,8 @@ from baselines.rundir import read_latest_checkpoint
 
 torch.set_num_threads(1)
 
+pytestmark = pytest.mark.slow  # (training runs killed and resumed)
+
 ROOT = Path(__file__).resolve().parent.parent
 N_ENVS = 2
 N_STEPS = 32

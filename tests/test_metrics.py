@@ -310,6 +310,7 @@ def test_contact_force_series_has_substep_times():
     assert forces[SUBSTEPS + 3] == pytest.approx(1.3)
 
 
+@pytest.mark.slow
 def test_contact_force_plot_for_impedance_and_none_for_reach(tmp_path):
     from PIL import Image
 
@@ -408,6 +409,7 @@ def test_entries_differing_in_a_non_string_kwarg_get_their_own_files():
     assert compare.entry_slug("ArmReach-v0", {"frame_skip": 5}) == "ArmReach-v0_frame_skip-5"
 
 
+@pytest.mark.slow
 def test_comparison_writes_each_entrys_table_beside_the_whole(tmp_path, monkeypatch):
     """comparison.md holds every table, <entry>.md each one with its chart, and the JSON every
     result: the files the README links."""

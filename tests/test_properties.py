@@ -57,6 +57,8 @@ from baselines import CLASSICAL_POLICIES, make_policy, policy_names
 from baselines.config import ConfigError, load_yaml
 
 # ----------------------------------------------------------------------------- settings
+pytestmark = pytest.mark.slow  # (thousands of generated cases)
+
 _EXAMPLES_OVERRIDE = os.environ.get("ARM_ENVS_HYPOTHESIS_EXAMPLES")
 #: Seconds one call may take before it counts as a hang.
 HANG_SECONDS = 30.0

@@ -33,6 +33,8 @@ from baselines.train import main
 
 torch.set_num_threads(1)
 
+pytestmark = pytest.mark.slow  # (training runs)
+
 EE_DELTA = {"control_mode": "ee_delta"}
 
 PPO_YML = """

@@ -72,6 +72,7 @@ def test_matches_single_envs_step_for_step(env_id, kwargs):
         assert stops > 0  # safety stops among the steps compared
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("n", "threads"), [(1, 1), (16, 1), (16, 2)])
 @pytest.mark.parametrize("env_id", list(ENV_IDS))
 def test_matches_single_envs_step_for_step_at_1_and_16_arms(env_id, n, threads):
@@ -435,6 +436,7 @@ def count_own_physics(vec: ArmVectorEnv, monkeypatch: pytest.MonkeyPatch) -> lis
     return counts
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("threads", [1, 2])
 def test_a_diverging_arm_among_16_steps_again_on_its_own_data(threads, monkeypatch):
     """16 arms on one or two threads: the usual steps run every arm in the batch (none on its

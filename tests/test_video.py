@@ -29,6 +29,8 @@ from baselines.video import (
     require_writer,
 )
 
+pytestmark = pytest.mark.slow  # (rendered clips)
+
 SMALL = {"width": 96, "height": 64}  # small frames: quick to render and to encode
 
 
