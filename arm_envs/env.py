@@ -933,7 +933,7 @@ def _compute_reward(self: ArmEnv, achieved_goal: Any, desired_goal: Any, info: A
 
 def _observation_layout(self: ArmEnv) -> dict[str, slice]:
     """Name -> slice of the flat observation (q, dq, ee_pos, ee_vel, references, phase)."""
-    return dict(cast("TrackTask | ImpedanceTask", self.task).observation_layout)
+    return dict(self.task.observation_layout)
 
 
 def _episode_steps(self: ArmEnv) -> int:

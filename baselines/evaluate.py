@@ -38,7 +38,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -49,6 +49,9 @@ from baselines.output_names import entry_slug
 from baselines.rollout import EpisodeTrace, run_episode
 from baselines.rundir import trained_env_kwargs
 from baselines.video import EpisodeRecorder, check_video_dir, policy_stem, safe_stem
+
+if TYPE_CHECKING:
+    from arm_envs.env import ArmEnv
 
 # EpisodeTrace, run_episode (baselines.rollout) and trained_env_kwargs (baselines.rundir) are
 # also imported from here by baselines.watch, the benchmarks and the tests.
@@ -330,7 +333,7 @@ def evaluate(
     video_path: Path | None = None
     try:
         policy = load_policy(policy_spec, env, **(gains or {}))
-        base = env.unwrapped
+        base = cast("ArmEnv", env.unwrapped)
         if video_dir is not None:
             stem = video_name or f"{entry_slug(env_id, user_kwargs)}_{policy_stem(policy_spec)}"
             recorder = EpisodeRecorder(

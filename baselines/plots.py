@@ -89,8 +89,8 @@ def contact_force_series(trace: EpisodeTrace) -> tuple[np.ndarray, np.ndarray, b
         if times:
             return np.concatenate(times), np.concatenate(forces), True
     if any("contact_force" in info for info in infos):
-        forces = np.array([float(info.get("contact_force", 0.0)) for info in infos])
-        return np.array(starts) + dt, forces, False
+        values = np.array([float(info.get("contact_force", 0.0)) for info in infos])
+        return np.array(starts) + dt, values, False
     return np.zeros(0), np.zeros(0), False
 
 

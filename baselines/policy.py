@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -81,7 +81,7 @@ def _entry_shapes(space: spaces.Space) -> dict[str, tuple[int, ...]]:
     for box in boxes.values():
         if not isinstance(box, spaces.Box):
             raise TypeError(f"unsupported observation space {space}")
-    return {key: box.shape for key, box in boxes.items()}
+    return {key: cast(spaces.Box, box).shape for key, box in boxes.items()}
 
 
 def _entries(
@@ -92,7 +92,8 @@ def _entries(
     """The observation's arrays by key ('observation' for a Box space), with (rows, batched)."""
     shapes = _entry_shapes(space) if shapes is None else shapes
     if not isinstance(space, spaces.Dict):
-        array, rows, batched = _entry(observation, shapes["observation"], "observation")
+        # (a Box space: the observation is array-like, as _entry checks)
+        array, rows, batched = _entry(observation, shapes["observation"], "observation")  # type: ignore[arg-type]
         return {"observation": array}, rows, batched
     if not isinstance(observation, dict):
         raise ObservationError(
@@ -151,7 +152,7 @@ class ClassicalPolicy(Policy):
     """
 
     def __init__(self, env: gym.Env) -> None:
-        super().__init__(env.observation_space, env.action_space)
+        super().__init__(env.observation_space, cast(spaces.Box, env.action_space))
         space = env.observation_space
         self._shapes = _entry_shapes(space)
         self._goal_conditioned = isinstance(space, spaces.Dict)
@@ -194,6 +195,7 @@ class ClassicalPolicy(Policy):
             self.start_episodes(self._state, index, _take(obs, index))
             self._planned[index] = True
             if self._goal_key is not None:
+                assert self._goals is not None  # (made with the rows, for a goal)
                 self._goals[index] = obs[self._goal_key][index]
         actions = self.act(self._state, obs)
         # The observations' test (see _finite_rows): x . x first, the exact test where it fails.
@@ -213,7 +215,8 @@ class ClassicalPolicy(Policy):
     def observation_rows(self, observation: Observation) -> tuple[Batch, int, bool]:
         """The observation as a validated `Batch`, with (rows, batched)."""
         if not self._goal_conditioned:  # a Box: its one array, as _entries would check it
-            array, rows, batched = _entry(observation, self._shapes["observation"], "observation")
+            # (a Box space: the observation is array-like, as _entry checks)
+            array, rows, batched = _entry(observation, self._shapes["observation"], "observation")  # type: ignore[arg-type]
             return _finite_rows(array, batched, "observation"), rows, batched
         arrays, rows, batched = _entries(observation, self.observation_space, self._shapes)
         return {key: _finite_rows(a, batched, key) for key, a in arrays.items()}, rows, batched

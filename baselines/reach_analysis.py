@@ -64,7 +64,7 @@ def analyse(targets: np.ndarray, posture: np.ndarray = COURSE_POSTURE) -> list[d
     workspace = Workspace.of(arm)
     records = []
     for index, target in enumerate(targets):
-        solves = {}
+        solves: dict[str, dict[str, Any]] = {}
         for name, use_posture in (("plain", None), ("nullspace", posture)):
             result = solve_ik(arm, target, q0=HOME_QPOS, posture=use_posture)
             solves[name] = {

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -19,6 +19,7 @@ import numpy as np
 from baselines.policy import Policy
 
 if TYPE_CHECKING:  # for the annotation only: baselines.video needs nothing from here
+    from arm_envs.env import ArmEnv
     from baselines.video import EpisodeRecorder
 
 
@@ -52,7 +53,7 @@ def run_episode(
 ) -> EpisodeTrace:
     """One episode of `policy` on `env` from reset(seed=seed). `video`: a recorder that gets
     a frame after the reset and after every step (steps + 1 frames)."""
-    base = env.unwrapped
+    base = cast("ArmEnv", env.unwrapped)
     layout = base.task.observation_layout
     trace = EpisodeTrace(
         dt=float(base.dt),

@@ -25,7 +25,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import gymnasium as gym
 import mujoco
@@ -33,6 +33,9 @@ import numpy as np
 
 import arm_envs  # noqa: F401  (registers the env ids)
 from baselines.evaluate import parse_json_arg, run_episode, trained_env_kwargs
+
+if TYPE_CHECKING:
+    from arm_envs.env import ArmEnv
 
 #: What the interactive viewer shows beyond the offscreen frames (it renders on the display's
 #: GPU): the top light's shadow map size, and the floor material's reflectance.
@@ -108,7 +111,7 @@ def watch_in_viewer(
         import mujoco.viewer
 
         launch = mujoco.viewer.launch_passive
-    base = env.unwrapped
+    base = cast("ArmEnv", env.unwrapped)
     viewer_look(base.model)
     dt = float(base.dt)
     summaries: list[dict[str, Any]] = []

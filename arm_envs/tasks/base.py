@@ -208,6 +208,7 @@ class Task:
     moving_marker: ClassVar[bool] = False
 
     observation_space: spaces.Space
+    observation_layout: dict[str, slice]  # (made by bind: name -> slice of the observation)
     rows: EpisodeRows
 
     @property

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar, cast
 
 import gymnasium as gym
 import mujoco
@@ -35,6 +35,9 @@ from arm_envs.checks import instance, positive_number, real_array, real_number
 from arm_envs.robot import IIWA14_XML, SCENE_XML, Arm
 from arm_envs.trajectories import PEAK_VELOCITY_FACTOR
 from baselines.policy import Batch, ClassicalPolicy
+
+if TYPE_CHECKING:
+    from arm_envs.env import ArmEnv
 
 
 def as_gain(value: float | ArrayLike, size: int, name: str) -> np.ndarray:
@@ -421,7 +424,7 @@ def load_nominal_arm(env: gym.Env, model_xml: str | Path | None = None) -> Arm:
     env's specification: one degree of freedom per entry of the observation's q (and of the
     action, in the joint-level control modes), and the env's end-effector site."""
     path = nominal_model_path(env, model_xml)
-    base = env.unwrapped
+    base = cast("ArmEnv", env.unwrapped)
     if not path.is_file():
         raise FileNotFoundError(f"'model_xml': MJCF file not found: {path}")
     ee_site = base.arm.ee_site  # the env's ee_site argument
@@ -437,7 +440,7 @@ def load_nominal_arm(env: gym.Env, model_xml: str | Path | None = None) -> Arm:
     if "q" in layout:
         expected["the observation's q"] = layout["q"].stop - layout["q"].start
     if getattr(base, "control_mode", None) in ("torque", "joint_position"):
-        expected["the action"] = int(np.prod(env.action_space.shape))
+        expected["the action"] = int(np.prod(cast(gym.spaces.Box, env.action_space).shape))
     wrong = [f"{size} ({what})" for what, size in expected.items() if size != arm.n]
     if wrong or not expected:
         wanted = " and ".join(wrong) or "one per joint (the env's observation has no q)"
@@ -469,7 +472,7 @@ class ArmController(ClassicalPolicy):
         braking_acceleration: float = BRAKING_ACCELERATION,
     ) -> None:
         super().__init__(env)
-        base = env.unwrapped
+        base = cast("ArmEnv", env.unwrapped)
         mode = getattr(base, "control_mode", None)
         if mode not in self.control_modes:
             raise ValueError(
@@ -503,7 +506,8 @@ class ArmController(ClassicalPolicy):
 
     # -------------------------------------------------------------- reading
     def vector(self, obs: Batch) -> np.ndarray:
-        return obs["observation"] if self.goal_conditioned else obs
+        # (goal_conditioned: obs is a dict of arrays, else an array)
+        return obs["observation"] if self.goal_conditioned else obs  # type: ignore[return-value]
 
     def read(self, obs: Batch, name: str) -> np.ndarray:
         """The named part of every row (R, d): a layout entry, or "target" (the goal)."""

@@ -120,6 +120,7 @@ class JointReferenceController(ArmController):
     control_modes: ClassVar[tuple[str, ...]] = ("torque", "joint_position")
     #: whether `reference` needs the end-effector position and Jacobian
     uses_jacobian: ClassVar[bool] = False
+    max_duration: float  # (set by the controllers that plan a trajectory: trajectory_dims)
 
     def __init__(
         self,
@@ -171,7 +172,8 @@ class JointReferenceController(ArmController):
         reach by driving the joint into its stop."""
         arm = Arm.from_xml(self.model_xml, ee_site=self.arm.ee_site)
         arm.joint_limits = np.concatenate([self.limits.low, self.limits.high]).T.copy()
-        return IKSolver(arm, **options)
+        # (`options` are IKOptions fields, never IKSolver's own `options` argument)
+        return IKSolver(arm, **options)  # type: ignore[arg-type]
 
     def new_state(self, rows: int) -> JointPlans:
         dims = self.trajectory_dims()
@@ -307,6 +309,7 @@ class JointTrajectoryController(JointReferenceController):
         durations = planned_durations(
             q_goal - q, self.limits.velocity, self.duration, self.max_duration
         )
+        assert plans.trajectory is not None  # (planned: not an observed reference)
         plans.trajectory.plan(rows, q, q_goal, durations)
 
     def reference(self, plans, m, arm, obs):
@@ -379,6 +382,7 @@ class ResolvedRateController(JointReferenceController):
             durations = ee_line_durations(
                 m.ee_pos, goal, self.max_speed, self.duration, self.max_duration
             )
+            assert plans.trajectory is not None  # (planned: not an observed reference)
             plans.trajectory.plan(rows, m.ee_pos, goal, durations)
 
     def reference(self, plans, m, arm, obs):

@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
 
 import gymnasium as gym
 import mujoco
@@ -58,6 +59,9 @@ from baselines.classical.common import (
 )
 from baselines.classical.joint_space import as_posture
 from baselines.policy import Batch
+
+if TYPE_CHECKING:
+    from arm_envs.env import ArmEnv
 
 #: The default `singularity_floor`: the eigenvalues of J M^-1 J^T (1/kg along the linear rows,
 #: 1/(kg m^2) along the angular ones) are raised to at least this before Lambda = (J M^-1 J^T)^-1,
@@ -213,7 +217,7 @@ class CartesianController(ArmController):
         self.observed_reference = "ee_pos_ref" in self.layout
         self.require_goal_or("ee_pos_ref")
         one_of("'orientation'", orientation, list(ORIENTATIONS))
-        task = env.unwrapped.task
+        task = cast("ArmEnv", env.unwrapped).task
         surface = getattr(task, "surface", None) if getattr(task, "surface_name", None) else None
         if orientation == "surface" and surface is None:
             raise ValueError(
@@ -230,6 +234,7 @@ class CartesianController(ArmController):
         #: the unit normal the tool axis is aligned with (None: no surface alignment)
         self.surface_normal: np.ndarray | None = None
         if self.orientation_mode == "surface":
+            assert surface is not None  # (checked above)
             normal = np.array(surface.normal, dtype=np.float64)
             self.surface_normal = normal / np.linalg.norm(normal)
         self.approach_speed = (
@@ -282,6 +287,7 @@ class CartesianController(ArmController):
             durations = ee_line_durations(
                 m.ee_pos, goal, self.max_speed, self.duration, self.max_duration
             )
+            assert plans.trajectory is not None  # (planned: not an observed reference)
             plans.trajectory.plan(rows, m.ee_pos, goal, durations)
 
     def reference(
@@ -294,6 +300,7 @@ class CartesianController(ArmController):
             x, v = self.read(obs, "ee_pos_ref"), self.read(obs, "ee_vel_ref")
             acc = self.read(obs, "ee_acc_ref") if "ee_acc_ref" in self.layout else np.zeros(x.shape)
         else:
+            assert plans.trajectory is not None  # (planned: not an observed reference)
             x, v, acc = plans.trajectory(plans.steps)
         if self.guarded_surface is None:
             return x, v, acc

@@ -207,6 +207,7 @@ def read_spec(path: Path) -> dict[str, Any]:
     except (UnicodeDecodeError, ValueError) as error:
         raise AgentLoadError(f"{path}: not valid JSON ({error})") from error
     f = _Fields(path)
+    top: tuple[str, ...]
     top = ("format", "format_version", "algo", "policy_class", "observation", "normalization")
     top += ("features", "layers", "action", "weights", "source")
     f.object(record, "top level", top)

@@ -21,7 +21,7 @@ import json
 import pickle
 import zipfile
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -175,8 +175,9 @@ class GoalErrorExtractor(BaseFeaturesExtractor):
                 f"got {observation_space}"
             )
         self.keys = sorted(observation_space.spaces)
-        goal_dim = int(np.prod(observation_space["desired_goal"].shape))
-        flat = sum(int(np.prod(observation_space[key].shape)) for key in self.keys)
+        boxes = cast("dict[str, spaces.Box]", observation_space.spaces)  # (checked above)
+        goal_dim = int(np.prod(boxes["desired_goal"].shape))
+        flat = sum(int(np.prod(boxes[key].shape)) for key in self.keys)
         super().__init__(observation_space, features_dim=flat + goal_dim)
         self.error_scale = float(error_scale)
 
@@ -226,10 +227,10 @@ class SB3Agent(Policy):
     def normalize(self, observation: Observation) -> np.ndarray | dict[str, np.ndarray]:
         """The observation as the network saw it during training."""
         if self.vecnormalize is None:
-            return observation
+            return observation  # type: ignore[return-value]  # (as given: SB3 converts it)
         if isinstance(observation, dict):
             observation = {key: np.asarray(value) for key, value in observation.items()}
-        return self.vecnormalize.normalize_obs(observation)
+        return self.vecnormalize.normalize_obs(observation)  # type: ignore[arg-type]
 
     def predict(
         self,
@@ -245,7 +246,8 @@ class SB3Agent(Policy):
                 f"got shape {np.shape(episode_start)}"
             )
         if isinstance(observation, dict):  # SB3 rejects keys its policy does not know
-            observation = {key: observation[key] for key in self.observation_space.spaces}
+            keys = cast(spaces.Dict, self.observation_space).spaces
+            observation = {key: observation[key] for key in keys}
         action, _ = self.model.predict(
             self.normalize(observation),
             state=None,
@@ -284,7 +286,8 @@ def load_agent(algo: str, path: str | Path, env: gym.Env) -> Policy:
         model, vecnormalize, model_path, _ = load_sb3(algo, path)
         _check_spaces(model, env, model_path, getattr(model, RUN_INFO_ATTRIBUTE, None) or {})
         label = f"{algo.lower()}:{path}"
-        return SB3Agent(model, env.observation_space, env.action_space, vecnormalize, name=label)
+        action_space = cast(spaces.Box, env.action_space)
+        return SB3Agent(model, env.observation_space, action_space, vecnormalize, name=label)
     policy = load_exported(actor, env)
     if not exported_only and policy.algo != algo.lower():
         raise AgentLoadError(

@@ -10,10 +10,10 @@ imported, at loading or at inference.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -149,9 +149,10 @@ class ExportedPolicy(Policy):
 
     def features(self, observation: Observation, rows: int) -> np.ndarray:
         """The network input of `rows` observations (float32), as SB3's extractor forms it."""
-        if self._keys is None:
-            return self._normalize(observation, None).reshape(rows, -1)
-        entries = {key: self._normalize(observation[key], key) for key in self._keys}
+        if self._keys is None:  # (a Box space: an array-like)
+            return self._normalize(observation, None).reshape(rows, -1)  # type: ignore[arg-type]
+        observations = cast("Mapping[str, ArrayLike]", observation)  # (a Dict space)
+        entries = {key: self._normalize(observations[key], key) for key in self._keys}
         parts = [entries[key].reshape(rows, -1) for key in self._keys]
         if self._goal_error is not None:
             desired, achieved, scale = self._goal_error
@@ -223,7 +224,7 @@ def load_exported(path: str | Path, env: gym.Env | None = None) -> ExportedPolic
         observation_space, action_space = spaces_of(spec)
     else:
         check_env(spec, env, json_path)
-        observation_space, action_space = env.observation_space, env.action_space
+        observation_space, action_space = env.observation_space, cast(spaces.Box, env.action_space)
     return ExportedPolicy(
         spec, arrays, observation_space, action_space, name=f"{spec['algo']}:{json_path}"
     )

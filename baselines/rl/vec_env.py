@@ -9,7 +9,7 @@ envs reset on the next step instead. `ArmSB3VecEnv` converts between the two, so
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -38,7 +38,7 @@ class ArmSB3VecEnv(VecEnv):
         vector_env = gym.make_vec(
             env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **env_kwargs
         )
-        return cls(vector_env)
+        return cls(cast(ArmVectorEnv, vector_env))  # (__init__ checks it)
 
     # --------------------------------------------------------------- VecEnv API
     def reset(self) -> VecEnvObs:
@@ -94,7 +94,7 @@ class ArmSB3VecEnv(VecEnv):
         return list(self.vector_env.render() or [None] * self.num_envs)
 
     # --------------------------------------------------------------- helpers
-    def _row(self, obs: Any, i: int) -> Any:
+    def _row(self, obs: Any, i: int | np.integer) -> Any:
         if self._dict_obs:
             return {key: value[i].copy() for key, value in obs.items()}
         return obs[i].copy()

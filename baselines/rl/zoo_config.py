@@ -306,8 +306,9 @@ def _schedule(value: str, where: str) -> LinearSchedule:
 def _wrappers(value: Any, where: str) -> list[EnvWrapper]:
     """Zoo env_wrapper forms: "module.Class", {"module.Class": {kwargs}}, or a list of those."""
     items = value if isinstance(value, list) else [value]
-    wrappers = []
+    wrappers: list[EnvWrapper] = []
     for item in items:
+        kwargs: dict[str, Any]
         if isinstance(item, str):
             name, kwargs = item, {}
         elif isinstance(item, dict) and len(item) == 1:
