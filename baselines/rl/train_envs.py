@@ -8,7 +8,7 @@ refuses HER on an env without goals before any file is written.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 from stable_baselines3.common.env_util import make_vec_env
@@ -81,7 +81,8 @@ def build_vec_env(
         n_envs=n_envs,
         seed=seed,
         env_kwargs=env_kwargs,
-        vec_env_cls=VEC_ENVS[vec_env],
+        # (dummy or subproc: native returned above)
+        vec_env_cls=cast("type[DummyVecEnv] | type[SubprocVecEnv]", VEC_ENVS[vec_env]),
         monitor_kwargs={"info_keywords": ("is_success",)},
     )
 

@@ -18,7 +18,7 @@ import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import mujoco
@@ -175,6 +175,8 @@ def train(
             run_dir, algo, env_id, config, timesteps, seed, env_kwargs, n_envs, schedule_given
         )
     _complete_and_check(settings)
+    assert settings.eval_freq is not None and settings.checkpoint_freq is not None
+    assert settings.eval_episodes is not None  # (all filled in by _complete_and_check)
     _probe_env(env_id, settings)
 
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -406,6 +408,7 @@ def _build_envs(settings: _Settings, vec_env: str) -> tuple[VecEnv, VecEnv]:
     """(the training envs, the evaluation envs), each behind VecNormalize where the config asks:
     the training statistics restored from a resumed run's checkpoint, the evaluation ones frozen
     and without reward normalisation."""
+    assert settings.eval_episodes is not None  # (filled in by _complete_and_check)
     run_config = settings.run_config
     # a resumed run meets new episodes, not a replay of the first ones
     env_seed = settings.seed + settings.done
@@ -467,7 +470,7 @@ def _new_model(
     kwargs = dict(config.algo_kwargs)
     if config.noise is not None:
         noise_type, std = config.noise
-        n = int(np.prod(env.action_space.shape))
+        n = int(np.prod(cast(gym.spaces.Box, env.action_space).shape))
         noise_cls = NormalActionNoise if noise_type == "normal" else OrnsteinUhlenbeckActionNoise
         kwargs["action_noise"] = noise_cls(mean=np.zeros(n), sigma=std * np.ones(n))
     try:
