@@ -25,7 +25,7 @@ import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from gymnasium import spaces
@@ -47,9 +47,11 @@ from baselines.rundir import RUN_JSON, AgentLoadError, atomic_write, resolve_age
 
 if TYPE_CHECKING:  # the writer's own imports of SB3 and torch wait until it runs (see above)
     from stable_baselines3.common.base_class import BaseAlgorithm
+    from stable_baselines3.common.policies import ActorCriticPolicy
     from stable_baselines3.common.running_mean_std import RunningMeanStd
     from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
     from stable_baselines3.common.vec_env import VecNormalize
+    from stable_baselines3.sac.policies import SACPolicy
     from torch import nn
 
 #: actions of the export and of the SB3 model may differ by float32 rounding, no more
@@ -89,9 +91,10 @@ def _activation_record(module: nn.Module) -> dict[str, Any]:
     if kind in simple:
         return {"name": simple[kind]}
     if kind is nn.ELU:
-        return {"name": "elu", "alpha": float(module.alpha)}
+        return {"name": "elu", "alpha": float(cast(nn.ELU, module).alpha)}
     if kind is nn.LeakyReLU:
-        return {"name": "leaky_relu", "negative_slope": float(module.negative_slope)}
+        slope = cast(nn.LeakyReLU, module).negative_slope
+        return {"name": "leaky_relu", "negative_slope": float(slope)}
     if kind is nn.GELU:
         return {"name": "gelu", "approximate": str(module.approximate)}
     raise ExportError(f"cannot export the activation {_module_name(module)}")
@@ -141,17 +144,19 @@ def _features_record(
     if kind is FlattenExtractor and isinstance(observation_space, spaces.Box):
         return {"keys": None, "goal_error": None}
     if kind is CombinedExtractor:
-        for key, module in extractor.extractors.items():
+        extractors = cast(CombinedExtractor, extractor).extractors
+        for key, module in extractors.items():
             if type(module) is not nn.Flatten:
                 raise ExportError(f"cannot export: observation {key!r} goes through {module}")
-        return {"keys": list(extractor.extractors), "goal_error": None}
+        return {"keys": list(extractors), "goal_error": None}
     if kind is GoalErrorExtractor:
+        goal_error = cast(GoalErrorExtractor, extractor)
         return {
-            "keys": list(extractor.keys),
+            "keys": list(goal_error.keys),
             "goal_error": {
                 "desired": "desired_goal",
                 "achieved": "achieved_goal",
-                "scale": float(extractor.error_scale),
+                "scale": float(goal_error.error_scale),
             },
         }
     raise ExportError(f"cannot export the features extractor {_module_name(extractor)}")
@@ -174,14 +179,17 @@ def actor_record(
             raise ExportError(
                 f"cannot export a PPO policy with {type(policy.action_dist).__name__}"
             )
-        extractor = policy.pi_features_extractor
+        actor_critic = cast("ActorCriticPolicy", policy)  # (a PPO model's policy)
+        extractor = actor_critic.pi_features_extractor
         layers = _mlp_layers(
-            list(policy.mlp_extractor.policy_net), policy.action_net, "the PPO policy network"
+            list(actor_critic.mlp_extractor.policy_net),
+            actor_critic.action_net,
+            "the PPO policy network",
         )
         squash = None
     elif isinstance(model, SAC):
         algo = "sac"
-        actor = policy.actor
+        actor = cast("SACPolicy", policy).actor  # (a SAC model's policy)
         if actor.use_sde:
             raise ExportError("cannot export a SAC actor with gSDE")
         extractor = actor.features_extractor
@@ -199,10 +207,16 @@ def actor_record(
     if isinstance(observation_space, spaces.Dict):
         observation: dict[str, Any] = {
             "type": "Dict",
-            "shapes": {key: list(sub.shape) for key, sub in observation_space.spaces.items()},
+            "shapes": {
+                key: list(cast("tuple[int, ...]", sub.shape))
+                for key, sub in observation_space.spaces.items()
+            },
         }
     else:
-        observation = {"type": "Box", "shape": list(observation_space.shape)}
+        observation = {
+            "type": "Box",
+            "shape": list(cast("tuple[int, ...]", observation_space.shape)),
+        }
 
     arrays: dict[str, np.ndarray] = {}
     normalization = None
@@ -211,11 +225,17 @@ def actor_record(
         vecnormalize = None  # a Dict observation with no key normalised: nothing to apply
     if vecnormalize is not None and vecnormalize.norm_obs:
         if isinstance(observation_space, spaces.Dict):
-            keys: list[str] | None = list(vecnormalize.norm_obs_keys)
-            statistics = {key: vecnormalize.obs_rms[key] for key in keys}
+            # (VecNormalize fills norm_obs_keys for a Dict; none normalised was dropped above)
+            assert vecnormalize.norm_obs_keys is not None
+            dict_keys = list(vecnormalize.norm_obs_keys)
+            statistics: dict[str | None, RunningMeanStd] = {
+                key: vecnormalize.obs_rms[key] for key in dict_keys
+            }
+            keys: list[str] | None = dict_keys
         else:
             keys = None
-            statistics = {None: vecnormalize.obs_rms}
+            # (SB3 declares obs_rms as the dict of a Dict observation: a Box one has one)
+            statistics = {None: cast("RunningMeanStd", vecnormalize.obs_rms)}
         for key, rms in statistics.items():
             prefix = statistics_prefix(key)
             arrays[f"{prefix}.mean"] = np.asarray(rms.mean, dtype="<f8")
@@ -331,7 +351,8 @@ def sample_observations(
 def _copy_space(space: spaces.Space) -> spaces.Space:
     if isinstance(space, spaces.Dict):
         return spaces.Dict({key: _copy_space(sub) for key, sub in space.spaces.items()})
-    return spaces.Box(space.low, space.high, space.shape, space.dtype)
+    box = cast(spaces.Box, space)  # (a Box: the export takes Boxes and Dicts of them only)
+    return spaces.Box(box.low, box.high, box.shape, box.dtype)
 
 
 def compare_with_sb3(
@@ -354,9 +375,10 @@ def compare_with_sb3(
         normalized = vecnormalize.normalize_obs(
             {k: np.asarray(v) for k, v in observations.items()}
             if isinstance(observations, dict)
-            else observations
+            else observations  # type: ignore[arg-type]  # (SB3 says ndarray: takes array-likes)
         )
-    expected, _ = model.predict(normalized, deterministic=True)
+    # (SB3 says ndarray or dict of them: it converts array-likes)
+    expected, _ = model.predict(normalized, deterministic=True)  # type: ignore[arg-type]
     actual, _ = policy.predict(observations, deterministic=True)
     if actual.shape != expected.shape or actual.dtype != expected.dtype:
         raise ExportError(
@@ -377,10 +399,12 @@ def _like_training(
 
     if isinstance(observations, dict):
         drawn = dict(observations)
+        assert vecnormalize.norm_obs_keys is not None  # (VecNormalize fills it for a Dict)
         for key in vecnormalize.norm_obs_keys:
             drawn[key] = draw(vecnormalize.obs_rms[key], observations[key])
         return drawn
-    return draw(vecnormalize.obs_rms, observations)
+    # (SB3 declares obs_rms as the dict of a Dict observation: a Box one has one)
+    return draw(cast("RunningMeanStd", vecnormalize.obs_rms), observations)
 
 
 def export_agent(
