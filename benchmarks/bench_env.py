@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING, cast
 
 import common  # a sibling module (benchmarks/ is on sys.path when run)
 import gymnasium as gym
@@ -37,14 +38,18 @@ import numpy as np
 
 from arm_envs import ENV_IDS
 
+if TYPE_CHECKING:
+    from arm_envs.env import ArmEnv
+
 MODES = ("torque", "joint_position", "ee_delta")
 
 
 def record(
-    env: gym.Env, actions: np.ndarray, episode: int
+    env: ArmEnv, actions: np.ndarray, episode: int
 ) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
     """Step `env` through `actions` (a reset every `episode` steps, the first with seed 0) and
-    keep its start states and the controls and applied forces the physics saw at every step."""
+    keep its start states and the controls and applied forces the physics saw at every step.
+    (An ArmEnv, or a Gymnasium MujocoEnv: the model, data and frame_skip are all it reads.)"""
     full = mujoco.mjtState.mjSTATE_FULLPHYSICS
     starts, controls, forces = [], [], []
     for i, action in enumerate(actions):
@@ -73,7 +78,7 @@ def bench(
     mode: str | None,
     steps: int,
     repeat: int = 3,
-    prepare: Callable[[gym.Env], None] | None = None,
+    prepare: Callable[[ArmEnv], None] | None = None,
 ) -> dict[str, float] | None:
     """Timings of `env_id` in control `mode` (None: the env's only mode), the best of `repeat`
     rounds, or None if the env does not offer the mode (see `round_timer`)."""
@@ -85,7 +90,7 @@ def round_timer(
     env_id: str,
     mode: str | None,
     steps: int,
-    prepare: Callable[[gym.Env], None] | None = None,
+    prepare: Callable[[ArmEnv], None] | None = None,
 ) -> Callable[[], Round] | None:
     """A function that times one round of `env_id` in control `mode` (None: the env's only
     mode), or None if the env does not offer the mode. `prepare`, if given, is called with the
@@ -95,11 +100,13 @@ def round_timer(
         wrapped = gym.make(env_id) if mode is None else gym.make(env_id, control_mode=mode)
     except ValueError:
         return None
-    env = wrapped.unwrapped
+    # (or Reacher-v5's MujocoEnv: only its model, data and frame_skip are read unguarded)
+    env = cast("ArmEnv", wrapped.unwrapped)
     if prepare is not None:
         prepare(env)
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, size=(steps, *env.action_space.shape)).astype(np.float32)
+    assert wrapped.spec is not None and wrapped.spec.max_episode_steps is not None  # (registered)
     episode = wrapped.spec.max_episode_steps
 
     # The raw baseline replays the physics of one env run exactly: the same start states, the

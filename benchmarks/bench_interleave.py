@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from typing import TYPE_CHECKING, cast
 
 import common  # sibling modules (benchmarks/ is on sys.path when run)
 import gymnasium as gym
@@ -27,6 +28,9 @@ import numpy as np
 from bench_env import record
 
 from arm_envs import ENV_IDS
+
+if TYPE_CHECKING:
+    from arm_envs.env import ArmEnv
 
 _ARRAYS = [np.random.default_rng(0).random(20) for _ in range(3)]
 
@@ -40,9 +44,9 @@ def snippet() -> dict[str, float]:
     return {"first": float(joined[0]), "last": float(joined[-1])}
 
 
-def bench(env_id: str, steps: int, repeat: int) -> dict[str, float]:
+def bench(env_id: str, steps: int, repeat: int) -> dict[str, str | float]:
     wrapped = gym.make(env_id, control_mode="torque")
-    env = wrapped.unwrapped
+    env = cast("ArmEnv", wrapped.unwrapped)
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, *env.action_space.shape))
     starts, controls, forces = record(env, actions.astype(np.float32), steps)
     model, frame_skip = env.model, env.frame_skip

@@ -28,10 +28,9 @@ from __future__ import annotations
 
 import argparse
 import warnings
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import common  # bench_env, common: sibling modules (benchmarks/ is on sys.path when run)
-import gymnasium as gym
 import numpy as np
 from bench_env import round_timer, summary
 
@@ -39,8 +38,12 @@ from arm_envs import ENV_IDS
 from arm_envs.limits import LIMIT_KEYS
 from arm_envs.tasks.base import Evaluation
 
+if TYPE_CHECKING:
+    from arm_envs.env import ArmEnv
+    from arm_envs.limits import LimitVerdicts
 
-def without_task_scoring(env: gym.Env) -> None:
+
+def without_task_scoring(env: ArmEnv) -> None:
     """Make `env`'s task evaluate every step to a constant (the reset's observation, reward 0,
     no info) instead of scoring it: what is left is the env's work around the task."""
     _, _ = env.reset(seed=0)
@@ -58,7 +61,7 @@ def without_task_scoring(env: gym.Env) -> None:
         info = {term: np.zeros(1) for term in task.reward_terms}
         return Evaluation(reset.observation, np.zeros(1), never, never, info)
 
-    task.evaluate = constant  # (this env's task only)
+    task.evaluate = constant  # type: ignore[method-assign]  # (this env's task only)
 
 
 class _NoViolations:
@@ -78,7 +81,7 @@ class _NoViolations:
         return None
 
 
-def without_limit_judging(env: gym.Env) -> None:
+def without_limit_judging(env: ArmEnv) -> None:
     """Judge `env`'s limits by a stand-in that finds nothing, instead of `judge` (every
     substep's records against the joint ranges, speeds and torque limits)."""
     import arm_envs.env as env_module
@@ -87,13 +90,16 @@ def without_limit_judging(env: gym.Env) -> None:
 
     def unjudged(action: Any, records: Any) -> Any:
         judge = env_module.judge
-        env_module.judge = lambda states, forces, limits: _NoViolations(states.shape[0])
+        # (_NoViolations: a stand-in with LimitVerdicts' methods)
+        env_module.judge = lambda states, forces, limits: cast(
+            "LimitVerdicts", _NoViolations(states.shape[0])
+        )
         try:
             return end_step(action, records)
         finally:
             env_module.judge = judge
 
-    env.end_step = unjudged
+    env.end_step = unjudged  # type: ignore[method-assign]  # (this env only: a stand-in)
 
 
 #: The cases measured per env id: (name, what `round_timer` is given to prepare the env).
@@ -131,6 +137,7 @@ def main(argv: list[str] | None = None) -> None:
         warnings.simplefilter("ignore")
         for _ in range(args.repeat):
             for case, one_round in timers.items():
+                assert one_round is not None  # (every env id offers torque control)
                 rounds[case].append(one_round())
     for env_id in ENV_IDS:
         whole, no_task, no_limits = (summary(rounds[env_id, name]) for name, _ in CASES)
