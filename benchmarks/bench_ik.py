@@ -367,11 +367,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ratios: dict[str, float] = {}
     if theirs:
         by_method = {row["method"]: row for row in rows}
-        for mink_name, ours in (
+        for mink_name, our_name in (
             ("mink position IK", "position IK"),
             ("mink full-pose IK", "full-pose IK"),
         ):
-            ratios[ours] = by_method[mink_name]["median_ms"] / by_method[ours]["median_ms"]
+            ratios[our_name] = by_method[mink_name]["median_ms"] / by_method[our_name]["median_ms"]
 
     print(
         f"IK on {args.n} random reachable targets (seed {args.seed}) from HOME_QPOS; "

@@ -30,7 +30,7 @@ from __future__ import annotations
 import argparse
 import os
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco makes a GL context
 
@@ -40,6 +40,9 @@ import mujoco
 import numpy as np
 
 from arm_envs import ENV_IDS
+
+if TYPE_CHECKING:
+    from arm_envs.env import ArmEnv
 
 REFERENCE_ENV = "Reacher-v5"
 SCENE, CLIP, BEFORE = "scene", "clip", "before"
@@ -88,12 +91,12 @@ def measure(
     env = gym.make(env_id, render_mode="rgb_array", width=width, height=height)
     try:
         if case == BEFORE:
-            apply_before(env.unwrapped.model)
+            apply_before(cast("ArmEnv", env.unwrapped).model)  # (our envs only)
         elif case == CLIP:
-            apply_clip(env.unwrapped.model)
+            apply_clip(cast("ArmEnv", env.unwrapped).model)
         env.reset(seed=0)
         started = time.perf_counter()
-        frame = env.render()
+        frame = cast("np.ndarray | None", env.render())  # (render_mode rgb_array)
         first = time.perf_counter() - started
         if frame is None or frame.shape != (height, width, 3):
             raise RuntimeError(
@@ -125,7 +128,7 @@ def run(
     cases = [(env_id, case, size) for size in sizes for env_id in env_ids for case in ours]
     cases += [(REFERENCE_ENV, SCENE, size) for size in sizes]
     measured = common.rounds(
-        {case: lambda case=case: measure(*case, frames=frames, warmup=warmup) for case in cases},
+        {case: lambda case=case: measure(*case, frames=frames, warmup=warmup) for case in cases},  # type: ignore[misc]  # (mypy cannot type a lambda's default arguments)
         rounds,
     )
     per_frame = {case: [ms for ms, _ in times] for case, times in measured.items()}

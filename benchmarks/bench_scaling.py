@@ -103,9 +103,10 @@ def env_scaling(
         for t in threads:
             nthread = rollout_threads(t)
             row["ceiling"][str(t)] = common.best_rate(
-                repeat, lambda n=n, s=steps, k=nthread: ceiling(n, s, k)
+                repeat,
+                lambda n=n, s=steps, k=nthread: ceiling(n, s, k),  # type: ignore[misc]  # (mypy cannot type a lambda's default arguments)
             )
-        row["native"] = common.best_rate(repeat, lambda n=n, s=steps: throughput(make_native(n), s))
+        row["native"] = common.best_rate(repeat, lambda n=n, s=steps: throughput(make_native(n), s))  # type: ignore[misc]  # (mypy cannot type a lambda's default arguments)
         rows.append(row)
         print(f"  env steps: N={n} done", file=sys.stderr, flush=True)
     return {
@@ -177,7 +178,8 @@ def ik_scaling(
     for size in [b for b in batches if b <= count]:
         chunks = [positions[i : i + size] for i in range(0, count, size)]
         seconds, converged = common.best_seconds(
-            repeat, lambda chunks=chunks: sum(_solve_share(arm, chunk) for chunk in chunks)
+            repeat,
+            lambda chunks=chunks: sum(_solve_share(arm, chunk) for chunk in chunks),  # type: ignore[misc]  # (mypy cannot type a lambda's default arguments)
         )
         check(converged, f"in batches of {size}")
         batch_rows.append(
@@ -190,6 +192,7 @@ def ik_scaling(
         )
 
     worker_rows = []
+    pool: ThreadPoolExecutor | multiprocessing.pool.Pool  # (threads, then processes)
     for t in threads:
         arms = [Arm.from_xml() for _ in range(t)]  # ik.py: one Arm per thread
         for worker_arm in arms:
@@ -199,7 +202,7 @@ def ik_scaling(
         with ThreadPoolExecutor(max_workers=t) as pool:
             seconds, converged = common.best_seconds(
                 repeat,
-                lambda pool=pool, arms=arms, shares=shares: sum(
+                lambda pool=pool, arms=arms, shares=shares: sum(  # type: ignore[misc]  # (mypy cannot type a lambda's default arguments)
                     pool.map(_solve_share, arms, shares)
                 ),
             )
@@ -262,6 +265,7 @@ def _vector_episodes(policy_name: str, num_envs: int, rounds: int) -> tuple[floa
     single = gym.make(ENV_ID, control_mode=CONTROL_MODE)
     policy = make_policy(policy_name, single)
     vec = make_native(num_envs)
+    assert single.spec is not None and single.spec.max_episode_steps is not None  # (registered)
     episode_steps = single.spec.max_episode_steps
     single.close()
     obs, _ = vec.reset(seed=0)
@@ -304,7 +308,7 @@ def eval_scaling(
     rows = []
     for name in policies:
         if 1 in envs:
-            rate = common.best_rate(repeat, lambda name=name: _single_loop_episodes(name, rounds))
+            rate = common.best_rate(repeat, lambda name=name: _single_loop_episodes(name, rounds))  # type: ignore[misc]  # (mypy cannot type a lambda's default arguments)
             rows.append(
                 {
                     "policy": name,

@@ -17,7 +17,7 @@ import argparse
 import math
 import timeit
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import common  # (benchmarks/ is on sys.path when run)
 import gymnasium as gym
@@ -28,13 +28,16 @@ import arm_envs  # noqa: F401
 from arm_envs.env import StateReader
 from arm_envs.numeric import clip
 
+if TYPE_CHECKING:
+    from arm_envs.env import ArmEnv
+
 #: The least a trick must buy per env step to stay (us).
 KEEP_US = 0.5
 
 
 def _cases() -> list[tuple[str, str, int, Callable[[], Any], Callable[[], Any]]]:
     """(trick, plain version, calls per env step, trick, plain)."""
-    env = gym.make("ArmImpedance-v0").unwrapped
+    env = cast("ArmEnv", gym.make("ArmImpedance-v0").unwrapped)
     env.reset(seed=0)
     data, site = env.data, env.arm.site_id
     reader = StateReader(data, site, joint_torque=True)
@@ -76,7 +79,7 @@ def _cases() -> list[tuple[str, str, int, Callable[[], Any], Callable[[], Any]]]
     def isfinite_all() -> Any:
         return bool(np.isfinite(action).all())
 
-    reach = gym.make("ArmReach-v0").unwrapped
+    reach = cast("ArmEnv", gym.make("ArmReach-v0").unwrapped)
     reach.reset(seed=0)
     agent_action = np.random.default_rng(1).uniform(-1, 1, size=7).astype(np.float32)
 

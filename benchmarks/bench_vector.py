@@ -38,7 +38,7 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, cast
 
 import common  # benchmarks/common.py (benchmarks/ is on sys.path when run)
 import gymnasium as gym
@@ -66,7 +66,8 @@ CASES: dict[str, tuple[str, dict[str, Any]]] = {
 def actions_for(vec: gym.vector.VectorEnv, steps: int) -> np.ndarray:
     """The actions `throughput` feeds: a warm-up step, then `steps` timed ones (seed 0)."""
     rng = np.random.default_rng(0)
-    actions = rng.uniform(-1, 1, size=(steps, *vec.action_space.shape)).astype(np.float32)
+    shape = cast(gym.spaces.Box, vec.action_space).shape
+    actions = rng.uniform(-1, 1, size=(steps, *shape)).astype(np.float32)
     return np.concatenate((actions[:1], actions))
 
 
@@ -87,12 +88,15 @@ def native(
     num_envs: int, env_id: str = ENV_ID, threads: int | None = None, **kwargs: Any
 ) -> ArmVectorEnv:
     """The native vector env (arm_envs.vector.ArmVectorEnv)."""
-    return gym.make_vec(
-        env_id,
-        num_envs=num_envs,
-        vectorization_mode="vector_entry_point",
-        num_threads=threads,
-        **kwargs,
+    return cast(
+        ArmVectorEnv,
+        gym.make_vec(
+            env_id,
+            num_envs=num_envs,
+            vectorization_mode="vector_entry_point",
+            num_threads=threads,
+            **kwargs,
+        ),
     )
 
 
@@ -193,7 +197,7 @@ def native_parts(vec: ArmVectorEnv, steps: int) -> dict[str, float]:
     batch, task = vec.physics, vec.envs[0].task  # (the task that scores every arm)
     batch.rollout = timed("rollout", batch.rollout)
     batch.forward = timed("final stages", batch.forward)
-    task.evaluate = timed("evaluate", task.evaluate)
+    task.evaluate = timed("evaluate", task.evaluate)  # type: ignore[method-assign]  # (this run)
     judge = env_module.judge
     env_module.judge = timed("judge", judge)
     try:
@@ -236,7 +240,7 @@ def sensor_cost(num_envs: int, steps: int, repeat: int, threads: int | None) -> 
     models, rounds interleaved, the best of each."""
     env_id, kwargs = CASES["impedance"]
     replay = BatchReplay(num_envs, steps, env_id, threads, **kwargs)
-    plain = without_contact_sensor(gym.make(env_id, **kwargs).unwrapped)
+    plain = without_contact_sensor(cast(ArmEnv, gym.make(env_id, **kwargs).unwrapped))
     with_sensor = replay.batch()
     without = replay.batch([plain] * num_envs)
     rates = [(replay.run(with_sensor), replay.run(without)) for _ in range(repeat)]
@@ -420,7 +424,7 @@ RolloutCall = tuple[list, np.ndarray, np.ndarray, np.ndarray]
 def prepare_ceiling(num_envs: int, steps: int) -> list[RolloutCall]:
     """The rollout calls of bench_scaling's ceiling: per env step of the native run, the models,
     states and held controls of the arms that stepped, and a preallocated output."""
-    env = gym.make(ENV_ID).unwrapped
+    env = cast(ArmEnv, gym.make(ENV_ID).unwrapped)
     model, frame_skip = env.model, env.frame_skip
     state_size = mujoco.mj_stateSize(model, FULL_PHYSICS)
     calls = []

@@ -406,7 +406,7 @@ def fields(
     }
     for name, make_table in makers.items():
         out[name] = attempt(
-            lambda make_table=make_table: make_table(results),
+            lambda make_table=make_table: make_table(results),  # type: ignore[misc]  # (mypy cannot type a lambda's default arguments)
             lambda why: f"*Not measured in this run: {why}.*",
         )
     for name in ("env", "vector", "ik", "policies", "scaling", "render"):

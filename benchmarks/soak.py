@@ -56,7 +56,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import common  # a sibling module (benchmarks/ is on sys.path when run)
 import gymnasium as gym
@@ -66,6 +66,9 @@ import arm_envs  # noqa: F401  (registers the ids)
 from arm_envs import ENV_IDS
 from arm_envs.control import CONTROL_MODES
 from arm_envs.limits import LIMIT_KEYS
+
+if TYPE_CHECKING:
+    from arm_envs.env import ArmEnv
 
 PATTERNS = ("random", "bang_bang", "alternating", "sticky", "out_of_range", "zero")
 #: kwargs variants that unlock more control modes
@@ -177,7 +180,8 @@ class CaseState:
     def options(self) -> dict[str, Any] | None:
         if self.rng.random() >= OPTIONS_SHARE:
             return None
-        base = self.env.unwrapped
+        assert self.env is not None  # (made by build)
+        base = cast("ArmEnv", self.env.unwrapped)
         keys = base.task.option_keys
         arm = base.arm
         options: dict[str, Any] = {}
@@ -197,6 +201,7 @@ class CaseState:
     def reset(self) -> Any:
         options = self.options()
         seed = int(self.rng.integers(2**31))
+        assert self.env is not None  # (made by build)
         try:
             observation, _ = self.env.reset(seed=seed, options=options)
         except Exception as error:  # a failed reset is a failure; report it and go on
@@ -213,13 +218,15 @@ class CaseState:
     def new_pattern(self) -> None:
         self.pattern = PATTERNS[int(self.rng.integers(len(PATTERNS)))]
         self.patterns[self.pattern] = self.patterns.get(self.pattern, 0) + 1
-        shape = self.env.action_space.shape
+        assert self.env is not None  # (made by build)
+        shape = cast(gym.spaces.Box, self.env.action_space).shape
         self.held = self.rng.choice([-1.0, 1.0], size=shape).astype(np.float32)
         self.hold_left = int(self.rng.integers(1, 21))
         self.sign = 1.0
 
     def action(self) -> np.ndarray:
-        shape = self.env.action_space.shape
+        assert self.env is not None and self.held is not None  # (made by build, new_pattern)
+        shape = cast(gym.spaces.Box, self.env.action_space).shape
         pattern = self.pattern
         if pattern == "random":
             return self.rng.uniform(-1.0, 1.0, shape).astype(np.float32)
@@ -272,6 +279,7 @@ class CaseState:
     # ---------------------------------------------------------------- steps
     def run(self, steps: int, leak: list[bytes], leak_bytes: int) -> None:
         env = self.env
+        assert env is not None  # (made by build)
         clock = time.perf_counter
         for _ in range(steps):
             action = self.action()
@@ -295,6 +303,7 @@ class CaseState:
                 if self.episodes % REBUILD_EVERY == 0:
                     self.build()
                     env = self.env
+                    assert env is not None  # (made by build)
                 else:
                     self.reset()
             elif self.rng.random() < MID_EPISODE_RESET:
