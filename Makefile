@@ -36,6 +36,7 @@ bench: $(STAMP)
 lint: $(STAMP)
 	$(PY) -m ruff check arm_envs baselines tests benchmarks
 	$(PY) -m ruff format --check arm_envs baselines tests benchmarks
+	$(PY) -m mypy
 
 clean:
 	rm -rf $(VENV) build *.egg-info
