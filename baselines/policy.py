@@ -169,6 +169,21 @@ class ClassicalPolicy(Policy):
         self._planned = np.zeros(0, dtype=bool)  # whether each row has a plan for its episode
         self._goals: np.ndarray | None = None  # the desired goal each row planned for
 
+    @property
+    def controller_state(self) -> Any:
+        """The per-row controller state this policy keeps (what `new_state` made, as
+        `start_episodes` and `act` left it; None before the first predict and after `reset`).
+
+        The live object, not a copy, for inspection (tests, plots): read it, never write it.
+        """
+        return self._state
+
+    @property
+    def planned(self) -> np.ndarray:
+        """Whether each row of the current batch has a plan for its episode (a copy, (rows,)
+        bool; a row without one plans at its next predict)."""
+        return self._planned.copy()
+
     @abstractmethod
     def new_state(self, rows: int) -> Any:
         """Empty controller state for `rows` envs (every row is planned before it acts)."""

@@ -315,18 +315,26 @@ def test_a_frame_larger_than_the_offscreen_buffer_is_not_black():
 
 
 def test_visual_options_reach_the_renderer():
-    flag = int(mujoco.mjtVisFlag.mjVIS_CONTACTPOINT)
-    env = gym.make("ArmImpedance-v0", render_mode="rgb_array", visual_options={flag: True})
+    """Checked in the frames: the centres of mass (a flag drawn in every frame, where contact
+    points need a contact) show where the flag is on, at construction or set later."""
+    flag = int(mujoco.mjtVisFlag.mjVIS_COM)
+    size = {"render_mode": "rgb_array", "width": 160, "height": 120}
+    env = gym.make("ArmImpedance-v0", visual_options={flag: True}, **size)
     env.reset(seed=0)
-    env.render()
-    viewer = env.unwrapped._renderer._get_viewer("rgb_array")
-    assert viewer.vopt.flags[flag] == 1
+    drawn = env.render().copy()
     env.unwrapped.visual_options = {flag: False}
-    env.render()
-    assert env.unwrapped._renderer._get_viewer("rgb_array").vopt.flags[flag] == 0
+    hidden = env.render().copy()
+    assert not np.array_equal(drawn, hidden)
+    plain = gym.make("ArmImpedance-v0", **size)
+    plain.reset(seed=0)
+    np.testing.assert_array_equal(hidden, plain.render())
+    env.unwrapped.visual_options = {flag: True}
+    np.testing.assert_array_equal(env.render(), drawn)
+    env.close()
+    plain.close()
     enum = mujoco.mjtVisFlag.mjVIS_CONTACTPOINT  # the enum itself, as the docstring offers
     assert gym.make("ArmReach-v0", visual_options={enum: True}).unwrapped.visual_options == {
-        flag: True
+        int(enum): True
     }
     with pytest.raises(TypeError):
         gym.make("ArmReach-v0", visual_options=[1])

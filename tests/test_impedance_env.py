@@ -12,7 +12,7 @@ from gymnasium.utils.env_checker import check_env, data_equivalence
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import arm_envs  # noqa: F401  (registers the ids)
-from arm_envs.env import ArmImpedanceEnv
+from arm_envs.env import WALL_CAMERA_CONFIG, ArmImpedanceEnv
 from arm_envs.tasks.impedance import CLEARANCE, FREE_MARGIN, STANDOFF
 
 MODES = ["torque", "joint_position", "ee_delta"]
@@ -463,8 +463,17 @@ def test_rgb_frames_render_and_show_the_surface():
     for frame in frames.values():
         assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8 and frame.std() > 10
     assert np.abs(frames["table"].astype(int) - frames[None].astype(int)).mean() > 1.0
-    # the wall gets a side view, since the default camera would look at the arm through it
-    assert make(surface="wall").unwrapped._render_kwargs["default_cam_config"]["azimuth"] == 90.0
+    # the wall gets a side view (azimuth 90), since the default camera would look at the arm
+    # through it: its frame is the one WALL_CAMERA_CONFIG's camera renders
+    assert WALL_CAMERA_CONFIG["azimuth"] == 90.0
+    views = {}
+    for name, config in (("default", None), ("wall", WALL_CAMERA_CONFIG)):
+        kwargs = {} if config is None else {"default_camera_config": config}
+        env = make(surface="wall", render_mode="rgb_array", width=96, height=72, **kwargs)
+        env.reset(seed=0)
+        views[name] = env.render()
+        env.close()
+    np.testing.assert_array_equal(views["default"], views["wall"])
 
 
 def test_stepped_past_its_end_the_episode_counts_each_recovery_check_once():

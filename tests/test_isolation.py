@@ -298,8 +298,8 @@ def test_two_policies_of_the_same_name_keep_separate_plans(name: str) -> None:
     for seed in (10, 11):
         np.testing.assert_array_equal(np.array(acted[seed]), np.array(expected[seed]))
     first, second = policies[10], policies[11]
-    assert first._state is not second._state
-    for name_, mine, theirs in state_arrays(first._state, second._state):
+    assert first.controller_state is not second.controller_state
+    for name_, mine, theirs in state_arrays(first.controller_state, second.controller_state):
         assert not np.shares_memory(mine, theirs), f"{name_} is shared"
     assert first.arm.data is not second.arm.data
 

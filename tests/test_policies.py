@@ -100,10 +100,10 @@ def test_new_target_without_episode_start_replans():
     policy = make_policy("ik", env)
     obs, _ = env.reset(seed=0)
     policy.predict(obs)
-    goal_a = policy._state.q_goal[0].copy()
+    goal_a = policy.controller_state.q_goal[0].copy()
     obs, _ = env.reset(seed=1)
     policy.predict(obs)
-    assert not np.allclose(policy._state.q_goal[0], goal_a)
+    assert not np.allclose(policy.controller_state.q_goal[0], goal_a)
 
 
 def test_nullspace_variants_stay_nearer_the_posture():
@@ -115,7 +115,9 @@ def test_nullspace_variants_stay_nearer_the_posture():
         for seed in range(10):
             obs, _ = env.reset(seed=seed)
             policy.predict(obs, episode_start=np.array([True]))
-            total += np.linalg.norm(policy._state.q_goal[0] - np.array([1, 1, -1, -1, 1, 1, 1]))
+            total += np.linalg.norm(
+                policy.controller_state.q_goal[0] - np.array([1, 1, -1, -1, 1, 1, 1])
+            )
         distances[name] = total
     assert distances["ik_nullspace"] < distances["ik"]
 

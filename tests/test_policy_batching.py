@@ -109,7 +109,7 @@ def test_batched_predict_equals_single_through_the_touch_down(name: str) -> None
             single, _ = policy.predict(observations[row], episode_start=starts[row : row + 1])
             np.testing.assert_array_equal(actions[row], single, err_msg=f"row {row} step {step}")
             np.testing.assert_array_equal(
-                batched._state.guard_depth[row], policy._state.guard_depth[0]
+                batched.controller_state.guard_depth[row], policy.controller_state.guard_depth[0]
             )
         reference = batched.last_reference(0)["x"]
         held |= not np.array_equal(reference, observations[0][batched.layout["ee_pos_ref"]])
@@ -178,7 +178,7 @@ def test_a_row_that_cannot_act_is_named_and_replans() -> None:
     huge["observation"][1, 7:14] = 1e300  # joint velocities no arm reaches: the bias overflows
     with pytest.raises(ObservationError, match="cannot act on observation row 1"):
         policy.predict(huge)
-    assert not policy._planned[1] and policy._planned[0] and policy._planned[2]
+    assert policy.planned.tolist() == [True, False, True]
     actions, _ = policy.predict(stack(observations))
     assert np.isfinite(actions).all()
 

@@ -114,7 +114,7 @@ def modal_damping_ratios(inertia, damping, stiffness) -> np.ndarray:
 
 
 def damping_at(policy, q):
-    arm = policy._arm_rows(q, np.zeros(q.shape))
+    arm = policy.arm_rows(q, np.zeros(q.shape))
     damping, inertia = policy.damping_matrices(arm)
     return arm, damping, inertia
 
@@ -158,7 +158,7 @@ def test_impedance_damping_with_the_configured_anisotropic_stiffness():
     assert policy.damping is None and policy.damping_ratio == 1.0
     q = configurations(policy.arm)
     _, damping, inertia = damping_at(policy, q)
-    stiffness = np.diag(policy._stiffness[0])
+    stiffness = policy.stiffness_matrix
     for i in range(len(q)):
         np.testing.assert_allclose(damping[i], damping[i].T, rtol=0, atol=1e-9)
         assert np.linalg.eigvalsh(damping[i]).min() > 0
@@ -202,8 +202,8 @@ def test_the_tool_axis_is_aligned_with_the_surface_normal(name):
     for seed in range(3):
         observation, _ = env.reset(seed=seed)
         policy.predict(observation)
-        start = policy.arm.fk(policy._state.q_start[0])[1]
-        target = policy._state.rotation_target[0]
+        start = policy.arm.fk(policy.controller_state.q_start[0])[1]
+        target = policy.controller_state.rotation_target[0]
         np.testing.assert_allclose(target[:, 2], normal, atol=1e-12)  # z_ee = normal
         np.testing.assert_allclose(target @ target.T, np.eye(3), atol=1e-12)
         # the smallest such rotation: about an axis normal to both the start's z and n
@@ -229,8 +229,8 @@ def test_elsewhere_the_start_orientation_is_held(name):
     assert policy.orientation_mode == "hold"
     observation, _ = env.reset(seed=2)
     policy.predict(observation)
-    start = policy.arm.fk(policy._state.q_start[0])[1]
-    np.testing.assert_array_equal(policy._state.rotation_target[0], start)
+    start = policy.arm.fk(policy.controller_state.q_start[0])[1]
+    np.testing.assert_array_equal(policy.controller_state.rotation_target[0], start)
     for _ in range(30):
         action, _ = policy.predict(observation)
         observation, *_ = env.step(action)

@@ -188,6 +188,9 @@ class CartesianController(ArmController):
     from the surface the reference is untouched; motion out of the surface is never held back.
     """
 
+    #: what one pass of the arm model computes per row for the control law (set by subclasses)
+    _arm_rows: ArmRows
+
     def __init__(
         self,
         env: gym.Env,
@@ -253,6 +256,13 @@ class CartesianController(ArmController):
         if self.task_dims == 3:
             return as_row(linear)
         return as_row(np.concatenate([linear, angular]))
+
+    def arm_rows(self, q: np.ndarray, dq: np.ndarray | None = None) -> ArmRows:
+        """The nominal arm evaluated at the rows of q (R, n) (and dq) as the control law reads
+        it (Jacobians, J M^-1, ...: what `damping_matrices` and `act` take). The arrays are
+        the controller's own, overwritten by its next evaluation (and by predict): copy what
+        must outlive it. q, dq: finite float64 rows."""
+        return self._arm_rows(q, dq)
 
     def new_state(self, rows: int) -> CartesianPlans:
         return CartesianPlans(
@@ -453,6 +463,12 @@ class ImpedanceController(CartesianController):
         self._arm_rows = ArmRows(
             self.arm, angular=k == 6, jacobian_minv=True, mass=True, gravity=True, bias=True
         )
+
+    @property
+    def stiffness_matrix(self) -> np.ndarray:
+        """K (task_dims, task_dims): the diagonal task-space stiffness of the control law,
+        diag(stiffness (N/m)[, rotational_stiffness (N m/rad)]) (a copy)."""
+        return np.diag(self._stiffness[0])
 
     def damping_matrices(self, arm: ArmRows) -> tuple[np.ndarray, np.ndarray]:
         """(D, Lambda) at `arm`, each (R, k, k)."""
