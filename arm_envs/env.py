@@ -425,6 +425,21 @@ class ArmEnv(gym.Env):
 
     # ------------------------------------------------------------- rendering
     @property
+    def default_camera_config(self) -> dict[str, Any]:
+        """The free camera the renderer draws from (distance, azimuth, elevation, lookat), as
+        Gymnasium's renderer sets it on a `mujoco.MjvCamera` (a copy)."""
+        config = self._render_kwargs["default_cam_config"]
+        return {
+            key: np.array(value) if isinstance(value, np.ndarray) else value
+            for key, value in config.items()
+        }
+
+    @property
+    def render_size(self) -> tuple[int, int]:
+        """(width, height) of an offscreen frame, in pixels."""
+        return self._render_kwargs["width"], self._render_kwargs["height"]
+
+    @property
     def visual_options(self) -> dict[int, bool]:
         """MuJoCo visualisation flags ({mujoco.mjtVisFlag: bool}) the renderer applies (a
         copy). Setting them takes effect from the next frame (the renderer is made anew)."""

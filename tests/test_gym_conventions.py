@@ -211,10 +211,16 @@ def test_a_restored_state_truncates_where_its_new_env_does():
 
 # ------------------------------------------------------------------- cameras
 def projected_pixel(env, point: np.ndarray) -> tuple[float, float, float]:
-    """(column, row, depth) of a world point in the env's default free camera's image."""
-    renderer = env.unwrapped._renderer
-    viewer = renderer._get_viewer("rgb_array")
-    camera = viewer.cam
+    """(column, row, depth) of a world point in the env's default free camera's image: the
+    camera built from the env's `default_camera_config` as Gymnasium's renderer builds it."""
+    camera = mujoco.MjvCamera()
+    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+    for key, value in env.unwrapped.default_camera_config.items():
+        if isinstance(value, np.ndarray):
+            getattr(camera, key)[:] = value
+        else:
+            setattr(camera, key, value)
+    width, height = env.unwrapped.render_size
     scene = mujoco.MjvScene(env.unwrapped.model, maxgeom=1000)
     mujoco.mjv_updateScene(
         env.unwrapped.model,
@@ -234,12 +240,11 @@ def projected_pixel(env, point: np.ndarray) -> tuple[float, float, float]:
     frustum = scene.camera[0]
     near = frustum.frustum_near
     half_height = frustum.frustum_top
-    half_width = half_height * viewer.viewport.width / viewer.viewport.height
+    half_width = half_height * width / height
     offset = point - eye
     depth = offset @ forward
     x = (offset @ right) * near / depth / half_width
     y = (offset @ up) * near / depth / half_height
-    width, height = viewer.viewport.width, viewer.viewport.height
     return (x + 1) / 2 * width, (1 - y) / 2 * height, depth
 
 
