@@ -295,13 +295,13 @@ class ArmEnv(gym.Env):
         offscreen.offwidth = max(int(offscreen.offwidth), int(width))
         offscreen.offheight = max(int(offscreen.offheight), int(height))
         self._dt = float(self.model.opt.timestep) * self.frame_skip
-        self.data = mujoco.MjData(self.model)
+        self._data = mujoco.MjData(self.model)
         self.arm = Arm(self.model, ee_site=ee_site)
         if self.model.nu != self.arm.n:
             raise ValueError(
                 f"xml_file must have one actuator per joint ({self.arm.n}), it has {self.model.nu}"
             )
-        self.control.bind(self.arm, self.data)
+        self.control.bind(self.arm, self._data)
         self.task.bind(self.model, self.arm, self.dt)
         self.safety_stop = bool(safety_stop)
         #: The limits every physics substep is judged against (`arm_envs.limits`; views of
@@ -318,13 +318,16 @@ class ArmEnv(gym.Env):
         self.observation_space = self.task.observation_space
         self._action_shape = self.action_space.shape
         self._site_id = self.arm.site_id
-        self._reader = StateReader(self.data, self._site_id, task.reads_joint_torque)
+        self._reader = StateReader(self._data, self._site_id, task.reads_joint_torque)
         #: The last measured state ((1, size), `StateReader`'s layout) and its time ((1,)), rows
         #: a vector env may share (`share_rows`).
         self.measured = np.zeros((1, self._reader.size))
         self.measured_time = np.zeros(1)
         self._needs_reset = True
         self._last_observation: Any = None
+        #: Set by a vector env that holds this env's physics in its batch (`share_rows`): the
+        #: call that brings `data` up to date.
+        self._owner: Callable[[], None] | None = None
         nq, nv = self.model.nq, self.model.nv
         ee = nq + nv
         #: Where a `measured` row holds what.
@@ -360,6 +363,28 @@ class ArmEnv(gym.Env):
             cameras = [self.model.camera(i).name for i in range(self.model.ncam)]
             raise ValueError(f"camera {camera_name!r} not found; available: {cameras}")
 
+    # ------------------------------------------------------------ simulation
+    @property
+    def data(self) -> mujoco.MjData:
+        """The simulation's `MjData` (as Gymnasium's `MujocoEnv.data`). A sub-env of a vector
+        env keeps its physics in the vector env's batch between steps; reading `data` brings it
+        up to date there first (and the next vector step takes back what was written)."""
+        if self._owner is not None:
+            self._owner()
+        return self._data
+
+    def _sync(self) -> None:
+        """Bring `data` up to date where a vector env holds the physics (see `data`)."""
+        if self._owner is not None:
+            self._owner()
+
+    def __getstate__(self) -> dict[str, Any]:
+        # A copy is a standalone env with the state as of now (not tied to a vector env).
+        self._sync()
+        state = dict(vars(self))
+        state["_owner"] = None
+        return state
+
     # ---------------------------------------------------------------- timing
     @property
     def dt(self) -> float:
@@ -370,19 +395,20 @@ class ArmEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
+        self._sync()
         super().reset(seed=seed)
         self._set_truncation()
         qpos = self.task.reset(self.np_random, self.arm, options)
-        mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[:] = qpos
+        mujoco.mj_resetData(self.model, self._data)
+        self._data.qpos[:] = qpos
         self.control.reset(qpos)
         self._place_marker()
-        mujoco.mj_forward(self.model, self.data)
+        mujoco.mj_forward(self.model, self._data)
         self._reader.read(out=self.measured[0])
         self.measured[0, self.layout.ee_vel] = 0.0
-        self.measured_time[0] = self.data.time
+        self.measured_time[0] = self._data.time
         self._needs_reset = False
-        sensors = self.data.sensordata[None, None] if self.task.reads_sensors else None
+        sensors = self._data.sensordata[None, None] if self.task.reads_sensors else None
         evaluation = self.task.evaluate(self.task.rows, self.state, None, sensors)
         self._last_observation = row_observation(evaluation.observation, 0)
         info = row_info(evaluation.info, 0)
@@ -419,9 +445,11 @@ class ArmEnv(gym.Env):
         self._set_truncation()
 
     def _set_truncation(self) -> None:
-        own = getattr(self.task, "episode_steps", None)
-        if own is not None and hasattr(self.task, "truncation_steps"):
-            self.task.truncation_steps = sys.maxsize if self.follows_time_limit else own
+        # (in the task's rows, so that every arm of a vector env follows its own setting)
+        rows = self.task.rows
+        if "truncation_steps" in rows.names:
+            own = self.task.episode_steps
+            rows.truncation_steps[0] = sys.maxsize if self.follows_time_limit else own
 
     # ------------------------------------------------------------- rendering
     @property
@@ -459,10 +487,11 @@ class ArmEnv(gym.Env):
         same arguments): the same actions then give the same observations, rewards and infos
         bit for bit. (Wrappers keep their own state: a TimeLimit's step count is not the env's
         to save.)"""
+        self._sync()
         if self._needs_reset:
             raise gym.error.ResetNeeded("call reset() before get_state()")
         physics = np.empty(mujoco.mj_stateSize(self.model, SAVED_STATE))
-        mujoco.mj_getState(self.model, self.data, physics, SAVED_STATE)
+        mujoco.mj_getState(self.model, self._data, physics, SAVED_STATE)
         episode = copy.deepcopy(
             (
                 _episode_attributes(self.task),
@@ -492,7 +521,7 @@ class ArmEnv(gym.Env):
 
     def _shared_memo(self) -> dict[int, Any]:
         """deepcopy's memo for the objects a state shares with the env rather than copies."""
-        shared = [self, self.task, self.control, self.model, self.data, self.arm]
+        shared = [self, self.task, self.control, self.model, self._data, self.arm]
         return {id(item): item for item in shared}
 
     def _restore_state(self, saved: ArmEnvState) -> None:
@@ -520,7 +549,7 @@ class ArmEnv(gym.Env):
         task, rows, control, measured, measured_time, observation = copy.deepcopy(
             saved.episode, self._shared_memo()
         )
-        mujoco.mj_setState(self.model, self.data, physics, SAVED_STATE)
+        mujoco.mj_setState(self.model, self._data, physics, SAVED_STATE)
         vars(self.task).update(task)
         self.task.rows.restore(rows)
         vars(self.control).update(control)
@@ -534,7 +563,7 @@ class ArmEnv(gym.Env):
         self._set_truncation()
         # The stages a step computes at its final state, for what reads `data` before the next
         # step (a frame, the controls).
-        self.physics.final_stages(self.model, self.data)
+        self.physics.final_stages(self.model, self._data)
 
     def set_state(self, qpos: Any, qvel: Any = None) -> None:
         """`set_state(saved)`: restore an `ArmEnvState` from `get_state` (the whole episode's
@@ -547,6 +576,7 @@ class ArmEnv(gym.Env):
         need to be finite: MuJoCo's own checks in the next step judge whether the simulation
         can go on from them. (Edits of `model` act from the next step's first substep.)
         """
+        self._sync()
         if isinstance(qpos, ArmEnvState):
             if qvel is not None:
                 raise TypeError("set_state(saved) takes no qvel: the saved state has it")
@@ -559,7 +589,7 @@ class ArmEnv(gym.Env):
             )
         if self._needs_reset:
             raise gym.error.ResetNeeded("call reset() before set_state()")
-        model, data = self.model, self.data
+        model, data = self.model, self._data
         values = []
         for name, value, size in (("qpos", qpos, model.nq), ("qvel", qvel, model.nv)):
             array = checks.real_array(name, value, dtype=None, finite=False).astype(np.float64)
@@ -578,8 +608,9 @@ class ArmEnv(gym.Env):
     def step(self, action: Any) -> StepOutcome:
         """Gymnasium's step: `begin_step` (the action's checks, the controls, the task's
         inputs), the physics (`StepPhysics`), `end_step` (the measurement and the score)."""
+        self._sync()
         action = self.begin_step(action)
-        records = self.physics.step((self.model,), (self.data,))
+        records = self.physics.step((self.model,), (self._data,))
         return self.end_step(action, records)
 
     def begin_step(self, action: Any) -> np.ndarray:
@@ -596,16 +627,16 @@ class ArmEnv(gym.Env):
         """Write the controls for a checked action (float64, clipped to [-1, 1]) and the
         task's inputs (its external forces) into `data`, for the next step's physics."""
         self.control.apply(action, self.measured[0, : self.model.nq])
-        self.task.before_step(self.data, float(self.measured_time[0]))
+        self.task.before_step(self._data, float(self.measured_time[0]))
 
     def end_step(self, action: np.ndarray, records: StepRecords) -> StepOutcome:
         """The last part of a step, after its physics: measure the final state, score it
         (`score_arms` for a batch of one) and judge its substeps' limits; returns what `step`
         returns."""
         fresh = self._reader.read()[None]
-        times = np.array([self.data.time])
+        times = np.array([self._data.time])
         # (MuJoCo's warnings settle an episode's first step: see `score_arms`)
-        warned = np.array([diverging(self.data)]) if self.measured_time[0] == 0.0 else None
+        warned = np.array([diverging(self._data)]) if self.measured_time[0] == 0.0 else None
         scored = score_arms(
             self.task,
             self.task.rows,
@@ -627,7 +658,7 @@ class ArmEnv(gym.Env):
         info.update(verdicts.info(0))
         terminated = bool(evaluation.terminated[0])
         if self.safety_stop:
-            violation = verdicts.violation(0, self.data.time)
+            violation = verdicts.violation(0, self._data.time)
             if violation is not None:
                 info["safety_stop"] = violation
                 terminated = True
@@ -643,6 +674,7 @@ class ArmEnv(gym.Env):
         )
 
     def render(self) -> np.ndarray | None:
+        self._sync()
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to gym.make")
             return None
@@ -655,11 +687,11 @@ class ArmEnv(gym.Env):
             self._place_marker()
             # The marker body's pose for the frame; the arm's kinematics come out bit for bit
             # the same (mj_kinematics is a function of qpos and the mocap poses only).
-            mujoco.mj_kinematics(self.model, self.data)
+            mujoco.mj_kinematics(self.model, self._data)
         if self._renderer is None:
             from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
 
-            self._renderer = MujocoRenderer(self.model, self.data, **self._render_kwargs)
+            self._renderer = MujocoRenderer(self.model, self._data, **self._render_kwargs)
         return self._renderer.render(self.render_mode)
 
     def close(self) -> None:
@@ -709,14 +741,14 @@ class ArmEnv(gym.Env):
         position = self.task.marker_position()
         if position is None:
             position = np.array([0.0, 0.0, -10.0])  # out of sight, under the floor
-        self.data.mocap_pos[self._marker_mocap] = position
+        self._data.mocap_pos[self._marker_mocap] = position
 
     def _divergence_reason(self) -> str:
         """Which MuJoCo instability warning fired. MuJoCo checks qpos, qvel and qacc for NaN and
         values beyond mjMAXVAL at every step and resets the data when it finds one, so these
         warnings catch every non-finite state too."""
-        fired = [kind.name for kind in _DIVERGENCE_WARNINGS if self.data.warning[kind].number]
-        return f"MuJoCo warning {', '.join(fired)} by t={self.data.time:.3f} s"
+        fired = [kind.name for kind in _DIVERGENCE_WARNINGS if self._data.warning[kind].number]
+        return f"MuJoCo warning {', '.join(fired)} by t={self._data.time:.3f} s"
 
     def diverged_outcome(self, last_observation: Any) -> StepOutcome:
         """End the episode as truncated after its physics diverged (the next step needs a
@@ -732,11 +764,18 @@ class ArmEnv(gym.Env):
 
     # ------------------------------------------------------ for a vector env
     def share_rows(
-        self, rows: EpisodeRows, measured: np.ndarray, measured_time: np.ndarray, row: int
+        self,
+        rows: EpisodeRows,
+        measured: np.ndarray,
+        measured_time: np.ndarray,
+        row: int,
+        owner: Callable[[], None],
     ) -> None:
         """Keep this env's episode rows and measured state in row `row` of a vector env's
         shared arrays (`rows`, like the task's rows, and `measured`/`measured_time`, like
-        this env's), so that one `score_arms` call scores every arm."""
+        this env's), so that one `score_arms` call scores every arm; `owner` brings this
+        env's `data` up to date from the vector env's batch (see `data`)."""
+        self._owner = owner
         self.task.rows.share(rows, row)
         measured[row] = self.measured[0]
         measured_time[row] = self.measured_time[0]
@@ -804,8 +843,9 @@ def score_arms(
         limits: the arms' limits, row r arm r's.
         fresh, times: the arms' final states ((n, size), `StateReader`'s layout, the ee
             velocity still unset) and their clocks.
-        warned: per arm, whether its simulation raised MuJoCo's divergence warnings (None:
-            none did).
+        warned: per arm, whether its simulation raised MuJoCo's divergence warnings; None where
+            none can have (an arm is only checked at its episode's first step, or where it
+            stepped on its own data).
         measured, measured_time: the arms' previous states and times, overwritten with the
             new ones.
         layout: where the rows hold what (`ArmEnv.layout`).

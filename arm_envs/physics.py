@@ -11,9 +11,11 @@ every substep what the step is judged on:
   substep computed at the state it started from, so a force sensor reads the force that acted
   during it.
 
-Each arm's final state then goes back into its own `MjData`, where MuJoCo's position and velocity
-stages (`mj_step1`: kinematics, with MuJoCo's checks of qpos and qvel) and, where the task reads
-joint torques, the actuation stage are computed, so that the env measures it there.
+For a single env (`step`), the final state then goes back into the env's own `MjData`, where
+MuJoCo's position and velocity stages (`mj_step1`: kinematics, with MuJoCo's checks of qpos and
+qvel) and the actuation stage are computed, so that the env measures it there. A vector env
+keeps its arms' states in the batch's rows instead (`step_resident`: the final stages computed
+in the batch, `load` and `unload` to move a state between a row and an arm's data).
 
 The batch steps each arm with plain `mj_step`s from the state and inputs its data holds, and the
 env's models start the constraint solver cold (warm start is off), so the states are bit for bit
@@ -57,8 +59,8 @@ class StepPhysics:
         models: each arm's model (they must share MjData's layout: one scene, maybe edited).
         frame_skip: substeps per env step.
         record_sensors: record `sensordata` after every substep.
-        joint_torques: compute the actuation stage at the final state (the joint torques
-            `qfrc_actuator` there), for a task that reads them.
+        joint_torques: whether the task reads joint torques: a vector env's batch then computes
+            the actuation stage at the final states too (a single env's data always has it).
         num_threads: the batch's threads, the calling thread included.
     """
 
@@ -116,30 +118,20 @@ class StepPhysics:
         return self._recorded
 
     @property
-    def num_threads(self) -> int:
-        return self._batch.nthread
-
-    @property
     def batch(self) -> mujoco_batch.Batch:
         """The `mujoco.batch.Batch` that steps the arms (simulation i: arm i)."""
         return self._batch
 
-    def step(
-        self,
-        models: Sequence[mujoco.MjModel],
-        datas: Sequence[mujoco.MjData],
-        ids: Sequence[int] | None = None,
-    ) -> StepRecords:
-        """One env step of the arms `ids` (all when None; `models` and `datas` are theirs, in
-        that order): rollout, final states back into the datas, their final stages. Returns
-        the records, row r the r-th arm stepped (the arrays are reused by the next call of the
-        same count: copy what you keep)."""
+    def step(self, models: Sequence[mujoco.MjModel], datas: Sequence[mujoco.MjData]) -> StepRecords:
+        """One env step of every arm (`models` and `datas` theirs, in row order) from the state
+        and inputs its data holds: rollout, final states back into the datas, their final
+        stages. Returns the records, row r arm r's (the arrays are reused by the next call:
+        copy what you keep)."""
         records = self._records_for(len(datas))
-        rows = self._rows if ids is None else [self._rows[i] for i in ids]
+        rows = self._rows
         for model, data, row in zip(models, datas, rows, strict=True):
             mujoco.mj_getState(model, data, row, ROW_STATE)
-        batch_ids = None if ids is None else np.asarray(ids, dtype=np.int32)
-        again = self._rollout(records, batch_ids, ids)
+        again = self._rollout(records, None, None)
         for arm, (model, data, row) in enumerate(zip(models, datas, rows, strict=True)):
             if again is not None and again[arm]:
                 self._step_own(model, data, records, arm)
@@ -237,11 +229,12 @@ class StepPhysics:
         return again
 
     def final_stages(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
-        """What the env measures at a step's final state: mj_step1's stages and, for a task
-        that reads joint torques, the actuation stage."""
+        """What `data` holds of a step's final state: mj_step1's stages (kinematics,
+        collisions, inertia, with MuJoCo's checks of qpos and qvel) and the actuation stage
+        (the actuator forces and joint torques of the controls there); the acceleration
+        stage's fields (qacc, constraint forces) are not computed."""
         mujoco.mj_step1(model, data)
-        if self._joint_torques:
-            mujoco.mj_fwdActuation(model, data)
+        mujoco.mj_fwdActuation(model, data)
 
     def _step_own(
         self, model: mujoco.MjModel, data: mujoco.MjData, records: StepRecords, arm: int

@@ -6,24 +6,35 @@ generator), so sub-env i reset with seed s + i plays exactly the episode a singl
 seed s + i plays, bit for bit, with every physics substep judged as a single env judges it (the
 limit report, impedance's substep contact forces).
 
-A step of the arms that step (the others are autoreset):
+Between steps the arms' physics states live in the rows of one `mujoco.batch.Batch`
+(`arm_envs.physics.StepPhysics`, resident). A step of the arms that step (the others are
+autoreset):
 
-1. each arm's env writes its controls and the task's inputs into its data
-   (`ArmEnv.apply_action`, after the actions' checks, made for the whole batch at once);
-2. `arm_envs.physics.StepPhysics` steps them all frame_skip substeps in one
-   `mujoco.batch.Batch.rollout`, on `num_threads` threads that include the calling thread,
-   recording every substep, and puts each arm's final state back into its data;
-3. `arm_envs.env.score_arms`, the single env's scoring path, measures the arms, evaluates the
-   task over all their rows at once and judges every substep against each arm's limits.
+1. the actions are checked for the whole batch at once (as a single env checks one), and the
+   controls written into the rows: computed for all arms at once for the stateless control
+   modes (torque, joint_position), by each arm's control mode for ee_delta; a task's external
+   forces (impedance's pulses) by each arm's task (`Task.before_step`);
+2. one `Batch.rollout` steps them all frame_skip substeps on `num_threads` threads (the calling
+   thread included), recording every substep, and `Batch.forward` computes their final states'
+   kinematics (and actuation, where the task reads joint torques);
+3. `arm_envs.env.score_arms`, the single env's scoring path, takes the final states from the
+   batch's outputs, evaluates the task over all rows at once and judges every substep against
+   each arm's limits.
 
 The sub-envs' tasks keep their episodes in rows of arrays the vector env shares
 (`ArmEnv.share_rows`), so one evaluation scores every arm; the info comes out in columns
 (`arm_envs.infos`). The states are bit for bit those of single envs (see `arm_envs.physics`).
+The tasks share one configuration, that of the vector env's kwargs: the task of sub-env 0
+scores every arm (per arm, only the episode's rows and `follows_time_limit` differ).
 
-Sub-envs between steps: `envs`, `call`, `get_attr` and `set_attr` reach the sub-envs
-themselves, whose data always hold their last state (and what mj_step1 computes there).
-`set_state`, writes to their data, and changes of their model made through them act as on a
-single env, from the next step's first substep.
+Sub-envs between steps: `envs`, `call`, `get_attr`, `set_attr`, `render`, and anything that
+reads a sub-env's `data` or calls its `step`, `reset`, `get_state`, `set_state` or `render`
+(also through a reference kept from before), first bring every sub-env's data up to date
+from the batch (its last state and what mj_step1 and the actuation compute there); the next
+step takes the states and inputs back from the data, so `set_state`, writes to their data and
+changes of their models act as on a single env, from the next step's first substep.
+
+An ArmVectorEnv cannot be pickled or copied (its states live in the batch); its sub-envs can.
 
 Autoreset follows Gymnasium's default NEXT_STEP mode: after a sub-env terminates or truncates,
 the next `step` resets it (its action is ignored) and returns the first observation of the new
@@ -117,6 +128,8 @@ class ArmVectorEnv(VectorEnv):
         self._action_shape = (self.num_envs, *self.single_action_space.shape)
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
+        self._never_reset = np.ones(self.num_envs, dtype=bool)
+        self._driving = False  # (while the vector env itself calls its sub-envs: `_looked_at`)
         self._all_envs = list(range(self.num_envs))
         self._dict_obs = isinstance(self.single_observation_space, gym.spaces.Dict)
         self._observations = self._empty_observations()
@@ -133,10 +146,10 @@ class ArmVectorEnv(VectorEnv):
         self._rows = task.rows.stacked(self.num_envs)
         self._measured = np.zeros((self.num_envs, first.measured.shape[1]))
         self._measured_time = np.zeros(self.num_envs)
-        for i, env in enumerate(self._envs):
-            env.share_rows(self._rows, self._measured, self._measured_time, i)
         self._models = [env.model for env in self._envs]
         self._datas = [env.data for env in self._envs]
+        for i, env in enumerate(self._envs):
+            env.share_rows(self._rows, self._measured, self._measured_time, i, self._looked_at)
         self._physics = StepPhysics(
             self._models,
             first.frame_skip,
@@ -160,34 +173,53 @@ class ArmVectorEnv(VectorEnv):
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
-        """Reset every sub-env; an int seed s seeds sub-env i with s + i (as SyncVectorEnv)."""
-        if seed is None or isinstance(seed, (int, np.integer)):
-            seeds = [None if seed is None else int(seed) + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed must be an int or {self.num_envs} seeds, got {len(seeds)}")
+        """Reset every sub-env (or those of `options["reset_mask"]`, a bool array of
+        `num_envs`); an int seed s seeds sub-env i with s + i (as SyncVectorEnv), a list seeds
+        each."""
+        seeds = self._checked_seeds(seed)
+        if options is not None and not isinstance(options, dict):
+            raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
         mask = None if options is None else options.get("reset_mask")
-        if mask is not None:
-            assert options is not None  # (mask came from it)
+        if options is not None and mask is not None:
             options = {k: v for k, v in options.items() if k != "reset_mask"} or None
-            mask = np.asarray(mask, dtype=bool)
-            if mask.shape != (self.num_envs,):
-                raise ValueError(f"options['reset_mask'] must have shape ({self.num_envs},)")
+            mask = np.asarray(mask)
+            if mask.dtype != bool or mask.shape != (self.num_envs,):
+                raise ValueError(
+                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), "
+                    f"got {mask.dtype} of shape {mask.shape}"
+                )
         infos: list[tuple[int, dict[str, Any]]] = []
-        for i, env in enumerate(self._envs):
-            if mask is not None and not mask[i]:
-                continue
-            obs, info = env.reset(seed=seeds[i], options=options)
-            self._physics.load(i, env.model, env.data)
-            self._started(i, obs)
-            infos.append((i, info))
+        self._driving = True
+        try:
+            for i, env in enumerate(self._envs):
+                if mask is not None and not mask[i]:
+                    continue
+                obs, info = env.reset(seed=seeds[i], options=options)
+                self._physics.load(i, env.model, self._datas[i])
+                self._started(i, obs)
+                infos.append((i, info))
+        finally:
+            self._driving = False
         return self._copy_observations(), merge_infos(infos, self.num_envs)
 
     def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if self._never_reset.any():
+            never = np.flatnonzero(self._never_reset).tolist()
+            raise gym.error.ResetNeeded(
+                f"call reset() before step(): sub-env(s) {never} were never reset"
+            )
         actions = self._validate(actions)
         if self._handed_over:
             self._take_back()
+        self._driving = True
+        try:
+            return self._step(actions)
+        finally:
+            self._driving = False
+
+    def _step(
+        self, actions: np.ndarray
+    ) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         rewards = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
@@ -198,7 +230,7 @@ class ArmVectorEnv(VectorEnv):
             for i, env in enumerate(self._envs):
                 if self._needs_reset[i]:
                     obs, info = env.reset()
-                    self._physics.load(i, env.model, env.data)
+                    self._physics.load(i, env.model, self._datas[i])
                     self._started(i, obs)
                     resets.append((i, info))
                 else:
@@ -241,12 +273,16 @@ class ArmVectorEnv(VectorEnv):
         return self._envs
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
-        """Call a method (or read an attribute) of every sub-env."""
+        """Call a method (or read an attribute) of every sub-env. `call("reset", ...)` starts
+        each sub-env's episode anew for the vector env too (its time limit, its observation)."""
         self._hand_over()
         results = []
-        for env in self._envs:
+        for i, env in enumerate(self._envs):
             attribute = getattr(env, name)
-            results.append(attribute(*args, **kwargs) if callable(attribute) else attribute)
+            result = attribute(*args, **kwargs) if callable(attribute) else attribute
+            if name == "reset":
+                self._started(i, result[0])
+            results.append(result)
         return tuple(results)
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
@@ -326,7 +362,6 @@ class ArmVectorEnv(VectorEnv):
             self._rows.put(stepping, rows)
             self._measured[stepping], self._measured_time[stepping] = measured, measured_time
         evaluation, verdicts = scored.evaluation, scored.verdicts
-        at = slice(None) if every else stepping
         # Where an arm diverged, its last observation (still in the batch) stands in.
         diverged = {stepping[row]: row for row in scored.diverged}
         last = {i: _copied(row_observation(self._observations, i)) for i in diverged}
@@ -371,12 +406,13 @@ class ArmVectorEnv(VectorEnv):
             for i in stepping:
                 env = envs[i]
                 env.control.apply(actions[i], self._measured[i, :nq])
-                self._ctrl[i] = env.data.ctrl
+                self._ctrl[i] = self._datas[i].ctrl
         if self._task.applies_forces:
             for i in stepping:
                 env = envs[i]
-                env.task.before_step(env.data, float(self._measured_time[i]))
-                self._xfrc[i] = env.data.xfrc_applied
+                data = self._datas[i]
+                env.task.before_step(data, float(self._measured_time[i]))
+                self._xfrc[i] = data.xfrc_applied
 
     @property
     def safety_stop_arms(self) -> bool:
@@ -391,7 +427,7 @@ class ArmVectorEnv(VectorEnv):
             return
         self._handed_over = True
         for i, env in enumerate(self._envs):
-            self._physics.unload(i, env.model, env.data)
+            self._physics.unload(i, env.model, self._datas[i])
             env.last_observation = _copied(row_observation(self._observations, i))
 
     def _take_back(self) -> None:
@@ -401,11 +437,10 @@ class ArmVectorEnv(VectorEnv):
         have been changed)."""
         self._handed_over = False
         self._models = [env.model for env in self._envs]
-        self._datas = [env.data for env in self._envs]
         self._physics.set_models(self._models)
         self._limits = ArmLimits.stack([env.limits for env in self._envs])
         for i, env in enumerate(self._envs):
-            self._physics.load(i, env.model, env.data)
+            self._physics.load(i, env.model, self._datas[i])
 
     # -------------------------------------------------------------- helpers
     def _started(self, i: int, obs: Any) -> None:
@@ -413,17 +448,55 @@ class ArmVectorEnv(VectorEnv):
         self._write(i, obs)
         self._elapsed[i] = 0
         self._needs_reset[i] = False
+        self._never_reset[i] = False
+
+    def _checked_seeds(self, seed: Any) -> list[int | None]:
+        """One seed (or None) per sub-env from `reset`'s `seed`, or a clear error."""
+        if seed is None:
+            return [None] * self.num_envs
+        if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
+            return [int(seed) + i for i in range(self.num_envs)]
+        if not isinstance(seed, (list, tuple)):
+            raise TypeError(
+                f"seed must be an int, a list of {self.num_envs} ints (or None) or None, got "
+                f"{type(seed).__name__}"
+            )
+        if len(seed) != self.num_envs:
+            raise ValueError(f"seed must be an int or {self.num_envs} seeds, got {len(seed)}")
+        return [
+            None
+            if value is None
+            else checks.integer(f"seed[{i}]", value, low=0, expected="a non-negative int")
+            for i, value in enumerate(seed)
+        ]
+
+    def _looked_at(self) -> None:
+        """A sub-env's data is being read or written from outside: hand the sub-envs over
+        (their data brought up to date from the batch, taken back at the next step), unless the
+        vector env itself is driving them."""
+        if not self._driving:
+            self._hand_over()
+
+    def __getstate__(self) -> dict[str, Any]:
+        raise TypeError(
+            "an ArmVectorEnv cannot be pickled or copied (its arms' states live in a "
+            "mujoco.batch.Batch); copy its sub-envs (`envs`) or make a new one"
+        )
 
     def _validate(self, actions: Any) -> np.ndarray:
         """The (num_envs, ...) float64 actions, clipped as every single env clips them, or the
         error a single env gives for the same input (named for the batch)."""
-        array = np.asarray(actions) if not isinstance(actions, np.ndarray) else actions
-        if array.dtype.kind not in "fiu":
-            raise TypeError(
-                f"actions must be real numbers with shape {self._action_shape}, got dtype "
-                f"{array.dtype}"
+        if type(actions) is np.ndarray and actions.dtype.kind in "fiu":
+            given = actions  # (what agents send)
+        else:  # the checks the single env makes: no strings, bools, objects, ragged lists
+            given = checks.real_array(
+                "actions",
+                actions,
+                dtype=None,
+                finite=False,
+                expected=f"real numbers with shape {self._action_shape}",
             )
-        array = np.array(array, dtype=np.float64)  # a copy, clipped in place below
+        array = np.array(given, dtype=np.float64)  # a copy, clipped in place below
         if array.shape != self._action_shape:
             raise ValueError(f"actions must have shape {self._action_shape}, got {array.shape}")
         if not np.isfinite(array).all():

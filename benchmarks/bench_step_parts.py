@@ -122,7 +122,7 @@ def main(argv: list[str] | None = None) -> None:
     rows = []
     print(
         "| env | overhead (us) | without the task's work (us) | the task's work (us) "
-        "| without the limit monitor (us) | the limit monitor (us) "
+        "| without the limits' judgement (us) | the limits' judgement (us) "
         "| the env's physics calls beyond raw mj_step (us) |"
     )
     print("|---|---|---|---|---|---|---|")

@@ -238,12 +238,12 @@ def test_one_of_and_known():
         "sideways",
         ["auto", "surface", "hold", "free"],
     )
-    # a tuple is shown as one (env.py's task.measure_reads)
+    # a tuple is shown as one
     refusal(
         ValueError,
-        "task.measure_reads must be one of ('actuator forces', 'sensors'), got 'x'",
+        "task.mode must be one of ('actuator forces', 'sensors'), got 'x'",
         one_of,
-        "task.measure_reads",
+        "task.mode",
         "x",
         ("actuator forces", "sensors"),
     )

@@ -1,4 +1,4 @@
-"""The limit monitor: joint range, joint speed and torque saturation judged at every substep,
+"""The limits' judgement: joint range, joint speed and torque saturation judged at every substep,
 and the safety stop, against an independent substep-by-substep replay."""
 
 import gymnasium as gym

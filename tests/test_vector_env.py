@@ -339,7 +339,7 @@ def test_a_sub_env_model_changed_through_envs_is_scored_with_its_own_kinematics(
             assert data_equivalence(got, expected, exact=True), (t, i)
 
 
-def test_a_hand_over_of_arms_scored_one_by_one_reaches_the_physics():
+def test_set_state_through_call_reaches_the_physics():
     """`set_state` through `call` acts as on single envs changed alike."""
     n = 2
     vec, singles = vec_and_singles("ArmTrack-v0", n, seed=6)
@@ -527,7 +527,7 @@ def test_changes_through_set_attr_call_and_get_attr_act_as_on_single_envs():
                 model.dof_damping[:] += 3.0
         if t == 12:
             for env in (vec.envs[2], singles[2]):
-                env.arm.joint_limits[:] *= 0.5  # in place: the limit monitor's own arrays
+                env.arm.joint_limits[:] *= 0.5  # in place: the arrays the limits are judged by
         actions = rng.uniform(-1, 1, size=(n, 7))
         obs, rewards, terminated, truncated, info = vec.step(actions)
         for i, env in enumerate(singles):
@@ -556,3 +556,77 @@ def test_num_threads():
     for bad in (0, 1.5, True, "2"):
         with pytest.raises(ValueError, match="num_threads must be an int in"):
             make_vec("ArmReach-v0", 2, num_threads=bad)
+
+
+def test_a_sub_env_kept_across_steps_stays_current_and_its_writes_act():
+    """A reference to a sub-env kept from before the steps reads its current data, and a
+    `set_state` through it acts from the next step, as on a single env changed alike (the
+    arms' states live in the batch between steps: reading a sub-env brings them up to date)."""
+    vec, singles = vec_and_singles("ArmReach-v0", 2, seed=3)
+    kept = vec.envs
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        actions = rng.uniform(-1, 1, size=(2, 7))
+        vec.step(actions)
+        for i, env in enumerate(singles):
+            env.step(actions[i])
+    np.testing.assert_array_equal(kept[0].data.qpos, singles[0].data.qpos)
+    np.testing.assert_array_equal(kept[1].data.site_xpos, singles[1].data.site_xpos)
+    for env in (kept[0], singles[0]):
+        env.set_state(np.full(7, 0.3), np.zeros(7))
+    obs = vec.step(np.zeros((2, 7)))[0]
+    expected = singles[0].step(np.zeros(7))[0]
+    np.testing.assert_array_equal(obs["observation"][0], expected["observation"])
+    np.testing.assert_array_equal(
+        kept[0].data.qfrc_actuator, singles[0].data.qfrc_actuator
+    )  # (the actuation at the final state is current in the data too)
+
+
+def test_steps_before_a_reset_and_copies_are_refused():
+    """Stepping arms never reset is refused (as a single env refuses it); an ArmVectorEnv,
+    whose states live in its batch, refuses to be pickled or copied, naming what can be."""
+    import copy
+    import pickle
+
+    vec = make_vec("ArmReach-v0", 2)
+    with pytest.raises(gym.error.ResetNeeded, match=r"sub-env\(s\) \[0, 1\] were never reset"):
+        vec.step(np.zeros((2, 7)))
+    vec.reset(seed=0, options={"reset_mask": np.array([True, False])})
+    with pytest.raises(gym.error.ResetNeeded, match=r"\[1\] were never reset"):
+        vec.step(np.zeros((2, 7)))
+    with pytest.raises(ValueError, match=r"reset_mask'\] must be a bool array of shape \(2,\)"):
+        vec.reset(options={"reset_mask": [0, 5]})
+    with pytest.raises(TypeError, match="options must be a dict or None, got str"):
+        vec.reset(options="x")
+    with pytest.raises(TypeError, match="seed must be an int, a list of 2 ints"):
+        vec.reset(seed=1.5)
+    with pytest.raises(ValueError, match="actions must be a regular array of numbers"):
+        vec.reset(seed=0)
+        vec.step([[0.0] * 7, [0.0] * 6])
+    for copier in (copy.deepcopy, lambda v: pickle.loads(pickle.dumps(v))):
+        with pytest.raises(TypeError, match=r"cannot be pickled or copied.*copy its sub-envs"):
+            copier(vec)
+
+
+def test_each_arm_follows_its_own_time_limit_setting_and_call_reset_restarts_it():
+    """`follows_time_limit` set on one sub-env acts on that arm only (its task's truncation is
+    a row of the shared episode rows), and `call("reset")` starts the vector env's own episode
+    count anew, as SyncVectorEnv does."""
+    vec = make_vec("ArmTrack-v0", 2, max_episode_steps=200)
+    vec.reset(seed=0)
+    vec.envs[1].follows_time_limit = False  # (arm 1: the task's own end, 125 steps)
+    ends = {}
+    for t in range(130):
+        truncated = vec.step(np.zeros((2, 7)))[3]
+        for i in np.flatnonzero(truncated):
+            ends.setdefault(int(i), t + 1)
+    assert ends == {1: 125}
+    vec = make_vec("ArmReach-v0", 1, max_episode_steps=5)
+    vec.reset(seed=0)
+    for _ in range(3):
+        vec.step(np.zeros((1, 7)))
+    vec.call("reset")
+    steps = 0
+    while not vec.step(np.zeros((1, 7)))[3][0]:
+        steps += 1
+    assert steps + 1 == 5

@@ -210,6 +210,9 @@ class Task:
     observation_space: spaces.Space
     observation_layout: dict[str, slice]  # (made by bind: name -> slice of the observation)
     rows: EpisodeRows
+    #: Env steps per episode, for a task whose reference ends (its rows then hold
+    #: `truncation_steps`, which the env sets: `ArmEnv.follows_time_limit`).
+    episode_steps: int
 
     @property
     def description(self) -> str:

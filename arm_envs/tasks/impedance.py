@@ -284,7 +284,6 @@ class ImpedanceTask(Task):
         self._force_entries = slice(0, 0)
         self._dt = 0.02
         self.episode_steps = 0
-        self.truncation_steps = 0
         self.rows = EpisodeRows(1)
 
     # ----------------------------------------------------------------- set-up
@@ -347,9 +346,6 @@ class ImpedanceTask(Task):
         self.workspace = Workspace.of(arm)
         self._dt = float(control_dt)
         self.episode_steps = max(1, round((self.duration + self.hold) / self._dt))
-        #: The step the task truncates at: its own end (episode_steps), or sys.maxsize (see
-        #: `ArmEnv.follows_time_limit`: never, a TimeLimit deciding, the reference holding its end).
-        self.truncation_steps = self.episode_steps
         self._flange = int(model.site_bodyid[arm.site_id])
         self._inverse_torque_limits = 1.0 / arm.torque_limits
         # The contact sensor's force in `sensordata` (empty without a surface).
@@ -384,7 +380,10 @@ class ImpedanceTask(Task):
             pulses_recovered=((), np.int64),
             window_failed=((), bool),
             marker_step=((), np.int64),
+            # the step the episode truncates at (`ArmEnv.follows_time_limit` sets it, per arm)
+            truncation_steps=((), np.int64),
         )
+        self.rows.truncation_steps[0] = self.episode_steps
 
     # ---------------------------------------------------------------- episode
     def reset(
@@ -691,7 +690,7 @@ class ImpedanceTask(Task):
         )
         observation = np.concatenate((state.vector, reference[:, :_FREE]), axis=1)
         rows.marker_step = k
-        truncated = step >= self.truncation_steps
+        truncated = step >= rows.truncation_steps
         return Evaluation(observation, reward, np.zeros(k.shape, dtype=bool), truncated, info)
 
     def _judge_windows(self, rows: EpisodeRows, error: np.ndarray) -> None:

@@ -191,7 +191,6 @@ class TrackTask(Task):
         self._arm: Arm | None = None
         self._dt = 0.02
         self.episode_steps = 0
-        self.truncation_steps = 0
         self.rows = EpisodeRows(1)
 
     @property
@@ -229,12 +228,6 @@ class TrackTask(Task):
         self._links = arm_link_bodies(model, arm)
         self._dt = float(control_dt)
         self.episode_steps = max(1, round((self.duration + self.hold) / self._dt))
-        #: The step the task truncates at: its own end (episode_steps), or sys.maxsize (see
-        #: `ArmEnv.follows_time_limit`: never, a TimeLimit deciding, the reference holding its end).
-        self.truncation_steps = self.episode_steps
-        # The episode's reference at every step (`step_times`): the observation's part (pos,
-        # vel, acc, phase), the end-effector reference, the joint reference (joint only), the
-        # phase; and the running statistics.
         # One row per step, read with one gather per step: [the observation's reference part
         # (pos, vel, acc, phase), the end-effector reference, the joint reference (joint only)].
         steps = self.episode_steps + 2
@@ -251,7 +244,11 @@ class TrackTask(Task):
             squared_error_sum=(),
             samples=((), np.int64),
             marker_step=((), np.int64),
+            # the step the episode truncates at: its own end, or never where a time limit
+            # decides (`ArmEnv.follows_time_limit` sets it, per arm)
+            truncation_steps=((), np.int64),
         )
+        self.rows.truncation_steps[0] = self.episode_steps
         # Joint-space caps for sampling: the quintic's peak speed under the velocity limits.
         self._low = arm.joint_limits[:, 0] * self.joint_fraction
         self._high = arm.joint_limits[:, 1] * self.joint_fraction
@@ -433,7 +430,7 @@ class TrackTask(Task):
         reward = self.tracking_weight * -tracking + self.effort_weight * -effort
         observation = np.concatenate((state.vector, reference[:, columns["observed"]]), axis=1)
         rows.marker_step[...] = k
-        truncated = steps >= self.truncation_steps
+        truncated = steps >= rows.truncation_steps
         return Evaluation(observation, reward, np.zeros(k.shape, dtype=bool), truncated, info)
 
     def marker_position(self) -> np.ndarray | None:
