@@ -360,10 +360,12 @@ class ImpedanceTask(Task):
             raise ValueError(
                 f"ImpedanceTask's start postures are for a 7-joint arm; this one has {arm.n}"
             )
-        # What `evaluate` reads. The episode's per-step tables (`step_times`: steps
-        # 0..episode_steps + 1): the reference's observation part (p0, its velocity, the phase),
-        # p0, the phase, whether it is in free motion; the felt force, its magnitude during the
-        # step that ended at each step, then 0.0 for every later step (the schedule has ended).
+        # What `evaluate` reads. The episode's per-step table (`step_times`: steps
+        # 0..episode_steps + 1, then one row for every later step), read with one gather per
+        # step: the reference's observation part (p0, its velocity, the phase), whether it is
+        # in free motion, and the felt force, its magnitude during the step that ended at each
+        # step (0.0 in the row for the later steps: the schedule has ended; the reference there
+        # is the last step's).
         # The place in the recovery windows of the step being taken (`before_step` writes it:
         # a given pulse's window may lie anywhere, past the tables' end too). The statistics:
         # the largest contact force so far, the pulses checked and recovered, whether the
@@ -371,9 +373,9 @@ class ImpedanceTask(Task):
         steps = self.episode_steps + 2
         self.rows = EpisodeRows(
             1,
-            # [the observation's part: p0 (3), its velocity (3), the phase; free motion (1.0)]
-            table=(steps, 8),
-            felt=(steps + 1,),
+            # [the observation's part: p0 (3), its velocity (3), the phase; free motion (1.0);
+            # the felt force (N)]
+            table=(steps + 1, 9),
             window=((), np.int8),
             max_contact_force=(),
             pulses_checked=((), np.int64),
@@ -401,7 +403,8 @@ class ImpedanceTask(Task):
         phase = np.clip(times / self.duration, 0.0, 1.0)
         free = self._free_mask(pos[: self.episode_steps + 1])
         rows = self.rows
-        rows.table[0] = np.column_stack((pos, vel, phase, np.append(free, free[-1])))
+        rows.table[0, :-1, :_FELT] = np.column_stack((pos, vel, phase, np.append(free, free[-1])))
+        rows.table[0, -1, :_FELT] = rows.table[0, -2, :_FELT]
         disturbance = options.get("disturbance", True)
         if disturbance is True:
             self.pulses = self._sample_pulses(rng, free)
@@ -441,8 +444,8 @@ class ImpedanceTask(Task):
         # The step that ends at step k ran under the force of step k - 1 (none before step 0).
         felt = np.vstack((np.zeros((1, 3)), schedule[:-1]))
         rows = self.rows
-        rows.felt[0, :-1] = np.sqrt(np.vecdot(felt, felt))
-        rows.felt[0, -1] = 0.0
+        rows.table[0, :-1, _FELT] = np.sqrt(np.vecdot(felt, felt))
+        rows.table[0, -1, _FELT] = 0.0
         # The recovery windows' steps, check..until (none where a given pulse's next one starts
         # before its check). A given pulse's window may lie past the episode's end (a raw env
         # stepped on past it judges it there), so they are kept by step, not in a table.
@@ -638,38 +641,44 @@ class ImpedanceTask(Task):
         # (reads_sensors and reads_joint_torque: sensordata and state.joint_torque are arrays)
         force = sensordata[:, :, self._force_entries]  # type: ignore[index]
         forces = np.sqrt(np.vecdot(force, force))  # (n, substeps)
-        contact, peak = forces[:, -1].copy(), forces.max(axis=1)
+        # (contact: a view of this call's own forces, which no later step overwrites)
+        contact, peak = forces[:, -1], forces.max(axis=1)
         # (fmax: a NaN reading leaves the largest as it is, as `if peak > largest` did)
-        rows.max_contact_force = np.fmax(rows.max_contact_force, peak)
+        np.fmax(rows.max_contact_force, peak, out=rows.max_contact_force)
         effort = sum_of_squares(state.joint_torque * self._inverse_torque_limits)  # type: ignore[operator]
         step = np.rint(state.time / self._dt).astype(np.int64)
-        k = np.minimum(step, rows.table.shape[1] - 1)  # (the last row past the end)
-        arms = np.arange(k.shape[0])
-        reference = rows.table[arms, k]  # this step's: p0, its velocity, the phase, free motion
+        # (the table's last row past the end: the reference's last, no felt force)
+        k = np.minimum(step, rows.table.shape[1] - 1)
+        # This step's: p0, its velocity, the phase, free motion, the felt force.
+        reference = rows.table[np.arange(k.shape[0]), k]
         free = reference[:, _FREE] != 0.0
         offset = state.ee_pos - reference[:, :3]
         distance = norm3(offset)
-        # In or near the surface only the error along it counts.
-        normal = self.surface.normal
-        tangential = offset - np.vecdot(offset, normal)[:, None] * normal
-        error = np.where(free, distance, np.sqrt(sum_of_squares(offset)))
-        scored = np.where(free, distance, np.sqrt(sum_of_squares(tangential)))
-        # (Stepped past the episode's end, the arm feels no pulse: the schedule has ended.)
-        external = rows.felt[arms, np.minimum(step, rows.felt.shape[1] - 1)]
-        self._judge_windows(rows, error)
+        if free.all():  # (every arm in free motion, as most steps are: both are the distance)
+            error = scored = distance
+        else:  # in or near the surface only the error along it counts
+            normal = self.surface.normal
+            tangential = offset - np.vecdot(offset, normal)[:, None] * normal
+            error = np.where(free, distance, np.sqrt(sum_of_squares(offset)))
+            scored = np.where(free, distance, np.sqrt(sum_of_squares(tangential)))
+        # (only a step in a recovery window has anything to judge)
+        if rows.window.any():
+            self._judge_windows(rows, error)
         # (math.acos: numpy's arccos may be a vectorised approximation, not the C library's.)
-        cosine = clip(np.vecdot(state.ee_rot[:, :, 2], normal), -1.0, 1.0)
+        cosine = clip(np.vecdot(state.ee_rot[:, :, 2], self.surface.normal), -1.0, 1.0)
         tilt = np.array([math.acos(value) for value in cosine.tolist()])
-        excess = peak - self.force_limit
+        reward_position = -scored
+        reward_force = -np.fmax(peak - self.force_limit, 0.0)  # (Python's max(0.0, x), NaN too)
+        reward_effort = -effort
         info: dict[str, np.ndarray] = {
-            "reward_position": -scored,
-            "reward_force": -np.fmax(excess, 0.0),  # (Python's max(0.0, x), NaN included)
-            "reward_effort": -effort,
+            "reward_position": reward_position,
+            "reward_force": reward_force,
+            "reward_effort": reward_effort,
             "position_error": error,
             "contact_force": contact,
             "contact_force_peak": peak,
             "max_contact_force": rows.max_contact_force.copy(),
-            "external_force": external,
+            "external_force": reference[:, _FELT],
             "tool_tilt": tilt,
             "free_motion": free,
             "pulses_recovered": rows.pulses_recovered.copy(),
@@ -684,12 +693,12 @@ class ImpedanceTask(Task):
         if action is not None:  # (a reset has no substeps: its one force is the reset state's)
             info["contact_force_substeps"] = forces
         reward = (
-            self.position_weight * info["reward_position"]
-            + self.force_weight * info["reward_force"]
-            + self.effort_weight * info["reward_effort"]
+            self.position_weight * reward_position
+            + self.force_weight * reward_force
+            + self.effort_weight * reward_effort
         )
         observation = np.concatenate((state.vector, reference[:, :_FREE]), axis=1)
-        rows.marker_step = k
+        rows.marker_step[...] = k
         truncated = step >= rows.truncation_steps
         return Evaluation(observation, reward, np.zeros(k.shape, dtype=bool), truncated, info)
 
@@ -707,15 +716,16 @@ class ImpedanceTask(Task):
         """p0 at the last measured state (drawn beside the arm)."""
         if self.path is None:
             return None
-        return self.ee_reference()[self.rows.marker_step[0]]
+        reference = self.ee_reference()  # (past the end: the last step's)
+        return reference[min(int(self.rows.marker_step[0]), len(reference) - 1)]
 
     def ee_reference(self) -> np.ndarray:
         """The episode's p0 at every step (steps, 3)."""
-        return self.rows.table[0, :, :3]
+        return self.rows.table[0, :-1, :3]
 
 
-#: Where a row of the reference table holds the phase and the free-motion flag.
-_PHASE, _FREE = 6, 7
+#: Where a row of the reference table holds the phase, the free-motion flag and the felt force.
+_PHASE, _FREE, _FELT = 6, 7, 8
 #: `mjtSensorContactReduce`'s netforce: one synthetic contact with the matched contacts' net force.
 _NETFORCE = 3
 

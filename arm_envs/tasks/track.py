@@ -417,9 +417,10 @@ class TrackTask(Task):
         # (reads_joint_torque: state.joint_torque is an array)
         effort = sum_of_squares(state.joint_torque * self._inverse_torque_limits)  # type: ignore[operator]
         rms = np.sqrt(rows.squared_error_sum / rows.samples)
+        reward_tracking, reward_effort = -tracking, -effort
         info: dict[str, np.ndarray] = {
-            "reward_tracking": -tracking,
-            "reward_effort": -effort,
+            "reward_tracking": reward_tracking,
+            "reward_effort": reward_effort,
             "ee_error": ee_error,
             "tracking_rms": rms,
             "phase": reference[:, columns["phase"]],
@@ -427,7 +428,7 @@ class TrackTask(Task):
         if self.reference == "joint":
             info["joint_error"] = joint_error
         info["is_success"] = rms < self._success_rms
-        reward = self.tracking_weight * -tracking + self.effort_weight * -effort
+        reward = self.tracking_weight * reward_tracking + self.effort_weight * reward_effort
         observation = np.concatenate((state.vector, reference[:, columns["observed"]]), axis=1)
         rows.marker_step[...] = k
         truncated = steps >= rows.truncation_steps
