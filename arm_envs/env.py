@@ -791,11 +791,6 @@ class ArmEnv(gym.Env):
     def last_observation(self, observation: Any) -> None:
         self._last_observation = observation
 
-    @property
-    def needs_reset(self) -> bool:
-        """Whether the env must be reset before it steps (never reset, or diverged)."""
-        return self._needs_reset
-
 
 class StateLayout(NamedTuple):
     """Where a measured-state row (`StateReader`'s layout) holds what, for `score_arms`."""

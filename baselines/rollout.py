@@ -75,13 +75,9 @@ def run_episode(
         trace.predict_seconds.append(time.perf_counter() - started)
         episode_start = np.zeros(1, dtype=bool)
         if record:
-            vector = obs["observation"] if isinstance(obs, dict) else obs
-            trace.time.append(step * base.dt)
-            trace.q.append(vector[layout["q"]].copy())
-            trace.dq.append(vector[layout["dq"]].copy())
-            trace.ee_pos.append(vector[layout["ee_pos"]].copy())
-            trace.ee_vel.append(vector[layout["ee_vel"]].copy())
-            trace.desired.append(desired_reference(policy, obs, layout))
+            _record_state(
+                trace, obs, layout, step * base.dt, desired_reference(policy, obs, layout)
+            )
         obs, reward, terminated, truncated, info = env.step(action)
         step += 1
         trace.rewards.append(float(reward))
@@ -96,13 +92,7 @@ def run_episode(
         if terminated or truncated:
             break
     if record:  # the final state too
-        vector = obs["observation"] if isinstance(obs, dict) else obs
-        trace.time.append(step * base.dt)
-        trace.q.append(vector[layout["q"]].copy())
-        trace.dq.append(vector[layout["dq"]].copy())
-        trace.ee_pos.append(vector[layout["ee_pos"]].copy())
-        trace.ee_vel.append(vector[layout["ee_vel"]].copy())
-        trace.desired.append(trace.desired[-1])
+        _record_state(trace, obs, layout, step * base.dt, trace.desired[-1])
     return trace
 
 
@@ -133,3 +123,16 @@ def desired_reference(
 
 
 __all__ = ["EpisodeTrace", "desired_reference", "run_episode"]
+
+
+def _record_state(
+    trace: EpisodeTrace, obs: Any, layout: dict[str, slice], time: float, desired: Any
+) -> None:
+    """Append the measured state in `obs` (and the reference the policy aimed at) to `trace`."""
+    vector = obs["observation"] if isinstance(obs, dict) else obs
+    trace.time.append(time)
+    trace.q.append(vector[layout["q"]].copy())
+    trace.dq.append(vector[layout["dq"]].copy())
+    trace.ee_pos.append(vector[layout["ee_pos"]].copy())
+    trace.ee_vel.append(vector[layout["ee_vel"]].copy())
+    trace.desired.append(desired)

@@ -105,12 +105,6 @@ class EpisodeRows:
         if value is not array:
             array[...] = value
 
-    def resize(self, name: str, shape: tuple[int, ...]) -> None:
-        """Give field `name` a new per-row shape (zeroed): for values whose size is set at bind
-        (the reference tables' length)."""
-        old = getattr(self, name)
-        object.__setattr__(self, name, np.zeros((old.shape[0], *shape), dtype=old.dtype))
-
     def stacked(self, count: int) -> EpisodeRows:
         """Rows of `count` arms with this one's fields (shapes and dtypes), zeroed."""
         return EpisodeRows(
