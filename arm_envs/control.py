@@ -3,15 +3,16 @@
 Every mode is a small class with three duties:
 
 - `configure(spec)`: shape the MuJoCo model before it is compiled. Torque mode keeps the motors;
-  the position modes turn the actuators into joint PD servos and switch on MuJoCo's gravity
+  `torque_gravcomp` keeps them and adds MuJoCo's gravity compensation through the actuators; the
+  position modes turn the actuators into joint PD servos and switch on MuJoCo's gravity
   compensation through the actuators, so that PD + gravity compensation is evaluated by MuJoCo at
   every physics substep (stable at high gains, no Python per substep) and stays within the
   torque limits (`actuatorfrcrange`).
 - `reset(q)`: clear internal state at the start of an episode.
 - `apply(action, q)`: write `data.ctrl` for the next env step.
 
-The stateless modes (torque, joint_position) also offer `controls(actions)`: the controls of a
-batch of actions at once, which `ArmVectorEnv` uses.
+The stateless modes (torque, torque_gravcomp, joint_position) also offer `controls(actions)`: the
+controls of a batch of actions at once, which `ArmVectorEnv` uses.
 
 Actions reach `apply` validated by the env (shape, finiteness) and already clipped to [-1, 1].
 """
@@ -27,7 +28,7 @@ from numpy.typing import ArrayLike
 
 from arm_envs.robot import Arm
 
-CONTROL_MODES = ("torque", "joint_position", "ee_delta")
+CONTROL_MODES = ("torque", "torque_gravcomp", "joint_position", "ee_delta")
 
 #: Joint PD gains of the position servos (N m/rad, N m s/rad). Chosen for a damping ratio near one
 #: with the iiwa's link and armature inertias; stable at the 2 ms step with implicitfast.
@@ -85,6 +86,30 @@ class TorqueControl:
         return actions * self._scale
 
 
+def _compensate_gravity_through_actuators(spec: mujoco.MjSpec) -> None:
+    """Switch on MuJoCo's gravity compensation, applied through the actuators: the compensating
+    torque is added to each joint's actuator force and clipped with it by `actuatorfrcrange`,
+    so that command plus compensation never exceeds the real torque limits."""
+    for actuator in spec.actuators:
+        spec.joint(actuator.target).actgravcomp = True
+    for body in spec.bodies[1:]:
+        body.gravcomp = 1.0
+
+
+class GravityCompensatedTorqueControl(TorqueControl):
+    """`torque_gravcomp`: `torque` with the arm's gravity compensation added underneath, as robot
+    drives offer it (the iiwa's "gravity-compensated torque" mode): the action is the joint
+    torque on top of the torque that holds the arm against gravity, divided by the torque limits.
+    The sum is clipped to the torque limits. MuJoCo evaluates the compensation at every physics
+    substep for the arm's bodies (gravcomp = 1 on each), the mechanism the servo modes use."""
+
+    name: ClassVar[str] = "torque_gravcomp"
+    stateless: ClassVar[bool] = True
+
+    def configure(self, spec: mujoco.MjSpec) -> None:
+        _compensate_gravity_through_actuators(spec)
+
+
 class _ServoControl:
     """Shared set-up of the position-servo modes: PD actuators plus MuJoCo gravity compensation."""
 
@@ -98,11 +123,7 @@ class _ServoControl:
             actuator.set_to_position(kp=float(self.kp[index]), kv=float(self.kd[index]))
             actuator.ctrlrange = joint.range
             actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-            # Gravity compensation is applied through the actuators, so it counts against
-            # (and is clipped by) the joint's actuator force range: the real torque limits.
-            joint.actgravcomp = True
-        for body in spec.bodies[1:]:
-            body.gravcomp = 1.0
+        _compensate_gravity_through_actuators(spec)
 
     def bind(self, arm: Arm, data: mujoco.MjData) -> None:
         self.arm = arm
@@ -182,7 +203,9 @@ class EEDeltaControl(_ServoControl):
         self._data.ctrl[:] = self.q_target
 
 
-ControlMode = TorqueControl | JointPositionControl | EEDeltaControl
+ControlMode = (
+    TorqueControl | GravityCompensatedTorqueControl | JointPositionControl | EEDeltaControl
+)
 
 
 def make_control(
@@ -195,10 +218,16 @@ def make_control(
     """The control mode named `control_mode`, or a ValueError listing the valid ones."""
     if not isinstance(control_mode, str) or control_mode not in CONTROL_MODES:
         raise ValueError(f"unknown control_mode {control_mode!r}; valid: {list(CONTROL_MODES)}")
-    if control_mode == "torque":
+    if control_mode in ("torque", "torque_gravcomp"):
         if kp is not None or kd is not None:
-            raise ValueError("kp and kd apply to the position modes, not control_mode='torque'")
-        return TorqueControl(arm_dofs)
+            raise ValueError(
+                f"kp and kd apply to the position modes, not control_mode={control_mode!r}"
+            )
+        return (
+            TorqueControl(arm_dofs)
+            if control_mode == "torque"
+            else (GravityCompensatedTorqueControl(arm_dofs))
+        )
     if control_mode == "joint_position":
         return JointPositionControl(arm_dofs, kp=kp, kd=kd)
     if control_mode == "ee_delta":

@@ -174,7 +174,8 @@ class ArmEnv(gym.Env):
 
     Args:
         task: what the episode asks (see `arm_envs.tasks`).
-        control_mode: "torque", "joint_position" or "ee_delta" (see `arm_envs.control`).
+        control_mode: "torque", "torque_gravcomp", "joint_position" or "ee_delta" (see
+            `arm_envs.control`).
         xml_file: the scene MJCF (default: the bundled iiwa 14 on a floor); it needs a site named
             `ee_site` and one actuator per joint.
         ee_site: the end-effector site.

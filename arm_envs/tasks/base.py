@@ -193,7 +193,12 @@ class Task:
     - `marker_position()`: where the visual target marker goes (None: hidden).
     """
 
-    control_modes: ClassVar[tuple[str, ...]] = ("torque", "joint_position", "ee_delta")
+    control_modes: ClassVar[tuple[str, ...]] = (
+        "torque",
+        "torque_gravcomp",
+        "joint_position",
+        "ee_delta",
+    )
     option_keys: ClassVar[tuple[str, ...]] = ()
     reward_terms: ClassVar[tuple[str, ...]] = ()
     reads_joint_torque: ClassVar[bool] = False
