@@ -110,13 +110,22 @@ def make_policy(
 
 
 def load_policy(spec: str, env: gym.Env, **gains: Any) -> Policy:
-    """A classical policy by name, or a trained agent given as `ALGO:PATH` (e.g. ppo:data/x.zip)."""
-    if isinstance(spec, str) and ":" in spec:
-        from baselines.rl.agents import load_agent
+    """A classical policy by name, or a trained agent given as `ALGO:PATH`.
 
+    `onnx:PATH` (a .onnx file or a directory holding model.onnx) runs an exported actor with
+    onnxruntime and imports neither torch nor SB3; `ppo:PATH` / `sac:PATH` load a run directory
+    (its model.onnx when it has one, see `baselines.rl.agents.load_agent`) or a model .zip.
+    """
+    if isinstance(spec, str) and ":" in spec:
         algo, _, path = spec.partition(":")
         if gains:
             raise ValueError(f"gains apply to classical policies, not to the agent {spec!r}")
+        if algo.lower() == "onnx":  # before baselines.rl.agents, which imports torch and SB3
+            from baselines.rl.onnx_policy import load_onnx
+
+            return load_onnx(path, env)
+        from baselines.rl.agents import load_agent
+
         return load_agent(algo, path, env)
     return make_policy(spec, env, **gains)
 

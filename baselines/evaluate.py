@@ -419,7 +419,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--env", default="ArmReach-v0", help="env id (default ArmReach-v0)")
     parser.add_argument(
-        "--policy", required=True, help="a classical policy name, or ppo:PATH / sac:PATH"
+        "--policy",
+        required=True,
+        help="a classical policy name, or ppo:PATH / sac:PATH / onnx:PATH (an exported model.onnx)",
     )
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)

@@ -10,13 +10,14 @@ What `python -m baselines.train --out DIR` leaves in DIR:
                               rl_model_vecnormalize_<N>_steps.pkl (and, for off-policy
                               algorithms, rl_model_replay_buffer_<N>_steps.pkl)
     tb/                       TensorBoard logs
-    actor.json + actor.npz    with --export: the weights-only actor (baselines.rl.actor_format)
+    model.onnx                with --export: the deterministic actor in ONNX, normalisation inside
+                              (baselines.rl.export; loads without torch or unpickling)
 
 Every file is replaced through `atomic_write`, so a run killed at any moment leaves either the old
 file or the complete new one; `remove_stale_temporaries` deletes what killed writers left.
 
-The standard library only, and nothing else of ours: evaluation, the comparison and the loader of
-exported actors read these files without torch or Stable-Baselines3.
+The standard library only, and nothing else of ours: evaluation, the comparison and the ONNX
+loader read these files without torch or Stable-Baselines3.
 """
 
 from __future__ import annotations
@@ -65,8 +66,8 @@ CORRUPT_FILE_ERRORS = (
 class AgentLoadError(ValueError):
     """A model, statistics or exported file that is missing, unreadable, or does not fit the env.
 
-    Defined in this leaf module so that every reader of a run directory, the numpy-only loader of
-    exported actors included, raises the same error without importing torch or SB3.
+    Defined in this leaf module so that every reader of a run directory, the ONNX loader
+    included, raises the same error without importing torch or SB3.
     """
 
 

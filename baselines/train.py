@@ -8,8 +8,9 @@ OUT (default runs/<env>_<algo>_s<seed>) receives model.zip + vecnormalize.pkl (t
 `python -m baselines.evaluate --policy ppo:OUT`), learning_curve.csv/.png (success rate and final
 task metrics against env steps and wall-clock seconds), run.json (settings, versions, command),
 checkpoints/ (atomic; `--resume` continues from the newest) and tb/ (TensorBoard). With
---export, also actor.json + actor.npz: the policy in a weights-only format that loads without
-unpickling (baselines.rl.export), which `--policy ALGO:OUT` then prefers.
+--export, also model.onnx: the deterministic policy in ONNX, normalisation inside, checked
+against the SB3 model (baselines.rl.export); it loads with onnxruntime, without torch or
+unpickling (`--policy onnx:OUT`), and `--policy ALGO:OUT` then prefers it.
 """
 
 from __future__ import annotations
@@ -88,7 +89,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--export",
         action="store_true",
-        help="also write actor.json + actor.npz (weights only, safe to share) beside model.zip",
+        help="also write model.onnx (ONNX, loads without torch or unpickling: safe to share) "
+        "beside model.zip",
     )
     parser.add_argument(
         "--progress-file",

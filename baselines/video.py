@@ -94,11 +94,11 @@ def safe_stem(text: str) -> str:
 
 def policy_stem(spec: str) -> str:
     """A policy's name in file names: a classical name as it is, an agent `ALGO:PATH` by its
-    folder or file name without `.zip` (as compare names its trajectory plots)."""
+    folder or file name without `.zip` / `.onnx` (as compare names its trajectory plots)."""
     if ":" not in spec:
         return spec
     name = Path(spec.partition(":")[2]).name
-    return name.removesuffix(".zip") or spec.partition(":")[0]
+    return name.removesuffix(".zip").removesuffix(".onnx") or spec.partition(":")[0]
 
 
 def scene_option_flags(env: Any, flags: Mapping[int, bool]) -> bool:

@@ -191,7 +191,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--env", default="ArmReach-v0", help="env id (default ArmReach-v0)")
     parser.add_argument(
-        "--policy", required=True, help="a classical policy name, or ppo:PATH / sac:PATH"
+        "--policy",
+        required=True,
+        help="a classical policy name, or ppo:PATH / sac:PATH / onnx:PATH (an exported model.onnx)",
     )
     parser.add_argument("--env-kwargs", default=None, help="JSON object of env kwargs")
     parser.add_argument("--gains", default=None, help="JSON object of controller gains")

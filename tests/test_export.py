@@ -1,20 +1,20 @@
-"""The weights-only export (baselines.rl.export): equal actions, no unpickling, strict files.
+"""The ONNX export (baselines.rl.export) and its loader (baselines.rl.onnx_policy): equal actions,
+no torch or unpickling when loading, and refusals of files that could run someone else's code.
 
 Models here are built directly (untrained, weights redrawn so that actions span the action space,
 PPO's get clipped and SAC's tanh is exercised) with VecNormalize statistics from random rollouts;
-the shipped agents in data/agents/ are checked too. Equality is measured on a few hundred
-observations from env rollouts: max |exported - SB3 deterministic action| < 1e-5.
+the shipped agents in data/agents/ are checked too. Equality: max |ONNX - SB3 deterministic
+action| < 1e-5 on 1000 observations from env rollouts (and on the export's own check, 1000
+observations sampled from the space with the normalised entries drawn like the training data).
 """
 
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import pickle
 import subprocess
 import sys
-import zipfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -24,7 +24,9 @@ import numpy as np
 import pytest
 
 pytest.importorskip("stable_baselines3")
+import onnx
 import torch
+from onnx import helper
 from stable_baselines3 import PPO, SAC, HerReplayBuffer
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -34,10 +36,17 @@ import arm_envs  # noqa: F401
 from baselines import load_policy
 from baselines.evaluate import evaluate
 from baselines.policy import ObservationError
-from baselines.rl.actor_format import ACTOR_JSON, ACTOR_NPZ
+from baselines.rl import onnx_policy
 from baselines.rl.agents import GoalErrorPolicy, SB3Agent, load_agent, load_sb3
-from baselines.rl.export import TOLERANCE, ExportError, compare_with_sb3, export_sb3, main
-from baselines.rl.exported_policy import ExportedPolicy, load_exported
+from baselines.rl.export import (
+    ONNX_FILE,
+    TOLERANCE,
+    ExportError,
+    compare_with_sb3,
+    export_onnx,
+    main,
+)
+from baselines.rl.onnx_policy import OnnxPolicy, load_onnx
 from baselines.rl.training import train
 from baselines.rundir import AgentLoadError
 
@@ -45,12 +54,13 @@ torch.set_num_threads(1)
 
 ROOT = Path(__file__).resolve().parent.parent
 AGENTS = ROOT / "data" / "agents"
+SHIPPED = ["ArmReach-v0_ppo", "ArmReach-v0_sac", "ArmReach-v0_ppo_torque"]
 EE_DELTA = {"control_mode": "ee_delta"}
 #: max |difference| per case, printed at the end of the module (pytest -s) for the report
 DIFFERENCES: dict[str, float] = {}
 
 
-def _observations(env_id: str, env_kwargs: dict[str, Any], n: int = 300, seed: int = 0) -> Any:
+def _observations(env_id: str, env_kwargs: dict[str, Any], n: int = 1000, seed: int = 0) -> Any:
     """`n` observations from random-action episodes (restarted every 100 steps), as one batch."""
     env = gym.make(env_id, **env_kwargs)
     env.action_space.seed(seed)
@@ -95,6 +105,7 @@ def _case(
 
 #: name -> (env id, builder of the model and its statistics)
 CASES = {
+    # PPO, Dict observation, GoalErrorPolicy, VecNormalize on the `observation` key only
     "ppo_goal_error": _case(
         "ppo",
         "ArmReach-v0",
@@ -103,6 +114,7 @@ CASES = {
         n_steps=64,
         policy_kwargs={"net_arch": [32, 32]},
     ),
+    # SAC + HER, Dict observation, every key normalised
     "sac_her": _case(
         "sac",
         "ArmReach-v0",
@@ -116,6 +128,7 @@ CASES = {
     "ppo_multi_input": _case(
         "ppo", "ArmReach-v0", "MultiInputPolicy", {}, n_steps=64, policy_kwargs={"net_arch": [16]}
     ),
+    # PPO, Box observation, normalised
     "ppo_mlp_box": _case(
         "ppo", "ArmTrack-v0", "MlpPolicy", {}, n_steps=64, policy_kwargs={"net_arch": [16, 16]}
     ),
@@ -136,14 +149,22 @@ def exported(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, An
         if vecnormalize is not None:
             vecnormalize.save(str(directory / "vecnormalize.pkl"))
         digest = hashlib.sha256((directory / "model.zip").read_bytes()).hexdigest()
-        report = export_sb3(model, vecnormalize, directory, source={"model_sha256": digest})
+        env_kwargs = EE_DELTA if env_id == "ArmReach-v0" else {}
+        report = export_onnx(
+            model,
+            vecnormalize,
+            directory,
+            source={"model_sha256": digest},
+            env_id=env_id,
+            env_kwargs=env_kwargs,
+        )
         cases[name] = {
             "model": model,
             "vecnormalize": vecnormalize,
             "dir": directory,
             "report": report,
             "env_id": env_id,
-            "env_kwargs": EE_DELTA if env_id == "ArmReach-v0" else {},
+            "env_kwargs": env_kwargs,
         }
     return cases
 
@@ -156,23 +177,24 @@ def _env(case: dict[str, Any]) -> gym.Env:
 def _report() -> Iterator[None]:
     yield
     if DIFFERENCES:
-        print("\nmax |exported - SB3| per case:")
+        print("\nmax |ONNX - SB3| per case:")
         for name, value in DIFFERENCES.items():
             print(f"  {name}: {value:.2e}")
 
 
 # ------------------------------------------------------------------------------- equality
 @pytest.mark.parametrize("name", list(CASES))
-def test_exported_actions_equal_the_sb3_deterministic_actions(exported: dict, name: str) -> None:
+def test_onnx_actions_equal_the_sb3_deterministic_actions(exported: dict, name: str) -> None:
     case = exported[name]
-    policy = load_exported(case["dir"], _env(case))
-    assert isinstance(policy, ExportedPolicy) and policy.algo == name.split("_")[0]
+    policy = load_onnx(case["dir"], _env(case))
+    assert isinstance(policy, OnnxPolicy) and policy.algo == name.split("_")[0]
     observations = _observations(case["env_id"], case["env_kwargs"])
     difference = compare_with_sb3(policy, case["model"], case["vecnormalize"], observations)
     actions, _ = policy.predict(observations)
-    assert actions.dtype == np.float32 and actions.shape == (300, *policy.action_space.shape)
+    assert actions.dtype == np.float32 and actions.shape == (1000, *policy.action_space.shape)
     assert difference < TOLERANCE
-    assert case["report"].max_abs_diff < TOLERANCE  # the export's own check
+    report = case["report"]
+    assert report.n_checked == 1000 and report.max_abs_diff < TOLERANCE  # the export's own check
     if name.startswith("ppo"):
         assert np.any(np.abs(actions) == 1.0)  # the clipping to the bounds was exercised
     else:
@@ -180,21 +202,9 @@ def test_exported_actions_equal_the_sb3_deterministic_actions(exported: dict, na
     DIFFERENCES[name] = difference
 
 
-@pytest.mark.parametrize(
-    "activation",
-    [
-        torch.nn.Tanh,
-        torch.nn.ReLU,
-        torch.nn.Sigmoid,
-        torch.nn.SiLU,
-        torch.nn.ELU,
-        torch.nn.LeakyReLU,
-        torch.nn.GELU,
-    ],
-)
-def test_every_supported_activation_exports_exactly(
-    activation: type[torch.nn.Module], tmp_path: Path
-) -> None:
+@pytest.mark.parametrize("activation", [torch.nn.ReLU, torch.nn.GELU, torch.nn.Softplus])
+def test_any_activation_exports_exactly(activation: type[torch.nn.Module], tmp_path: Path) -> None:
+    """The graph is traced from torch, so the network's layers need no list of their own."""
     model, vecnormalize = _model(
         "ppo",
         "ArmTrack-v0",
@@ -203,41 +213,53 @@ def test_every_supported_activation_exports_exactly(
         n_steps=64,
         policy_kwargs={"net_arch": [16, 16], "activation_fn": activation},
     )
-    export_sb3(model, vecnormalize, tmp_path)
-    policy = load_exported(tmp_path, gym.make("ArmTrack-v0"))
+    export_onnx(model, vecnormalize, tmp_path, check=0)
+    policy = load_onnx(tmp_path, gym.make("ArmTrack-v0"))
     observations = _observations("ArmTrack-v0", {}, n=200)
     assert compare_with_sb3(policy, model, vecnormalize, observations) < TOLERANCE
 
 
 def test_unsupported_models_are_refused_by_name(tmp_path: Path) -> None:
-    model, vecnormalize = _model(
-        "ppo",
-        "ArmTrack-v0",
-        "MlpPolicy",
-        {},
-        n_steps=64,
-        policy_kwargs={"net_arch": [8], "activation_fn": torch.nn.Softplus},
-    )
-    with pytest.raises(ExportError, match=r"activation torch\.nn\.modules\.activation\.Softplus"):
-        export_sb3(model, vecnormalize, tmp_path)
     model, vecnormalize = _model("ppo", "ArmTrack-v0", "MlpPolicy", {}, n_steps=64, use_sde=True)
     with pytest.raises(ExportError, match="gSDE"):
-        export_sb3(model, vecnormalize, tmp_path)
-    assert not (tmp_path / ACTOR_JSON).exists()
+        export_onnx(model, vecnormalize, tmp_path)
+    assert not (tmp_path / ONNX_FILE).exists()
 
 
-@pytest.mark.parametrize("name", ["ArmReach-v0_ppo", "ArmReach-v0_sac", "ArmReach-v0_ppo_torque"])
-def test_shipped_agents_load_from_the_safe_format_and_equal_their_sb3_model(name: str) -> None:
+def test_the_export_is_deterministic_and_carries_its_metadata(exported: dict) -> None:
+    case = exported["ppo_goal_error"]
+    again = case["dir"] / "again.onnx"
+    export_onnx(
+        case["model"],
+        case["vecnormalize"],
+        again,
+        source={"model_sha256": "0" * 64},
+        env_id=case["env_id"],
+        env_kwargs=case["env_kwargs"],
+        check=0,
+    )
+    first = onnx.load(case["dir"] / ONNX_FILE)
+    second = onnx.load(again)
+    assert first.graph == second.graph  # the same weights give the same graph, byte for byte
+    meta = {prop.key: prop.value for prop in first.metadata_props}
+    assert meta["arm_envs.algo"] == "ppo" and meta["arm_envs.control_mode"] == "ee_delta"
+    assert json.loads(meta["arm_envs.normalization"])["keys"] == ["observation"]
+    assert [i.name for i in first.graph.input] == ["achieved_goal", "desired_goal", "observation"]
+    # no provenance of the exporting machine (stack traces with its paths) in the file
+    assert not any(node.metadata_props for node in first.graph.node)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_agents_load_from_onnx_and_equal_their_sb3_model(name: str) -> None:
     path = AGENTS / name
-    if not (path / ACTOR_JSON).is_file():
-        pytest.fail(f"{path} has no {ACTOR_JSON}: export it (python -m baselines.rl.export)")
+    if not (path / ONNX_FILE).is_file():
+        pytest.fail(f"{path} has no {ONNX_FILE}: export it (python -m baselines.rl.export {path})")
     run = json.loads((path / "run.json").read_text())
     env = gym.make(run["env_id"], **run["env_kwargs"])
     policy = load_policy(f"{run['algo']}:{path}", env)
-    assert isinstance(policy, ExportedPolicy)  # the directory prefers the safe format
-    spec = json.loads((path / ACTOR_JSON).read_text())
+    assert isinstance(policy, OnnxPolicy)  # the directory prefers the ONNX export
     digest = hashlib.sha256((path / "model.zip").read_bytes()).hexdigest()
-    assert spec["source"]["model_sha256"] == digest  # exported from the model shipped beside it
+    assert policy.metadata["source"]["model_sha256"] == digest  # exported from the model beside it
     model, vecnormalize, _, _ = load_sb3(run["algo"], path)
     observations = _observations(run["env_id"], run["env_kwargs"])
     difference = compare_with_sb3(policy, model, vecnormalize, observations)
@@ -249,7 +271,7 @@ def test_shipped_agents_load_from_the_safe_format_and_equal_their_sb3_model(name
 def test_batched_and_unbatched_prediction(exported: dict) -> None:
     case = exported["ppo_goal_error"]
     env = _env(case)
-    policy = load_exported(case["dir"], env)
+    policy = load_onnx(case["dir"], env)
     obs, _ = env.reset(seed=0)
     action, state = policy.predict(obs, deterministic=True)
     assert action.shape == (3,) and state is None and env.action_space.contains(action)
@@ -261,6 +283,8 @@ def test_batched_and_unbatched_prediction(exported: dict) -> None:
     np.testing.assert_array_equal(actions[0], action)
     sb3, _ = case["model"].predict(case["vecnormalize"].normalize_obs(obs), deterministic=True)
     np.testing.assert_allclose(action, sb3, atol=TOLERANCE)
+    float32 = {key: value.astype(np.float32) for key, value in obs.items()}  # cast, not refused
+    np.testing.assert_allclose(policy.predict(float32)[0], action, atol=1e-5)
     with pytest.raises(ValueError, match="one entry per observation row"):
         policy.predict(batch, episode_start=np.ones(3, dtype=bool))
     with pytest.raises(ValueError, match="deterministic action only"):
@@ -270,18 +294,18 @@ def test_batched_and_unbatched_prediction(exported: dict) -> None:
     env.step(action)
 
 
-def test_exported_agent_runs_in_sb3_evaluate_policy(exported: dict) -> None:
+def test_onnx_agent_runs_in_sb3_evaluate_policy(exported: dict) -> None:
     case = exported["sac_her"]
     venv = make_vec_env("ArmReach-v0", n_envs=2, seed=0, env_kwargs=EE_DELTA)
-    policy = load_policy(f"sac:{case['dir']}", _env(case))
-    assert isinstance(policy, ExportedPolicy)
+    policy = load_policy(f"onnx:{case['dir']}", _env(case))
+    assert isinstance(policy, OnnxPolicy)
     rewards, lengths = evaluate_policy(policy, venv, n_eval_episodes=2, return_episode_rewards=True)
     assert len(rewards) == 2 and lengths == [150, 150] and all(np.isfinite(rewards))
     venv.close()
 
 
-@pytest.mark.parametrize("algo", ["ppo", "exported"])
-def test_exported_agent_runs_in_baselines_evaluate(exported: dict, algo: str) -> None:
+@pytest.mark.parametrize("algo", ["ppo", "onnx"])
+def test_onnx_agent_runs_in_baselines_evaluate(exported: dict, algo: str) -> None:
     case = exported["ppo_goal_error"]
     result = evaluate("ArmReach-v0", f"{algo}:{case['dir']}", episodes=1, env_kwargs=EE_DELTA)
     assert 0.0 <= result["metrics"]["success_rate"] <= 1.0
@@ -292,50 +316,50 @@ def test_exported_agent_runs_in_baselines_evaluate(exported: dict, algo: str) ->
 def test_load_agent_prefers_the_export_and_a_zip_is_loaded_with_sb3(exported: dict) -> None:
     case = exported["ppo_goal_error"]
     env = _env(case)
-    assert isinstance(load_agent("ppo", case["dir"], env), ExportedPolicy)
-    assert isinstance(load_agent("ppo", case["dir"] / ACTOR_JSON, env), ExportedPolicy)
-    assert isinstance(load_agent("exported", case["dir"], env), ExportedPolicy)
+    assert isinstance(load_agent("ppo", case["dir"], env), OnnxPolicy)
+    assert isinstance(load_agent("ppo", case["dir"] / ONNX_FILE, env), OnnxPolicy)
+    assert isinstance(load_agent("onnx", case["dir"], env), OnnxPolicy)
+    assert isinstance(load_policy(f"onnx:{case['dir'] / ONNX_FILE}", env), OnnxPolicy)
     assert isinstance(load_agent("ppo", case["dir"] / "model.zip", env), SB3Agent)
     with pytest.raises(AgentLoadError, match="holds a PPO actor, not SAC; use ppo:"):
         load_agent("sac", case["dir"], env)
 
 
-def test_exported_only_refuses_the_sb3_files(exported: dict, tmp_path: Path) -> None:
+def test_onnx_only_refuses_the_sb3_files(exported: dict, tmp_path: Path) -> None:
     case = exported["ppo_goal_error"]
     (tmp_path / "model.zip").write_bytes((case["dir"] / "model.zip").read_bytes())
-    with pytest.raises(AgentLoadError, match="holds no exported actor"):
-        load_agent("exported", tmp_path, _env(case))
+    with pytest.raises(FileNotFoundError, match=r"model\.onnx \(the directory holds no"):
+        load_policy(f"onnx:{tmp_path}", _env(case))
     with pytest.raises(FileNotFoundError, match="nowhere"):
-        load_agent("exported", tmp_path / "nowhere", _env(case))
+        load_policy(f"onnx:{tmp_path / 'nowhere'}", _env(case))
+
+
+def test_the_old_exported_spec_is_an_error_pointing_at_onnx(exported: dict) -> None:
+    with pytest.raises(ValueError, match=r"replaced by ONNX: load model.onnx with onnx:PATH"):
+        load_policy(f"exported:{exported['ppo_goal_error']['dir']}", _env(exported["sac_her"]))
 
 
 def test_an_export_older_than_the_model_beside_it_is_an_error(
     exported: dict, tmp_path: Path
 ) -> None:
     case = exported["ppo_goal_error"]
-    for name in (ACTOR_JSON, ACTOR_NPZ, "vecnormalize.pkl"):
+    for name in (ONNX_FILE, "vecnormalize.pkl"):
         (tmp_path / name).write_bytes((case["dir"] / name).read_bytes())
     (tmp_path / "model.zip").write_bytes(
         (exported["ppo_multi_input"]["dir"] / "model.zip").read_bytes()
     )
     with pytest.raises(AgentLoadError, match=r"exported from another model than .*re-export"):
         load_agent("ppo", tmp_path, _env(case))
-    assert isinstance(load_agent("ppo", tmp_path / ACTOR_JSON, _env(case)), ExportedPolicy)
+    assert isinstance(load_agent("ppo", tmp_path / ONNX_FILE, _env(case)), OnnxPolicy)
 
 
 def test_loading_never_unpickles(exported: dict, monkeypatch: pytest.MonkeyPatch) -> None:
-    """pickle, cloudpickle and torch.load raise, numpy may not allow pickles, and an audit hook
-    fails on any class an unpickler looks up: loading and acting still work."""
+    """pickle, cloudpickle and torch.load raise, and an audit hook fails on any class an
+    unpickler looks up: loading and acting still work."""
     import cloudpickle
 
     def forbidden(*args: Any, **kwargs: Any) -> Any:
-        raise AssertionError("unpickling during load_exported")
-
-    real_np_load = np.load
-
-    def np_load(*args: Any, **kwargs: Any) -> Any:
-        assert kwargs.get("allow_pickle", False) is False
-        return real_np_load(*args, **kwargs)
+        raise AssertionError("unpickling during load_onnx")
 
     active = [False]
 
@@ -357,17 +381,16 @@ def test_loading_never_unpickles(exported: dict, monkeypatch: pytest.MonkeyPatch
             (torch, "load"),
         ):
             patch.setattr(module, name, forbidden)
-        patch.setattr(np, "load", np_load)
         active[0] = True
         try:
-            policy = load_exported(case["dir"], env)
+            policy = load_onnx(case["dir"], env)
             action, _ = policy.predict(obs)
             via_spec = load_policy(f"sac:{case['dir']}", env)
             np.testing.assert_array_equal(via_spec.predict(obs)[0], action)
             shipped = load_policy(
                 f"ppo:{AGENTS / 'ArmReach-v0_ppo'}", _env(exported["ppo_goal_error"])
             )
-            assert isinstance(shipped, ExportedPolicy)
+            assert isinstance(shipped, OnnxPolicy)
         finally:
             active[0] = False
     # the hook does catch unpickling: the SB3 statistics file is a pickle
@@ -379,14 +402,20 @@ def test_loading_never_unpickles(exported: dict, monkeypatch: pytest.MonkeyPatch
         active[0] = False
 
 
-@pytest.mark.parametrize("module", ["baselines.rl.exported_policy", "baselines.rl.export"])
-def test_the_loader_imports_neither_torch_nor_sb3(module: str) -> None:
-    """From its own module and from baselines.rl.export, where it has always been importable."""
+@pytest.mark.parametrize("spec", ["onnx", "load_onnx"])
+def test_the_loader_imports_neither_torch_nor_sb3(spec: str) -> None:
+    """In a fresh process: load a shipped agent, act for an episode, and look at sys.modules."""
+    load = (
+        f"load_policy('onnx:{AGENTS / 'ArmReach-v0_ppo'}', env)"
+        if spec == "onnx"
+        else f"load_onnx({str(AGENTS / 'ArmReach-v0_ppo')!r}, env)"
+    )
     code = (
         "import sys, gymnasium as gym, arm_envs\n"
-        f"from {module} import load_exported\n"
+        "from baselines import load_policy\n"
+        "from baselines.rl.onnx_policy import load_onnx\n"
         "env = gym.make('ArmReach-v0', control_mode='ee_delta')\n"
-        f"policy = load_exported({str(AGENTS / 'ArmReach-v0_ppo')!r}, env)\n"
+        f"policy = {load}\n"
         "obs, _ = env.reset(seed=0)\n"
         "for _ in range(150):\n"
         "    obs, _, _, _, info = env.step(policy.predict(obs)[0])\n"
@@ -394,231 +423,185 @@ def test_the_loader_imports_neither_torch_nor_sb3(module: str) -> None:
         "print(heavy, info['is_success'])\n"
     )
     result = subprocess.run(
-        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
     )
     assert result.returncode == 0, result.stderr
     assert result.stdout.split() == ["[]", "True"]
 
 
-# ----------------------------------------------------------------------- tampered files
-def _rewrite_npz(directory: Path, edit: Callable[[dict[str, np.ndarray]], None]) -> None:
-    """Change the arrays of actor.npz and record the new digest (so the shape/dtype checks,
-    not the digest check, must catch the change)."""
-    with np.load(directory / ACTOR_NPZ, allow_pickle=False) as archive:
-        arrays = {name: archive[name] for name in archive.files}
-    edit(arrays)
-    buffer = io.BytesIO()
-    with zipfile.ZipFile(buffer, "w") as archive:
-        for name, array in arrays.items():
-            member = io.BytesIO()
-            np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=True)
-            archive.writestr(f"{name}.npy", member.getvalue())
-    (directory / ACTOR_NPZ).write_bytes(buffer.getvalue())
-    spec = json.loads((directory / ACTOR_JSON).read_text())
-    spec["weights"]["sha256"] = hashlib.sha256(buffer.getvalue()).hexdigest()
-    (directory / ACTOR_JSON).write_text(json.dumps(spec))
+# ------------------------------------------------------------------- crafted, refused files
+def _custom_operator(model: onnx.ModelProto) -> None:
+    model.opset_import.append(helper.make_opsetid("com.example", 1))
+    node = model.graph.node[0]
+    node.domain, node.op_type = "com.example", "RunMyCode"
 
 
-def _edit_json(edit: Callable[[dict[str, Any]], None]) -> Callable[[Path], None]:
-    def apply(directory: Path) -> None:
-        spec = json.loads((directory / ACTOR_JSON).read_text())
-        edit(spec)
-        (directory / ACTOR_JSON).write_text(json.dumps(spec))
-
-    return apply
+def _custom_opset_only(model: onnx.ModelProto) -> None:
+    model.opset_import.append(helper.make_opsetid("ai.onnx.contrib", 1))
 
 
-def _edit_arrays(edit: Callable[[dict[str, np.ndarray]], None]) -> Callable[[Path], None]:
-    return lambda directory: _rewrite_npz(directory, edit)
+def _contrib_operator(model: onnx.ModelProto) -> None:
+    """onnxruntime's own contrib domain: built in, but not the standard's, so refused too."""
+    model.opset_import.append(helper.make_opsetid("com.microsoft", 1))
+    model.graph.node[0].domain = "com.microsoft"
 
 
-def _set(path: str, value: Any) -> Callable[[dict[str, Any]], None]:
-    def edit(spec: dict[str, Any]) -> None:
-        *parents, last = path.split(".")
-        node: Any = spec
-        for part in parents:
-            node = node[int(part)] if isinstance(node, list) else node[part]
-        if isinstance(node, list):
-            node[int(last)] = value
+def _external_data(model: onnx.ModelProto) -> None:
+    tensor = model.graph.initializer[0]
+    tensor.ClearField("raw_data")
+    del tensor.float_data[:]
+    tensor.data_location = onnx.TensorProto.EXTERNAL
+    tensor.external_data.add(key="location", value="../../../etc/passwd")
+
+
+def _local_function(model: onnx.ModelProto) -> None:
+    identity = helper.make_node("Identity", ["x"], ["y"])
+    model.functions.append(
+        helper.make_function("com.example", "Helper", ["x"], ["y"], [identity], [])
+    )
+
+
+def _training_info(model: onnx.ModelProto) -> None:
+    model.training_info.add()
+
+
+def _unknown_standard_operator(model: onnx.ModelProto) -> None:
+    model.graph.node[0].op_type = "NoSuchOperator"
+
+
+def _set_metadata(key: str, value: str | None) -> Callable[[onnx.ModelProto], None]:
+    def edit(model: onnx.ModelProto) -> None:
+        props = {prop.key: prop.value for prop in model.metadata_props}
+        if value is None:
+            props.pop(key)
         else:
-            node[last] = value
+            props[key] = value
+        del model.metadata_props[:]
+        for k, v in props.items():
+            model.metadata_props.add(key=k, value=v)
 
     return edit
 
 
-def _raw_json(text: Callable[[str], str]) -> Callable[[Path], None]:
-    def apply(directory: Path) -> None:
-        path = directory / ACTOR_JSON
-        path.write_text(text(path.read_text()))
-
-    return apply
-
-
-def _object_array(arrays: dict[str, np.ndarray]) -> None:
-    arrays["layers.0.bias"] = np.array([object()] * len(arrays["layers.0.bias"]), dtype=object)
+def _rename_input(model: onnx.ModelProto) -> None:
+    old = model.graph.input[0].name
+    model.graph.input[0].name = "goal"
+    for node in model.graph.node:
+        for i, name in enumerate(node.input):
+            if name == old:
+                node.input[i] = "goal"
 
 
-def _flip_a_byte(directory: Path) -> None:
-    data = bytearray((directory / ACTOR_NPZ).read_bytes())
-    data[-100] ^= 0xFF
-    (directory / ACTOR_NPZ).write_bytes(bytes(data))
-
-
-TAMPERING: dict[str, tuple[Callable[[Path], None], str, str]] = {
-    # name: (change, file named in the error, the field/array and reason it names)
-    "unknown top-level key": (
-        _edit_json(_set("comment", "hi")),
-        ACTOR_JSON,
-        r"top level: unknown key\(s\) \['comment'\]",
+TAMPERING: dict[str, tuple[Callable[[onnx.ModelProto], None], str]] = {
+    # name: (change to the exported model, what the error says)
+    "custom operator": (
+        _custom_operator,
+        r"operator com\.example\.RunMyCode, outside the standard",
     ),
-    "unknown nested key": (
-        _edit_json(_set("layers.0.dropout", 0.5)),
-        ACTOR_JSON,
-        r"layers\[0\]: unknown key\(s\) \['dropout'\]",
+    "custom operator set": (_custom_opset_only, r"imports the operator set 'ai\.onnx\.contrib'"),
+    "onnxruntime contrib operator": (_contrib_operator, r"operator com\.microsoft\.\w+, outside"),
+    "external data": (
+        _external_data,
+        r"initializer .* is stored outside the file \(external data, location "
+        r"'\.\./\.\./\.\./etc/passwd'\)",
     ),
-    "missing key": (
-        _edit_json(lambda spec: spec["action"].pop("squash")),
-        ACTOR_JSON,
-        r"action: missing key\(s\) \['squash'\]",
+    "local function": (_local_function, r"defines local functions \['com\.example\.Helper'\]"),
+    "training graph": (_training_info, r"holds a training graph"),
+    "invalid graph": (_unknown_standard_operator, r"not a valid ONNX model \(.*NoSuchOperator"),
+    "no metadata": (
+        lambda model: model.ClearField("metadata_props"),
+        r"has no arm_envs\.\* metadata",
     ),
-    "layer sizes do not chain": (
-        _edit_json(_set("layers.1.in_features", 31)),
-        ACTOR_JSON,
-        r"layers\[1\].in_features: is 31, but layers\[0\].out_features give 32",
+    "missing metadata": (
+        _set_metadata("arm_envs.action", None),
+        r"missing metadata key\(s\) \['arm_envs\.action'\]",
     ),
-    "output does not fit the action": (
-        _edit_json(_set("action.shape", [4])),
-        ACTOR_JSON,
-        r"layers\[2\].out_features: is 3, but action.shape \[4\] needs 4",
-    ),
-    "unknown activation": (
-        _edit_json(_set("layers.0.activation", {"name": "os.system"})),
-        ACTOR_JSON,
-        r"layers\[0\].activation.name: unknown value 'os.system'",
-    ),
-    "squash that does not fit the algorithm": (
-        _edit_json(_set("action.squash", "tanh")),
-        ACTOR_JSON,
-        r"action.squash: a PPO actor has squash null, got \"tanh\"",
+    "unknown metadata": (
+        _set_metadata("arm_envs.payload", "x"),
+        r"unknown metadata key\(s\) \['arm_envs\.payload'\]",
     ),
     "wrong version": (
-        _edit_json(_set("format_version", 2)),
-        ACTOR_JSON,
-        r"format_version: this loader reads 1, got 2",
+        _set_metadata("arm_envs.format_version", "2"),
+        r"arm_envs\.format_version: this loader reads 1, got '2'",
     ),
-    "weights outside the directory": (
-        _edit_json(_set("weights.file", "../actor.npz")),
-        ACTOR_JSON,
-        r"weights.file: must be a plain .npz file name",
+    "unknown algorithm": (
+        _set_metadata("arm_envs.algo", "dqn"),
+        r"arm_envs\.algo: unknown value 'dqn'; valid: \['ppo', 'sac'\]",
     ),
-    "a string where a number belongs": (
-        _edit_json(_set("normalization.epsilon", "1e-8")),
-        ACTOR_JSON,
-        r"normalization.epsilon: expected a finite number, got \"1e-8\"",
+    "metadata not JSON": (
+        _set_metadata("arm_envs.action", "{shape: 3"),
+        r"metadata arm_envs\.action: not valid JSON",
     ),
-    "NaN": (
-        _raw_json(lambda text: text.replace('"clip_obs": 10.0', '"clip_obs": NaN')),
-        ACTOR_JSON,
-        r"not valid JSON \(NaN is not valid JSON",
+    "NaN in the metadata": (
+        _set_metadata("arm_envs.action", '{"shape": [3], "low": [NaN, 0, 0], "high": [1, 1, 1]}'),
+        r"metadata arm_envs\.action: not valid JSON \(NaN is not valid JSON",
     ),
-    "duplicate key": (
-        _raw_json(lambda text: text.replace('"algo": "ppo"', '"algo": "ppo", "algo": "sac"')),
-        ACTOR_JSON,
-        r"duplicate key 'algo'",
-    ),
-    "not JSON": (_raw_json(lambda text: text[: len(text) // 2]), ACTOR_JSON, r"not valid JSON"),
-    "weights changed behind the digest": (
-        _flip_a_byte,
-        ACTOR_NPZ,
-        r"SHA-256 .* differs from weights.sha256",
-    ),
-    "float64 weights": (
-        _edit_arrays(lambda a: a.update({"layers.0.weight": a["layers.0.weight"].astype(float)})),
-        ACTOR_NPZ,
-        r"array 'layers.0.weight': dtype <f8, expected <f4 \(float32\)",
-    ),
-    "wrong shape": (
-        _edit_arrays(lambda a: a.update({"layers.1.bias": a["layers.1.bias"][:-1]})),
-        ACTOR_NPZ,
-        r"array 'layers.1.bias': shape \[31\], expected \[32\]",
-    ),
-    "missing array": (
-        _edit_arrays(lambda a: a.pop("obs_rms.observation.var")),
-        ACTOR_NPZ,
-        r"missing array\(s\) \['obs_rms.observation.var'\]",
-    ),
-    "extra array": (
-        _edit_arrays(lambda a: a.update({"payload": np.zeros(3, np.float32)})),
-        ACTOR_NPZ,
-        r"unexpected array\(s\) \['payload'\]",
-    ),
-    "an array that needs a pickle": (
-        _edit_arrays(_object_array),
-        ACTOR_NPZ,
-        r"array 'layers.0.bias': dtype \|O",
-    ),
-    "non-finite weights": (
-        _edit_arrays(lambda a: a["layers.2.weight"].__setitem__((0, 0), np.inf)),
-        ACTOR_NPZ,
-        r"array 'layers.2.weight': holds non-finite values",
-    ),
-    "negative variance": (
-        _edit_arrays(lambda a: a["obs_rms.observation.var"].__setitem__(0, -1.0)),
-        ACTOR_NPZ,
-        r"array 'obs_rms.observation.var': a variance must not be negative",
+    "inputs that are not the observation keys": (
+        _rename_input,
+        r"the graph's inputs are \['desired_goal', 'goal', 'observation'\], but "
+        r"arm_envs\.observation describes",
     ),
 }
 
 
 @pytest.mark.parametrize("name", list(TAMPERING))
-def test_tampered_files_are_clear_errors_naming_file_and_field(
+def test_crafted_files_are_refused_naming_the_file_and_the_reason(
     name: str, exported: dict, tmp_path: Path
 ) -> None:
-    change, culprit, message = TAMPERING[name]
-    for file in (ACTOR_JSON, ACTOR_NPZ):
-        (tmp_path / file).write_bytes((exported["ppo_goal_error"]["dir"] / file).read_bytes())
-    pickles_before = _count_find_class()
-    change(tmp_path)
-    with pytest.raises(AgentLoadError, match=rf"{tmp_path / culprit}.*{message}"):
-        load_exported(tmp_path, _env(exported["ppo_goal_error"]))
-    assert _count_find_class() == pickles_before
+    change, message = TAMPERING[name]
+    model = onnx.load(exported["ppo_goal_error"]["dir"] / ONNX_FILE)
+    change(model)
+    path = tmp_path / ONNX_FILE
+    path.write_bytes(model.SerializeToString())
+    with pytest.raises(AgentLoadError, match=rf"{path}: .*{message}"):
+        load_onnx(tmp_path, _env(exported["ppo_goal_error"]))
 
 
-_FIND_CLASS: list[int] = [0]
-
-
-def _count_find_class() -> int:
-    """How many classes unpicklers have looked up so far in this process."""
-    if _FIND_CLASS[0] == 0:
-        _FIND_CLASS[0] = 1
-
-        def count(event: str, args: tuple) -> None:
-            if event == "pickle.find_class":
-                _FIND_CLASS[0] += 1
-
-        sys.addaudithook(count)
-    return _FIND_CLASS[0]
+def test_files_that_are_not_onnx_are_refused(
+    exported: dict, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    path = tmp_path / "model.onnx"
+    good = (exported["ppo_goal_error"]["dir"] / ONNX_FILE).read_bytes()
+    env = _env(exported["ppo_goal_error"])
+    for garbage in (b"\x80\x04not protobuf\xff" * 10, good[: len(good) // 2]):
+        path.write_bytes(garbage)
+        with pytest.raises(AgentLoadError, match=rf"{path}: not an ONNX model"):
+            load_onnx(path, env)
+    path.write_bytes(good)
+    monkeypatch.setattr(onnx_policy, "MAX_BYTES", 1000)
+    with pytest.raises(AgentLoadError, match=rf"{path}: \d+ bytes, larger than this loader reads"):
+        load_onnx(path, env)
 
 
 def test_spaces_that_do_not_fit_the_env_are_errors_naming_the_field(exported: dict) -> None:
-    directory = exported["ppo_goal_error"]["dir"]
-    with pytest.raises(AgentLoadError, match=r"action.shape \[3\] does not match .*\(7,\)"):
-        load_exported(directory, gym.make("ArmReach-v0", control_mode="torque"))
-    with pytest.raises(AgentLoadError, match=r"observation.shapes has keys .*Box"):
-        load_exported(directory, gym.make("ArmTrack-v0"))
+    path = exported["ppo_goal_error"]["dir"] / ONNX_FILE
+    with pytest.raises(
+        AgentLoadError, match=rf"{path}: action shape \[3\] does not match .*\(7,\)"
+    ):
+        load_onnx(path, gym.make("ArmReach-v0", control_mode="torque"))
+    with pytest.raises(AgentLoadError, match=r"a Dict observation .* but the env's is Box"):
+        load_onnx(path, gym.make("ArmTrack-v0"))
     bounds = np.full(3, 2.0, np.float32)
     rescaled = gym.wrappers.RescaleAction(gym.make("ArmReach-v0", **EE_DELTA), -bounds, bounds)
-    with pytest.raises(AgentLoadError, match=r"action.low \[-1.0, -1.0, -1.0\] does not match"):
-        load_exported(directory, rescaled)
+    with pytest.raises(AgentLoadError, match=r"action low \[-1.0, -1.0, -1.0\] does not match"):
+        load_onnx(path, rescaled)
     box = exported["ppo_mlp_box"]["dir"]
-    with pytest.raises(AgentLoadError, match=rf"{box / ACTOR_JSON}: observation.shape \[42\]"):
-        load_exported(box, gym.make("ArmImpedance-v0"))
+    with pytest.raises(AgentLoadError, match=rf"{box / ONNX_FILE}: observation shapes"):
+        load_onnx(box, gym.make("ArmImpedance-v0"))
+
+
+def test_without_an_env_the_spaces_come_from_the_file(exported: dict) -> None:
+    policy = load_onnx(exported["sac_her"]["dir"])
+    assert isinstance(policy.observation_space, gym.spaces.Dict)
+    assert policy.action_space.shape == (3,)
+    obs = policy.observation_space.sample()
+    assert policy.predict(obs)[0].shape == (3,)
 
 
 # --------------------------------------------------------------------------- the CLIs
 SMALL_PPO = """
 ArmReach-v0:
-  env_kwargs: "dict(control_mode='ee_delta')"
+  env_kwargs: {control_mode: ee_delta}
   n_envs: 2
   n_timesteps: 256
   policy: baselines.rl.agents.GoalErrorPolicy
@@ -637,27 +620,33 @@ def test_export_cli_and_train_export(tmp_path: Path, capsys: pytest.CaptureFixtu
     run = tmp_path / "run"
     quiet = {"progress_bar": False, "verbose": 0, "eval_episodes": 1}
     train("ppo", "ArmReach-v0", config=config, out=run, timesteps=128, **quiet)
-    assert not (run / ACTOR_JSON).exists()  # only on request
+    assert not (run / ONNX_FILE).exists()  # only on request
     assert isinstance(load_agent("ppo", run, gym.make("ArmReach-v0", **EE_DELTA)), SB3Agent)
 
     out = tmp_path / "shared"
     assert main([str(run), str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "differ from the SB3 model's by at most" in printed and f"ppo:{out}" in printed
-    assert sorted(path.name for path in out.iterdir()) == [ACTOR_JSON, ACTOR_NPZ, "run.json"]
-    result = evaluate("ArmReach-v0", f"exported:{out}", episodes=1)  # env kwargs from run.json
+    assert "differ from the SB3 model's by at most" in printed and f"onnx:{out}" in printed
+    assert sorted(path.name for path in out.iterdir()) == [ONNX_FILE, "run.json"]
+    result = evaluate("ArmReach-v0", f"onnx:{out}", episodes=1)  # env kwargs from run.json
     assert result["env_kwargs"] == EE_DELTA
-    spec = json.loads((out / ACTOR_JSON).read_text())
-    assert spec["source"]["num_timesteps"] == 128 and spec["source"]["env_kwargs"] == EE_DELTA
+    policy = load_onnx(out)
+    assert policy.metadata["source"]["num_timesteps"] == 128
+    assert policy.metadata["env_kwargs"] == EE_DELTA
     assert main([str(tmp_path / "missing"), str(out)]) == 2
     assert "not found" in capsys.readouterr().err
 
+    # without OUT_DIR: beside the model
+    assert main([str(run)]) == 0
+    assert (run / ONNX_FILE).is_file()
+    (run / ONNX_FILE).unlink()
+
     # --export, then --resume: the export follows the newest model.zip
     train("ppo", "ArmReach-v0", out=run, resume=True, timesteps=256, export=True, **quiet)
-    spec = json.loads((run / ACTOR_JSON).read_text())
-    assert spec["source"]["num_timesteps"] == 256
+    policy = load_agent("ppo", run, gym.make("ArmReach-v0", **EE_DELTA))
+    assert isinstance(policy, OnnxPolicy)
+    assert policy.metadata["source"]["num_timesteps"] == 256
     assert (
-        spec["source"]["model_sha256"]
+        policy.metadata["source"]["model_sha256"]
         == hashlib.sha256((run / "model.zip").read_bytes()).hexdigest()
     )
-    assert isinstance(load_agent("ppo", run, gym.make("ArmReach-v0", **EE_DELTA)), ExportedPolicy)

@@ -10,8 +10,9 @@ checkpoint; the layout is `baselines.rundir`'s) or any model .zip; the statistic
 it by the same naming rules. The model zip records how it was trained in `arm_envs_run`.
 
 Both SB3 files are pickles: loading one runs whatever code its author put in it. A directory that
-also holds an exported actor (actor.json + actor.npz, `baselines.rl.actor_format`) is loaded from
-that instead, without unpickling anything; `exported:PATH` insists on it.
+also holds an ONNX export (model.onnx, `baselines.rl.onnx_policy`) is loaded from that instead,
+without unpickling anything (and refused if it was not exported from the model.zip beside it);
+`onnx:PATH` insists on the ONNX file, and `ppo:DIR/model.zip` on the SB3 one.
 """
 
 from __future__ import annotations
@@ -35,8 +36,7 @@ from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import VecNormalize
 
 from baselines.policy import Observation, Policy, _batch_size
-from baselines.rl.actor_format import EXPORTED_ALGO, find_exported
-from baselines.rl.exported_policy import ExportedPolicy, load_exported
+from baselines.rl.onnx_policy import OnnxPolicy, find_onnx, load_onnx
 from baselines.rundir import (
     CORRUPT_FILE_ERRORS,
     MODEL_FILE,
@@ -51,6 +51,13 @@ ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
 
 #: the attribute of the SB3 model (saved inside its zip) that records how it was trained
 RUN_INFO_ATTRIBUTE = "arm_envs_run"
+#: the algorithm name of `onnx:PATH`: an ONNX export only (of either algorithm), never a pickle
+ONNX_ALGO = "onnx"
+#: the old weights-only format's name, now refused with a pointer to its replacement
+REMOVED_ALGOS = {
+    "exported": "exported:PATH (actor.json + actor.npz) was replaced by ONNX: load model.onnx with "
+    "onnx:PATH, after exporting it with python -m baselines.rl.export RUN_DIR [OUT_DIR]"
+}
 
 
 def algo_class(algo: str) -> type[BaseAlgorithm]:
@@ -263,39 +270,36 @@ class SB3Agent(Policy):
 def load_agent(algo: str, path: str | Path, env: gym.Env) -> Policy:
     """The trained agent at `path` as a Policy for `env`.
 
-    `path` may be a run directory, a model .zip or an exported actor.json. A directory holding an
-    actor.json is loaded from it (no pickle), else from its SB3 files; a model .zip is always
-    loaded with SB3. `algo` "exported" accepts the exported format only, of either algorithm.
+    `algo` "ppo" / "sac": `path` may be a run directory, a model .zip or a model.onnx. A directory
+    holding a model.onnx is loaded from it (onnxruntime, no pickle), else from its SB3 files; a
+    model .zip is always loaded with SB3. `algo` "onnx" accepts the ONNX export only, of either
+    algorithm (`baselines.rl.onnx_policy.load_onnx`, which `baselines.load_policy` calls without
+    importing this module, torch or SB3).
 
     Raises FileNotFoundError for a missing path and AgentLoadError (a ValueError) for a corrupt
     file, a model of another algorithm, or spaces that do not match `env` (each names the path).
     """
-    exported_only = isinstance(algo, str) and algo.lower() == EXPORTED_ALGO
-    if not exported_only:
-        algo_class(algo)
-    actor = find_exported(path)
-    if actor is None:
-        if exported_only:
-            if not Path(path).exists():
-                raise FileNotFoundError(f"agent path not found: {path}")
-            raise AgentLoadError(
-                f"{path} holds no exported actor (actor.json); export it with "
-                f"python -m baselines.rl.export SB3_PATH {path}, or load the SB3 files with "
-                "ppo:PATH / sac:PATH if you trust them"
-            )
+    if isinstance(algo, str) and algo.lower() in REMOVED_ALGOS:
+        raise ValueError(REMOVED_ALGOS[algo.lower()])
+    onnx_only = isinstance(algo, str) and algo.lower() == ONNX_ALGO
+    if onnx_only:
+        return load_onnx(path, env)
+    algo_class(algo)
+    exported = find_onnx(path)
+    if exported is None:
         model, vecnormalize, model_path, _ = load_sb3(algo, path)
         _check_spaces(model, env, model_path, getattr(model, RUN_INFO_ATTRIBUTE, None) or {})
         label = f"{algo.lower()}:{path}"
         action_space = cast(spaces.Box, env.action_space)
         return SB3Agent(model, env.observation_space, action_space, vecnormalize, name=label)
-    policy = load_exported(actor, env)
-    if not exported_only and policy.algo != algo.lower():
+    policy = load_onnx(exported, env)
+    if policy.algo != algo.lower():
         raise AgentLoadError(
-            f"{actor} holds a {policy.algo.upper()} actor, not {algo.upper()}; "
-            f"use {policy.algo}:{path}"
+            f"{exported} holds a {policy.algo.upper()} actor, not {algo.upper()}; "
+            f"use {policy.algo}:{path} or onnx:{path}"
         )
     if Path(path).is_dir():
-        _check_exported_matches_model(actor, Path(path) / MODEL_FILE, policy)
+        _check_export_matches_model(exported, Path(path) / MODEL_FILE, policy)
     return policy
 
 
@@ -324,22 +328,22 @@ def trained_algo(model_path: str | Path) -> str | None:
     return info["run"].get("algo") or _algo_of_module(info["policy_module"])
 
 
-def _check_exported_matches_model(actor: Path, model_path: Path, policy: ExportedPolicy) -> None:
-    """A directory's actor.json must come from its model.zip, or loading the directory is
+def _check_export_matches_model(exported: Path, model_path: Path, policy: OnnxPolicy) -> None:
+    """A directory's model.onnx must come from its model.zip, or loading the directory is
     ambiguous (say, a run resumed after the export)."""
     if not model_path.is_file():
         return
-    exported_from = policy.spec["source"].get("model_sha256")
+    exported_from = (policy.metadata["source"] or {}).get("model_sha256")
     if exported_from is None:
         return
     digest = hashlib.sha256(model_path.read_bytes()).hexdigest()
     if digest != exported_from:
         directory = model_path.parent
         raise AgentLoadError(
-            f"{actor} was exported from another model than {model_path} (SHA-256 "
+            f"{exported} was exported from another model than {model_path} (SHA-256 "
             f"{exported_from[:12]}... vs {digest[:12]}...): re-export with python -m "
-            f"baselines.rl.export {directory} {directory}, or name the file you mean: "
-            f"{policy.algo}:{actor} or {policy.algo}:{model_path}"
+            f"baselines.rl.export {directory}, or name the file you mean: "
+            f"onnx:{exported} or {policy.algo}:{model_path}"
         )
 
 
@@ -371,15 +375,14 @@ def _same_shape(a: spaces.Space, b: spaces.Space) -> bool:
 
 __all__ = [
     "ALGOS",
+    "ONNX_ALGO",
     "RUN_INFO_ATTRIBUTE",
     "AgentLoadError",
-    "ExportedPolicy",
     "GoalErrorExtractor",
     "GoalErrorPolicy",
     "SB3Agent",
     "algo_class",
     "load_agent",
-    "load_exported",
     "load_model",
     "load_sb3",
     "load_vecnormalize",

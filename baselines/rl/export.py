@@ -1,341 +1,357 @@
-"""Export a trained Stable-Baselines3 agent to the weights-only actor format, and check it.
+"""Export a trained Stable-Baselines3 agent to ONNX (model.onnx), and check the export.
 
-    python -m baselines.rl.export SB3_PATH OUT
+    python -m baselines.rl.export RUN_DIR [OUT_DIR]
 
-writes OUT/actor.json and OUT/actor.npz (the format: `baselines.rl.actor_format`) from a run
-directory or a model .zip (and its VecNormalize statistics), then checks the export against the
-SB3 model: the actions of the loaded export (`baselines.rl.exported_policy`) must equal the
-model's deterministic actions to TOLERANCE. Exporting loads SB3_PATH, which unpickles it: export
-what you trust (your own runs); what you give others is the export.
+writes OUT_DIR/model.onnx (default: beside the run's model.zip) from a run directory or a model
+.zip and its VecNormalize statistics, then checks it: the actions of the loaded file
+(`baselines.rl.onnx_policy`, onnxruntime) must equal `model.predict(obs, deterministic=True)` to
+TOLERANCE on `--check` observations, or nothing is written. The file's layout (inputs, output,
+metadata) is described in `baselines.rl.onnx_policy`.
 
-Importing this module imports neither torch nor SB3 (the writer imports them when it runs), so
-`from baselines.rl.export import load_exported`, the name the loader has always had, stays as
-light as the loader itself.
+The export follows SB3's guide ("Exporting models"): `torch.onnx.export` of a module that wraps
+the policy's actor, to which this module adds what `predict` does around the network, so that the
+graph maps raw env observations to the env's action: the frozen VecNormalize step (per key, as in
+training) in front, and PPO's clipping to the action bounds / SAC's rescaling of tanh(mean) to the
+bounds behind. The features extractor is traced as it is (GoalErrorPolicy's goal error included).
+
+Exporting loads RUN_DIR, which unpickles it: export what you trust (your own runs); what you give
+others is model.onnx. Needs the `rl` extra (torch, SB3, onnx, onnxscript, onnxruntime).
 """
 
 from __future__ import annotations
 
 import argparse
-import hashlib
+import contextlib
 import io
 import json
+import logging
 import shutil
 import sys
-import zipfile
-from collections.abc import Sequence
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, cast
+from typing import Any, cast
 
+import gymnasium as gym
 import numpy as np
+import onnx
+import stable_baselines3
+import torch as th
 from gymnasium import spaces
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.distributions import DiagGaussianDistribution
+from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+from stable_baselines3.common.running_mean_std import RunningMeanStd
+from stable_baselines3.common.vec_env import VecNormalize
+from stable_baselines3.sac.policies import Actor
+from torch import nn
 
+import arm_envs  # noqa: F401  (registers the env ids whose control mode the metadata records)
 from baselines.policy import Observation
-from baselines.rl.actor_format import (
-    ACTOR_JSON,
-    ACTOR_NPZ,
-    EXPORTED_ALGO,
+from baselines.rl.onnx_policy import (
+    ACTION_OUTPUT,
     FORMAT,
     FORMAT_VERSION,
-    SOURCE_KEYS,
-    file_sha256,
-    find_exported,
-    statistics_prefix,
+    META,
+    ONNX_FILE,
+    OnnxPolicy,
+    all_graphs,
+    load_onnx,
 )
-from baselines.rl.exported_policy import ExportedPolicy, load_exported
 from baselines.rundir import RUN_JSON, AgentLoadError, atomic_write, resolve_agent_path
-
-if TYPE_CHECKING:  # the writer's own imports of SB3 and torch wait until it runs (see above)
-    from stable_baselines3.common.base_class import BaseAlgorithm
-    from stable_baselines3.common.policies import ActorCriticPolicy
-    from stable_baselines3.common.running_mean_std import RunningMeanStd
-    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-    from stable_baselines3.common.vec_env import VecNormalize
-    from stable_baselines3.sac.policies import SACPolicy
-    from torch import nn
 
 #: actions of the export and of the SB3 model may differ by float32 rounding, no more
 TOLERANCE = 1e-5
+#: the ONNX operator set written (18: what torch's exporter targets by default)
+OPSET = 18
+#: the keys of the source record in the metadata (each may be null)
+SOURCE_KEYS = ("model_file", "model_sha256", "num_timesteps", "versions")
 
 
 class ExportError(ValueError):
-    """An SB3 model this format cannot represent (say which part), or an export that disagrees."""
+    """An SB3 model this export cannot represent (say which part), or an export that disagrees."""
 
 
-# ============================================================================ exporting
 @dataclass
 class ExportReport:
     """What an export wrote and how closely it reproduces the SB3 model."""
 
-    json_path: Path
-    npz_path: Path
+    path: Path
     max_abs_diff: float
     n_checked: int
 
     def __str__(self) -> str:
         return (
-            f"wrote {self.json_path} and {self.npz_path.name}; on {self.n_checked} observations "
-            f"its actions differ from the SB3 model's by at most {self.max_abs_diff:.2e}"
+            f"wrote {self.path}; on {self.n_checked} observations its actions differ from the "
+            f"SB3 model's by at most {self.max_abs_diff:.2e}"
         )
 
 
-def _module_name(module: nn.Module) -> str:
-    return f"{type(module).__module__}.{type(module).__qualname__}"
+# ============================================================================ the graph
+class OnnxableActor(nn.Module):
+    """Raw observation entries in (one tensor per key, in `keys` order), SB3's deterministic
+    action out: the module that `torch.onnx.export` traces.
 
+    The statistics are buffers (graph constants): mean and sqrt(var + epsilon) in float64, as
+    VecNormalize.normalize_obs computes them, then the float32 cast that SB3's obs_as_tensor
+    applies. Only the actor runs (no value network, no distribution object, whose argument
+    validation does not trace).
+    """
 
-def _activation_record(module: nn.Module) -> dict[str, Any]:
-    from torch import nn  # deferred: torch (see the module docstring)
+    def __init__(self, model: BaseAlgorithm, vecnormalize: VecNormalize | None) -> None:
+        super().__init__()
+        space = model.observation_space
+        self.is_dict = isinstance(space, spaces.Dict)
+        boxes = cast(spaces.Dict, space).spaces if self.is_dict else {"observation": space}
+        self.keys = list(boxes)
+        self.shapes: dict[str, tuple[int, ...]] = {}
+        self.dtypes: dict[str, np.dtype] = {}
+        for key, box in boxes.items():
+            if not isinstance(box, spaces.Box) or box.dtype not in (np.float32, np.float64):
+                raise ExportError(
+                    f"cannot export: observation {key!r} is {box}; expected a float Box"
+                )
+            self.dtypes[key] = np.dtype(box.dtype)
+            self.shapes[key] = box.shape
+        action_space = model.action_space
+        if not isinstance(action_space, spaces.Box):
+            raise ExportError(f"cannot export: the action space {action_space} is not a Box")
+        if not (np.all(np.isfinite(action_space.low)) and np.all(np.isfinite(action_space.high))):
+            raise ExportError(f"cannot export: the action space {action_space} is unbounded")
+        self.action_space = action_space
+        self.low: th.Tensor
+        self.high: th.Tensor
+        self.register_buffer("low", th.as_tensor(np.asarray(action_space.low, np.float32)))
+        self.register_buffer("high", th.as_tensor(np.asarray(action_space.high, np.float32)))
 
-    kind = type(module)
-    simple = {nn.Tanh: "tanh", nn.ReLU: "relu", nn.Sigmoid: "sigmoid", nn.SiLU: "silu"}
-    if kind in simple:
-        return {"name": simple[kind]}
-    if kind is nn.ELU:
-        return {"name": "elu", "alpha": float(cast(nn.ELU, module).alpha)}
-    if kind is nn.LeakyReLU:
-        slope = cast(nn.LeakyReLU, module).negative_slope
-        return {"name": "leaky_relu", "negative_slope": float(slope)}
-    if kind is nn.GELU:
-        return {"name": "gelu", "approximate": str(module.approximate)}
-    raise ExportError(f"cannot export the activation {_module_name(module)}")
+        self.normalized: list[str] = []
+        self.epsilon = self.clip_obs = 0.0
+        if vecnormalize is not None and vecnormalize.norm_obs:
+            self.epsilon, self.clip_obs = float(vecnormalize.epsilon), float(vecnormalize.clip_obs)
+            if self.is_dict:
+                # (VecNormalize fills norm_obs_keys for a Dict observation)
+                self.normalized = list(vecnormalize.norm_obs_keys or [])
+                statistics = cast("dict[str, RunningMeanStd]", vecnormalize.obs_rms)
+            else:
+                self.normalized = ["observation"]
+                # (SB3 declares obs_rms as the dict of a Dict observation: a Box one has one)
+                statistics = {"observation": cast(RunningMeanStd, vecnormalize.obs_rms)}
+            for i, key in enumerate(self.normalized):
+                rms = statistics[key]
+                std = np.sqrt(np.asarray(rms.var, np.float64) + self.epsilon)
+                self.register_buffer(f"mean_{i}", th.as_tensor(np.asarray(rms.mean, np.float64)))
+                self.register_buffer(f"std_{i}", th.as_tensor(std))
 
-
-def _mlp_layers(
-    modules: Sequence[nn.Module], head: nn.Module, where: str
-) -> list[tuple[nn.Linear, dict[str, Any] | None]]:
-    """(Linear, activation record or None) of an SB3 MLP (Linear/activation pairs) plus its head."""
-    from torch import nn  # deferred: torch (see the module docstring)
-
-    layers: list[list[Any]] = []
-    for module in modules:
-        if type(module) is nn.Linear:
-            layers.append([module, None])
-        elif layers and layers[-1][1] is None:
-            layers[-1][1] = _activation_record(module)
+        self.ppo: ActorCriticPolicy | None = None
+        self.sac: Actor | None = None
+        if isinstance(model, PPO):
+            self.algo = "ppo"
+            policy = model.policy
+            if policy.use_sde or policy.squash_output:
+                raise ExportError("cannot export a PPO policy with gSDE or squashed output")
+            if not isinstance(policy.action_dist, DiagGaussianDistribution):
+                raise ExportError(
+                    f"cannot export a PPO policy with {type(policy.action_dist).__name__}"
+                )
+            self.ppo = policy
+        elif isinstance(model, SAC):
+            self.algo = "sac"
+            actor = model.policy.actor
+            if actor.use_sde:
+                raise ExportError("cannot export a SAC actor with gSDE")
+            self.sac = actor
         else:
-            raise ExportError(
-                f"cannot export {where}: {_module_name(module)} does not follow a Linear layer"
-            )
-    if type(head) is not nn.Linear:
-        raise ExportError(f"cannot export {where}: its output layer is {_module_name(head)}")
-    layers.append([head, None])
-    for linear, _ in layers:
-        if linear.bias is None:
-            raise ExportError(f"cannot export {where}: a Linear layer without bias")
-    return [(linear, activation) for linear, activation in layers]
+            raise ExportError(f"cannot export a {type(model).__name__} model; valid: PPO, SAC")
 
+    def forward(self, *entries: th.Tensor) -> th.Tensor:
+        obs = dict(zip(self.keys, entries, strict=True))
+        for i, key in enumerate(self.normalized):
+            mean: th.Tensor = getattr(self, f"mean_{i}")
+            std: th.Tensor = getattr(self, f"std_{i}")
+            obs[key] = th.clamp((obs[key] - mean) / std, -self.clip_obs, self.clip_obs)
+        inputs: Any = {key: value.to(th.float32) for key, value in obs.items()}
+        if not self.is_dict:
+            inputs = inputs["observation"]
+        if self.ppo is not None:
+            policy = self.ppo
+            # what ActorCriticPolicy.get_distribution computes; the deterministic action is the
+            # Gaussian's mean, which predict then clips to the bounds
+            features = BasePolicy.extract_features(policy, inputs, policy.pi_features_extractor)
+            mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
+            return th.clamp(mean, self.low, self.high)
+        actor = cast(Actor, self.sac)  # (one of the two is set)
+        # what Actor.get_action_dist_params computes, without log_std; the deterministic action
+        # is tanh(mean), which predict rescales from [-1, 1] to the bounds (unscale_action)
+        features = actor.extract_features(inputs, actor.features_extractor)
+        squashed = th.tanh(actor.mu(actor.latent_pi(features)))
+        return self.low + 0.5 * (squashed + 1.0) * (self.high - self.low)
 
-def _features_record(
-    extractor: BaseFeaturesExtractor, observation_space: spaces.Space
-) -> dict[str, Any]:
-    # deferred: torch, SB3 and baselines.rl.agents, which imports them (see the module docstring)
-    from stable_baselines3.common.torch_layers import CombinedExtractor, FlattenExtractor
-    from torch import nn
-
-    from baselines.rl.agents import GoalErrorExtractor
-
-    kind = type(extractor)
-    if isinstance(observation_space, spaces.Dict):
-        for key, sub in observation_space.spaces.items():
-            if not isinstance(sub, spaces.Box):
-                raise ExportError(f"cannot export: observation {key!r} is {sub}, not a Box")
-    elif not isinstance(observation_space, spaces.Box):
-        raise ExportError(f"cannot export: the observation space {observation_space} is not a Box")
-    if kind is FlattenExtractor and isinstance(observation_space, spaces.Box):
-        return {"keys": None, "goal_error": None}
-    if kind is CombinedExtractor:
-        extractors = cast(CombinedExtractor, extractor).extractors
-        for key, module in extractors.items():
-            if type(module) is not nn.Flatten:
-                raise ExportError(f"cannot export: observation {key!r} goes through {module}")
-        return {"keys": list(extractors), "goal_error": None}
-    if kind is GoalErrorExtractor:
-        goal_error = cast(GoalErrorExtractor, extractor)
-        return {
-            "keys": list(goal_error.keys),
-            "goal_error": {
-                "desired": "desired_goal",
-                "achieved": "achieved_goal",
-                "scale": float(goal_error.error_scale),
-            },
-        }
-    raise ExportError(f"cannot export the features extractor {_module_name(extractor)}")
-
-
-def actor_record(
-    model: BaseAlgorithm, vecnormalize: VecNormalize | None
-) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """The JSON record (without weights and source) and the arrays of `model`'s actor."""
-    # deferred: SB3 (see the module docstring)
-    from stable_baselines3 import PPO, SAC
-    from stable_baselines3.common.distributions import DiagGaussianDistribution
-
-    policy = model.policy
-    if isinstance(model, PPO):
-        algo = "ppo"
-        if getattr(policy, "use_sde", False) or policy.squash_output:
-            raise ExportError("cannot export a PPO policy with gSDE or squashed output")
-        if not isinstance(policy.action_dist, DiagGaussianDistribution):
-            raise ExportError(
-                f"cannot export a PPO policy with {type(policy.action_dist).__name__}"
-            )
-        actor_critic = cast("ActorCriticPolicy", policy)  # (a PPO model's policy)
-        extractor = actor_critic.pi_features_extractor
-        layers = _mlp_layers(
-            list(actor_critic.mlp_extractor.policy_net),
-            actor_critic.action_net,
-            "the PPO policy network",
+    def example_inputs(self, rows: int = 2) -> tuple[th.Tensor, ...]:
+        """Zero observations of `rows` rows, one tensor per entry (what the export traces)."""
+        return tuple(
+            th.zeros((rows, *self.shapes[key]), dtype=getattr(th, self.dtypes[key].name))
+            for key in self.keys
         )
-        squash = None
-    elif isinstance(model, SAC):
-        algo = "sac"
-        actor = cast("SACPolicy", policy).actor  # (a SAC model's policy)
-        if actor.use_sde:
-            raise ExportError("cannot export a SAC actor with gSDE")
-        extractor = actor.features_extractor
-        layers = _mlp_layers(list(actor.latent_pi), actor.mu, "the SAC actor")
-        squash = "tanh"
-    else:
-        raise ExportError(f"cannot export a {type(model).__name__} model; valid: PPO, SAC")
 
-    observation_space = model.observation_space
-    action_space = model.action_space
-    if not isinstance(action_space, spaces.Box):
-        raise ExportError(f"cannot export: the action space {action_space} is not a Box")
-    if not (np.all(np.isfinite(action_space.low)) and np.all(np.isfinite(action_space.high))):
-        raise ExportError(f"cannot export: the action space {action_space} is unbounded")
-    if isinstance(observation_space, spaces.Dict):
-        observation: dict[str, Any] = {
-            "type": "Dict",
-            "shapes": {
-                key: list(cast("tuple[int, ...]", sub.shape))
-                for key, sub in observation_space.spaces.items()
-            },
-        }
-    else:
-        observation = {
-            "type": "Box",
-            "shape": list(cast("tuple[int, ...]", observation_space.shape)),
-        }
 
-    arrays: dict[str, np.ndarray] = {}
-    normalization = None
-    normalized_keys = getattr(vecnormalize, "norm_obs_keys", None)
-    if isinstance(observation_space, spaces.Dict) and not normalized_keys:
-        vecnormalize = None  # a Dict observation with no key normalised: nothing to apply
-    if vecnormalize is not None and vecnormalize.norm_obs:
-        if isinstance(observation_space, spaces.Dict):
-            # (VecNormalize fills norm_obs_keys for a Dict; none normalised was dropped above)
-            assert vecnormalize.norm_obs_keys is not None
-            dict_keys = list(vecnormalize.norm_obs_keys)
-            statistics: dict[str | None, RunningMeanStd] = {
-                key: vecnormalize.obs_rms[key] for key in dict_keys
-            }
-            keys: list[str] | None = dict_keys
-        else:
-            keys = None
-            # (SB3 declares obs_rms as the dict of a Dict observation: a Box one has one)
-            statistics = {None: cast("RunningMeanStd", vecnormalize.obs_rms)}
-        for key, rms in statistics.items():
-            prefix = statistics_prefix(key)
-            arrays[f"{prefix}.mean"] = np.asarray(rms.mean, dtype="<f8")
-            arrays[f"{prefix}.var"] = np.asarray(rms.var, dtype="<f8")
-        normalization = {
-            "keys": keys,
-            "epsilon": float(vecnormalize.epsilon),
-            "clip_obs": float(vecnormalize.clip_obs),
-        }
-    layer_records = []
-    for i, (linear, activation) in enumerate(layers):
-        arrays[f"layers.{i}.weight"] = linear.weight.detach().cpu().numpy().astype("<f4")
-        arrays[f"layers.{i}.bias"] = linear.bias.detach().cpu().numpy().astype("<f4")
-        layer_records.append(
-            {
-                "in_features": int(linear.in_features),
-                "out_features": int(linear.out_features),
-                "activation": activation,
-            }
-        )
-    record = {
-        "format": FORMAT,
-        "format_version": FORMAT_VERSION,
-        "algo": algo,
-        "policy_class": _module_name(policy),
-        "observation": observation,
-        "normalization": normalization,
-        "features": _features_record(extractor, observation_space),
-        "layers": layer_records,
-        "action": {
-            "shape": list(action_space.shape),
-            "low": [float(v) for v in np.asarray(action_space.low, np.float32).reshape(-1)],
-            "high": [float(v) for v in np.asarray(action_space.high, np.float32).reshape(-1)],
-            "squash": squash,
-        },
+def _metadata(
+    actor: OnnxableActor,
+    source: dict[str, Any],
+    env_id: str | None,
+    env_kwargs: dict[str, Any] | None,
+) -> dict[str, str]:
+    """The metadata_props (strings; JSON where structured) that `onnx_policy` reads."""
+    shapes = actor.shapes
+    observation: dict[str, Any] = (
+        {"type": "Dict", "shapes": {key: list(shape) for key, shape in shapes.items()}}
+        if actor.is_dict
+        else {"type": "Box", "shape": list(shapes["observation"])}
+    )
+    low = np.asarray(actor.action_space.low, np.float32).reshape(-1)
+    high = np.asarray(actor.action_space.high, np.float32).reshape(-1)
+    action = {
+        "shape": list(actor.action_space.shape),
+        "low": [float(v) for v in low],
+        "high": [float(v) for v in high],
     }
-    return record, arrays
+    normalization = (
+        {
+            "keys": actor.normalized if actor.is_dict else None,
+            "epsilon": actor.epsilon,
+            "clip_obs": actor.clip_obs,
+        }
+        if actor.normalized
+        else None
+    )
+    meta = {
+        "format": FORMAT,
+        "format_version": str(FORMAT_VERSION),
+        "algo": actor.algo,
+        "observation": json.dumps(observation),
+        "action": json.dumps(action),
+        "normalization": json.dumps(normalization),
+        "source": json.dumps({key: source.get(key) for key in SOURCE_KEYS}),
+    }
+    if env_id:
+        meta["env_id"] = env_id
+        meta["env_kwargs"] = json.dumps(env_kwargs or {})
+        mode = _control_mode(env_id, env_kwargs or {})
+        if mode is not None:
+            meta["control_mode"] = mode
+    return {META + key: value for key, value in meta.items()}
 
 
-def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
-    """An .npz (stored, fixed timestamps): the same weights give the same bytes and SHA-256."""
-    buffer = io.BytesIO()
-    with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_STORED) as archive:
-        for name in sorted(arrays):
-            member = io.BytesIO()
-            np.lib.format.write_array(
-                member, np.ascontiguousarray(arrays[name]), allow_pickle=False
+def _control_mode(env_id: str, env_kwargs: dict[str, Any]) -> str | None:
+    """The control mode the env runs in with these kwargs (its default included), if it has one."""
+    try:
+        env = gym.make(env_id, **env_kwargs)
+    except Exception:  # an env id of another package, or kwargs of another version: unrecorded
+        return None
+    try:
+        mode = getattr(env.unwrapped, "control_mode", None)
+        return mode if isinstance(mode, str) else None
+    finally:
+        env.close()
+
+
+def onnx_model(
+    model: BaseAlgorithm,
+    vecnormalize: VecNormalize | None,
+    source: dict[str, Any] | None = None,
+    env_id: str | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+) -> onnx.ModelProto:
+    """`model`'s deterministic actor, with its observation normalisation, as an ONNX model."""
+    unknown = sorted(set(source or {}) - set(SOURCE_KEYS))
+    if unknown:
+        raise ValueError(f"unknown source key(s) {unknown}; valid: {list(SOURCE_KEYS)}")
+    model.policy.set_training_mode(False)
+    actor = OnnxableActor(model, vecnormalize).to("cpu").eval()
+    batch = th.export.Dim("batch")
+    # torch's exporter reports its progress on stdout and warns about things of its own (a
+    # missing torchvision, axis renaming): quiet here, errors still raise.
+    quiet = io.StringIO()
+    onnx_logger = logging.getLogger("torch.onnx")
+    level = onnx_logger.level
+    onnx_logger.setLevel(logging.ERROR)
+    try:
+        with contextlib.redirect_stdout(quiet), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            program = th.onnx.export(
+                actor,
+                actor.example_inputs(),
+                input_names=actor.keys,
+                output_names=[ACTION_OUTPUT],
+                # (forward takes *entries: one structure for them all)
+                dynamic_shapes=(tuple({0: batch} for _ in actor.keys),),
+                opset_version=OPSET,
+                dynamo=True,
+                external_data=False,
+                verbose=False,
             )
-            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
-            archive.writestr(info, member.getvalue())
-    return buffer.getvalue()
+    finally:
+        onnx_logger.setLevel(level)
+    if program is None:  # (the dynamo exporter returns its program)
+        raise ExportError("torch.onnx.export returned no program")
+    proto = program.model_proto
+    # The exporter annotates every node with its torch provenance (stack traces with this
+    # machine's paths, FX nodes): not what a shared file should carry, and half its size.
+    for graph in all_graphs(proto.graph):
+        del graph.metadata_props[:]
+        for node in graph.node:
+            del node.metadata_props[:]
+    proto.producer_name = "baselines.rl.export"
+    proto.doc_string = (
+        f"The deterministic {actor.algo.upper()} actor of an arm_envs agent: raw observation "
+        "entries in, the action SB3's predict(deterministic=True) returns out (format "
+        f"{FORMAT} {FORMAT_VERSION}, see baselines/rl/onnx_policy.py)."
+    )
+    del proto.metadata_props[:]
+    for key, value in _metadata(actor, source or {}, env_id, env_kwargs).items():
+        proto.metadata_props.add(key=key, value=value)
+    onnx.checker.check_model(proto, full_check=True)
+    return proto
 
 
-def export_sb3(
+def export_onnx(
     model: BaseAlgorithm,
     vecnormalize: VecNormalize | None,
     out: str | Path,
     source: dict[str, Any] | None = None,
-    check: int = 256,
+    env_id: str | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+    check: int = 1000,
     seed: int = 0,
 ) -> ExportReport:
-    """Write `model`'s deterministic actor to OUT/actor.json + OUT/actor.npz, then check it.
+    """Write `model`'s deterministic actor to OUT/model.onnx (or to OUT itself if it names a
+    .onnx file), then check it.
 
-    The check loads the files back through `load_exported` and compares its actions with
+    The check loads the file back through `load_onnx` and compares its actions with
     `model.predict(deterministic=True)` on `check` observations sampled from the model's
-    observation space; a difference above TOLERANCE removes the files and raises ExportError.
+    observation space; a difference above TOLERANCE removes the file and raises ExportError.
     """
-    record, arrays = actor_record(model, vecnormalize)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    data = _npz_bytes(arrays)
-    record["weights"] = {"file": ACTOR_NPZ, "sha256": hashlib.sha256(data).hexdigest()}
-    record["source"] = {key: (source or {}).get(key) for key in SOURCE_KEYS}
-    unknown = sorted(set(source or {}) - set(SOURCE_KEYS))
-    if unknown:
-        raise ValueError(f"unknown source key(s) {unknown}; valid: {list(SOURCE_KEYS)}")
-    npz_path, json_path = out / ACTOR_NPZ, out / ACTOR_JSON
-    atomic_write(npz_path, lambda temporary: Path(temporary).write_bytes(data))
-    text = json.dumps(record, indent=2, allow_nan=False) + "\n"
-    atomic_write(json_path, lambda temporary: Path(temporary).write_text(text))
+    path = out if out.suffix == ".onnx" else out / ONNX_FILE
+    data = onnx_model(model, vecnormalize, source, env_id, env_kwargs).SerializeToString()
+    atomic_write(path, lambda temporary: Path(temporary).write_bytes(data))
     difference = 0.0
     if check > 0:
         try:
-            difference = compare_with_sb3(
-                load_exported(json_path), model, vecnormalize, check, seed
-            )
+            difference = compare_with_sb3(load_onnx(path), model, vecnormalize, check, seed)
         except BaseException:
-            json_path.unlink(missing_ok=True)
-            npz_path.unlink(missing_ok=True)
+            path.unlink(missing_ok=True)
             raise
         if not difference < TOLERANCE:
-            json_path.unlink(missing_ok=True)
-            npz_path.unlink(missing_ok=True)
+            path.unlink(missing_ok=True)
             raise ExportError(
                 f"the exported actor's actions differ from the SB3 model's by {difference:.3g} "
                 f"(> {TOLERANCE}); nothing was written"
             )
-    return ExportReport(json_path, npz_path, difference, check)
+    return ExportReport(path, difference, check)
 
 
+# ===================================================================== checking an export
 def sample_observations(
     space: spaces.Space, n: int, seed: int = 0
 ) -> np.ndarray | dict[str, np.ndarray]:
@@ -356,7 +372,7 @@ def _copy_space(space: spaces.Space) -> spaces.Space:
 
 
 def compare_with_sb3(
-    policy: ExportedPolicy,
+    policy: OnnxPolicy,
     model: BaseAlgorithm,
     vecnormalize: VecNormalize | None,
     observations: Observation | int,
@@ -399,58 +415,75 @@ def _like_training(
 
     if isinstance(observations, dict):
         drawn = dict(observations)
-        assert vecnormalize.norm_obs_keys is not None  # (VecNormalize fills it for a Dict)
-        for key in vecnormalize.norm_obs_keys:
-            drawn[key] = draw(vecnormalize.obs_rms[key], observations[key])
+        statistics = cast("dict[str, RunningMeanStd]", vecnormalize.obs_rms)
+        for key in vecnormalize.norm_obs_keys or []:  # (VecNormalize fills it for a Dict)
+            drawn[key] = draw(statistics[key], observations[key])
         return drawn
     # (SB3 declares obs_rms as the dict of a Dict observation: a Box one has one)
-    return draw(cast("RunningMeanStd", vecnormalize.obs_rms), observations)
+    return draw(cast(RunningMeanStd, vecnormalize.obs_rms), observations)
 
 
+# ============================================================================ an agent on disk
 def export_agent(
-    path: str | Path, out: str | Path, algo: str | None = None, check: int = 256
+    path: str | Path, out: str | Path | None = None, algo: str | None = None, check: int = 1000
 ) -> ExportReport:
-    """Export the SB3 agent at `path` (a run directory or a model .zip) to OUT.
+    """Export the SB3 agent at `path` (a run directory or a model .zip) to OUT/model.onnx.
 
-    Loading `path` unpickles it (the model zip and vecnormalize.pkl): export only what you trust.
-    The run's run.json is copied to OUT when OUT has none, so that `baselines.evaluate` finds the
-    env kwargs the agent was trained with.
+    OUT defaults to the directory of the model zip. Loading `path` unpickles it (the model zip
+    and vecnormalize.pkl): export only what you trust. The run's run.json is copied to OUT when
+    OUT has none, so that `baselines.evaluate` finds the env kwargs the agent was trained with.
     """
-    # deferred: baselines.rl.agents imports torch and SB3 (see the module docstring)
     from baselines.rl.agents import RUN_INFO_ATTRIBUTE, load_sb3, trained_algo
 
+    model_path = resolve_agent_path(path)[0]
     if algo is None:
-        algo = trained_algo(resolve_agent_path(path)[0])
+        algo = trained_algo(model_path)
         if algo is None:
             raise ExportError(f"{path}: cannot tell which algorithm trained it; pass --algo")
     model, vecnormalize, model_path, _ = load_sb3(algo, path)
+    out = Path(out) if out is not None else model_path.parent
     run = getattr(model, RUN_INFO_ATTRIBUTE, None) or {}
     source = {
         "model_file": model_path.name,
         "model_sha256": file_sha256(model_path),
         "num_timesteps": int(model.num_timesteps),
-        "env_id": run.get("env_id"),
-        "env_kwargs": run.get("env_kwargs"),
-        "versions": _versions(),
+        "versions": versions(),
     }
-    report = export_sb3(model, vecnormalize, out, source=source, check=check)
-    out = Path(out)
-    if not (out / RUN_JSON).exists():
+    report = export_onnx(
+        model,
+        vecnormalize,
+        out,
+        source=source,
+        env_id=run.get("env_id"),
+        env_kwargs=run.get("env_kwargs"),
+        check=check,
+    )
+    directory = report.path.parent
+    if not (directory / RUN_JSON).exists():
         for candidate in (model_path.parent / RUN_JSON, model_path.parent.parent / RUN_JSON):
             if candidate.is_file():
-                shutil.copyfile(candidate, out / RUN_JSON)
+                shutil.copyfile(candidate, directory / RUN_JSON)
                 break
     return report
 
 
-def _versions() -> dict[str, str]:
-    # deferred: SB3 and torch (see the module docstring)
-    import stable_baselines3
-    import torch
+def file_sha256(path: Path) -> str:
+    """The SHA-256 (hex) of the file at `path`."""
+    import hashlib
 
+    digest = hashlib.sha256()
+    with path.open("rb") as stream:
+        for block in iter(lambda: stream.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def versions() -> dict[str, str]:
+    """The versions of what wrote an export (recorded in its metadata)."""
     return {
         "stable_baselines3": stable_baselines3.__version__,
-        "torch": torch.__version__,
+        "torch": th.__version__,
+        "onnx": onnx.__version__,
         "numpy": np.__version__,
     }
 
@@ -459,30 +492,33 @@ def _versions() -> dict[str, str]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m baselines.rl.export",
-        description="Export a trained SB3 agent to actor.json + actor.npz, a format that loads "
-        "without unpickling (load it with --policy ALGO:OUT or exported:OUT).",
+        description="Export a trained SB3 agent to model.onnx: raw observations in, the "
+        "deterministic action out, normalisation inside; it loads with onnxruntime, no torch, "
+        "no unpickling (--policy onnx:OUT_DIR).",
     )
     parser.add_argument("sb3_path", help="a training run directory or a model .zip (trusted)")
-    parser.add_argument("out", help="directory to write actor.json and actor.npz into")
+    parser.add_argument(
+        "out",
+        nargs="?",
+        default=None,
+        help="directory to write model.onnx into (default: the model's own directory)",
+    )
     parser.add_argument("--algo", default=None, help="ppo or sac (default: read from the model)")
     parser.add_argument(
         "--check",
         type=int,
-        default=256,
-        help="observations on which to compare the export with the SB3 model (default 256)",
+        default=1000,
+        help="observations on which to compare the export with the SB3 model (default 1000)",
     )
     args = parser.parse_args(argv)
+    th.set_num_threads(1)
     try:
         report = export_agent(args.sb3_path, args.out, args.algo, args.check)
     except (AgentLoadError, ExportError, FileNotFoundError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    spec = json.loads(report.json_path.read_text())
     print(report)
-    print(
-        f"load it without unpickling: --policy {spec['algo']}:{args.out} (or exported:{args.out}, "
-        "which never falls back to the SB3 files)"
-    )
+    print(f"load it without torch or unpickling: --policy onnx:{report.path.parent}")
     return 0
 
 
@@ -491,19 +527,17 @@ if __name__ == "__main__":
 
 
 __all__ = [
-    "ACTOR_JSON",
-    "ACTOR_NPZ",
-    "EXPORTED_ALGO",
+    "ONNX_FILE",
     "TOLERANCE",
     "AgentLoadError",
     "ExportError",
     "ExportReport",
-    "ExportedPolicy",
-    "actor_record",
+    "OnnxPolicy",
+    "OnnxableActor",
     "compare_with_sb3",
     "export_agent",
-    "export_sb3",
-    "find_exported",
-    "load_exported",
+    "export_onnx",
+    "load_onnx",
+    "onnx_model",
     "sample_observations",
 ]

@@ -32,7 +32,6 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from baselines.config import ConfigError
-from baselines.rl.actor_format import ACTOR_JSON
 from baselines.rl.agents import RUN_INFO_ATTRIBUTE, algo_class, load_model
 from baselines.rl.callbacks import (
     AtomicCheckpointCallback,
@@ -48,7 +47,7 @@ from baselines.rl.curves import (
     run_title,
     write_curve,
 )
-from baselines.rl.export import ExportReport, export_sb3
+from baselines.rl.export import ONNX_FILE, ExportReport, export_onnx, versions
 from baselines.rl.train_envs import VEC_ENVS, build_vec_env, check_goal_env, make_env_factory
 from baselines.rl.zoo_config import (
     ALLOWED_NAMES,
@@ -149,9 +148,10 @@ def train(
     run.json, and so do the evaluation and checkpoint settings unless given.
 
     `progress_file`: a file kept holding the current step count (see ProgressFileCallback).
-    `export`: also write the weights-only actor.json + actor.npz (baselines.rl.export) beside
-    model.zip; a run directory that already holds them is re-exported at the end of every run,
-    so that they never describe an older model than model.zip.
+    `export`: also write model.onnx (baselines.rl.export: the deterministic actor with its
+    normalisation, checked against the SB3 model) beside model.zip; a run directory that already
+    holds one is re-exported at the end of every run, so that it never describes an older model
+    than model.zip.
     """
     algo = algo.lower() if isinstance(algo, str) else algo
     algo_class(algo)
@@ -261,7 +261,7 @@ def train(
     if checkpoints.last_saved != model.num_timesteps:
         checkpoints.save()
     _save_final(model, run_dir)
-    if export or (run_dir / ACTOR_JSON).exists():
+    if export or (run_dir / ONNX_FILE).exists():
         report = export_trained(model, run_dir)
         if verbose:
             print(report)
@@ -498,18 +498,23 @@ def _load_vecnormalize(path: Path, venv: VecEnv) -> VecNormalize:
 
 # ======================================================================= the final files
 def export_trained(model: BaseAlgorithm, run_dir: Path) -> ExportReport:
-    """Export the run's final model (just saved as model.zip) to actor.json + actor.npz."""
+    """Export the run's final model (just saved as model.zip) to model.onnx beside it."""
     run = getattr(model, RUN_INFO_ATTRIBUTE, None) or {}
     model_path = run_dir / MODEL_FILE
     source = {
         "model_file": MODEL_FILE,
         "model_sha256": hashlib.sha256(model_path.read_bytes()).hexdigest(),
         "num_timesteps": int(model.num_timesteps),
-        "env_id": run.get("env_id"),
-        "env_kwargs": run.get("env_kwargs"),
-        "versions": {key: _versions()[key] for key in ("stable_baselines3", "torch")},
+        "versions": versions(),
     }
-    return export_sb3(model, model.get_vec_normalize_env(), run_dir, source=source)
+    return export_onnx(
+        model,
+        model.get_vec_normalize_env(),
+        run_dir,
+        source=source,
+        env_id=run.get("env_id"),
+        env_kwargs=run.get("env_kwargs"),
+    )
 
 
 def _save_final(model: BaseAlgorithm, run_dir: Path) -> None:
