@@ -1,8 +1,12 @@
-# SAC hyperparameters per env, in the RL Baselines3 Zoo format (hyperparams/sac.yml):
+# SAC hyperparameters per env, in RL Baselines3 Zoo's format (its hyperparams/sac.yml), keyed by
+# env id. Both of these read this file, the first through rl_zoo3's own ExperimentManager:
 #   python -m baselines.train --algo sac --env ArmReach-v0
-#   rl_zoo3 train --algo sac --env ArmReach-v0 --gym-packages arm_envs --conf-file configs/sac.yml
-# (env_kwargs inside an entry needs rl_zoo3 with PR #504, after 2.7; older versions take
-#  --env-kwargs control_mode:"'ee_delta'" on the command line instead.)
+#   python -m rl_zoo3.train --algo sac --env ArmReach-v0 --gym-packages arm_envs \
+#       --conf-file configs/sac.yml --env-kwargs control_mode:"'ee_delta'"
+# rl_zoo3 (2.9.2) builds its evaluation env, and rl_zoo3.record_video its env, without an entry's
+# env_kwargs: give them again with --env-kwargs (README.md, "Reinforcement learning").
+# Dicts are YAML mappings (env_kwargs must be one: the zoo hands it to gym.make as is).
+# replay_buffer_class is a name: rl_zoo3 eval()s it, baselines.train looks it up in a short list.
 
 # ArmReach-v0 is goal-conditioned (Dict observation, compute_reward), so SAC learns from
 # hindsight: HerReplayBuffer relabels each stored step with goals reached later in its episode.
@@ -10,13 +14,13 @@
 # buffer_size covers the whole run: the replay buffer is checkpointed for --resume, and its pickle
 # holds all buffer_size slots, used or not.
 ArmReach-v0:
-  env_kwargs: "dict(control_mode='ee_delta')"
+  env_kwargs: {control_mode: ee_delta}
   n_envs: 1
   n_timesteps: 20000
   policy: MultiInputPolicy
-  normalize: "dict(norm_obs=True, norm_reward=False)"
+  normalize: {norm_obs: true, norm_reward: false}
   replay_buffer_class: HerReplayBuffer
-  replay_buffer_kwargs: "dict(goal_selection_strategy='future', n_sampled_goal=4)"
+  replay_buffer_kwargs: {goal_selection_strategy: future, n_sampled_goal: 4}
   buffer_size: 50000
   learning_starts: 1000
   batch_size: 256
@@ -26,4 +30,4 @@ ArmReach-v0:
   ent_coef: auto
   train_freq: 1
   gradient_steps: 1
-  policy_kwargs: "dict(net_arch=[64, 64])"
+  policy_kwargs: {net_arch: [64, 64]}

@@ -44,7 +44,7 @@ N_STEPS = 32
 ROLLOUT = N_ENVS * N_STEPS  # env steps per PPO rollout
 CONFIG = f"""
 ArmReach-v0:
-  env_kwargs: "dict(control_mode='ee_delta')"
+  env_kwargs: {{control_mode: ee_delta}}
   n_envs: {N_ENVS}
   n_timesteps: 4096
   policy: MultiInputPolicy

@@ -39,7 +39,7 @@ EE_DELTA = {"control_mode": "ee_delta"}
 
 PPO_YML = """
 ArmReach-v0:
-  env_kwargs: "dict(control_mode='ee_delta')"
+  env_kwargs: {control_mode: ee_delta}
   n_envs: 2
   n_timesteps: 1024
   policy: MultiInputPolicy
@@ -52,7 +52,7 @@ ArmReach-v0:
 
 SAC_YML = """
 ArmReach-v0:
-  env_kwargs: "dict(control_mode='ee_delta')"
+  env_kwargs: {control_mode: ee_delta}
   n_envs: 1
   n_timesteps: 600
   policy: MultiInputPolicy

@@ -7,7 +7,7 @@ refuses HER on an env without goals before any file is written.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import Any, cast
 
 import gymnasium as gym
@@ -16,7 +16,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 
 import arm_envs  # noqa: F401  (registers the env ids)
 from baselines.rl.vec_env import ArmSB3VecEnv
-from baselines.rl.zoo_config import EnvWrapper, RunConfig
+from baselines.rl.zoo_config import RunConfig
 
 VEC_ENVS: dict[str, type[VecEnv]] = {
     "dummy": DummyVecEnv,
@@ -26,15 +26,16 @@ VEC_ENVS: dict[str, type[VecEnv]] = {
 GOAL_KEYS = ("observation", "achieved_goal", "desired_goal")
 
 
-def make_env_factory(env_id: str, wrappers: Sequence[EnvWrapper]) -> Callable[..., gym.Env]:
-    """A picklable-enough env constructor: gym.make plus the config's wrappers."""
+def make_env_factory(
+    env_id: str, wrapper: Callable[[gym.Env], gym.Env] | None = None
+) -> Callable[..., gym.Env]:
+    """A picklable-enough env constructor: gym.make plus the config's env_wrapper (the zoo's
+    `get_wrapper_class` callable, which applies every wrapper the entry names)."""
     spec = gym.spec(env_id)
 
     def make(**kwargs: Any) -> gym.Env:
         env = spec.make(**kwargs)
-        for wrapper, wrapper_kwargs in wrappers:
-            env = wrapper(env, **wrapper_kwargs)
-        return env
+        return env if wrapper is None else wrapper(env)
 
     return make
 
@@ -65,11 +66,11 @@ def build_vec_env(
     DummyVecEnv or SubprocVecEnv over single envs, or the native vector env (`native`, one
     process, the arms' physics batched; it takes no env wrappers)."""
     if vec_env == "native":
-        if config.env_wrappers:
+        if config.env_wrapper is not None:
             raise ValueError(
                 f"the native vector env runs the registered env without wrappers; "
-                f"{config.env_id}'s config has env_wrapper {config.env_wrappers}: use "
-                "--vec-env dummy or subproc"
+                f"{config.env_id}'s config has env_wrapper {config.raw.get('env_wrapper')!r}: "
+                "use --vec-env dummy or subproc"
             )
         native = VecMonitor(
             ArmSB3VecEnv.make(config.env_id, n_envs, **env_kwargs), info_keywords=("is_success",)
@@ -77,7 +78,7 @@ def build_vec_env(
         native.seed(seed)
         return native
     return make_vec_env(
-        make_env_factory(config.env_id, config.env_wrappers),
+        make_env_factory(config.env_id, config.env_wrapper),
         n_envs=n_envs,
         seed=seed,
         env_kwargs=env_kwargs,

@@ -1,8 +1,8 @@
 """A training run of an SB3 agent on arm_envs, from its config to the files it leaves.
 
 `train("ppo", "ArmReach-v0", out="runs/reach_ppo")` reads the env's entry of configs/ppo.yml
-(`baselines.rl.zoo_config`), builds vectorised envs (`baselines.rl.train_envs`, with VecNormalize
-where the config asks), trains with a progress bar and TensorBoard logs, evaluates on a separate
+(through RL Zoo's own reading: `baselines.rl.zoo_config`), builds vectorised envs
+(`baselines.rl.train_envs`, with VecNormalize where the config asks), trains with a progress bar and TensorBoard logs, evaluates on a separate
 env at intervals (the learning curve: success rate and the final task metrics against env steps
 and wall-clock seconds, `baselines.rl.curves`), and checkpoints atomically
 (`baselines.rl.callbacks`), so that `train(..., resume=True)` continues a killed run from its last
@@ -18,16 +18,14 @@ import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import gymnasium as gym
 import mujoco
-import numpy as np
 import stable_baselines3
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
@@ -147,6 +145,7 @@ def train(
     per run. On resume, the hyperparameters, env kwargs, n_envs and seed come from the run's
     run.json, and so do the evaluation and checkpoint settings unless given.
 
+    A config's `callback` entries run beside the run's own callbacks.
     `progress_file`: a file kept holding the current step count (see ProgressFileCallback).
     `export`: also write model.onnx (baselines.rl.export: the deterministic actor with its
     normalisation, checked against the SB3 model) beside model.zip; a run directory that already
@@ -224,7 +223,7 @@ def train(
     checkpoints.model = model
     checkpoints.last_saved = done
     progress = ProgressFileCallback(progress_file) if progress_file is not None else None
-    callbacks: list[BaseCallback] = [curve, checkpoints]
+    callbacks: list[BaseCallback] = [curve, checkpoints, *run_config.callbacks]
     if progress is not None:
         callbacks.insert(0, progress)
     remaining = settings.total - done
@@ -299,10 +298,13 @@ def _resumed_settings(
     remove_stale_temporaries(run_dir)
     saved = _read_run_json(run_dir)
     _check_resume_matches(saved, algo, env_id, env_kwargs, n_envs, run_dir)
+    hyperparams = dict(saved["hyperparams"])
+    if "env_kwargs" in hyperparams:
+        # the env kwargs the run used (config and --env-kwargs merged): also for a run.json of
+        # before the configs held YAML mappings, whose env_kwargs is a "dict(...)" string
+        hyperparams["env_kwargs"] = dict(saved["env_kwargs"])
     return _Settings(
-        run_config=parse_entry(
-            algo, saved["env_id"], saved["hyperparams"], str(run_dir / RUN_JSON)
-        ),
+        run_config=parse_entry(algo, saved["env_id"], hyperparams, str(run_dir / RUN_JSON)),
         env_kwargs=dict(saved["env_kwargs"]),
         n_envs=int(saved["n_envs"]),
         seed=int(saved["seed"]),
@@ -374,7 +376,7 @@ def _complete_and_check(settings: _Settings) -> None:
 def _probe_env(env_id: str, settings: _Settings) -> None:
     """One env made and closed: the goal check and a clear error for bad env kwargs, before any
     file is made."""
-    probe = make_env_factory(env_id, settings.run_config.env_wrappers)(**settings.env_kwargs)
+    probe = make_env_factory(env_id, settings.run_config.env_wrapper)(**settings.env_kwargs)
     try:
         if settings.run_config.uses_her:
             check_goal_env(probe, env_id)
@@ -467,13 +469,8 @@ def _restore(
 def _new_model(
     config: RunConfig, env: VecEnv, seed: int, verbose: int, run_dir: Path
 ) -> BaseAlgorithm:
-    kwargs = dict(config.algo_kwargs)
-    if config.noise is not None:
-        noise_type, std = config.noise
-        n = int(np.prod(cast(gym.spaces.Box, env.action_space).shape))
-        noise_cls = NormalActionNoise if noise_type == "normal" else OrnsteinUhlenbeckActionNoise
-        kwargs["action_noise"] = noise_cls(mean=np.zeros(n), sigma=std * np.ones(n))
     try:
+        kwargs = config.model_kwargs(env)  # (the zoo's action noise needs the action space)
         return algo_class(config.algo)(
             config.policy,
             env,

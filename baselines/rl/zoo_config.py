@@ -1,40 +1,57 @@
-"""Hyperparameter files in RL Baselines3 Zoo's format, read safely and validated.
+"""Hyperparameter files in RL Baselines3 Zoo's format, read by the zoo's own code.
 
-`load_run_config("ppo", "ArmReach-v0")` is the env's entry of configs/ppo.yml as a `RunConfig`:
-the zoo keys (n_envs, n_timesteps, policy, normalize, env_kwargs, env_wrapper, noise, ...) turned
-into Python objects, and the rest checked against the algorithm's constructor. An error names the
-key and the file.
+`load_run_config("ppo", "ArmReach-v0")` is the env's entry of configs/ppo.yml as a `RunConfig`.
+rl_zoo3's `ExperimentManager` reads the file (`read_hyperparameters`: the env's entry, else a
+`default` one) and preprocesses the entry (`_preprocess_hyperparams`: n_envs, n_timesteps,
+env_kwargs, normalize, schedules such as "lin_0.001", train_freq lists, a policy class by dotted
+path, env_wrapper, callback); action noise is the zoo's too (`RunConfig.model_kwargs`, which
+needs the env's action space). So `python -m baselines.train` and
+`python -m rl_zoo3.train --conf-file configs/ppo.yml` read a file the same way.
 
-Configs are read the way the zoo reads them, so `rl_zoo3 train --gym-packages arm_envs
---conf-file configs/ppo.yml` trains on the same settings; the zoo's string-valued dicts
-("dict(net_arch=[64, 64])") are parsed with `ast.literal_eval` on their contents and a short list
-of allowed names (activation functions, replay buffer classes), never with `eval`.
+What this module adds to the zoo's reading, and why:
+
+- Nothing from a config is eval()ed. The zoo evaluates the strings of policy_kwargs,
+  replay_buffer_class, replay_buffer_kwargs, normalize and monitor_kwargs as Python in its own
+  namespace, so a config file from a stranger could run any code. Here such strings are turned
+  into values first, by `parse_zoo_value` (literals, `dict(...)` and the names in
+  `ALLOWED_NAMES`) and `REPLAY_BUFFERS`, and the zoo is handed no string to evaluate. A dotted
+  path (policy, env_wrapper, callback) must name a class of the expected kind before the zoo
+  calls it; importing an installed module is all a config can make happen. Only .yml/.yaml files
+  are read (the zoo exec()s a .py config).
+- Errors that name the key and the file: an unknown key (a typo the zoo would hand to the
+  algorithm's constructor) with the valid ones; an env_kwargs that is no YAML mapping (the zoo
+  hands it to gym.make as is); zoo keys baselines.train cannot honour (`UNSUPPORTED_ZOO_KEYS`:
+  evaluation and `load_agent` would not reproduce them), refused rather than ignored.
 """
 
 from __future__ import annotations
 
+import argparse
 import ast
+import contextlib
+import copy
 import importlib
 import inspect
-import math
-from collections.abc import Callable
+import io
+import os
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import torch as th
+from rl_zoo3.exp_manager import ExperimentManager
 from stable_baselines3 import HerReplayBuffer
 from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.utils import LinearSchedule
-from stable_baselines3.common.vec_env import VecNormalize
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
+import arm_envs  # (registers the env ids, which the zoo's ExperimentManager looks up)
 from baselines.config import CONFIG_DIR, ConfigError, load_yaml
 from baselines.rl.agents import algo_class
 
-#: An env_wrapper of a config: the wrapper class (called as wrapper(env, **kwargs)) and its kwargs.
-EnvWrapper = tuple[Callable[..., gym.Env], dict[str, Any]]
 #: Keys of a zoo entry that are not constructor arguments of the algorithm.
 ZOO_KEYS = (
     "n_envs",
@@ -43,17 +60,21 @@ ZOO_KEYS = (
     "normalize",
     "env_wrapper",
     "env_kwargs",
+    "callback",
     "policy_kwargs",
     "replay_buffer_class",
     "replay_buffer_kwargs",
     "noise_type",
     "noise_std",
 )
-#: Zoo keys our CLI does not implement: an error says so rather than silently ignoring them.
-UNSUPPORTED_ZOO_KEYS = ("frame_stack", "callback", "vec_env_wrapper", "monitor_kwargs")
+#: Zoo keys baselines.train refuses: what they do to observations (frame stacking, a VecEnv
+#: wrapper) is not redone where an agent is evaluated or loaded; monitor_kwargs would replace the
+#: Monitor's info_keywords, which the learning curve's success rate needs.
+UNSUPPORTED_ZOO_KEYS = ("frame_stack", "vec_env_wrapper", "monitor_kwargs")
 #: Constructor arguments the CLI sets itself (--seed, --out, ...), so a config may not.
 RESERVED_KEYS = ("env", "seed", "verbose", "tensorboard_log", "device", "_init_setup_model")
-SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
+#: The file types read: the zoo would exec() a .py config, or import a module named otherwise.
+CONFIG_SUFFIXES = (".yml", ".yaml")
 
 #: Names a zoo dict-string may use besides literals (zoo configs write `nn.ReLU`, `th.nn.Tanh`).
 _ACTIVATIONS = ("ReLU", "Tanh", "ELU", "LeakyReLU", "GELU", "SiLU", "Sigmoid")
@@ -74,6 +95,74 @@ REPLAY_BUFFERS: dict[str, type[ReplayBuffer]] = {
 }
 
 
+@dataclass
+class RunConfig:
+    """One env's entry of an algorithm's config file, as the zoo preprocesses it.
+
+    `raw` is the entry as written (recorded in run.json, re-read on --resume); `algo_kwargs` the
+    algorithm's constructor arguments (noise_type/noise_std still as written: see model_kwargs).
+    """
+
+    algo: str
+    env_id: str
+    source: str
+    raw: dict[str, Any]
+    manager: ExperimentManager = field(repr=False)
+    n_envs: int = 1
+    n_timesteps: int = 100_000
+    policy: str | type = "MultiInputPolicy"
+    normalize: dict[str, Any] | None = None
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    env_wrapper: Callable[[gym.Env], gym.Env] | None = None
+    callbacks: list[BaseCallback] = field(default_factory=list)
+    algo_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def uses_her(self) -> bool:
+        return self.algo_kwargs.get("replay_buffer_class") is HerReplayBuffer
+
+    def model_kwargs(self, env: VecEnv) -> dict[str, Any]:
+        """The constructor arguments for `env`: algo_kwargs with the zoo's action noise."""
+        with _quiet():
+            return self.manager._preprocess_action_noise(dict(self.algo_kwargs), {}, env)
+
+
+def default_config_path(algo: str) -> Path:
+    """configs/<algo>.yml: the hyperparameter file `baselines.train` reads by default."""
+    return CONFIG_DIR / f"{algo.lower()}.yml"
+
+
+def load_config_file(algo: str, path: str | Path | None = None) -> dict[str, RunConfig]:
+    """Every env entry of an algorithm's config file, preprocessed (an error names the key and
+    the file). A `default` entry (the zoo's fallback for envs without one) is checked as such."""
+    algo_class(algo)
+    path = _config_path(algo, path)
+    configs = {}
+    for key in load_yaml(path):
+        env_id = str(key)
+        if env_id != "default" and env_id not in gym.registry:
+            raise ConfigError(
+                f"{path}: entry {env_id!r} is not a registered env id (nor 'default'); "
+                f"arm_envs registers {sorted(arm_envs.ENV_IDS)}"
+            )
+        configs[env_id] = _read_entry(algo, env_id, path)
+    return configs
+
+
+def load_run_config(algo: str, env_id: str, path: str | Path | None = None) -> RunConfig:
+    """The preprocessed entry for `env_id` in `path` (default configs/<algo>.yml)."""
+    algo_class(algo)
+    return _read_entry(algo, env_id.split(":")[-1], _config_path(algo, path))
+
+
+def parse_entry(algo: str, env_id: str, entry: dict[str, Any], source: str) -> RunConfig:
+    """A zoo hyperparameter entry (say, run.json's) -> RunConfig, or a ConfigError naming the
+    key and `source`."""
+    algo_class(algo)
+    key = env_id.split(":")[-1]
+    return _preprocess(algo, key, entry, source, _manager(algo, key, None))
+
+
 def parse_zoo_value(text: str, where: str) -> Any:
     """A zoo string like "dict(net_arch=[64, 64], activation_fn=nn.ReLU)" as a Python value.
 
@@ -88,6 +177,202 @@ def parse_zoo_value(text: str, where: str) -> Any:
     return _convert(tree.body, text, where)
 
 
+# ============================================================================ reading
+def _config_path(algo: str, path: str | Path | None) -> Path:
+    path = Path(default_config_path(algo) if path is None else path)
+    if path.suffix not in CONFIG_SUFFIXES:
+        raise ConfigError(
+            f"{path}: a hyperparameter file must be YAML ({' or '.join(CONFIG_SUFFIXES)}); "
+            f"got {path.suffix or 'no suffix'!r} (RL Zoo would run a .py config as code)"
+        )
+    return path
+
+
+def _read_entry(algo: str, env_id: str, path: Path) -> RunConfig:
+    """`env_id`'s entry in `path`, read by the zoo's read_hyperparameters (the entry, else
+    `default`), after our own look, which gives the errors a clear message."""
+    content = load_yaml(path)
+    if env_id not in content and "default" not in content:
+        raise ConfigError(
+            f"{path}: no {algo.upper()} hyperparameters for {env_id!r}; it has "
+            f"{sorted(content)}. Add an entry (copy a similar env's) or pass --config FILE"
+        )
+    if not isinstance(content.get(env_id, content.get("default")), dict):
+        raise ConfigError(f"{path}: entry {env_id!r} must be a mapping of hyperparameters")
+    manager = _manager(algo, env_id, path)
+    with _quiet():
+        entry, _ = manager.read_hyperparameters()
+    return _preprocess(algo, env_id, entry, str(path), manager)
+
+
+def _manager(algo: str, env_id: str, path: Path | None) -> ExperimentManager:
+    """An ExperimentManager that only reads: its log folder is os.devnull, so it finds no runs
+    and, as nothing here calls setup_experiment, creates no folder."""
+    if env_id not in gym.registry:  # (the manager looks the id up; a clear error instead)
+        raise ConfigError(
+            f"unknown env id {env_id!r}; arm_envs registers {sorted(arm_envs.ENV_IDS)}"
+        )
+    return ExperimentManager(
+        argparse.Namespace(),
+        algo.lower(),
+        env_id,
+        log_folder=os.devnull,
+        config=None if path is None else str(path),
+        verbose=0,
+    )
+
+
+def _preprocess(
+    algo: str, env_id: str, entry: dict[str, Any], source: str, manager: ExperimentManager
+) -> RunConfig:
+    """Check `entry` (from `source`), turn the strings the zoo would evaluate into values, then
+    hand it to the zoo's _preprocess_hyperparams."""
+    where = f"{source}: {env_id}"
+    _check_keys(algo, entry, where)
+    raw = copy.deepcopy(entry)
+    # (a deep copy: the zoo and SB3 change what they are given, e.g. normalize gets gamma and
+    # SAC's policy_kwargs use_sde, and `raw` must stay as written)
+    hyperparams = _defused(copy.deepcopy(entry), where)
+    n_envs = _positive_int(hyperparams.get("n_envs", 1), f"{where}: n_envs")
+    if "n_timesteps" not in hyperparams:
+        raise ConfigError(f"{where}: n_timesteps is required (the run's length in env steps)")
+    n_timesteps = _positive_int(hyperparams["n_timesteps"], f"{where}: n_timesteps")
+    if "policy" not in hyperparams:
+        raise ConfigError(f"{where}: policy is required (e.g. MultiInputPolicy)")
+    _check_policy(algo, hyperparams["policy"], where)
+    _check_classes(hyperparams.get("env_wrapper"), gym.Wrapper, f"{where}: env_wrapper")
+    _check_classes(hyperparams.get("callback"), BaseCallback, f"{where}: callback")
+    try:
+        with _quiet():
+            kwargs, env_wrapper, callbacks, _ = manager._preprocess_hyperparams(hyperparams)
+    except (ValueError, TypeError, KeyError, AttributeError, ImportError, AssertionError) as error:
+        raise ConfigError(f"{where}: {type(error).__name__}: {error}") from error
+    normalize = dict(manager.normalize_kwargs) if manager.normalize else None
+    if normalize is not None:
+        valid = [
+            name
+            for name in inspect.signature(VecNormalize.__init__).parameters
+            if name not in ("self", "venv", "training")
+        ]
+        unknown = sorted(set(normalize) - set(valid))
+        if unknown:
+            raise ConfigError(f"{where}: normalize: unknown key(s) {unknown}; valid: {valid}")
+    return RunConfig(
+        algo=algo.lower(),
+        env_id=env_id,
+        source=source,
+        raw=raw,
+        manager=manager,
+        n_envs=n_envs,
+        n_timesteps=n_timesteps,
+        policy=kwargs.pop("policy"),
+        normalize=normalize,
+        env_kwargs=dict(manager.env_kwargs),
+        env_wrapper=env_wrapper,
+        callbacks=callbacks,
+        algo_kwargs=kwargs,
+    )
+
+
+def _check_keys(algo: str, entry: dict[str, Any], where: str) -> None:
+    parameters = inspect.signature(algo_class(algo).__init__).parameters
+    valid = [name for name in parameters if name not in ("self", "policy", *RESERVED_KEYS)]
+    for key in entry:
+        if key in UNSUPPORTED_ZOO_KEYS:
+            raise ConfigError(
+                f"{where}: key {key!r} is an RL Zoo option baselines.train does not support"
+            )
+        if key in RESERVED_KEYS:
+            raise ConfigError(f"{where}: key {key!r} is set by the command line, not the config")
+        if key not in ZOO_KEYS and key not in valid:
+            raise ConfigError(
+                f"{where}: unknown key {key!r} for {algo.upper()}; "
+                f"valid: {sorted([*ZOO_KEYS, *valid])}"
+            )
+
+
+def _defused(hyperparams: dict[str, Any], where: str) -> dict[str, Any]:
+    """`hyperparams` with every string the zoo would eval() replaced by its value."""
+    env_kwargs = hyperparams.get("env_kwargs", {})
+    if not isinstance(env_kwargs, dict):
+        raise ConfigError(
+            f"{where}: env_kwargs must be a YAML mapping such as {{control_mode: ee_delta}} "
+            f"(RL Zoo passes it to gym.make as is), got {env_kwargs!r}"
+        )
+    for key in ("policy_kwargs", "replay_buffer_kwargs", "normalize"):
+        if isinstance(hyperparams.get(key), str):
+            hyperparams[key] = _as_mapping(hyperparams[key], f"{where}: {key}")
+    normalize = hyperparams.get("normalize", False)
+    if not isinstance(normalize, (bool, dict)):
+        raise ConfigError(
+            f'{where}: normalize must be true, false, a mapping or a "dict(...)" string, '
+            f"got {normalize!r}"
+        )
+    noise_type = hyperparams.get("noise_type")
+    if noise_type is not None:  # (the zoo raises a bare RuntimeError or KeyError here)
+        if str(noise_type).strip() not in ("normal", "ornstein-uhlenbeck"):
+            raise ConfigError(
+                f"{where}: unknown noise_type {noise_type!r}; "
+                "valid: ['normal', 'ornstein-uhlenbeck']"
+            )
+        if "noise_std" not in hyperparams:
+            raise ConfigError(f"{where}: noise_type needs noise_std (the noise's scale)")
+    name = hyperparams.get("replay_buffer_class")
+    if isinstance(name, str):
+        if name not in REPLAY_BUFFERS:
+            raise ConfigError(
+                f"{where}: unknown replay_buffer_class {name!r}; valid: {sorted(REPLAY_BUFFERS)}"
+            )
+        hyperparams["replay_buffer_class"] = REPLAY_BUFFERS[name]
+    return hyperparams
+
+
+def _check_policy(algo: str, policy: Any, where: str) -> None:
+    aliases = algo_class(algo).policy_aliases
+    if isinstance(policy, str) and "." in policy:  # a policy class by dotted path, as in the zoo
+        _import_class(policy, BasePolicy, f"{where}: policy")
+    elif policy not in aliases:
+        raise ConfigError(
+            f"{where}: unknown policy {policy!r} for {algo.upper()}; "
+            f"valid: {sorted(aliases)} or a dotted path to a policy class"
+        )
+
+
+def _check_classes(value: Any, base: type, where: str) -> None:
+    """The zoo's forms of env_wrapper and callback ("module.Class", {"module.Class": {kwargs}},
+    or a list of those): each name must be a subclass of `base`."""
+    if value is None:
+        return
+    for item in value if isinstance(value, list) else [value]:
+        if isinstance(item, dict) and len(item) == 1:
+            item = next(iter(item))
+        if not isinstance(item, str):
+            raise ConfigError(
+                f"{where}: expected 'module.Class' or {{'module.Class': {{...}}}}, got {item!r}"
+            )
+        _import_class(item, base, where)
+
+
+def _import_class(name: str, base: type, where: str) -> type:
+    """The class at dotted path `name` (importlib, no eval), which must subclass `base`."""
+    module_name, _, class_name = name.rpartition(".")
+    try:
+        found = getattr(importlib.import_module(module_name), class_name)
+    except (ImportError, AttributeError, ValueError) as error:
+        raise ConfigError(f"{where}: cannot import {name!r}: {error}") from error
+    if not (isinstance(found, type) and issubclass(found, base)):
+        raise ConfigError(f"{where}: {name!r} is not a {base.__module__}.{base.__name__} subclass")
+    return found
+
+
+@contextlib.contextmanager
+def _quiet() -> Iterator[None]:
+    """The zoo prints what it reads (the file's name, the entry, the noise); keep it quiet."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        yield
+
+
+# ================================================================ dict-strings, no eval
 def _convert(node: ast.expr, text: str, where: str) -> Any:
     if isinstance(node, ast.Call):
         if not (isinstance(node.func, ast.Name) and node.func.id == "dict") or node.args:
@@ -132,232 +417,21 @@ def _as_mapping(value: Any, where: str) -> dict[str, Any]:
     return dict(value)
 
 
-@dataclass
-class RunConfig:
-    """One env's entry of an algorithm's config file, validated and turned into Python objects."""
-
-    algo: str
-    env_id: str
-    source: str
-    raw: dict[str, Any]
-    n_envs: int = 1
-    n_timesteps: int = 100_000
-    policy: str | type = "MultiInputPolicy"
-    normalize: dict[str, Any] | None = None
-    env_kwargs: dict[str, Any] = field(default_factory=dict)
-    env_wrappers: list[EnvWrapper] = field(default_factory=list)
-    noise: tuple[str, float] | None = None
-    algo_kwargs: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def uses_her(self) -> bool:
-        return self.algo_kwargs.get("replay_buffer_class") is HerReplayBuffer
-
-
-def default_config_path(algo: str) -> Path:
-    """configs/<algo>.yml: the hyperparameter file `baselines.train` reads by default."""
-    return CONFIG_DIR / f"{algo.lower()}.yml"
-
-
-def load_config_file(algo: str, path: str | Path | None = None) -> dict[str, RunConfig]:
-    """Every entry of an algorithm's config file, validated (an error names the key and file)."""
-    algo_class(algo)
-    path = Path(default_config_path(algo) if path is None else path)
-    content = load_yaml(path)
-    configs = {}
-    for env_id, entry in content.items():
-        if not isinstance(entry, dict):
-            raise ConfigError(f"{path}: entry {env_id!r} must be a mapping of hyperparameters")
-        configs[str(env_id)] = parse_entry(algo, str(env_id), entry, str(path))
-    return configs
-
-
-def load_run_config(algo: str, env_id: str, path: str | Path | None = None) -> RunConfig:
-    """The validated entry for `env_id` in `path` (default configs/<algo>.yml)."""
-    configs = load_config_file(algo, path)
-    key = env_id.split(":")[-1]
-    if key not in configs:
-        source = default_config_path(algo) if path is None else path
-        raise ConfigError(
-            f"{source}: no {algo.upper()} hyperparameters for {key!r}; it has {sorted(configs)}. "
-            f"Add an entry (copy a similar env's) or pass --config FILE"
-        )
-    return configs[key]
-
-
-def algo_parameters(algo: str) -> list[str]:
-    """The constructor arguments of the algorithm a config entry may set."""
-    parameters = inspect.signature(algo_class(algo).__init__).parameters
-    return [name for name in parameters if name not in ("self", "policy", *RESERVED_KEYS)]
-
-
-def parse_entry(algo: str, env_id: str, entry: dict[str, Any], source: str) -> RunConfig:
-    """A zoo hyperparameter entry -> RunConfig, or a ConfigError naming the key and the file."""
-    where = f"{source}: {env_id}"
-    cls = algo_class(algo)
-    valid = algo_parameters(algo)
-    for key in entry:
-        if key in UNSUPPORTED_ZOO_KEYS:
-            raise ConfigError(
-                f"{where}: key {key!r} is an RL Zoo option baselines.train does not support"
-            )
-        if key in RESERVED_KEYS:
-            raise ConfigError(f"{where}: key {key!r} is set by the command line, not the config")
-        if key not in ZOO_KEYS and key not in valid:
-            raise ConfigError(
-                f"{where}: unknown key {key!r} for {algo.upper()}; "
-                f"valid: {sorted([*ZOO_KEYS, *valid])}"
-            )
-    config = RunConfig(algo=algo.lower(), env_id=env_id, source=source, raw=dict(entry))
-    kwargs = {key: value for key, value in entry.items() if key not in ZOO_KEYS}
-
-    config.n_envs = _positive_int(entry.get("n_envs", 1), f"{where}: n_envs")
-    if "n_timesteps" not in entry:
-        raise ConfigError(f"{where}: n_timesteps is required (the run's length in env steps)")
-    config.n_timesteps = _positive_int(entry["n_timesteps"], f"{where}: n_timesteps")
-
-    policy = entry.get("policy", "MultiInputPolicy")
-    if isinstance(policy, str) and "." in policy:  # a policy class by dotted path, as in the zoo
-        config.policy = _import_class(policy, BasePolicy, f"{where}: policy")
-    elif policy in cls.policy_aliases:
-        config.policy = policy
-    else:
-        raise ConfigError(
-            f"{where}: unknown policy {policy!r} for {algo.upper()}; "
-            f"valid: {sorted(cls.policy_aliases)} or a dotted path to a policy class"
-        )
-
-    normalize = entry.get("normalize", False)
-    if isinstance(normalize, bool):
-        config.normalize = {} if normalize else None
-    else:
-        config.normalize = _as_mapping(normalize, f"{where}: normalize")
-        valid_norm = [
-            p
-            for p in inspect.signature(VecNormalize.__init__).parameters
-            if p not in ("self", "venv", "training")
-        ]
-        unknown = sorted(set(config.normalize) - set(valid_norm))
-        if unknown:
-            raise ConfigError(f"{where}: normalize: unknown key(s) {unknown}; valid: {valid_norm}")
-    if config.normalize is not None and "gamma" in kwargs:
-        config.normalize.setdefault("gamma", float(kwargs["gamma"]))  # as the zoo does
-
-    if "env_kwargs" in entry:
-        config.env_kwargs = _as_mapping(entry["env_kwargs"], f"{where}: env_kwargs")
-    if "env_wrapper" in entry:
-        config.env_wrappers = _wrappers(entry["env_wrapper"], f"{where}: env_wrapper")
-
-    if "policy_kwargs" in entry:
-        kwargs["policy_kwargs"] = _as_mapping(entry["policy_kwargs"], f"{where}: policy_kwargs")
-    if "replay_buffer_class" in entry:
-        if "replay_buffer_class" not in valid:
-            raise ConfigError(f"{where}: {algo.upper()} has no replay buffer (replay_buffer_class)")
-        name = entry["replay_buffer_class"]
-        if name not in REPLAY_BUFFERS:
-            raise ConfigError(
-                f"{where}: unknown replay_buffer_class {name!r}; valid: {sorted(REPLAY_BUFFERS)}"
-            )
-        kwargs["replay_buffer_class"] = REPLAY_BUFFERS[name]
-    if "replay_buffer_kwargs" in entry:
-        kwargs["replay_buffer_kwargs"] = _as_mapping(
-            entry["replay_buffer_kwargs"], f"{where}: replay_buffer_kwargs"
-        )
-    if "noise_type" in entry:
-        if "action_noise" not in valid:
-            raise ConfigError(f"{where}: {algo.upper()} takes no action noise (noise_type)")
-        noise_type = str(entry["noise_type"]).strip()
-        if noise_type not in ("normal", "ornstein-uhlenbeck"):
-            raise ConfigError(
-                f"{where}: unknown noise_type {noise_type!r}; "
-                "valid: ['normal', 'ornstein-uhlenbeck']"
-            )
-        config.noise = (
-            noise_type,
-            _positive_float(entry.get("noise_std", 0.1), f"{where}: noise_std"),
-        )
-    for key in SCHEDULE_KEYS:
-        if isinstance(kwargs.get(key), str):
-            kwargs[key] = _schedule(kwargs[key], f"{where}: {key}")
-    if isinstance(kwargs.get("train_freq"), list):
-        kwargs["train_freq"] = tuple(kwargs["train_freq"])
-    for key in ("buffer_size", "batch_size", "n_steps", "n_epochs", "learning_starts"):
-        if key in kwargs:
-            kwargs[key] = _positive_int(
-                kwargs[key], f"{where}: {key}", allow_zero=key == "learning_starts"
-            )
-    config.algo_kwargs = kwargs
-    return config
-
-
-def _schedule(value: str, where: str) -> LinearSchedule:
-    kind, _, number = value.partition("_")
-    try:
-        start = float(number)
-    except ValueError:
-        start = math.nan
-    if kind != "lin" or not math.isfinite(start):
-        raise ConfigError(
-            f"{where}: a schedule must look like 'lin_0.001' (linear to 0), got {value!r}"
-        )
-    return LinearSchedule(start=start, end=0.0, end_fraction=1.0)
-
-
-def _wrappers(value: Any, where: str) -> list[EnvWrapper]:
-    """Zoo env_wrapper forms: "module.Class", {"module.Class": {kwargs}}, or a list of those."""
-    items = value if isinstance(value, list) else [value]
-    wrappers: list[EnvWrapper] = []
-    for item in items:
-        kwargs: dict[str, Any]
-        if isinstance(item, str):
-            name, kwargs = item, {}
-        elif isinstance(item, dict) and len(item) == 1:
-            name, kwargs = next(iter(item.items()))
-            kwargs = _as_mapping(kwargs or {}, f"{where}: {name}")
-        else:
-            raise ConfigError(
-                f"{where}: expected 'module.Class' or {{'module.Class': {{...}}}}, got {item!r}"
-            )
-        wrappers.append((_import_class(str(name), gym.Wrapper, where), kwargs))
-    return wrappers
-
-
-def _import_class(name: str, base: type, where: str) -> type:
-    """The class at dotted path `name` (importlib, no eval), which must subclass `base`."""
-    module_name, _, class_name = name.rpartition(".")
-    try:
-        found = getattr(importlib.import_module(module_name), class_name)
-    except (ImportError, AttributeError, ValueError) as error:
-        raise ConfigError(f"{where}: cannot import {name!r}: {error}") from error
-    if not (isinstance(found, type) and issubclass(found, base)):
-        raise ConfigError(f"{where}: {name!r} is not a {base.__module__}.{base.__name__} subclass")
-    return found
-
-
-def _positive_int(value: Any, where: str, allow_zero: bool = False) -> int:
+def _positive_int(value: Any, where: str) -> int:
     number = value
     if isinstance(value, float) and value.is_integer():
         number = int(value)
-    if isinstance(number, bool) or not isinstance(number, int) or number < (0 if allow_zero else 1):
-        raise ConfigError(
-            f"{where} must be a {'non-negative' if allow_zero else 'positive'} integer, "
-            f"got {value!r}"
-        )
+    if isinstance(number, bool) or not isinstance(number, int) or number < 1:
+        raise ConfigError(f"{where} must be a positive integer, got {value!r}")
     return number
-
-
-def _positive_float(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
-        raise ConfigError(f"{where} must be a positive number, got {value!r}")
-    return float(value)
 
 
 __all__ = [
     "ALLOWED_NAMES",
+    "CONFIG_SUFFIXES",
     "REPLAY_BUFFERS",
-    "EnvWrapper",
+    "UNSUPPORTED_ZOO_KEYS",
     "RunConfig",
-    "algo_parameters",
     "default_config_path",
     "load_config_file",
     "load_run_config",
