@@ -74,10 +74,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--vec-env",
-        default="dummy",
-        choices=["dummy", "subproc", "native"],
-        help="DummyVecEnv (default), SubprocVecEnv, or arm_envs' native vector env (one "
-        "process, the arms' physics batched)",
+        default="native",
+        choices=["native", "dummy", "subproc"],
+        help="arm_envs' native vector env (default: one process, the arms' physics batched; no "
+        "env_wrapper), or SB3's DummyVecEnv or SubprocVecEnv over single envs",
     )
     parser.add_argument(
         "--threads",

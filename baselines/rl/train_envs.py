@@ -60,7 +60,7 @@ def build_vec_env(
     env_kwargs: dict[str, Any],
     n_envs: int,
     seed: int,
-    vec_env: str = "dummy",
+    vec_env: str = "native",
 ) -> VecEnv:
     """`n_envs` monitored copies of the env (success rate in the episode records): SB3's
     DummyVecEnv or SubprocVecEnv over single envs, or the native vector env (`native`, one

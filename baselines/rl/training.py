@@ -2,7 +2,8 @@
 
 `train("ppo", "ArmReach-v0", out="runs/reach_ppo")` reads the env's entry of configs/ppo.yml
 (through RL Zoo's own reading: `baselines.rl.zoo_config`), builds vectorised envs
-(`baselines.rl.train_envs`, with VecNormalize where the config asks), trains with a progress bar and TensorBoard logs, evaluates on a separate
+(`baselines.rl.train_envs`: arm_envs' native vector env by default, with VecNormalize where the
+config asks), trains with a progress bar and TensorBoard logs, evaluates on a separate
 env at intervals (the learning curve: success rate and the final task metrics against env steps
 and wall-clock seconds, `baselines.rl.curves`), and checkpoints atomically
 (`baselines.rl.callbacks`), so that `train(..., resume=True)` continues a killed run from its last
@@ -129,7 +130,7 @@ def train(
     checkpoint_freq: int | None = None,
     env_kwargs: dict[str, Any] | None = None,
     eval_episodes: int | None = None,
-    vec_env: str = "dummy",
+    vec_env: str = "native",
     progress_bar: bool = True,
     threads: int | None = 1,
     verbose: int = 1,
@@ -145,7 +146,9 @@ def train(
     per run. On resume, the hyperparameters, env kwargs, n_envs and seed come from the run's
     run.json, and so do the evaluation and checkpoint settings unless given.
 
-    A config's `callback` entries run beside the run's own callbacks.
+    `vec_env`: "native" (arm_envs' own vector env, all arms' physics in one batch; it takes no
+    env_wrapper), "dummy" or "subproc" (SB3's, over single envs). A config's `callback` entries
+    run beside the run's own callbacks.
     `progress_file`: a file kept holding the current step count (see ProgressFileCallback).
     `export`: also write model.onnx (baselines.rl.export: the deterministic actor with its
     normalisation, checked against the SB3 model) beside model.zip; a run directory that already
