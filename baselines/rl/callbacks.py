@@ -4,6 +4,15 @@
 writes the learning curve; `AtomicCheckpointCallback` writes checkpoints that a killed run resumes
 from; `ProgressFileCallback` keeps a file holding the step count. `RunClock` measures the run's
 wall-clock time across resumes, the evaluation time apart.
+
+RL Zoo constructs a config's `callback:` entries from their YAML keyword arguments alone, before
+any env exists. `AtomicCheckpointCallback` and `ProgressFileCallback` need nothing more;
+`ZooLearningCurveCallback` builds its evaluation env when training starts. So a zoo run can
+write the same checkpoints and learning curve as `python -m baselines.train`:
+
+    callback:
+      - baselines.rl.callbacks.ZooLearningCurveCallback: {run_dir: logs/curve, eval_freq: 10000}
+      - baselines.rl.callbacks.AtomicCheckpointCallback: {run_dir: logs/curve, save_freq: 50000}
 """
 
 from __future__ import annotations
@@ -15,15 +24,18 @@ import time
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from baselines.rl.curves import write_curve
+from baselines.rl.curves import plot_learning_curve, run_title, write_curve
 from baselines.rundir import (
     CHECKPOINT_DIR,
     CURVE_CSV,
+    CURVE_PNG,
     LATEST_FILE,
     atomic_write,
     atomic_write_text,
@@ -49,6 +61,10 @@ class RunClock:
 
 # ============================================================================ callbacks
 _SKIPPED_INFO_KEYS = ("is_success", "TimeLimit.truncated", "episode", "terminal_observation")
+#: The end-effector error each env reports (m): ArmReach-v0's distance to the target, ArmTrack-v0's
+#: tracking error, ArmImpedance-v0's position error. A curve's `final_within_1cm_rate` is the
+#: fraction of evaluation episodes whose final error is at most 1 cm.
+FINAL_ERROR_KEYS = ("distance", "ee_error", "position_error")
 
 
 class LearningCurveCallback(EvalCallback):
@@ -130,6 +146,12 @@ class LearningCurveCallback(EvalCallback):
         for key, values in sorted(self._finals.items()):
             row[f"final_{key}_mean"] = float(np.mean(values))
             self.logger.record(f"eval/final_{key}", row[f"final_{key}_mean"])
+        for key in FINAL_ERROR_KEYS:  # the env's end-effector error, where it reports one
+            if key in self._finals:
+                errors = np.asarray(self._finals[key])
+                row["final_within_1cm_rate"] = float(np.mean(errors <= 0.01))
+                self.logger.record("eval/final_within_1cm_rate", row["final_within_1cm_rate"])
+                break
         self.rows.append(row)
         write_curve(self.run_dir / CURVE_CSV, self.rows)
         if self.report:
@@ -159,12 +181,17 @@ class AtomicCheckpointCallback(BaseCallback):
     """
 
     def __init__(
-        self, run_dir: Path, save_freq: int, clock: RunClock, keep: int = 3, verbose: int = 0
+        self,
+        run_dir: str | Path,
+        save_freq: int,
+        clock: RunClock | None = None,
+        keep: int = 3,
+        verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
-        self.directory = run_dir / CHECKPOINT_DIR
+        self.directory = Path(run_dir) / CHECKPOINT_DIR
         self.save_freq = int(save_freq)
-        self.clock = clock
+        self.clock = RunClock() if clock is None else clock
         self.keep = max(1, int(keep))
         self.last_saved = -1
 
@@ -227,6 +254,84 @@ class AtomicCheckpointCallback(BaseCallback):
                 paths["vecnormalize"].unlink(missing_ok=True)
 
 
+class ZooLearningCurveCallback(BaseCallback):
+    """`LearningCurveCallback` for a run RL Zoo drives: named in a config's `callback:` entry.
+
+    When training starts it builds the evaluation env from the training env's own spec (id and
+    kwargs, so the control mode is the one trained in: rl_zoo3 2.9.2's own evaluation env misses
+    a config's env_kwargs), `min(n_eval_episodes, 10)` monitored copies, behind frozen
+    VecNormalize where the training env normalises (EvalCallback copies the statistics over at
+    each evaluation). It then writes learning_curve.csv into `run_dir` as baselines.train does,
+    and learning_curve.png when training ends. A config's env_wrapper is not reapplied.
+    """
+
+    def __init__(
+        self,
+        run_dir: str | Path,
+        eval_freq: int,
+        n_eval_episodes: int = 50,
+        eval_seed: int = 10_000,
+        verbose: int = 1,
+    ) -> None:
+        super().__init__(verbose)
+        for name, value in (("eval_freq", eval_freq), ("n_eval_episodes", n_eval_episodes)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive int, got {value!r}")
+        self.run_dir = Path(run_dir)
+        self.eval_freq = eval_freq
+        self.n_eval_episodes = n_eval_episodes
+        self.eval_seed = int(eval_seed)
+        self.curve: LearningCurveCallback | None = None
+        self.title = ""
+        self._ended = False
+
+    def _init_callback(self) -> None:
+        spec = self.training_env.get_attr("spec", indices=[0])[0]
+        env_kwargs = {key: value for key, value in spec.kwargs.items() if key != "render_mode"}
+        eval_env: VecEnv = make_vec_env(
+            lambda: gym.make(spec.id, **env_kwargs),
+            n_envs=min(self.n_eval_episodes, 10),
+            monitor_kwargs={"info_keywords": ("is_success",)},
+        )
+        normalized = self.model.get_vec_normalize_env()
+        if normalized is not None:
+            eval_env = VecNormalize(
+                eval_env,
+                training=False,
+                norm_obs=normalized.norm_obs,
+                norm_reward=False,
+                norm_obs_keys=normalized.norm_obs_keys,
+                clip_obs=normalized.clip_obs,
+            )
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.curve = LearningCurveCallback(
+            eval_env,
+            self.run_dir,
+            RunClock(),
+            self.eval_seed,
+            self.n_eval_episodes,
+            eval_freq=self.eval_freq,
+            verbose=self.verbose,
+        )
+        self.curve.init_callback(self.model)
+        self.title = run_title(type(self.model).__name__, spec.id, {})
+
+    def _on_step(self) -> bool:
+        assert self.curve is not None  # (built by _init_callback)
+        self.curve.update_locals(self.locals)
+        return self.curve.on_step()
+
+    def _on_training_end(self) -> None:
+        # (rl_zoo3 calls the first callback's on_training_end once more after learn: once is done)
+        if self.curve is None or self._ended:
+            return
+        self._ended = True
+        self.curve.num_timesteps = self.model.num_timesteps
+        self.curve.evaluate_now()
+        self.curve.eval_env.close()
+        plot_learning_curve(self.curve.rows, self.run_dir / CURVE_PNG, title=self.title)
+
+
 class ProgressFileCallback(BaseCallback):
     """Keeps `path` holding the run's current num_timesteps (one small pwrite per env step).
 
@@ -273,5 +378,6 @@ __all__ = [
     "LearningCurveCallback",
     "ProgressFileCallback",
     "RunClock",
+    "ZooLearningCurveCallback",
     "read_progress_file",
 ]
