@@ -575,10 +575,18 @@ def test_files_that_are_not_onnx_are_refused(
 
 def test_spaces_that_do_not_fit_the_env_are_errors_naming_the_field(exported: dict) -> None:
     path = exported["ppo_goal_error"]["dir"] / ONNX_FILE
-    with pytest.raises(
-        AgentLoadError, match=rf"{path}: action shape \[3\] does not match .*\(7,\)"
-    ):
+    with pytest.raises(AgentLoadError, match=rf"{path}: exported for control_mode 'ee_delta'"):
         load_onnx(path, gym.make("ArmReach-v0", control_mode="torque"))
+    # the spaces alone do not tell torque from joint_position: 7 numbers each
+    with pytest.raises(AgentLoadError, match=r"'torque', but the env runs 'joint_position'"):
+        load_onnx(
+            exported["ppo_mlp_box"]["dir"], gym.make("ArmTrack-v0", control_mode="joint_position")
+        )
+    # a file without a recorded control mode: the action space still has to fit
+    no_mode = exported["sac_her"]["dir"] / "no_mode.onnx"
+    export_onnx(exported["sac_her"]["model"], exported["sac_her"]["vecnormalize"], no_mode, check=0)
+    with pytest.raises(AgentLoadError, match=r"action shape \[3\] does not match .*\(7,\)"):
+        load_onnx(no_mode, gym.make("ArmReach-v0", control_mode="torque"))
     with pytest.raises(AgentLoadError, match=r"a Dict observation .* but the env's is Box"):
         load_onnx(path, gym.make("ArmTrack-v0"))
     bounds = np.full(3, 2.0, np.float32)

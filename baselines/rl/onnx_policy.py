@@ -20,8 +20,9 @@ The file (format "arm_envs.onnx_policy", version 1):
                "shapes": {key: [dims]}} or {"type": "Box", "shape": [dims]}), arm_envs.action
                (JSON: {"shape", "low", "high"}) are required; arm_envs.normalization (JSON, for the
                reader: the statistics themselves are graph constants), arm_envs.env_id,
-               arm_envs.env_kwargs (JSON object), arm_envs.control_mode and arm_envs.source (JSON:
-               model_file, model_sha256, num_timesteps, versions) say where it came from
+               arm_envs.env_kwargs (JSON object), arm_envs.control_mode (checked against the
+               env's) and arm_envs.source (JSON: model_file, model_sha256, num_timesteps,
+               versions) say where it came from
 
 Why loading a stranger's file runs none of their code: the file is parsed as protobuf (no pickle,
 no import); models with operators outside the standard domains ("", "ai.onnx", "ai.onnx.ml"),
@@ -321,7 +322,8 @@ def _spaces(meta: dict[str, Any]) -> tuple[spaces.Space, spaces.Box]:
 
 
 def check_env(meta: dict[str, Any], env: gym.Env, path: Path) -> None:
-    """The env's spaces must be those the actor was exported for (keys, shapes, bounds)."""
+    """The env must be one the actor was exported for: observation keys and shapes, action shape
+    and bounds, and the control mode where the file and the env both name one."""
     trained = ""
     if meta["env_id"]:
         trained = (
@@ -341,6 +343,14 @@ def check_env(meta: dict[str, Any], env: gym.Env, path: Path) -> None:
             path,
             f"observation shapes {meta['shapes']} do not match the env's observation space "
             f"{space}{trained}",
+        )
+    # Spaces alone do not tell torque from joint_position or torque_gravcomp (7 numbers each).
+    mode = getattr(env.unwrapped, "control_mode", None)
+    if meta["control_mode"] and isinstance(mode, str) and mode != meta["control_mode"]:
+        _fail(
+            path,
+            f"exported for control_mode {meta['control_mode']!r}, but the env runs {mode!r}"
+            f"{trained}",
         )
     action = env.action_space
     if not isinstance(action, spaces.Box) or action.shape != meta["action_shape"]:
