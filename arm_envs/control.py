@@ -4,10 +4,10 @@ Every mode is a small class with three duties:
 
 - `configure(spec)`: shape the MuJoCo model before it is compiled. Torque mode keeps the motors;
   `torque_gravcomp` keeps them and adds MuJoCo's gravity compensation through the actuators; the
-  position modes turn the actuators into joint PD servos and switch on MuJoCo's gravity
-  compensation through the actuators, so that PD + gravity compensation is evaluated by MuJoCo at
-  every physics substep (stable at high gains, no Python per substep) and stays within the
-  torque limits (`actuatorfrcrange`).
+  position modes (joint_position, joint_delta, ee_delta) turn the actuators into joint PD servos
+  and switch on the same gravity compensation, so that PD + gravity compensation is evaluated by
+  MuJoCo at every physics substep (stable at high gains, no Python per substep) and stays within
+  the torque limits (`actuatorfrcrange`).
 - `reset(q)`: clear internal state at the start of an episode.
 - `apply(action, q)`: write `data.ctrl` for the next env step.
 
@@ -28,7 +28,7 @@ from numpy.typing import ArrayLike
 
 from arm_envs.robot import Arm
 
-CONTROL_MODES = ("torque", "torque_gravcomp", "joint_position", "ee_delta")
+CONTROL_MODES = ("torque", "torque_gravcomp", "joint_position", "joint_delta", "ee_delta")
 
 #: Joint PD gains of the position servos (N m/rad, N m s/rad). Chosen for a damping ratio near one
 #: with the iiwa's link and armature inertias; stable at the 2 ms step with implicitfast.
@@ -203,8 +203,52 @@ class EEDeltaControl(_ServoControl):
         self._data.ctrl[:] = self.q_target
 
 
+class JointDeltaControl(_ServoControl):
+    """`joint_delta`: a bounded step of the joint servos' targets per env step.
+
+    The env keeps a joint-space target q*, which starts at the measured configuration and moves
+    by action * max_step (rad) per step, within the joint limits and within `max_lag` rad of the
+    measured configuration (so that a blocked arm does not wind the target up); the PD servos
+    pull the arm after it. The joint-space counterpart of `ee_delta`, and the relative joint
+    position action common in RL for arms: a policy commands motion rather than an absolute
+    posture, so holding still is the zero action wherever the arm is.
+    """
+
+    name: ClassVar[str] = "joint_delta"
+    stateless: ClassVar[bool] = False  # (its joint target moves with every step)
+
+    def __init__(
+        self,
+        arm_dofs: int,
+        kp: Gain | None = None,
+        kd: Gain | None = None,
+        max_step: float = 0.05,
+        max_lag: float = 0.3,
+    ) -> None:
+        super().__init__(kp, kd, arm_dofs)
+        for name, value in (("max_step", max_step), ("max_lag", max_lag)):
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        self.max_step = float(max_step)
+        self.max_lag = float(max_lag)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(arm_dofs,), dtype=np.float32)
+        self.q_target = np.zeros(arm_dofs)
+
+    def reset(self, q: np.ndarray) -> None:
+        self.q_target = np.array(q, dtype=np.float64)
+
+    def apply(self, action: np.ndarray, q: np.ndarray) -> None:
+        target = self.arm.clip_to_limits(self.q_target + action * self.max_step)
+        self.q_target = np.minimum(np.maximum(target, q - self.max_lag), q + self.max_lag)
+        self._data.ctrl[:] = self.q_target
+
+
 ControlMode = (
-    TorqueControl | GravityCompensatedTorqueControl | JointPositionControl | EEDeltaControl
+    TorqueControl
+    | GravityCompensatedTorqueControl
+    | JointPositionControl
+    | JointDeltaControl
+    | EEDeltaControl
 )
 
 
@@ -214,6 +258,7 @@ def make_control(
     kp: Gain | None = None,
     kd: Gain | None = None,
     ee_max_step: float = 0.02,
+    joint_max_step: float = 0.05,
 ) -> ControlMode:
     """The control mode named `control_mode`, or a ValueError listing the valid ones."""
     if not isinstance(control_mode, str) or control_mode not in CONTROL_MODES:
@@ -230,6 +275,16 @@ def make_control(
         )
     if control_mode == "joint_position":
         return JointPositionControl(arm_dofs, kp=kp, kd=kd)
+    if control_mode == "joint_delta":
+        if (
+            isinstance(joint_max_step, bool)
+            or not isinstance(joint_max_step, (int, float))
+            or not (0.0 < joint_max_step <= 1.0)
+        ):
+            raise ValueError(
+                f"joint_max_step must be a number in (0, 1] rad, got {joint_max_step!r}"
+            )
+        return JointDeltaControl(arm_dofs, kp=kp, kd=kd, max_step=joint_max_step)
     if control_mode == "ee_delta":
         if (
             isinstance(ee_max_step, bool)

@@ -174,14 +174,16 @@ class ArmEnv(gym.Env):
 
     Args:
         task: what the episode asks (see `arm_envs.tasks`).
-        control_mode: "torque", "torque_gravcomp", "joint_position" or "ee_delta" (see
-            `arm_envs.control`).
+        control_mode: "torque", "torque_gravcomp", "joint_position", "joint_delta" or
+            "ee_delta" (see `arm_envs.control`).
         xml_file: the scene MJCF (default: the bundled iiwa 14 on a floor); it needs a site named
             `ee_site` and one actuator per joint.
         ee_site: the end-effector site.
         frame_skip: physics steps per env step.
         kp, kd: PD gains of the position modes (a number or one per joint).
         ee_max_step: the largest end-effector displacement per step in `ee_delta` mode (m).
+        joint_max_step: the largest servo-target step per joint and env step in `joint_delta`
+            mode (rad).
         safety_stop: end the episode (`terminated`, with `info["safety_stop"]` naming the joint
             and the limit) when a joint leaves its range or exceeds its velocity limit at any
             physics substep, as the robot's own safety controller would. Either way every
@@ -220,6 +222,7 @@ class ArmEnv(gym.Env):
         kp: float | ArrayLike | None = None,
         kd: float | ArrayLike | None = None,
         ee_max_step: float = 0.02,
+        joint_max_step: float = 0.05,
         safety_stop: bool = False,
         render_mode: str | None = None,
         width: int = 480,
@@ -280,7 +283,12 @@ class ArmEnv(gym.Env):
         self.control_mode = control_mode
         spec = mujoco.MjSpec.from_file(str(xml))
         self.control: ControlMode = make_control(
-            control_mode, arm_dofs=_count_dofs(spec), kp=kp, kd=kd, ee_max_step=ee_max_step
+            control_mode,
+            arm_dofs=_count_dofs(spec),
+            kp=kp,
+            kd=kd,
+            ee_max_step=ee_max_step,
+            joint_max_step=joint_max_step,
         )
         task.build(spec)
         self.control.configure(spec)

@@ -10,7 +10,7 @@ from gymnasium.utils.env_checker import data_equivalence
 import arm_envs  # noqa: F401  (registers the ids)
 from arm_envs.robot import HOME_QPOS
 
-MODES = ["torque", "joint_position", "ee_delta"]
+MODES = ["torque", "torque_gravcomp", "joint_position", "joint_delta", "ee_delta"]
 
 
 def make(**kwargs) -> gym.Env:
@@ -117,12 +117,58 @@ def test_without_compensation_the_arm_falls():
     assert np.abs(obs["observation"][:7] - q0).max() > 0.05
 
 
-@pytest.mark.parametrize("mode", ["joint_position", "ee_delta"])
+def test_gravity_compensated_torque_mode_adds_the_gravity_torque():
+    """torque_gravcomp: the actuators' torque is the action's torque plus the gravity torque
+    (computed here by the arm's own model, a separate MjData), clipped to the torque limits; a
+    zero action holds the arm still."""
+    env = make(control_mode="torque_gravcomp")
+    arm = env.unwrapped.arm
+    limits = arm.torque_limits
+    obs, _ = env.reset(seed=0, options={"qpos": HOME_QPOS})
+    gravity = arm.gravity(HOME_QPOS)
+    action = np.array([0.1, -0.05, 0.0, 0.0, 0.0, 0.0, 1.0])
+    env.step(action)
+    # After one step the arm has barely moved: compare with gravity at the measured q.
+    q = env.unwrapped.data.qpos[:7].copy()
+    expected = np.clip(action * limits + arm.gravity(q), -limits, limits)
+    np.testing.assert_allclose(env.unwrapped.data.qfrc_actuator[:7], expected, atol=1e-6)
+    assert env.unwrapped.data.qfrc_actuator[6] == limits[6]  # +1 plus gravity: clipped
+    assert np.abs(gravity[1]) > 10  # the compensation is not trivially zero here
+    env.reset(seed=0, options={"qpos": HOME_QPOS})
+    for _ in range(100):
+        obs, *_ = env.step(np.zeros(7))
+    assert np.abs(obs["observation"][:7] - HOME_QPOS).max() < 1e-6
+
+
+def test_joint_delta_mode_steps_the_servo_targets():
+    """joint_delta: each step moves the servo targets by action * joint_max_step, held within
+    max_lag (0.3 rad) of the measured configuration, so a blocked command does not wind up."""
+    env = make(control_mode="joint_delta", joint_max_step=0.04)
+    obs, _ = env.reset(seed=3)
+    q0 = obs["observation"][:7].copy()
+    action = np.zeros(7)
+    action[0], action[3] = 1.0, -0.5
+    for step in range(1, 6):
+        env.step(action)
+        np.testing.assert_allclose(
+            env.unwrapped.data.ctrl[:7], q0 + step * 0.04 * action, atol=1e-12
+        )
+    for _ in range(60):  # the arm follows the moving target
+        obs, *_ = env.step(np.zeros(7))
+    np.testing.assert_allclose(obs["observation"][:7], q0 + 5 * 0.04 * action, atol=2e-3)
+    with pytest.raises(ValueError, match="joint_max_step"):
+        make(control_mode="joint_delta", joint_max_step=0.0)
+
+
+@pytest.mark.parametrize("mode", ["joint_position", "joint_delta", "ee_delta"])
 def test_position_modes_hold_still_with_zero_command(mode):
     env = make(control_mode=mode)
     obs, _ = env.reset(seed=3)
     q0 = obs["observation"][:7].copy()
-    action = env.unwrapped.control.action_for(q0) if mode == "joint_position" else np.zeros(3)
+    if mode == "joint_position":
+        action = env.unwrapped.control.action_for(q0)
+    else:  # the delta modes: the zero step
+        action = np.zeros(env.action_space.shape)
     for _ in range(50):
         obs, *_ = env.step(action)
     assert np.abs(obs["observation"][:7] - q0).max() < 1e-3

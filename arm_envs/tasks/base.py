@@ -197,6 +197,7 @@ class Task:
         "torque",
         "torque_gravcomp",
         "joint_position",
+        "joint_delta",
         "ee_delta",
     )
     option_keys: ClassVar[tuple[str, ...]] = ()

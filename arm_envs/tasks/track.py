@@ -40,8 +40,8 @@ REFERENCE_TYPES = ("joint", "task")
 #: The control modes each reference makes sense with: a joint reference needs all joints
 #: commanded, which `ee_delta` (3-D end-effector steps) cannot do.
 CONTROL_MODES = {
-    "joint": ("torque", "torque_gravcomp", "joint_position"),
-    "task": ("torque", "torque_gravcomp", "joint_position", "ee_delta"),
+    "joint": ("torque", "torque_gravcomp", "joint_position", "joint_delta"),
+    "task": ("torque", "torque_gravcomp", "joint_position", "joint_delta", "ee_delta"),
 }
 REFERENCE_KEYS = {"joint": ("start_qpos", "goal_qpos"), "task": ("start_qpos", "goal_pos")}
 #: Points of the path checked against the floor and the torque limits when sampling.
