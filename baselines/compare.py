@@ -78,6 +78,8 @@ TABLE_METRICS: dict[str, tuple[str, ...]] = {
     "ArmImpedance-v0": (
         "success_rate",
         "success_rate_at_1cm",
+        "press_contact_fraction_mean",
+        "press_force_mean",
         "peak_contact_force_max",
         "peak_contact_force_final_substep_max",
         "tilt_at_contact_deg_mean",
@@ -148,14 +150,26 @@ def table_columns(entry: dict[str, Any], results: list[dict[str, Any]]) -> list[
     return [m for m in wanted if any(m in r["metrics"] for r in results)]
 
 
-def shipped_agents(env_id: str) -> list[tuple[str, dict[str, Any]]]:
-    """(policy spec, env kwargs) of every agent in data/agents/ trained on `env_id`."""
+def shipped_agents(
+    env_id: str, env_kwargs: dict[str, Any] | None = None
+) -> list[tuple[str, dict[str, Any]]]:
+    """(policy spec, env kwargs to run it with) of every agent in data/agents/ trained on
+    `env_id` with the task settings of `env_kwargs`.
+
+    An agent acts in the control mode it was trained in, on the entry's settings; an agent
+    trained with other task settings (ArmTrack-v0's task reference, where the entry asks for
+    the joint one) belongs to another entry and is left out."""
+    env_kwargs = dict(env_kwargs or {})
     found = []
     for meta_path in sorted(AGENTS_DIR.glob(f"*/{RUN_JSON}")):
         meta = json.loads(meta_path.read_text())
         if meta.get("env_id") != env_id:
             continue
-        found.append((f"{meta['algo']}:{meta_path.parent}", dict(meta.get("env_kwargs") or {})))
+        trained = dict(meta.get("env_kwargs") or {})
+        settings = {key: value for key, value in trained.items() if key != "control_mode"}
+        if any(env_kwargs.get(key) != value for key, value in settings.items()):
+            continue
+        found.append((f"{meta['algo']}:{meta_path.parent}", {**env_kwargs, **trained}))
     return found
 
 
@@ -174,9 +188,7 @@ def run_entry(
     slug = entry_slug(env_id, env_kwargs)
     results = []
     jobs = [(name, env_kwargs) for name in entry.get("policies", [])]
-    for spec, agent_kwargs in shipped_agents(env_id):
-        # An agent acts in the control mode it was trained in; the task settings are the entry's.
-        jobs.append((spec, {**env_kwargs, **agent_kwargs}))
+    jobs += shipped_agents(env_id, env_kwargs)
     for spec, kwargs in jobs:
         started = time.perf_counter()
         # agents by their directory name (ArmReach-v0_ppo, ..._ppo_torque), policies by name

@@ -22,6 +22,10 @@ never guessed. Besides the env's own `success_rate`:
   (`contact_force_peak`); `peak_contact_force_final_substep_max` / `_mean`: the same from the
   force during each step's last substep only (`contact_force`): what a once-per-step reading
   sees.
+- `press_contact_fraction_mean`: of the steps whose reference lies in or near the surface
+  (`free_motion` false), the fraction with any arm-surface force (`contact_force_peak` > 0),
+  averaged over episodes; `press_force_mean`: the mean peak force over those steps. The task's
+  success asks for the force limit, not for contact: these say whether a policy pressed at all.
 - `tilt_at_contact_deg_mean` / `_max`: the tool's tilt from the surface normal (`tool_tilt`),
   over every step with contact (`contact_force_peak` > 0) of every episode.
 - `joint_velocity_violation_rate`, `joint_limit_violation_rate`, `torque_saturation_rate`: the
@@ -169,6 +173,13 @@ def contact_metrics(infos: list[dict[str, Any]]) -> dict[str, float]:
         peak = final_substep
     metrics["peak_contact_force"] = float(peak.max())
     metrics["peak_contact_force_final_substep"] = float(final_substep.max())
+    if _reports(infos, "free_motion"):
+        # The steps whose reference lies in or near the surface: the task asks the arm to press
+        # there, and a policy that never touches the surface still meets the force limit.
+        pressing = ~np.array([bool(info.get("free_motion", True)) for info in infos])
+        if pressing.any():
+            metrics["press_contact_fraction"] = float(np.mean(peak[pressing] > 0.0))
+            metrics["press_force_mean"] = float(np.mean(peak[pressing]))
     if _reports(infos, "tool_tilt"):
         tilt = np.degrees([float(info.get("tool_tilt", np.nan)) for info in infos])
         in_contact = tilt[peak > 0.0]

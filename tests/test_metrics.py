@@ -192,6 +192,46 @@ def test_tilt_is_pooled_over_the_contact_steps_of_every_episode():
     assert np.isnan(summarise([none])["tilt_at_contact_deg_mean"])
 
 
+def test_press_metrics_say_whether_a_policy_touched_the_surface_where_asked_to():
+    free = {**contact_info(0.0, flat(0.0)), "free_motion": True}
+    touching = {**contact_info(10.0, flat(10.0)), "free_motion": False}
+    hovering = {**contact_info(0.0, flat(0.0)), "free_motion": False}
+    bumped = {**contact_info(0.0, flat(30.0)), "free_motion": True}  # contact in free motion
+    metrics = metrics_of([free, touching, hovering, hovering, touching, bumped])
+    assert metrics["press_contact_fraction"] == pytest.approx(0.5)  # 2 of the 4 press steps
+    assert metrics["press_force_mean"] == pytest.approx(5.0)  # (10 + 0 + 0 + 10) / 4
+    never = metrics_of([free, hovering, hovering])
+    assert never["press_contact_fraction"] == 0.0 and never["press_force_mean"] == 0.0
+    assert "press_contact_fraction" not in metrics_of([free, bumped])  # nothing to press
+    summary = summarise([metrics, never])
+    assert summary["press_contact_fraction_mean"] == pytest.approx(0.25)
+    assert summary["press_force_mean"] == pytest.approx(2.5)
+
+
+def test_shipped_agents_fit_only_the_entries_of_their_task_settings(tmp_path, monkeypatch):
+    for name, kwargs in (
+        ("joint_agent", {"control_mode": "torque_gravcomp", "reference": "joint"}),
+        ("task_agent", {"control_mode": "ee_delta", "reference": "task"}),
+        ("reach_agent", {"control_mode": "ee_delta"}),
+    ):
+        (tmp_path / name).mkdir()
+        env_id = "ArmReach-v0" if name == "reach_agent" else "ArmTrack-v0"
+        meta = {"algo": "ppo", "env_id": env_id, "env_kwargs": kwargs}
+        (tmp_path / name / "run.json").write_text(json.dumps(meta))
+    monkeypatch.setattr(compare, "AGENTS_DIR", tmp_path)
+    joint = compare.shipped_agents("ArmTrack-v0", {"control_mode": "torque", "reference": "joint"})
+    assert joint == [
+        (
+            f"ppo:{tmp_path / 'joint_agent'}",
+            {"control_mode": "torque_gravcomp", "reference": "joint"},
+        )
+    ]
+    task = compare.shipped_agents("ArmTrack-v0", {"control_mode": "torque", "reference": "task"})
+    assert [spec for spec, _ in task] == [f"ppo:{tmp_path / 'task_agent'}"]
+    reach = compare.shipped_agents("ArmReach-v0", {"control_mode": "torque"})
+    assert reach == [(f"ppo:{tmp_path / 'reach_agent'}", {"control_mode": "ee_delta"})]
+
+
 # ----------------------------------------------------------------- violations
 
 
@@ -413,7 +453,7 @@ def test_entries_differing_in_a_non_string_kwarg_get_their_own_files():
 def test_comparison_writes_each_entrys_table_beside_the_whole(tmp_path, monkeypatch):
     """comparison.md holds every table, <entry>.md each one with its chart, and the JSON every
     result: the files the README links."""
-    monkeypatch.setattr(compare, "shipped_agents", lambda env_id: [])  # classical only: quick
+    monkeypatch.setattr(compare, "shipped_agents", lambda env_id, env_kwargs: [])  # classical only
     config = tmp_path / "tiny.yaml"
     config.write_text(
         "comparisons:\n"

@@ -142,7 +142,7 @@ def test_evaluate_cli_video(tmp_path: Path, capsys):
 
 
 def test_compare_video_one_clip_per_policy_on_the_same_seed(tmp_path: Path, monkeypatch):
-    monkeypatch.setattr(compare, "shipped_agents", lambda env_id: [])  # classical only: quick
+    monkeypatch.setattr(compare, "shipped_agents", lambda env_id, env_kwargs: [])  # classical only
     config = tmp_path / "tiny.yaml"
     config.write_text(
         "comparisons:\n"

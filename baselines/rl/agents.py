@@ -30,7 +30,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.policies import MultiInputActorCriticPolicy
+from stable_baselines3.common.policies import ActorCriticPolicy, MultiInputActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import VecNormalize
@@ -203,6 +203,71 @@ class GoalErrorPolicy(MultiInputActorCriticPolicy):
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         kwargs.setdefault("features_extractor_class", GoalErrorExtractor)
+        super().__init__(*args, **kwargs)
+
+
+class TrackingErrorExtractor(BaseFeaturesExtractor):
+    """Passes a flat observation through and appends tracking errors, reference - measured.
+
+    Why: as for `GoalErrorExtractor`, an MLP handed the reference and the measured state
+    separately must learn to subtract them to the precision the task judges (0.05 rad RMS on
+    ArmTrack-v0's joint reference, 2 cm on its task reference), which PPO does not manage in 1M
+    steps; handed the errors, a tracking policy is close to linear feedback on its inputs.
+
+    `pairs` lists (reference_start, measured_start, length) index triples into the observation
+    vector, e.g. ArmTrack-v0's joint reference `[[20, 0, 7], [27, 7, 7]]` (q_ref - q and
+    dq_ref - dq; see the task's `observation_layout`). The errors are taken from the
+    observation as the network receives it, so use it without VecNormalize (the observations
+    are joint angles, speeds and metres, already of order one); `error_scale` brings an error
+    at the tasks' thresholds (centimetres, hundredths of a radian) to order one.
+    """
+
+    reference_index: th.Tensor  # (registered buffers, typed for readers and mypy)
+    measured_index: th.Tensor
+
+    def __init__(
+        self,
+        observation_space: spaces.Box,
+        pairs: list[list[int]] | tuple[tuple[int, int, int], ...] = (),
+        error_scale: float = 10.0,
+    ) -> None:
+        if not (isinstance(observation_space, spaces.Box) and len(observation_space.shape) == 1):
+            raise ValueError(
+                f"TrackingErrorExtractor needs a flat Box observation, got {observation_space}"
+            )
+        size = int(observation_space.shape[0])
+        triples = [tuple(int(v) for v in pair) for pair in pairs]
+        for triple in triples:
+            if len(triple) != 3:
+                raise ValueError(
+                    f"pairs must hold (reference_start, measured_start, length) triples, "
+                    f"got {list(pairs)!r}"
+                )
+            reference, measured, length = triple
+            inside = min(reference, measured) >= 0 and max(reference, measured) + length <= size
+            if length <= 0 or not inside:
+                raise ValueError(f"pair {list(triple)} does not fit an observation of size {size}")
+        if not triples:
+            raise ValueError("TrackingErrorExtractor needs at least one pair")
+        reference_index = np.concatenate([np.arange(r, r + n) for r, _, n in triples])
+        measured_index = np.concatenate([np.arange(m, m + n) for _, m, n in triples])
+        super().__init__(observation_space, features_dim=size + len(reference_index))
+        self.pairs = triples
+        self.error_scale = float(error_scale)
+        # Buffers, so that they move with the module and are part of an exported graph.
+        self.register_buffer("reference_index", th.as_tensor(reference_index, dtype=th.long))
+        self.register_buffer("measured_index", th.as_tensor(measured_index, dtype=th.long))
+
+    def forward(self, observations: th.Tensor) -> th.Tensor:
+        error = observations[:, self.reference_index] - observations[:, self.measured_index]
+        return th.cat([observations, error * self.error_scale], dim=1)
+
+
+class TrackingErrorPolicy(ActorCriticPolicy):
+    """PPO/A2C's MlpPolicy with `TrackingErrorExtractor` (`pairs` in features_extractor_kwargs)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("features_extractor_class", TrackingErrorExtractor)
         super().__init__(*args, **kwargs)
 
 
