@@ -33,15 +33,22 @@ ArmReach-v0:
   ent_coef: 0.0
   policy_kwargs: {net_arch: [64, 64]}
 
-# ArmTrack-v0 (flat observation with the joint reference q_ref, dq_ref, ddq_ref). Control mode
-# for RL: joint_position (the reference is in joint space; the policy learns the servo targets
-# that track it). A starting point from ArmReach-v0's settings: not tuned or benchmarked yet.
+# ArmTrack-v0 with its default joint reference (flat observation: q, dq, ee position and
+# velocity, then q_ref, dq_ref, ddq_ref from index 20, phase). Control mode for RL: joint_delta
+# (a bounded step of the joint servos' targets per env step). The policy is TrackingErrorPolicy:
+# the MLP also gets the tracking errors q_ref - q and dq_ref - dq (the `pairs`: reference start,
+# measured start, length, into the observation), unnormalised (joint angles and speeds are of
+# order one, and the errors must stay errors). Measured on 2 shared CPU cores, the numbers in
+# data/agents/ArmTrack-v0_ppo/README.md. What did not learn in 300k-1M steps (final joint error
+# 0.14-2.5 rad against the 0.05 rad RMS success): joint_position (absolute servo targets), with or
+# without the error features and VecNormalize; torque_gravcomp with the error features. The
+# task reference needs other errors: configs/ppo_track_task.yml.
 ArmTrack-v0:
-  env_kwargs: {control_mode: joint_position}
+  env_kwargs: {control_mode: joint_delta, reference: joint}
   n_envs: 8
-  n_timesteps: 500000
-  policy: MlpPolicy
-  normalize: true
+  n_timesteps: 1000000
+  policy: baselines.rl.agents.TrackingErrorPolicy
+  normalize: false
   n_steps: 256
   batch_size: 256
   n_epochs: 10
@@ -50,17 +57,22 @@ ArmTrack-v0:
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
-  policy_kwargs: {net_arch: [64, 64], log_std_init: -1.0}
+  policy_kwargs:
+    net_arch: [64, 64]
+    log_std_init: -1.0
+    features_extractor_kwargs: {pairs: [[20, 0, 7], [27, 7, 7]]}
 
-# ArmImpedance-v0 (flat observation with the end-effector reference). Control mode for RL:
-# ee_delta (the reference is Cartesian; the servos' stiffness sets the compliance under the force
-# pulses). A starting point: not tuned or benchmarked yet.
+# ArmImpedance-v0 (flat observation: q, dq, ee position and velocity, then the reference's
+# position and velocity from index 20, phase). Control mode for RL: ee_delta. TrackingErrorPolicy
+# with the errors ee_pos_ref - ee_pos and ee_vel_ref - ee_vel, as for ArmTrack-v0. The task's
+# success asks for the force limit at every substep and the recoveries after the pulses, not for
+# contact: see data/agents/ArmImpedance-v0_ppo/README.md for what the agent does at the surface.
 ArmImpedance-v0:
   env_kwargs: {control_mode: ee_delta}
   n_envs: 8
   n_timesteps: 500000
-  policy: MlpPolicy
-  normalize: true
+  policy: baselines.rl.agents.TrackingErrorPolicy
+  normalize: false
   n_steps: 256
   batch_size: 256
   n_epochs: 10
@@ -69,4 +81,7 @@ ArmImpedance-v0:
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
-  policy_kwargs: {net_arch: [64, 64]}
+  policy_kwargs:
+    net_arch: [64, 64]
+    log_std_init: -1.0
+    features_extractor_kwargs: {pairs: [[20, 14, 3], [23, 17, 3]]}

@@ -39,30 +39,32 @@ torch.set_num_threads(1)
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _cases() -> list[tuple[str, str, dict[str, Any]]]:
-    """(algo, env id, env kwargs over the entry's): every entry of the shipped configs, and
-    ArmTrack-v0 with each reference type."""
-    cases = []
-    for algo in ("ppo", "sac"):
-        for env_id in yaml.safe_load((CONFIG_DIR / f"{algo}.yml").read_text()):
-            cases.append((algo, env_id, {}))
-            if env_id == "ArmTrack-v0":
-                cases.append((algo, env_id, {"reference": "task"}))
-    return cases
+#: The shipped configs and the algorithm each is for. ppo_track_task.yml holds ArmTrack-v0 with
+#: the task reference (the zoo keys an entry by env id alone).
+CONFIG_FILES = {"ppo.yml": "ppo", "sac.yml": "sac", "ppo_track_task.yml": "ppo"}
+
+
+def _cases() -> list[tuple[str, str, str]]:
+    """(config file, algo, env id): every entry of the shipped configs."""
+    return [
+        (name, algo, env_id)
+        for name, algo in CONFIG_FILES.items()
+        for env_id in yaml.safe_load((CONFIG_DIR / name).read_text())
+    ]
 
 
 CASES = _cases()
-IDS = [f"{algo}-{env_id}{'-task' if extra else ''}" for algo, env_id, extra in CASES]
+IDS = [f"{name.removesuffix('.yml')}-{env_id}" for name, _, env_id in CASES]
 
 
-def _cli_env_kwargs(algo: str, env_id: str, extra: dict[str, Any]) -> dict[str, Any]:
-    """What the README has a zoo user pass with --env-kwargs: the entry's env_kwargs and more."""
-    entry = yaml.safe_load((CONFIG_DIR / f"{algo}.yml").read_text())[env_id]
-    return {**entry.get("env_kwargs", {}), **extra}
+def _cli_env_kwargs(config: str, env_id: str) -> dict[str, Any]:
+    """What the README has a zoo user pass with --env-kwargs: the entry's env_kwargs."""
+    entry = yaml.safe_load((CONFIG_DIR / config).read_text())[env_id]
+    return dict(entry.get("env_kwargs", {}))
 
 
-def _zoo_manager(algo: str, env_id: str, env_kwargs: dict[str, Any], log: Path) -> Any:
-    """An ExperimentManager set up as `python -m rl_zoo3.train --conf-file configs/ALGO.yml
+def _zoo_manager(config: str, algo: str, env_id: str, env_kwargs: dict[str, Any], log: Path) -> Any:
+    """An ExperimentManager set up as `python -m rl_zoo3.train --conf-file configs/CONFIG
     --env-kwargs ...` sets it up (eval_freq -1: no evaluation env)."""
     return ExperimentManager(
         argparse.Namespace(),
@@ -71,7 +73,7 @@ def _zoo_manager(algo: str, env_id: str, env_kwargs: dict[str, Any], log: Path) 
         str(log),
         eval_freq=-1,
         env_kwargs=dict(env_kwargs),
-        config=str(CONFIG_DIR / f"{algo}.yml"),
+        config=str(CONFIG_DIR / config),
         verbose=0,
         device="cpu",
     )
@@ -82,22 +84,22 @@ def _comparable(kwargs: dict[str, Any]) -> dict[str, str]:
 
 
 # ====================================================================== configs (fast)
-@pytest.mark.parametrize(("algo", "env_id", "extra"), CASES, ids=IDS)
+@pytest.mark.parametrize(("config", "algo", "env_id"), CASES, ids=IDS)
 def test_every_entry_builds_its_model_as_rl_zoo_reads_it(
-    algo: str, env_id: str, extra: dict[str, Any], tmp_path: Path
+    config: str, algo: str, env_id: str, tmp_path: Path
 ) -> None:
-    env_kwargs = _cli_env_kwargs(algo, env_id, extra)
-    zoo = _zoo_manager(algo, env_id, env_kwargs, tmp_path / "read")
+    env_kwargs = _cli_env_kwargs(config, env_id)
+    zoo = _zoo_manager(config, algo, env_id, env_kwargs, tmp_path / "read")
     zoo_kwargs, _, _, _ = zoo._preprocess_hyperparams(zoo.read_hyperparameters()[0])
-    ours = load_run_config(algo, env_id)
+    ours = load_run_config(algo, env_id, CONFIG_DIR / config)
     # the zoo (eval()ing its strings) and baselines.train (no eval) read the same arguments
-    assert ours.env_kwargs == _cli_env_kwargs(algo, env_id, {})
+    assert ours.env_kwargs == env_kwargs
     assert _comparable({"policy": ours.policy, **ours.algo_kwargs}) == _comparable(zoo_kwargs)
     assert ours.n_envs == zoo.n_envs and ours.n_timesteps == zoo.n_timesteps
     assert ours.normalize == (zoo.normalize_kwargs if zoo.normalize else None)
 
     # and the zoo builds the model from them: valid SB3 arguments for the env
-    built = _zoo_manager(algo, env_id, env_kwargs, tmp_path / "logs").setup_experiment()
+    built = _zoo_manager(config, algo, env_id, env_kwargs, tmp_path / "logs").setup_experiment()
     assert built is not None
     model = built[0]
     env = gym.make(env_id, **env_kwargs)
@@ -242,14 +244,14 @@ def _zoo_kwargs(env_kwargs: dict[str, Any]) -> list[str]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("algo", "env_id", "extra"), CASES, ids=IDS)
+@pytest.mark.parametrize(("config_name", "algo", "env_id"), CASES, ids=IDS)
 def test_zoo_train_enjoy_and_record_video(
-    algo: str, env_id: str, extra: dict[str, Any], tmp_path: Path
+    config_name: str, algo: str, env_id: str, tmp_path: Path
 ) -> None:
     """The README's commands, shortened: one PPO rollout (or 300 SAC steps), an evaluation."""
-    env_kwargs = _zoo_kwargs(_cli_env_kwargs(algo, env_id, extra))
-    config = str(CONFIG_DIR / f"{algo}.yml")
-    steps = "300" if algo == "sac" else str(_ppo_rollout(env_id))
+    env_kwargs = _zoo_kwargs(_cli_env_kwargs(config_name, env_id))
+    config = str(CONFIG_DIR / config_name)
+    steps = "300" if algo == "sac" else str(_ppo_rollout(config_name, env_id))
     common = ["--algo", algo, "--env", env_id, "-f", "logs"]
     _run(
         [
@@ -293,8 +295,8 @@ def test_zoo_train_enjoy_and_record_video(
     assert videos and videos[0].stat().st_size > 0
 
 
-def _ppo_rollout(env_id: str) -> int:
-    entry = yaml.safe_load((CONFIG_DIR / "ppo.yml").read_text())[env_id]
+def _ppo_rollout(config: str, env_id: str) -> int:
+    entry = yaml.safe_load((CONFIG_DIR / config).read_text())[env_id]
     return int(entry["n_envs"]) * int(entry["n_steps"])
 
 
