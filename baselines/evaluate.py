@@ -26,6 +26,8 @@ never guessed. Besides the env's own `success_rate`:
   (`free_motion` false), the fraction with any arm-surface force (`contact_force_peak` > 0),
   averaged over episodes; `press_force_mean`: the mean peak force over those steps. The task's
   success asks for the force limit, not for contact: these say whether a policy pressed at all.
+  `success_rate_touching`: the episodes that succeeded and touched the surface (any force) at
+  some step whose reference lies in or near it.
 - `tilt_at_contact_deg_mean` / `_max`: the tool's tilt from the surface normal (`tool_tilt`),
   over every step with contact (`contact_force_peak` > 0) of every episode.
 - `joint_velocity_violation_rate`, `joint_limit_violation_rate`, `torque_saturation_rate`: the
@@ -126,6 +128,9 @@ def episode_metrics(
             metrics[f"{key}_rms"] = float(np.sqrt(np.mean(values**2)))
             metrics[f"{key}_peak"] = float(np.max(values))
     metrics.update(contact_metrics(infos))
+    if "press_contact_fraction" in metrics:
+        touched = metrics["press_contact_fraction"] > 0.0
+        metrics["success_touching"] = float(bool(metrics["success"]) and touched)
     metrics.update(violation_metrics(infos))
     if "external_force" in final and "position_error" in final:
         settle = settle_times(infos, dt, tolerance)
@@ -248,6 +253,8 @@ def summarise(per_episode: list[dict[str, float]]) -> dict[str, float]:
         finite = values[np.isfinite(values)]
         if key == "success":
             summary["success_rate"] = float(values.mean())
+        elif key == "success_touching":
+            summary["success_rate_touching"] = float(values.mean())
         elif key.startswith("success_at_"):
             summary[f"success_rate_at_{key.removeprefix('success_at_')}"] = float(values.mean())
         elif key == "final_distance":
