@@ -9,7 +9,9 @@ ArmReach-v0 entry of configs/<algo>.yml, only `control_mode` changed, for the al
 of env steps (the same for every mode), evaluating it 10 times along the way (20 episodes on
 fixed seeds: the learning curve). A run already complete in OUT is not trained again; one that
 was cut off resumes from its last checkpoint. Each final agent is then evaluated by
-`baselines.evaluate` as the comparison does (`--episodes` episodes from `--seed`).
+`baselines.evaluate` as the comparison does (`--episodes` episodes from `--seed`; kept in the run
+directory, so a later call with other --algos or --modes evaluates only what changed). The table
+holds every complete run in OUT, whichever call trained it.
 
 Writes OUT/action_space.md (the table), OUT/action_space.json and OUT/action_space.png (success
 within 1 cm, the final distance at most 1 cm, against env steps and against wall-clock seconds,
@@ -39,6 +41,8 @@ ALGOS = ("ppo", "sac")
 BUDGETS = {"ppo": 300_000, "sac": 20_000}
 QUICK_BUDGETS = {"ppo": 4096, "sac": 600}
 EVALUATIONS = 10
+#: In each run directory: the final evaluation's metrics and what they were measured on.
+EVALUATION_FILE = "action_space_evaluation.json"
 CURVE_EPISODES = 20
 COLUMNS = (
     "success_rate",
@@ -85,11 +89,14 @@ def run_study(
     budgets = {**BUDGETS, **(budgets or {})}
     out.mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, Any]] = []
-    for algo in algos:
-        for mode in modes:
+    for algo in ALGOS:
+        for mode in MODES:
             run_dir = out / f"{algo}_{mode}"
             steps = int(budgets[algo])
-            if not _complete(run_dir, steps):
+            if not (algo in algos and mode in modes):  # another call's run, if it finished
+                if not _complete(run_dir, 1):
+                    continue
+            elif not _complete(run_dir, steps):
                 started = time.perf_counter()
                 train(
                     algo,
@@ -110,14 +117,8 @@ def run_study(
                     f"{time.perf_counter() - started:.0f} s",
                     file=sys.stderr,
                 )
-            result = evaluate(
-                ENV_ID,
-                f"{algo}:{run_dir}",
-                episodes=episodes,
-                seed=seed,
-                env_kwargs={"control_mode": mode},
-            )
             meta = json.loads((run_dir / "run.json").read_text())
+            metrics = _evaluation(run_dir, algo, mode, episodes, seed, meta, evaluate)
             final = meta.get("final_eval") or {}
             rows.append(
                 {
@@ -126,13 +127,41 @@ def run_study(
                     "env_steps": int(meta.get("num_timesteps", steps)),
                     "train_s": final.get("train_s"),
                     "wall_clock_s": final.get("wall_clock_s"),
-                    "metrics": {key: result["metrics"].get(key) for key in COLUMNS},
+                    "metrics": {key: metrics.get(key) for key in COLUMNS},
                     "curve": read_curve(run_dir / "learning_curve.csv"),
                     "run_dir": str(run_dir),
                 }
             )
     write_outputs(out, rows, episodes, seed, budgets)
     return rows
+
+
+def _evaluation(
+    run_dir: Path,
+    algo: str,
+    mode: str,
+    episodes: int,
+    seed: int,
+    meta: dict[str, Any],
+    evaluate: Any,
+) -> dict[str, float]:
+    """The final agent's metrics (`baselines.evaluate`), kept in the run directory
+    (EVALUATION_FILE) for the model, episodes and seed they were measured with, so that a
+    study continued later evaluates only the runs that changed."""
+    key = {"num_timesteps": meta.get("num_timesteps"), "episodes": episodes, "seed": seed}
+    cached = run_dir / EVALUATION_FILE
+    if cached.is_file():
+        saved = json.loads(cached.read_text())
+        if saved.get("key") == key:
+            return dict(saved["metrics"])
+    result = evaluate(
+        ENV_ID, f"{algo}:{run_dir}", episodes=episodes, seed=seed, env_kwargs={"control_mode": mode}
+    )
+    metrics = dict(result["metrics"])
+    atomic_write_text(
+        cached, json.dumps(_finite({"key": key, "metrics": metrics}), allow_nan=False) + "\n"
+    )
+    return metrics
 
 
 def _complete(run_dir: Path, steps: int) -> bool:
