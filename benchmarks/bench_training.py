@@ -1,0 +1,127 @@
+"""Training throughput: the shipped PPO reach recipe on the native vector env, SubprocVecEnv and
+DummyVecEnv, same seed, same steps, in one run.
+
+    python benchmarks/bench_training.py [--timesteps 100000] [--rounds 2]
+        [--vec-envs native subproc dummy] [--json FILE] [--quick]
+
+Each round trains `baselines.train`'s PPO on ArmReach-v0 with configs/ppo.yml's entry (8 envs,
+ee_delta, VecNormalize, GoalErrorPolicy) for `--timesteps` env steps on each vector env in
+turn (rounds alternate the vector envs, so that a burst of load on the shared machine costs
+each a round, not all of them), with no evaluation, checkpoint or progress bar inside the timed
+run: the wall-clock is training, i.e. collecting the rollouts plus PPO's updates. The best
+round of each is kept. One torch thread, as `baselines.train` uses.
+
+The three runs must train the same agent (the vector envs are equal step for step): each row
+says whether its final policy weights equal DummyVecEnv's, bit for bit.
+
+--json (benchmarks/common.py's schema): `rows` {vec_env, timesteps, seconds (best round),
+steps_per_second, speedup_vs_dummy, same_weights_as_dummy, rounds_seconds (every round)}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import tempfile
+import time
+from pathlib import Path
+
+import common  # benchmarks/common.py (benchmarks/ is on sys.path when run)
+import torch as th
+
+VEC_ENVS = ("native", "subproc", "dummy")
+
+
+def parser() -> argparse.ArgumentParser:
+    result = common.parser(__doc__)
+    result.add_argument("--timesteps", type=int, default=100_000, help="env steps per run")
+    result.add_argument("--rounds", type=int, default=2, help="rounds over the vector envs")
+    result.add_argument("--vec-envs", nargs="+", default=list(VEC_ENVS), choices=VEC_ENVS)
+    result.add_argument("--seed", type=int, default=0)
+    return result
+
+
+def weights_digest(model_zip: Path) -> str:
+    """A digest of the final policy's parameters (not of the zip, whose metadata hold times)."""
+    from stable_baselines3 import PPO
+
+    model = PPO.load(model_zip, device="cpu")
+    digest = hashlib.sha256()
+    for name, tensor in sorted(model.policy.state_dict().items()):
+        digest.update(name.encode())
+        digest.update(tensor.detach().cpu().numpy().tobytes())
+    return digest.hexdigest()
+
+
+def train_once(vec_env: str, timesteps: int, seed: int, out: Path) -> tuple[float, str]:
+    """Seconds of one training run, and its final weights' digest."""
+    from baselines.rl.training import train
+
+    started = time.perf_counter()
+    train(
+        "ppo",
+        "ArmReach-v0",
+        timesteps=timesteps,
+        seed=seed,
+        out=out,
+        vec_env=vec_env,
+        progress_bar=False,
+        eval_freq=10 * timesteps,  # beyond the run: no evaluation inside the timed part
+        checkpoint_freq=10 * timesteps,
+        verbose=0,
+    )
+    seconds = time.perf_counter() - started
+    return seconds, weights_digest(out / "model.zip")
+
+
+def main(argv: list[str] | None = None) -> dict:
+    args = common.parse(parser(), argv, quick={"timesteps": 4096, "rounds": 1})
+    th.set_num_threads(1)
+    seconds: dict[str, list[float]] = {name: [] for name in args.vec_envs}
+    digests: dict[str, str] = {}
+    with tempfile.TemporaryDirectory(prefix="bench_training_") as scratch:
+        for round_index in range(args.rounds):
+            for name in args.vec_envs:
+                out = Path(scratch) / f"{name}_{round_index}"
+                elapsed, digest = train_once(name, args.timesteps, args.seed, out)
+                seconds[name].append(elapsed)
+                digests[name] = digest
+                print(f"round {round_index + 1}: {name:8s} {elapsed:7.1f} s", flush=True)
+    dummy = min(seconds["dummy"]) if "dummy" in seconds else None
+    rows = []
+    for name in args.vec_envs:
+        best = min(seconds[name])
+        rows.append(
+            {
+                "vec_env": name,
+                "timesteps": args.timesteps,
+                "seconds": best,
+                "steps_per_second": args.timesteps / best,
+                "speedup_vs_dummy": None if dummy is None else dummy / best,
+                "same_weights_as_dummy": (
+                    None if "dummy" not in digests else digests[name] == digests["dummy"]
+                ),
+                "rounds_seconds": seconds[name],
+            }
+        )
+    print(
+        common.markdown_table(
+            ["vec env", "env steps", "seconds", "env steps/s", "vs dummy", "same weights"],
+            [
+                [
+                    row["vec_env"],
+                    row["timesteps"],
+                    f"{row['seconds']:.1f}",
+                    f"{row['steps_per_second']:.0f}",
+                    "" if row["speedup_vs_dummy"] is None else f"{row['speedup_vs_dummy']:.2f}x",
+                    row["same_weights_as_dummy"],
+                ]
+                for row in rows
+            ],
+        )
+    )
+    return common.write_result(args, "training", rows)
+
+
+if __name__ == "__main__":
+    main()
