@@ -78,7 +78,6 @@ TABLE_METRICS: dict[str, tuple[str, ...]] = {
     "ArmImpedance-v0": (
         "success_rate",
         "success_rate_at_1cm",
-        "success_rate_touching",
         "press_contact_fraction_mean",
         "press_force_mean",
         "peak_contact_force_max",

@@ -22,12 +22,10 @@ never guessed. Besides the env's own `success_rate`:
   (`contact_force_peak`); `peak_contact_force_final_substep_max` / `_mean`: the same from the
   force during each step's last substep only (`contact_force`): what a once-per-step reading
   sees.
-- `press_contact_fraction_mean`: of the steps whose reference lies in or near the surface
-  (`free_motion` false), the fraction with any arm-surface force (`contact_force_peak` > 0),
-  averaged over episodes; `press_force_mean`: the mean peak force over those steps. The task's
-  success asks for the force limit, not for contact: these say whether a policy pressed at all.
-  `success_rate_touching`: the episodes that succeeded and touched the surface (any force) at
-  some step whose reference lies in or near it.
+- `press_contact_fraction_mean`: of the press steps (`pressing`: the reference at least half
+  its penetration inside the surface), the fraction with any arm-surface force
+  (`contact_force_peak` > 0), averaged over episodes; `press_force_mean`: the mean peak force
+  over those steps. ArmImpedance-v0's success asks for contact at half of them at least.
 - `tilt_at_contact_deg_mean` / `_max`: the tool's tilt from the surface normal (`tool_tilt`),
   over every step with contact (`contact_force_peak` > 0) of every episode.
 - `joint_velocity_violation_rate`, `joint_limit_violation_rate`, `torque_saturation_rate`: the
@@ -128,9 +126,6 @@ def episode_metrics(
             metrics[f"{key}_rms"] = float(np.sqrt(np.mean(values**2)))
             metrics[f"{key}_peak"] = float(np.max(values))
     metrics.update(contact_metrics(infos))
-    if "press_contact_fraction" in metrics:
-        touched = metrics["press_contact_fraction"] > 0.0
-        metrics["success_touching"] = float(bool(metrics["success"]) and touched)
     metrics.update(violation_metrics(infos))
     if "external_force" in final and "position_error" in final:
         settle = settle_times(infos, dt, tolerance)
@@ -178,10 +173,10 @@ def contact_metrics(infos: list[dict[str, Any]]) -> dict[str, float]:
         peak = final_substep
     metrics["peak_contact_force"] = float(peak.max())
     metrics["peak_contact_force_final_substep"] = float(final_substep.max())
-    if _reports(infos, "free_motion"):
-        # The steps whose reference lies in or near the surface: the task asks the arm to press
-        # there, and a policy that never touches the surface still meets the force limit.
-        pressing = ~np.array([bool(info.get("free_motion", True)) for info in infos])
+    if _reports(infos, "pressing"):
+        # The press steps (the env's: its reference at least half the penetration inside the
+        # surface), where the task asks the arm to touch it.
+        pressing = np.array([bool(info.get("pressing", False)) for info in infos])
         if pressing.any():
             metrics["press_contact_fraction"] = float(np.mean(peak[pressing] > 0.0))
             metrics["press_force_mean"] = float(np.mean(peak[pressing]))
@@ -253,8 +248,6 @@ def summarise(per_episode: list[dict[str, float]]) -> dict[str, float]:
         finite = values[np.isfinite(values)]
         if key == "success":
             summary["success_rate"] = float(values.mean())
-        elif key == "success_touching":
-            summary["success_rate_touching"] = float(values.mean())
         elif key.startswith("success_at_"):
             summary[f"success_rate_at_{key.removeprefix('success_at_')}"] = float(values.mean())
         elif key == "final_distance":

@@ -270,6 +270,32 @@ def test_compliant_controller_passes_and_a_stiff_one_exceeds_the_limit():
     assert soft["pulses_checked"] == soft["pulses_recovered"] == 2
 
 
+def test_success_asks_the_arm_to_press_where_the_reference_is_in_the_surface():
+    """A policy that stays off the surface meets the force limit but not the task: success
+    needs contact at half the press steps at least (pending until the last one), and a press
+    step without contact costs the whole position error."""
+    env = make(control_mode="ee_delta")
+    task = env.unwrapped.task
+    env.reset(seed=2, options={"disturbance": False})
+    last_press = int(task.rows.last_press_step[0])
+    assert last_press > 0
+    hover = np.zeros(3)  # the arm stays where it starts, 10-30 cm off the table
+    for step in range(1, 251):
+        _, reward, _, _, info = env.step(hover)
+        assert info["max_contact_force"] == 0.0
+        if info["pressing"]:
+            assert info["reward_position"] == -info["position_error"]
+        assert info["is_success"] == (step <= last_press), step  # pending, then failed
+    assert info["press_steps"] > 20 and info["press_contact_steps"] == 0
+    lenient = make(control_mode="ee_delta", min_contact_fraction=0.0)
+    lenient.reset(seed=2, options={"disturbance": False})
+    for _ in range(250):
+        *_, info = lenient.step(hover)
+    assert info["is_success"]
+    soft = run_episode(make(), seed=2, stiffness=SOFT[0], damping=SOFT[1])
+    assert soft["press_contact_steps"] >= 0.5 * soft["press_steps"] > 0 and soft["is_success"]
+
+
 def test_pulse_recovery_decides_success():
     env = make(surface=None)
     pulse = [{"time": 0.2, "duration": 0.2, "force": [0.0, 60.0, 0.0]}]
@@ -308,9 +334,9 @@ def test_reward_is_the_weighted_sum_of_its_terms():
             2.0 * info["reward_position"] + 0.1 * info["reward_force"] + 0.5 * info["reward_effort"]
         )
         assert reward == pytest.approx(expected, rel=1e-12, abs=1e-15)
-        if info["free_motion"]:
+        if info["free_motion"] or info["contact_force_peak"] == 0.0:
             assert info["reward_position"] == -info["position_error"]
-        else:
+        else:  # in contact only the error along the surface counts
             assert -info["reward_position"] <= info["position_error"]
 
 
@@ -423,6 +449,7 @@ def test_bad_reset_options(options, error, message):
         ({"segment_durations": (1.0, 1.0)}, ValueError, "segment_durations must have 5 entries"),
         ({"segment_durations": (1, 1, 0, 1, 1)}, ValueError, r"segment_durations\[2\] must be"),
         ({"force_limit": 0.0}, ValueError, "force_limit must be a positive number"),
+        ({"min_contact_fraction": 1.5}, ValueError, r"min_contact_fraction must be a number in"),
         ({"return_tolerance": -1.0}, ValueError, "return_tolerance must be a positive"),
         ({"surface_timeconst": 0.0}, ValueError, "surface_timeconst must be a positive"),
         ({"control_mode": "force"}, ValueError, r"unknown control_mode 'force'; valid:"),

@@ -193,10 +193,10 @@ def test_tilt_is_pooled_over_the_contact_steps_of_every_episode():
 
 
 def test_press_metrics_say_whether_a_policy_touched_the_surface_where_asked_to():
-    free = {**contact_info(0.0, flat(0.0)), "free_motion": True}
-    touching = {**contact_info(10.0, flat(10.0)), "free_motion": False}
-    hovering = {**contact_info(0.0, flat(0.0)), "free_motion": False}
-    bumped = {**contact_info(0.0, flat(30.0)), "free_motion": True}  # contact in free motion
+    free = {**contact_info(0.0, flat(0.0)), "pressing": False}
+    touching = {**contact_info(10.0, flat(10.0)), "pressing": True}
+    hovering = {**contact_info(0.0, flat(0.0)), "pressing": True}
+    bumped = {**contact_info(0.0, flat(30.0)), "pressing": False}  # contact off the press
     metrics = metrics_of([free, touching, hovering, hovering, touching, bumped])
     assert metrics["press_contact_fraction"] == pytest.approx(0.5)  # 2 of the 4 press steps
     assert metrics["press_force_mean"] == pytest.approx(5.0)  # (10 + 0 + 0 + 10) / 4
@@ -206,20 +206,6 @@ def test_press_metrics_say_whether_a_policy_touched_the_surface_where_asked_to()
     summary = summarise([metrics, never])
     assert summary["press_contact_fraction_mean"] == pytest.approx(0.25)
     assert summary["press_force_mean"] == pytest.approx(2.5)
-
-
-def test_success_touching_asks_for_success_and_some_contact_where_the_reference_presses():
-    def episode(*infos):
-        return metrics_of(list(infos))
-
-    touching = {**contact_info(10.0, flat(10.0)), "free_motion": False}
-    hovering = {**contact_info(0.0, flat(0.0)), "free_motion": False}
-    failed = {**touching, "is_success": False}
-    assert episode(hovering, touching)["success_touching"] == 1.0
-    assert episode(hovering, hovering)["success_touching"] == 0.0  # succeeded, never touched
-    assert episode(touching, failed)["success_touching"] == 0.0  # touched, failed
-    summary = summarise([episode(hovering, touching), episode(hovering, hovering)])
-    assert summary["success_rate_touching"] == 0.5 and summary["success_rate"] == 1.0
 
 
 def test_shipped_agents_fit_only_the_entries_of_their_task_settings(tmp_path, monkeypatch):

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import arm_envs  # noqa: F401
+from arm_envs.control import CONTROL_MODES
 from arm_envs.env import state_of
 
 CASES = [
@@ -113,7 +114,7 @@ def test_control_modes_are_declared_by_the_task():
     env refuses the others naming the valid ones."""
     for env_id, kwargs in CASES:
         env = gym.make(env_id, **kwargs).unwrapped
-        for mode in ("torque", "joint_position", "ee_delta"):
+        for mode in CONTROL_MODES:
             if mode in env.task.control_modes:
                 gym.make(env_id, control_mode=mode, **kwargs)
             else:
@@ -121,5 +122,7 @@ def test_control_modes_are_declared_by_the_task():
                     gym.make(env_id, control_mode=mode, **kwargs)
     assert gym.make("ArmTrack-v0", reference="joint").unwrapped.task.control_modes == (
         "torque",
+        "torque_gravcomp",
         "joint_position",
+        "joint_delta",
     )

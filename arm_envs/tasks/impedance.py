@@ -51,7 +51,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike
 
-from arm_envs.checks import non_negative_number, option_keys, positive_number
+from arm_envs.checks import non_negative_number, option_keys, positive_number, real_number
 from arm_envs.numeric import clip
 from arm_envs.robot import Arm
 from arm_envs.tasks.base import (
@@ -181,8 +181,10 @@ class ImpedanceTask(Task):
     tells). The force acts at the centre of mass of the end-effector's body (link7, the flange).
 
     Reward: position_weight * reward_position + force_weight * reward_force + effort_weight *
-    reward_effort, with reward_position = -|ee - p0| in free motion and minus its component
-    along the surface (the tangential error) while the reference is in or near the surface,
+    reward_effort, with reward_position = -|ee - p0| in free motion, and while the reference is
+    in or near the surface minus the error's component along the surface (the tangential error)
+    at a step with contact, minus the whole error at a step without (so that staying off the
+    surface costs the distance to p0, and pressing is what the reward asks for there);
     reward_force = -max(0, the step's peak contact force - force_limit) (N), reward_effort = -sum
     of squared joint torques normalised by the torque limits.
 
@@ -190,10 +192,15 @@ class ImpedanceTask(Task):
     contact's solref time constant, s; MuJoCo's default is 0.02, keep it >= 2 timesteps).
 
     Success (`is_success`, so far): the contact force has stayed at or under `force_limit` at
-    every physics substep, and after each pulse the position error was within `return_tolerance`
+    every physics substep; after each pulse the position error was within `return_tolerance`
     m at every step of its recovery window: from `recovery_time` s after the pulse ended, for
     another `recovery_hold` s (given pulses: or until the next pulse starts; a pulse followed by
-    another before its recovery time is up is not judged on its own).
+    another before its recovery time is up is not judged on its own); and the arm pressed: it
+    touched the surface (any contact force during the step) at no fewer than
+    `min_contact_fraction` of the press steps, the steps whose reference lies at least half the
+    penetration inside the surface (`info["press_steps"]`, `info["press_contact_steps"]`; judged
+    once the last press step is past, pending before). Without it a policy that never touches
+    the surface would meet the force limit by staying away.
 
     Tool tilt (`info["tool_tilt"]`, rad): the angle between the tool axis (the end-effector
     site's z axis) and the surface normal at the step's final state; 0 when the tool presses
@@ -226,6 +233,7 @@ class ImpedanceTask(Task):
         recovery_hold: float = 0.2,
         return_tolerance: float = 0.03,
         force_limit: float = 30.0,
+        min_contact_fraction: float = 0.5,
         surface_friction: float = 0.1,
         surface_timeconst: float = 0.05,
         position_weight: float = 1.0,
@@ -271,6 +279,13 @@ class ImpedanceTask(Task):
         self.recovery_hold = non_negative_number("recovery_hold", recovery_hold)
         self.return_tolerance = positive_number("return_tolerance", return_tolerance)
         self.force_limit = positive_number("force_limit", force_limit)
+        self.min_contact_fraction = real_number(
+            "min_contact_fraction",
+            min_contact_fraction,
+            low=0.0,
+            high=1.0,
+            expected="a number in [0, 1]",
+        )
         self.surface_friction = non_negative_number("surface_friction", surface_friction)
         self.surface_timeconst = positive_number("surface_timeconst", surface_timeconst)
         self.position_weight = non_negative_number("position_weight", position_weight)
@@ -374,13 +389,18 @@ class ImpedanceTask(Task):
         self.rows = EpisodeRows(
             1,
             # [the observation's part: p0 (3), its velocity (3), the phase; free motion (1.0);
-            # the felt force (N)]
-            table=(steps + 1, 9),
+            # the felt force (N); a press step (1.0)]
+            table=(steps + 1, 10),
             window=((), np.int8),
             max_contact_force=(),
             pulses_checked=((), np.int64),
             pulses_recovered=((), np.int64),
             window_failed=((), bool),
+            # the press steps so far, those with contact, the episode's last press step (-1:
+            # none)
+            press_steps=((), np.int64),
+            press_contact_steps=((), np.int64),
+            last_press_step=((), np.int64),
             marker_step=((), np.int64),
             # the step the episode truncates at (`ArmEnv.follows_time_limit` sets it, per arm)
             truncation_steps=((), np.int64),
@@ -405,6 +425,11 @@ class ImpedanceTask(Task):
         rows = self.rows
         rows.table[0, :-1, :_FELT] = np.column_stack((pos, vel, phase, np.append(free, free[-1])))
         rows.table[0, -1, :_FELT] = rows.table[0, -2, :_FELT]
+        # (the reference's last step holds on past the end: a press step there stays one)
+        pressing = self._press_mask(rows.table[0, :, :3])
+        rows.table[0, :, _PRESS] = pressing
+        in_episode = np.flatnonzero(pressing[: self.episode_steps + 1])
+        rows.last_press_step[0] = in_episode[-1] if in_episode.size else -1
         disturbance = options.get("disturbance", True)
         if disturbance is True:
             self.pulses = self._sample_pulses(rng, free)
@@ -418,6 +443,8 @@ class ImpedanceTask(Task):
         rows.pulses_checked[0] = 0
         rows.pulses_recovered[0] = 0
         rows.window_failed[0] = False
+        rows.press_steps[0] = 0
+        rows.press_contact_steps[0] = 0
         rows.marker_step[0] = 0
         if "qpos" in options:
             return validate_qpos(options["qpos"], arm, "options['qpos']")
@@ -553,6 +580,13 @@ class ImpedanceTask(Task):
             return np.ones(len(reference), dtype=bool)
         return self._depth(reference) < -FREE_MARGIN
 
+    def _press_mask(self, reference: np.ndarray) -> np.ndarray:
+        """Per point of the reference: whether it lies at least half the penetration inside the
+        surface (a press step: there the arm is asked to touch it); never without a surface."""
+        if self.surface_name is None:
+            return np.zeros(len(reference), dtype=bool)
+        return self._depth(reference) >= 0.5 * self.penetration
+
     def _sample_pulses(self, rng: np.random.Generator, free: np.ndarray) -> list[Pulse]:
         """`num_pulses` pulses placed where the pulse and its recovery lie in free motion (`free`:
         per env step) and clear of the other pulses'."""
@@ -652,15 +686,19 @@ class ImpedanceTask(Task):
         # This step's: p0, its velocity, the phase, free motion, the felt force.
         reference = rows.table[np.arange(k.shape[0]), k]
         free = reference[:, _FREE] != 0.0
+        touching = peak > 0.0
+        pressing = reference[:, _PRESS] != 0.0
+        rows.press_steps += pressing
+        rows.press_contact_steps += pressing & touching
         offset = state.ee_pos - reference[:, :3]
         distance = norm3(offset)
         if free.all():  # (every arm in free motion, as most steps are: both are the distance)
             error = scored = distance
-        else:  # in or near the surface only the error along it counts
+        else:  # in or near the surface, with contact, only the error along it counts
             normal = self.surface.normal
             tangential = offset - np.vecdot(offset, normal)[:, None] * normal
             error = np.where(free, distance, np.sqrt(sum_of_squares(offset)))
-            scored = np.where(free, distance, np.sqrt(sum_of_squares(tangential)))
+            scored = np.where(~free & touching, np.sqrt(sum_of_squares(tangential)), error)
         # (only a step in a recovery window has anything to judge)
         if rows.window.any():
             self._judge_windows(rows, error)
@@ -683,11 +721,18 @@ class ImpedanceTask(Task):
             "free_motion": free,
             "pulses_recovered": rows.pulses_recovered.copy(),
             "pulses_checked": rows.pulses_checked.copy(),
+            "pressing": pressing,
+            "press_steps": rows.press_steps.copy(),
+            "press_contact_steps": rows.press_contact_steps.copy(),
             "phase": reference[:, _PHASE],
             "is_success": (
                 (rows.max_contact_force <= self.force_limit)
                 & (rows.pulses_recovered == rows.pulses_checked)
                 & ~rows.window_failed
+                & (
+                    (step <= rows.last_press_step)  # (pending until the press is over)
+                    | (rows.press_contact_steps >= self.min_contact_fraction * rows.press_steps)
+                )
             ),
         }
         if action is not None:  # (a reset has no substeps: its one force is the reset state's)
@@ -725,7 +770,7 @@ class ImpedanceTask(Task):
 
 
 #: Where a row of the reference table holds the phase, the free-motion flag and the felt force.
-_PHASE, _FREE, _FELT = 6, 7, 8
+_PHASE, _FREE, _FELT, _PRESS = 6, 7, 8, 9
 #: `mjtSensorContactReduce`'s netforce: one synthetic contact with the matched contacts' net force.
 _NETFORCE = 3
 
