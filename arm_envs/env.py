@@ -865,7 +865,7 @@ def score_arms(
     state = state_of(fresh, layout.nq, layout.nv, times, task.reads_joint_torque)
     sensors = records.sensordata if task.reads_sensors else None
     evaluation = task.evaluate(rows, state, actions, sensors)
-    verdicts = judge(records.state, records.actuator_force, limits)
+    verdicts = judge(records.state, records.qfrc_actuator, limits)
     measured[...] = fresh
     measured_time[...] = times
     diverged = np.flatnonzero(went_back).tolist() if went_back.any() else []

@@ -1,10 +1,11 @@
 """The arm's limits, judged at every physics substep: joint range, joint speed, torque.
 
 The physics runs `frame_skip` substeps per env step; a joint can overshoot its velocity limit,
-or an actuator sit at its torque limit, between two env steps and be back by the next. So every
-substep is recorded, the state it produced (qpos, qvel) and the actuator forces that acted
-during it (MuJoCo computes `actuator_force` at the state the substep starts from and holds it
-through the substep), and `judge` judges a step's records all at once after the step.
+or a joint's drive sit at its torque limit, between two env steps and be back by the next. So
+every substep is recorded, the state it produced (qpos, qvel) and the joint torques the
+actuators delivered during it (MuJoCo computes `qfrc_actuator` at the state the substep starts
+from and holds it through the substep), and `judge` judges a step's records all at once after
+the step.
 
 The records come from `arm_envs.physics.StepPhysics` (a `mujoco.batch.Batch` rollout, for a
 single env as for a vector env's arms), and `judge` takes a batch of arms at once, each against
@@ -17,8 +18,14 @@ What counts as a violation:
   joint limits are soft constraints, so a joint driven into its stop goes slightly past it);
 - joint velocity: |dq_i| above the drive's velocity limit (the MJCF's custom numeric
   `joint_velocity_limits`) in such a state;
-- torque saturation: an actuator delivering its full torque limit (`actuator_force` at the
-  bound of its force or control range) during a substep.
+- torque saturation: a joint's drive delivering its full torque limit during a substep:
+  |qfrc_actuator_i| at the joint's torque limit (`Arm.torque_limits`: its `actuatorfrcrange`,
+  else its motor's control range). `qfrc_actuator` is the joint torque MuJoCo actually applies:
+  the actuator's output plus, where gravity compensation goes through the actuators
+  (`actgravcomp`: torque_gravcomp and the servo modes), the compensating torque, the sum
+  clipped to `actuatorfrcrange`. (The actuator's own output, `actuator_force`, is neither: a
+  servo's PD force is not clipped, and a command at the limit can be delivered below it once
+  the compensation is added, or one below it reach it.)
 
 The limits are the simulated robot's own (the env's model): what the robot's safety controller
 would check, not what a controller believes.
@@ -35,8 +42,8 @@ import numpy as np
 
 from arm_envs.robot import Arm
 
-#: An actuator within this fraction of its torque limit counts as saturated (the force MuJoCo
-#: clamps to the limit can come back a rounding error short of it).
+#: A joint torque within this fraction of its torque limit counts as saturated (the torque
+#: MuJoCo clamps to the limit can come back a rounding error short of it).
 SATURATION_TOLERANCE = 1e-9
 #: The physics state of a recorded substep (time, qpos, qvel, act, ...), in `mj_getState`'s
 #: layout: what `mujoco.batch.Batch.rollout(record=(RECORDED_STATE, ...))` records too.
@@ -64,7 +71,7 @@ class ArmLimits:
     low: np.ndarray  # (arms, 1, n) joint range
     high: np.ndarray
     velocity: np.ndarray  # (arms, 1, n) joint velocity limits (rad/s)
-    saturated_at: np.ndarray  # (arms, 1, nu) actuator forces counted as saturated (|f| >= this)
+    saturated_at: np.ndarray  # (arms, 1, n) joint torques counted as saturated (|tau| >= this)
     names: tuple[str, ...]  # the joints, for the messages
     q: slice  # the arm's joint positions in a `RECORDED_STATE` row
     dq: slice  # ... and velocities
@@ -205,7 +212,8 @@ class LimitVerdicts:
 def judge(states: np.ndarray, forces: np.ndarray, limits: ArmLimits) -> LimitVerdicts:
     """Judge a batch of arms' records of one env step against their limits (row i of
     `limits` for arm i): `states` (arms, substeps, nstate) the `RECORDED_STATE` each substep
-    produced, `forces` (arms, substeps, nu) the actuator forces that acted during it.
+    produced, `forces` (arms, substeps, n) the joint torques the actuators delivered during
+    it (`qfrc_actuator`: the arm's dofs are the model's).
 
     The one judging function, for a single env (a batch of one) and a vector env's arms alike,
     so that an arm gets the same verdict either way."""

@@ -5,8 +5,9 @@
 every substep what the step is judged on:
 
 - the physics state the substep produced (`RECORDED_STATE`: time, qpos, qvel, ...);
-- the actuator forces that acted during it (`actuator_force`: MuJoCo computes them at the state
-  the substep starts from and holds them through the substep);
+- the joint torques the actuators delivered during it (`qfrc_actuator`, the torque limits'
+  clip included, with MuJoCo's gravity compensation where it goes through the actuators:
+  MuJoCo computes it at the state the substep starts from and holds it through the substep);
 - the sensor readings (`sensordata`), where the task reads them: each row holds what the
   substep computed at the state it started from, so a force sensor reads the force that acted
   during it.
@@ -44,11 +45,11 @@ _SENSORS = "sensordata"
 
 class StepRecords(NamedTuple):
     """One env step's substep records of n arms, row i arm i's: `state` (n, substeps,
-    nstate) as `RECORDED_STATE`, `actuator_force` (n, substeps, nu), `sensordata`
+    nstate) as `RECORDED_STATE`, `qfrc_actuator` (n, substeps, nv), `sensordata`
     (n, substeps, nsensordata; no columns where the task reads no sensors)."""
 
     state: np.ndarray
-    actuator_force: np.ndarray
+    qfrc_actuator: np.ndarray
     sensordata: np.ndarray
 
 
@@ -80,7 +81,7 @@ class StepPhysics:
         self._joint_torques = bool(joint_torques)
         self._sizes: dict[int | str, int] = {  # by rollout record item
             RECORDED_STATE: mujoco.mj_stateSize(first, RECORDED_STATE),
-            "actuator_force": first.nu,
+            "qfrc_actuator": first.nv,
             _SENSORS: first.nsensordata if record_sensors else 0,
         }
         self._recorded = tuple(item for item, size in self._sizes.items() if size)
@@ -245,6 +246,6 @@ class StepPhysics:
         for substep in range(self.frame_skip):
             mujoco.mj_step(model, data)
             mujoco.mj_getState(model, data, records.state[arm, substep], RECORDED_STATE)
-            records.actuator_force[arm, substep] = data.actuator_force
+            records.qfrc_actuator[arm, substep] = data.qfrc_actuator
             if sensors:
                 records.sensordata[arm, substep] = data.sensordata
