@@ -26,6 +26,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike
 
+from arm_envs.checks import real_number
 from arm_envs.robot import Arm
 
 CONTROL_MODES = ("torque", "torque_gravcomp", "joint_position", "joint_delta", "ee_delta")
@@ -157,18 +158,55 @@ class JointPositionControl(_ServoControl):
         return 2.0 * (np.asarray(q_target) - self._low) / (self._high - self._low) - 1.0
 
 
-class EEDeltaControl(_ServoControl):
+class _DeltaServoControl(_ServoControl):
+    """Shared by the modes whose action moves a joint-space servo target q* (kept by the env,
+    reset to the measured configuration): the target stays within the joint limits and within
+    `max_lag` rad of the measured configuration, so that a blocked arm (the floor, a table) does
+    not wind it up; the PD servos pull the arm after it."""
+
+    stateless: ClassVar[bool] = False  # (its joint target moves with every step)
+
+    def __init__(
+        self,
+        kp: Gain | None,
+        kd: Gain | None,
+        arm_dofs: int,
+        max_step: float,
+        max_step_name: str,
+        unit: str,
+        max_lag: float,
+    ) -> None:
+        super().__init__(kp, kd, arm_dofs)
+        self.max_step = real_number(
+            max_step_name,
+            max_step,
+            low=0.0,
+            high=1.0,
+            low_open=True,
+            expected=f"a number in (0, 1] {unit}",
+        )
+        self.max_lag = real_number("max_lag", max_lag, low=0.0, low_open=True)
+        self.q_target = np.zeros(arm_dofs)
+
+    def reset(self, q: np.ndarray) -> None:
+        self.q_target = np.array(q, dtype=np.float64)
+
+    def _move_target(self, target: np.ndarray, q: np.ndarray) -> None:
+        """q* := `target` within the joint limits and `max_lag` of q; the servos' controls."""
+        target = self.arm.clip_to_limits(target)
+        self.q_target = np.minimum(np.maximum(target, q - self.max_lag), q + self.max_lag)
+        self._data.ctrl[:] = self.q_target
+
+
+class EEDeltaControl(_DeltaServoControl):
     """`ee_delta`: a bounded Cartesian displacement of the end effector per env step.
 
-    The env keeps a joint-space target q*. Each step the displacement dx = action * max_step (m)
-    is mapped through the damped least-squares inverse of the position Jacobian at q*, so the
-    target moves by dx in Cartesian space; the PD servos pull the arm after it. The target stays
-    within the joint limits and within `max_lag` rad of the measured configuration, so that a
-    blocked arm (the floor, a table) does not wind the target up.
+    Each step the displacement dx = action * max_step (m) is mapped through the damped
+    least-squares inverse of the position Jacobian at the servo target q*, so the target moves
+    by dx in Cartesian space (see `_DeltaServoControl` for the target's bounds).
     """
 
     name: ClassVar[str] = "ee_delta"
-    stateless: ClassVar[bool] = False  # (its joint target moves with every step)
 
     def __init__(
         self,
@@ -179,43 +217,28 @@ class EEDeltaControl(_ServoControl):
         damping: float = 0.05,
         max_lag: float = 0.3,
     ) -> None:
-        super().__init__(kp, kd, arm_dofs)
-        for name, value in (("max_step", max_step), ("damping", damping), ("max_lag", max_lag)):
-            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
-        self.max_step = float(max_step)
-        self.damping = float(damping)
-        self.max_lag = float(max_lag)
+        super().__init__(kp, kd, arm_dofs, max_step, "ee_max_step", "m", max_lag)
+        self.damping = real_number("damping", damping, low=0.0, low_open=True)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
-        self.q_target = np.zeros(arm_dofs)
-
-    def reset(self, q: np.ndarray) -> None:
-        self.q_target = np.array(q, dtype=np.float64)
 
     def apply(self, action: np.ndarray, q: np.ndarray) -> None:
         dx = action * self.max_step
         jac = self.arm.jacobian(self.q_target)[:3]
         jjt = jac @ jac.T
         jjt[np.diag_indices(3)] += self.damping**2
-        step = jac.T @ np.linalg.solve(jjt, dx)
-        target = self.arm.clip_to_limits(self.q_target + step)
-        self.q_target = np.minimum(np.maximum(target, q - self.max_lag), q + self.max_lag)
-        self._data.ctrl[:] = self.q_target
+        self._move_target(self.q_target + jac.T @ np.linalg.solve(jjt, dx), q)
 
 
-class JointDeltaControl(_ServoControl):
+class JointDeltaControl(_DeltaServoControl):
     """`joint_delta`: a bounded step of the joint servos' targets per env step.
 
-    The env keeps a joint-space target q*, which starts at the measured configuration and moves
-    by action * max_step (rad) per step, within the joint limits and within `max_lag` rad of the
-    measured configuration (so that a blocked arm does not wind the target up); the PD servos
-    pull the arm after it. The joint-space counterpart of `ee_delta`, and the relative joint
-    position action common in RL for arms: a policy commands motion rather than an absolute
-    posture, so holding still is the zero action wherever the arm is.
+    The target q* moves by action * max_step (rad) per step (see `_DeltaServoControl` for its
+    bounds). The joint-space counterpart of `ee_delta`, and the relative joint position action
+    common in RL for arms: a policy commands motion rather than an absolute posture, so holding
+    still is the zero action wherever the arm is.
     """
 
     name: ClassVar[str] = "joint_delta"
-    stateless: ClassVar[bool] = False  # (its joint target moves with every step)
 
     def __init__(
         self,
@@ -225,22 +248,11 @@ class JointDeltaControl(_ServoControl):
         max_step: float = 0.05,
         max_lag: float = 0.3,
     ) -> None:
-        super().__init__(kp, kd, arm_dofs)
-        for name, value in (("max_step", max_step), ("max_lag", max_lag)):
-            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
-        self.max_step = float(max_step)
-        self.max_lag = float(max_lag)
+        super().__init__(kp, kd, arm_dofs, max_step, "joint_max_step", "rad", max_lag)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(arm_dofs,), dtype=np.float32)
-        self.q_target = np.zeros(arm_dofs)
-
-    def reset(self, q: np.ndarray) -> None:
-        self.q_target = np.array(q, dtype=np.float64)
 
     def apply(self, action: np.ndarray, q: np.ndarray) -> None:
-        target = self.arm.clip_to_limits(self.q_target + action * self.max_step)
-        self.q_target = np.minimum(np.maximum(target, q - self.max_lag), q + self.max_lag)
-        self._data.ctrl[:] = self.q_target
+        self._move_target(self.q_target + action * self.max_step, q)
 
 
 ControlMode = (
@@ -276,21 +288,7 @@ def make_control(
     if control_mode == "joint_position":
         return JointPositionControl(arm_dofs, kp=kp, kd=kd)
     if control_mode == "joint_delta":
-        if (
-            isinstance(joint_max_step, bool)
-            or not isinstance(joint_max_step, (int, float))
-            or not (0.0 < joint_max_step <= 1.0)
-        ):
-            raise ValueError(
-                f"joint_max_step must be a number in (0, 1] rad, got {joint_max_step!r}"
-            )
         return JointDeltaControl(arm_dofs, kp=kp, kd=kd, max_step=joint_max_step)
     if control_mode == "ee_delta":
-        if (
-            isinstance(ee_max_step, bool)
-            or not isinstance(ee_max_step, (int, float))
-            or not (0.0 < ee_max_step <= 1.0)
-        ):
-            raise ValueError(f"ee_max_step must be a number in (0, 1] m, got {ee_max_step!r}")
         return EEDeltaControl(arm_dofs, kp=kp, kd=kd, max_step=ee_max_step)
     raise ValueError(f"unknown control_mode {control_mode!r}; valid: {list(CONTROL_MODES)}")

@@ -13,9 +13,12 @@ was cut off resumes from its last checkpoint. Each final agent is then evaluated
 directory, so a later call with other --algos or --modes evaluates only what changed). The table
 holds every complete run in OUT, whichever call trained it.
 
-Writes OUT/action_space.md (the table), OUT/action_space.json and OUT/action_space.png (success
-within 1 cm, the final distance at most 1 cm, against env steps and against wall-clock seconds,
-one line per algorithm and mode), and a run directory per agent (OUT/<algo>_<mode>).
+Writes OUT/action_space.md (the table), OUT/action_space.json and OUT/action_space.png (the
+curves' `final_within_1cm_rate`: the fraction of evaluation episodes whose final distance is at
+most 1 cm, against env steps and against wall-clock seconds,
+one line per algorithm and mode), and a run directory per agent (OUT/<algo>_<mode>; a run of
+another seed there is refused). Runs of a mode or algorithm not asked for this time join the
+table when they are complete at this call's budget.
 
 The table's columns are `baselines.evaluate`'s: `success_rate` (the env's 5 cm rule at the end),
 `success_rate_at_1cm` (within 1 cm over the last 0.5 s), the final distance, and the safety
@@ -25,6 +28,7 @@ rates (the fraction of steps past a joint's velocity limit, of episodes with any
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import sys
@@ -93,8 +97,9 @@ def run_study(
         for mode in MODES:
             run_dir = out / f"{algo}_{mode}"
             steps = int(budgets[algo])
+            _check_seed(run_dir, seed)
             if not (algo in algos and mode in modes):  # another call's run, if it finished
-                if not _complete(run_dir, 1):
+                if not _complete(run_dir, steps):
                     continue
             elif not _complete(run_dir, steps):
                 started = time.perf_counter()
@@ -148,7 +153,8 @@ def _evaluation(
     """The final agent's metrics (`baselines.evaluate`), kept in the run directory
     (EVALUATION_FILE) for the model, episodes and seed they were measured with, so that a
     study continued later evaluates only the runs that changed."""
-    key = {"num_timesteps": meta.get("num_timesteps"), "episodes": episodes, "seed": seed}
+    model = hashlib.sha256((run_dir / "model.zip").read_bytes()).hexdigest()
+    key = {"model_sha256": model, "episodes": episodes, "seed": seed}
     cached = run_dir / EVALUATION_FILE
     if cached.is_file():
         saved = json.loads(cached.read_text())
@@ -162,6 +168,18 @@ def _evaluation(
         cached, json.dumps(_finite({"key": key, "metrics": metrics}), allow_nan=False) + "\n"
     )
     return metrics
+
+
+def _check_seed(run_dir: Path, seed: int) -> None:
+    """Refuse to continue or reuse a run of another seed (its run.json's)."""
+    meta_path = run_dir / "run.json"
+    if meta_path.is_file():
+        trained = json.loads(meta_path.read_text()).get("seed")
+        if trained != seed:
+            raise ValueError(
+                f"{run_dir} holds a run of seed {trained}, not --seed {seed}: "
+                "use another --out (or remove it)"
+            )
 
 
 def _complete(run_dir: Path, steps: int) -> bool:
@@ -266,13 +284,15 @@ def _plot(path: Path, rows: list[dict[str, Any]]) -> None:
             )
     axes[0].set_xlabel("env steps")
     axes[1].set_xlabel("wall-clock s (training + evaluation)")
-    axes[0].set_ylabel("final distance <= 1 cm (% of 20 episodes)")
+    axes[0].set_ylabel("final distance <= 1 cm (% of the curve's episodes)")
     for axis in axes:
         axis.set_xscale("log")
         axis.set_ylim(-2, 102)
         axis.grid(alpha=0.3)
     axes[1].legend(fontsize=8, loc="upper left")
-    figure.suptitle(f"{ENV_ID}: success within 1 cm by control mode (PPO solid, SAC+HER dashed)")
+    figure.suptitle(
+        f"{ENV_ID}: final distance within 1 cm by control mode (PPO solid, SAC+HER dashed)"
+    )
     figure.tight_layout()
     figure.savefig(path, dpi=90)
     plt.close(figure)
@@ -292,15 +312,19 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     torch.set_num_threads(1)
-    rows = run_study(
-        Path(args.out),
-        args.algos,
-        args.modes,
-        budgets,
-        episodes=5 if args.quick else args.episodes,
-        seed=args.seed,
-        curve_episodes=5 if args.quick else CURVE_EPISODES,
-    )
+    try:
+        rows = run_study(
+            Path(args.out),
+            args.algos,
+            args.modes,
+            budgets,
+            episodes=5 if args.quick else args.episodes,
+            seed=args.seed,
+            curve_episodes=5 if args.quick else CURVE_EPISODES,
+        )
+    except ValueError as error:  # (a run of another seed in --out)
+        print(f"error: {error}")
+        return 2
     print((Path(args.out) / "action_space.md").read_text())
     return 0 if rows else 1
 

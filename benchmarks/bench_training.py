@@ -7,9 +7,11 @@ DummyVecEnv, same seed, same steps, in one run.
 Each round trains `baselines.train`'s PPO on ArmReach-v0 with configs/ppo.yml's entry (8 envs,
 ee_delta, VecNormalize, GoalErrorPolicy) for `--timesteps` env steps on each vector env in
 turn (rounds alternate the vector envs, so that a burst of load on the shared machine costs
-each a round, not all of them), with no evaluation, checkpoint or progress bar inside the timed
-run: the wall-clock is training, i.e. collecting the rollouts plus PPO's updates. The best
-round of each is kept. One torch thread, as `baselines.train` uses.
+each a round, not all of them). The time is the run's own `train_s` (run.json: its wall-clock
+less the evaluations, which differ between the vector envs: the learning curve's evaluation env
+is of the training env's kind), with no evaluation or checkpoint inside the run but the final
+one and no progress bar: collecting the rollouts plus PPO's updates (and saving the model). The
+best round of each is kept. One torch thread, as `baselines.train` uses.
 
 The three runs must train the same agent (the vector envs are equal step for step): each row
 says whether its final policy weights equal DummyVecEnv's, bit for bit.
@@ -22,8 +24,8 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import json
 import tempfile
-import time
 from pathlib import Path
 
 import common  # benchmarks/common.py (benchmarks/ is on sys.path when run)
@@ -54,10 +56,9 @@ def weights_digest(model_zip: Path) -> str:
 
 
 def train_once(vec_env: str, timesteps: int, seed: int, out: Path) -> tuple[float, str]:
-    """Seconds of one training run, and its final weights' digest."""
+    """Training seconds of one run (its evaluations left out), and its final weights' digest."""
     from baselines.rl.training import train
 
-    started = time.perf_counter()
     train(
         "ppo",
         "ArmReach-v0",
@@ -70,8 +71,8 @@ def train_once(vec_env: str, timesteps: int, seed: int, out: Path) -> tuple[floa
         checkpoint_freq=10 * timesteps,
         verbose=0,
     )
-    seconds = time.perf_counter() - started
-    return seconds, weights_digest(out / "model.zip")
+    meta = json.loads((out / "run.json").read_text())
+    return float(meta["final_eval"]["train_s"]), weights_digest(out / "model.zip")
 
 
 def main(argv: list[str] | None = None) -> dict:

@@ -42,6 +42,14 @@ def test_the_study_trains_evaluates_and_writes_its_table_curves_and_figure(tmp_p
     assert after == before
 
 
+def test_a_run_of_another_seed_is_refused(tmp_path, capsys):
+    run = tmp_path / "ppo_torque"
+    run.mkdir()
+    (run / "run.json").write_text(json.dumps({"seed": 3}))
+    assert action_space.main(["--out", str(tmp_path), "--quick", "--algos", "ppo"]) == 2
+    assert "holds a run of seed 3, not --seed 0" in capsys.readouterr().out
+
+
 def test_a_bad_budget_is_refused(capsys):
     assert action_space.main(["--ppo-steps", "0"]) == 2
     assert "--ppo-steps must be a positive number" in capsys.readouterr().out

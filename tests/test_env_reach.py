@@ -156,8 +156,17 @@ def test_joint_delta_mode_steps_the_servo_targets():
     for _ in range(60):  # the arm follows the moving target
         obs, *_ = env.step(np.zeros(7))
     np.testing.assert_allclose(obs["observation"][:7], q0 + 5 * 0.04 * action, atol=2e-3)
-    with pytest.raises(ValueError, match="joint_max_step"):
-        make(control_mode="joint_delta", joint_max_step=0.0)
+    # A step beyond max_lag (0.3 rad) of the measured configuration: the target is held there.
+    fast = make(control_mode="joint_delta", joint_max_step=1.0)
+    obs, _ = fast.reset(seed=3)
+    q = obs["observation"][:7].copy()
+    fast.step(np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, -1.0]))
+    ctrl = fast.unwrapped.data.ctrl[:7]
+    assert ctrl[3] == q[3] + 0.3 and ctrl[6] == q[6] - 0.3
+    np.testing.assert_array_equal(ctrl[[0, 1, 2, 4, 5]], q[[0, 1, 2, 4, 5]])
+    for value in (0.0, 1.5, True, "0.1"):
+        with pytest.raises(ValueError, match=r"joint_max_step must be a number in \(0, 1\] rad"):
+            make(control_mode="joint_delta", joint_max_step=value)
 
 
 @pytest.mark.parametrize("mode", ["joint_position", "joint_delta", "ee_delta"])

@@ -22,8 +22,9 @@ def test_step_reward_is_the_envs_minus_the_penalty_and_info_is_untouched():
         _, reward, *_, info = plain.step(action)
         _, shaped_reward, *_, shaped_info = shaped.step(action)
         ratio = info["peak_joint_speed_ratio"]
-        assert shaped_info == info
-        assert shaped_reward == pytest.approx(reward - 2.0 * max(0.0, ratio - 0.8), abs=1e-12)
+        penalty = 2.0 * max(0.0, ratio - 0.8)
+        assert shaped_info == {**info, "reward_joint_speed_penalty": -penalty}
+        assert shaped_reward == pytest.approx(reward - penalty, abs=1e-12)
         penalised += ratio > 0.8
     assert penalised > 0  # the test saw the penalty act
 
@@ -43,6 +44,12 @@ def test_compute_reward_keeps_the_penalty_for_hindsight_relabelling():
         assert env.compute_reward(achieved[i], desired[i], infos[i]) == pytest.approx(rewards[i])
     batched = env.compute_reward(np.array(achieved), np.array(desired), np.array(infos))
     np.testing.assert_allclose(batched, rewards, rtol=0, atol=1e-12)  # as HER calls it
+
+
+def test_an_info_without_the_speed_ratio_is_an_error_not_a_zero_penalty():
+    env = JointSpeedPenalty(gym.make("ArmReach-v0"))
+    with pytest.raises(KeyError, match="peak_joint_speed_ratio"):
+        env.penalty({"distance": 0.1})
 
 
 @pytest.mark.parametrize(

@@ -3,8 +3,9 @@
 `JointSpeedPenalty` subtracts a penalty for joint speeds near or past their limits: the envs'
 rewards say nothing about the drives' velocity limits, so an agent trained on them alone learns
 to move as fast as the task pays for, and crosses the limits (every shipped reach agent did). The
-wrapper shapes only the reward an agent learns from; the env, its info and every metric the
-comparison reports are unchanged, so a trained agent is judged on the same terms as any other.
+wrapper shapes only the reward an agent learns from (its info adds the term,
+`reward_joint_speed_penalty`); the env and every metric the comparison reports are unchanged,
+so a trained agent is judged on the same terms as any other.
 
 In a config (RL Zoo's form; `--vec-env dummy` or `subproc`, since the native vector env steps
 unwrapped envs):
@@ -22,6 +23,8 @@ import numpy as np
 
 #: The info key of the largest |joint speed| / velocity limit over the step's physics substeps.
 SPEED_RATIO_KEY = "peak_joint_speed_ratio"
+#: The info key of the penalty's term (negative), beside the env's own reward terms.
+PENALTY_KEY = "reward_joint_speed_penalty"
 
 
 class JointSpeedPenalty(gym.Wrapper):
@@ -45,12 +48,21 @@ class JointSpeedPenalty(gym.Wrapper):
         self.onset = float(onset)
 
     def penalty(self, info: dict[str, Any]) -> float:
-        ratio = float(info.get(SPEED_RATIO_KEY, 0.0))
-        return self.weight * max(0.0, ratio - self.onset)
+        """The penalty of the step whose info this is (a KeyError naming the key if the env
+        does not report the speed ratio: no silent zero)."""
+        if SPEED_RATIO_KEY not in info:
+            raise KeyError(
+                f"JointSpeedPenalty needs info[{SPEED_RATIO_KEY!r}] (arm_envs reports it every "
+                f"step); this info has {sorted(info)}"
+            )
+        return self.weight * max(0.0, float(info[SPEED_RATIO_KEY]) - self.onset)
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         observation, reward, terminated, truncated, info = self.env.step(action)
-        return observation, float(reward) - self.penalty(info), terminated, truncated, info
+        penalty = self.penalty(info)
+        # The shaped reward stays the sum of its reported terms.
+        info = {**info, PENALTY_KEY: -penalty}
+        return observation, float(reward) - penalty, terminated, truncated, info
 
     def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
         inner = self.env.get_wrapper_attr("compute_reward")  # (the next one inwards)
