@@ -1,5 +1,5 @@
-"""TrackingErrorExtractor: the tracking errors handed to the network, and the configs that name
-them pointing at the right parts of each env's observation."""
+"""TrackingErrorExtractor: the tracking errors handed to the network, and the shipped configs that
+name them pointing at the right parts of each env's observation."""
 
 from __future__ import annotations
 
@@ -7,9 +7,11 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+import yaml
 from gymnasium import spaces
 
 import arm_envs  # noqa: F401  (registers the ids)
+from baselines.config import CONFIG_DIR
 from baselines.rl.agents import TrackingErrorExtractor, TrackingErrorPolicy
 
 #: The error pairs an agent of each task needs: (reference, measured) names of the layout.
@@ -93,3 +95,47 @@ def test_the_policy_uses_the_extractor():
     )
     assert isinstance(policy.features_extractor, TrackingErrorExtractor)
     assert policy.features_extractor.pairs == [tuple(p) for p in pairs]
+
+
+def test_a_bad_error_scale_is_refused():
+    box = spaces.Box(-np.inf, np.inf, shape=(6,), dtype=np.float64)
+    for scale in (0.0, -1.0, float("nan"), True):
+        with pytest.raises(ValueError, match="error_scale must be a positive number"):
+            TrackingErrorExtractor(box, pairs=[[3, 0, 2]], error_scale=scale)
+
+
+def _tracking_entries() -> list[tuple[str, str, dict]]:
+    entries = []
+    for path in sorted(CONFIG_DIR.glob("*.yml")):
+        for env_id, entry in (yaml.safe_load(path.read_text()) or {}).items():
+            if isinstance(entry, dict) and str(entry.get("policy", "")).endswith(
+                "TrackingErrorPolicy"
+            ):
+                entries.append((path.name, env_id, entry))
+    return entries
+
+
+TRACKING_ENTRIES = _tracking_entries()
+
+
+def test_the_shipped_configs_use_the_tracking_policy():
+    names = {(name, env_id) for name, env_id, _ in TRACKING_ENTRIES}
+    assert {
+        ("ppo.yml", "ArmTrack-v0"),
+        ("ppo.yml", "ArmImpedance-v0"),
+        ("ppo_track_task.yml", "ArmTrack-v0"),
+    } <= names
+
+
+@pytest.mark.parametrize(
+    ("name", "env_id", "entry"), TRACKING_ENTRIES, ids=[f"{n}-{e}" for n, e, _ in TRACKING_ENTRIES]
+)
+def test_each_config_names_its_envs_tracking_errors_and_no_normalisation(name, env_id, entry):
+    """The pairs of a shipped entry are the (reference, measured) pairs of its env's layout, and
+    the observation is not normalised (VecNormalize would scale the two by different
+    statistics: their difference would no longer be the error)."""
+    env = gym.make(env_id, **entry.get("env_kwargs", {}))
+    reference = getattr(env.unwrapped.task, "reference", "task")
+    expected = pairs_of(env, ERROR_NAMES[reference])
+    assert entry["policy_kwargs"]["features_extractor_kwargs"]["pairs"] == expected
+    assert entry.get("normalize", False) is False

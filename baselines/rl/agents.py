@@ -228,7 +228,7 @@ class TrackingErrorExtractor(BaseFeaturesExtractor):
     def __init__(
         self,
         observation_space: spaces.Box,
-        pairs: list[list[int]] | tuple[tuple[int, int, int], ...] = (),
+        pairs: list[list[int]] | tuple[tuple[int, int, int], ...],
         error_scale: float = 10.0,
     ) -> None:
         if not (isinstance(observation_space, spaces.Box) and len(observation_space.shape) == 1):
@@ -249,6 +249,10 @@ class TrackingErrorExtractor(BaseFeaturesExtractor):
                 raise ValueError(f"pair {list(triple)} does not fit an observation of size {size}")
         if not triples:
             raise ValueError("TrackingErrorExtractor needs at least one pair")
+        if isinstance(error_scale, bool) or not (
+            isinstance(error_scale, (int, float)) and np.isfinite(error_scale) and error_scale > 0
+        ):
+            raise ValueError(f"error_scale must be a positive number, got {error_scale!r}")
         reference_index = np.concatenate([np.arange(r, r + n) for r, _, n in triples])
         measured_index = np.concatenate([np.arange(m, m + n) for _, m, n in triples])
         super().__init__(observation_space, features_dim=size + len(reference_index))
