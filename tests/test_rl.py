@@ -396,7 +396,12 @@ def test_zoo_strings_are_parsed_without_eval() -> None:
 
 def test_policy_by_dotted_path_must_be_a_policy_class(tmp_path: Path) -> None:
     path = _write(tmp_path / "ppo.yml", PPO_YML.replace("MultiInputPolicy", "os.path.join"))
-    with pytest.raises(ConfigError, match=r"'os.path.join' is not a .*BasePolicy subclass"):
+    with pytest.raises(ConfigError, match=r"policy: 'os.path.join' is not allowed"):
+        load_config_file("ppo", path)
+    path = _write(
+        tmp_path / "ppo.yml", PPO_YML.replace("MultiInputPolicy", "baselines.rl.agents.SB3Agent")
+    )
+    with pytest.raises(ConfigError, match=r"'baselines.rl.agents.SB3Agent' is not a .*BasePolicy"):
         load_config_file("ppo", path)
     path = _write(tmp_path / "ppo.yml", PPO_YML.replace("MultiInputPolicy", "MlpPolicyy"))
     with pytest.raises(ConfigError, match="unknown policy 'MlpPolicyy'"):
@@ -409,10 +414,11 @@ def test_unknown_algo_lists_the_valid_ones(capsys: pytest.CaptureFixture[str]) -
 
 
 def test_her_on_a_non_goal_env_is_a_clear_error(tmp_path: Path) -> None:
-    flat = SAC_YML + "  env_wrapper: gymnasium.wrappers.FlattenObservation\n"
+    # (ArmTrack-v0's observation is a flat Box; a config may not name gymnasium's wrappers)
+    flat = SAC_YML.replace("ArmReach-v0:", "ArmTrack-v0:").replace("ee_delta", "joint_delta")
     path = _write(tmp_path / "sac.yml", flat)
     with pytest.raises(ValueError, match="needs a goal-conditioned env"):
-        train("sac", "ArmReach-v0", config=path, out=tmp_path / "run", **QUIET)
+        train("sac", "ArmTrack-v0", config=path, out=tmp_path / "run", **QUIET)
     assert not (tmp_path / "run").exists()
 
 

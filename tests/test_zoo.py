@@ -28,10 +28,16 @@ from rl_zoo3.exp_manager import ExperimentManager
 
 import arm_envs  # noqa: F401
 from baselines.config import CONFIG_DIR, ConfigError
-from baselines.rl.callbacks import ProgressFileCallback
+from baselines.rl.callbacks import ProgressFileCallback, ZooLearningCurveCallback
 from baselines.rl.curves import read_curve
 from baselines.rl.training import train
-from baselines.rl.zoo_config import load_config_file, load_run_config
+from baselines.rl.zoo_config import (
+    REPO_ROOT,
+    config_record,
+    load_config_file,
+    load_run_config,
+    recorded_config_path,
+)
 from baselines.zoo import main as zoo_main
 
 torch.set_num_threads(1)
@@ -152,8 +158,8 @@ ENTRY = "ArmReach-v0:\n  n_timesteps: 100\n  policy: MultiInputPolicy\n"
         ("replay_buffer_class: \"__import__('os').getcwd()\"", "unknown replay_buffer_class"),
         ("normalize: \"__import__('os').getcwd()\"", "only dict"),
         ("policy_kwargs: \"dict(net_arch=open('f'))\"", "only dict"),
-        ("callback: os.system", r"'os.system' is not a .*BaseCallback subclass"),
-        ("env_wrapper: os.path.join", r"'os.path.join' is not a .*Wrapper subclass"),
+        ("callback: os.system", r"callback: 'os.system' is not allowed"),
+        ("env_wrapper: os.path.join", r"env_wrapper: 'os.path.join' is not allowed"),
         ("env_kwargs: \"dict(control_mode='ee_delta')\"", "env_kwargs must be a YAML mapping"),
         ("frame_stack: 4", "'frame_stack' is an RL Zoo option baselines.train does not support"),
         ("noise_type: pink", "unknown noise_type 'pink'"),
@@ -167,6 +173,135 @@ def test_code_shaped_or_unsupported_entries_are_refused(
     path.write_text(ENTRY + f"  {line}\n")
     with pytest.raises(ConfigError, match=message):
         load_config_file("sac", path)
+
+
+#: (key, YAML value, what the error says): classes a config may not name, since the zoo
+#: constructs them with the config's arguments (most of these write files where they are told)
+REFUSED_CLASSES = [
+    (
+        "callback",
+        "{stable_baselines3.common.callbacks.CheckpointCallback: {save_freq: 1, save_path: /x}}",
+        "'stable_baselines3.common.callbacks.CheckpointCallback' is not allowed",
+    ),
+    (
+        "env_wrapper",
+        "{gymnasium.wrappers.RecordVideo: {video_folder: /x}}",
+        "'gymnasium.wrappers.RecordVideo' is not allowed",
+    ),
+    # imported into the project's module, not defined there
+    (
+        "callback",
+        "{baselines.rl.callbacks.EvalCallback: {eval_env: null, log_path: /x}}",
+        "'baselines.rl.callbacks.EvalCallback' is not a class defined in baselines.rl.callbacks",
+    ),
+    # a project class of another kind's module
+    (
+        "env_wrapper",
+        "baselines.rl.callbacks.ProgressFileCallback",
+        "env_wrapper: 'baselines.rl.callbacks.ProgressFileCallback' is not allowed",
+    ),
+    (
+        "policy",
+        "stable_baselines3.common.policies.MultiInputActorCriticPolicy",
+        "policy: 'stable_baselines3.common.policies.MultiInputActorCriticPolicy' is not allowed",
+    ),
+    (
+        "policy",
+        "baselines.rl.agents.SB3Agent",
+        r"'baselines.rl.agents.SB3Agent' is not a .*BasePolicy subclass",
+    ),
+    (
+        "callback",
+        "baselines.rl.callbacks.os.system",
+        "'baselines.rl.callbacks.os.system' is not allowed",
+    ),
+]
+
+
+@pytest.mark.parametrize(("key", "value", "message"), REFUSED_CLASSES)
+def test_a_config_names_only_the_projects_classes(
+    key: str, value: str, message: str, tmp_path: Path
+) -> None:
+    path = tmp_path / "ppo.yml"
+    policy = "" if key == "policy" else "  policy: MultiInputPolicy\n"
+    path.write_text(f"ArmReach-v0:\n  n_timesteps: 100\n{policy}  {key}: {value}\n")
+    with pytest.raises(ConfigError, match=rf"{path}: ArmReach-v0: .*{message}"):
+        load_config_file("ppo", path)
+
+
+def test_a_refused_class_is_not_imported(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The allow-list is checked on the string, before any import (an import runs the
+    module's code), for every name of a list before the first import."""
+    marker = tmp_path / "imported"
+    (tmp_path / "planted.py").write_text(
+        f"open({str(marker)!r}, 'w').close()\n"
+        "from stable_baselines3.common.callbacks import BaseCallback\n"
+        "class Planted(BaseCallback):\n    pass\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    path = tmp_path / "ppo.yml"
+    path.write_text(
+        "ArmReach-v0:\n  n_timesteps: 100\n  policy: MultiInputPolicy\n  callback:\n"
+        "    - baselines.rl.callbacks.ProgressFileCallback: {path: progress}\n"
+        "    - planted.Planted\n"
+    )
+    with pytest.raises(ConfigError) as error:
+        load_config_file("ppo", path)
+    message = str(error.value)
+    assert message.startswith(f"{path}: ArmReach-v0: callback: 'planted.Planted' is not allowed")
+    assert "['baselines.rl.callbacks.<Class>']" in message  # the allow-list
+    assert not marker.exists() and "planted" not in sys.modules
+
+
+def test_a_default_entry_is_checked(tmp_path: Path) -> None:
+    """The zoo's fallback for envs without an entry of their own."""
+    path = tmp_path / "ppo.yml"
+    path.write_text(
+        "default:\n  n_timesteps: 100\n  policy: MultiInputPolicy\n  n_steps: 64\n"
+        "ArmReach-v0:\n  n_timesteps: 200\n  policy: MultiInputPolicy\n"
+    )
+    configs = load_config_file("ppo", path)
+    assert configs["default"].env_id == "default" and configs["default"].n_timesteps == 100
+    assert configs["default"].algo_kwargs["n_steps"] == 64
+    assert load_run_config("ppo", "ArmTrack-v0", path).n_timesteps == 100  # (its fallback)
+    path.write_text("default:\n  n_timesteps: 100\n  policy: MultiInputPolicy\n  n_step: 64\n")
+    with pytest.raises(ConfigError, match=rf"{path}: default: unknown key 'n_step'"):
+        load_config_file("ppo", path)
+    path.write_text("default: 3\n")
+    with pytest.raises(ConfigError, match="entry 'default' must be a mapping"):
+        load_config_file("ppo", path)
+
+
+def test_run_json_records_a_repository_config_relative_to_the_root(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    shipped = CONFIG_DIR / "ppo.yml"
+    assert config_record(shipped) == "configs/ppo.yml"
+    monkeypatch.chdir(REPO_ROOT)
+    assert config_record("configs/ppo.yml") == "configs/ppo.yml"
+    outside = tmp_path / "ppo.yml"
+    assert config_record(outside) == str(outside.resolve())
+    monkeypatch.chdir(tmp_path)
+    # both forms read back: the relative one (new runs) and the machine path (older run.json)
+    assert recorded_config_path("configs/ppo.yml") == shipped
+    assert recorded_config_path(str(shipped)) == shipped
+    assert recorded_config_path(str(outside)) == outside
+
+
+def test_the_zoo_curves_title_names_the_control_mode(tmp_path: Path) -> None:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    venv = make_vec_env(
+        "ArmReach-v0", n_envs=1, env_kwargs={"control_mode": "ee_delta", "ee_max_step": 0.03}
+    )
+    model = PPO("MultiInputPolicy", venv, n_steps=64, device="cpu")
+    callback = ZooLearningCurveCallback(tmp_path, eval_freq=64, n_eval_episodes=1)
+    callback.init_callback(model)
+    assert callback.title == "PPO on ArmReach-v0 (control_mode=ee_delta, ee_max_step=0.03)"
+    assert callback.curve is not None
+    callback.curve.eval_env.close()
+    venv.close()
 
 
 def test_a_python_config_is_not_run(tmp_path: Path) -> None:

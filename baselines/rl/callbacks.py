@@ -314,7 +314,7 @@ class ZooLearningCurveCallback(BaseCallback):
             verbose=self.verbose,
         )
         self.curve.init_callback(self.model)
-        self.title = run_title(type(self.model).__name__, spec.id, {})
+        self.title = run_title(type(self.model).__name__, spec.id, _title_kwargs(spec))
 
     def _on_step(self) -> bool:
         assert self.curve is not None  # (built by _init_callback)
@@ -330,6 +330,21 @@ class ZooLearningCurveCallback(BaseCallback):
         self.curve.evaluate_now()
         self.curve.eval_env.close()
         plot_learning_curve(self.curve.rows, self.run_dir / CURVE_PNG, title=self.title)
+
+
+def _title_kwargs(spec: Any) -> dict[str, Any]:
+    """The training env's kwargs a title shows: its control mode, then what differs from the
+    registered defaults (as baselines.train's title shows the run's env kwargs)."""
+    kwargs = {key: value for key, value in spec.kwargs.items() if key != "render_mode"}
+    try:
+        defaults = gym.spec(spec.id).kwargs
+    except gym.error.Error:  # (a spec that is not registered: all its kwargs)
+        defaults = {}
+    shown = {"control_mode": kwargs["control_mode"]} if "control_mode" in kwargs else {}
+    for key, value in kwargs.items():
+        if key not in shown and (key not in defaults or defaults[key] != value):
+            shown[key] = value
+    return shown
 
 
 class ProgressFileCallback(BaseCallback):

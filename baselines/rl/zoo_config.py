@@ -14,10 +14,16 @@ What this module adds to the zoo's reading, and why:
   replay_buffer_class, replay_buffer_kwargs, normalize and monitor_kwargs as Python in its own
   namespace, so a config file from a stranger could run any code. Here such strings are turned
   into values first, by `parse_zoo_value` (literals, `dict(...)` and the names in
-  `ALLOWED_NAMES`) and `REPLAY_BUFFERS`, and the zoo is handed no string to evaluate. A dotted
-  path (policy, env_wrapper, callback) must name a class of the expected kind before the zoo
-  calls it; importing an installed module is all a config can make happen. Only .yml/.yaml files
-  are read (the zoo exec()s a .py config).
+  `ALLOWED_NAMES`) and `REPLAY_BUFFERS`, and the zoo is handed no string to evaluate. Only
+  .yml/.yaml files are read (the zoo exec()s a .py config).
+- A dotted path (policy, env_wrapper, callback) must name a class defined in one of the project's
+  modules for that kind (`ALLOWED_CLASS_MODULES`: baselines.rl.agents, baselines.rl.wrappers,
+  baselines.rl.callbacks), checked as a string before anything is imported, then a subclass of
+  the expected base: the zoo constructs these with the keyword arguments the YAML gives, and an
+  arbitrary class (SB3's CheckpointCallback, gymnasium's RecordVideo) would write files wherever
+  its arguments say. The project's own classes still take their arguments from the config
+  (ProgressFileCallback's path, AtomicCheckpointCallback's run_dir: files they write), so
+  training with a stranger's config writes where it says; reading one runs nothing.
 - Errors that name the key and the file: an unknown key (a typo the zoo would hand to the
   algorithm's constructor) with the valid ones; an env_kwargs that is no YAML mapping (the zoo
   hands it to gym.make as is); zoo keys baselines.train cannot honour (`UNSUPPORTED_ZOO_KEYS`:
@@ -52,6 +58,9 @@ import arm_envs  # (registers the env ids, which the zoo's ExperimentManager loo
 from baselines.config import CONFIG_DIR, ConfigError, load_yaml
 from baselines.rl.agents import algo_class
 
+#: The repository root (configs/' parent): run.json records a config inside it relative to it.
+REPO_ROOT = CONFIG_DIR.parent
+
 #: Keys of a zoo entry that are not constructor arguments of the algorithm.
 ZOO_KEYS = (
     "n_envs",
@@ -75,6 +84,14 @@ UNSUPPORTED_ZOO_KEYS = ("frame_stack", "vec_env_wrapper", "monitor_kwargs")
 RESERVED_KEYS = ("env", "seed", "verbose", "tensorboard_log", "device", "_init_setup_model")
 #: The file types read: the zoo would exec() a .py config, or import a module named otherwise.
 CONFIG_SUFFIXES = (".yml", ".yaml")
+#: The modules whose classes a config may name by dotted path, per key (a class defined there,
+#: not one they import): the zoo constructs them with the config's keyword arguments. Policies
+#: are otherwise named by the algorithm's aliases (MlpPolicy, MultiInputPolicy, ...).
+ALLOWED_CLASS_MODULES: dict[str, tuple[str, ...]] = {
+    "policy": ("baselines.rl.agents",),
+    "env_wrapper": ("baselines.rl.wrappers",),
+    "callback": ("baselines.rl.callbacks",),
+}
 
 #: Names a zoo dict-string may use besides literals (zoo configs write `nn.ReLU`, `th.nn.Tanh`).
 _ACTIVATIONS = ("ReLU", "Tanh", "ELU", "LeakyReLU", "GELU", "SiLU", "Sigmoid")
@@ -134,19 +151,34 @@ def default_config_path(algo: str) -> Path:
 
 def load_config_file(algo: str, path: str | Path | None = None) -> dict[str, RunConfig]:
     """Every env entry of an algorithm's config file, preprocessed (an error names the key and
-    the file). A `default` entry (the zoo's fallback for envs without one) is checked as such."""
+    the file). A `default` entry (the zoo's fallback for envs without one) is checked as such:
+    preprocessed as the entry of an arm_envs env that has none of its own (the first in
+    `arm_envs.ENV_IDS`'s order; the first of them if every one has its own), and returned under
+    the key "default" with env_id "default"."""
     algo_class(algo)
     path = _config_path(algo, path)
+    content = load_yaml(path)
     configs = {}
-    for key in load_yaml(path):
+    for key in content:
         env_id = str(key)
-        if env_id != "default" and env_id not in gym.registry:
+        if env_id == "default":
+            configs[env_id] = _read_default(algo, content[key], path, content)
+            continue
+        if env_id not in gym.registry:
             raise ConfigError(
                 f"{path}: entry {env_id!r} is not a registered env id (nor 'default'); "
                 f"arm_envs registers {sorted(arm_envs.ENV_IDS)}"
             )
         configs[env_id] = _read_entry(algo, env_id, path)
     return configs
+
+
+def _read_default(algo: str, entry: Any, path: Path, content: dict[Any, Any]) -> RunConfig:
+    if not isinstance(entry, dict):
+        raise ConfigError(f"{path}: entry 'default' must be a mapping of hyperparameters")
+    without = [env_id for env_id in arm_envs.ENV_IDS if env_id not in content]
+    probe = (without or list(arm_envs.ENV_IDS))[0]
+    return _preprocess(algo, "default", entry, str(path), _manager(algo, probe, None))
 
 
 def load_run_config(algo: str, env_id: str, path: str | Path | None = None) -> RunConfig:
@@ -161,6 +193,23 @@ def parse_entry(algo: str, env_id: str, entry: dict[str, Any], source: str) -> R
     algo_class(algo)
     key = env_id.split(":")[-1]
     return _preprocess(algo, key, entry, source, _manager(algo, key, None))
+
+
+def config_record(source: str | Path) -> str:
+    """How run.json records the config file a run read: relative to the repository root when
+    the file lies inside it (say "configs/ppo.yml"), else its absolute path."""
+    path = Path(source).resolve()
+    try:
+        return path.relative_to(REPO_ROOT).as_posix()
+    except ValueError:
+        return str(path)
+
+
+def recorded_config_path(record: str | Path) -> Path:
+    """The config file that run.json's `config` names: an absolute path as it is, a relative one
+    (`config_record`'s form) under the repository root."""
+    path = Path(record)
+    return path if path.is_absolute() else REPO_ROOT / path
 
 
 def parse_zoo_value(text: str, where: str) -> Any:
@@ -240,8 +289,8 @@ def _preprocess(
     if "policy" not in hyperparams:
         raise ConfigError(f"{where}: policy is required (e.g. MultiInputPolicy)")
     _check_policy(algo, hyperparams["policy"], where)
-    _check_classes(hyperparams.get("env_wrapper"), gym.Wrapper, f"{where}: env_wrapper")
-    _check_classes(hyperparams.get("callback"), BaseCallback, f"{where}: callback")
+    _check_classes(hyperparams.get("env_wrapper"), gym.Wrapper, where, "env_wrapper")
+    _check_classes(hyperparams.get("callback"), BaseCallback, where, "callback")
     try:
         with _quiet():
             kwargs, env_wrapper, callbacks, _ = manager._preprocess_hyperparams(hyperparams)
@@ -330,7 +379,7 @@ def _defused(hyperparams: dict[str, Any], where: str) -> dict[str, Any]:
 def _check_policy(algo: str, policy: Any, where: str) -> None:
     aliases = algo_class(algo).policy_aliases
     if isinstance(policy, str) and "." in policy:  # a policy class by dotted path, as in the zoo
-        _import_class(policy, BasePolicy, f"{where}: policy")
+        _import_class(policy, BasePolicy, where, "policy")
     elif policy not in aliases:
         raise ConfigError(
             f"{where}: unknown policy {policy!r} for {algo.upper()}; "
@@ -338,30 +387,59 @@ def _check_policy(algo: str, policy: Any, where: str) -> None:
         )
 
 
-def _check_classes(value: Any, base: type, where: str) -> None:
+def _check_classes(value: Any, base: type, where: str, key: str) -> None:
     """The zoo's forms of env_wrapper and callback ("module.Class", {"module.Class": {kwargs}},
-    or a list of those): each name must be a subclass of `base`."""
+    or a list of those): each name must be an allowed class (`_import_class`) of `base`."""
     if value is None:
         return
-    for item in value if isinstance(value, list) else [value]:
+    items = value if isinstance(value, list) else [value]
+    names = []
+    for item in items:
         if isinstance(item, dict) and len(item) == 1:
             item = next(iter(item))
         if not isinstance(item, str):
             raise ConfigError(
-                f"{where}: expected 'module.Class' or {{'module.Class': {{...}}}}, got {item!r}"
+                f"{where}: {key}: expected 'module.Class' or {{'module.Class': {{...}}}}, "
+                f"got {item!r}"
             )
-        _import_class(item, base, where)
+        names.append(item)
+    for name in names:  # (every name checked against the allow-list before any import)
+        _check_allowed(name, where, key)
+    for name in names:
+        _import_class(name, base, where, key)
 
 
-def _import_class(name: str, base: type, where: str) -> type:
-    """The class at dotted path `name` (importlib, no eval), which must subclass `base`."""
+def _check_allowed(name: str, where: str, key: str) -> None:
+    """`name` must be "<allowed module>.<Class>" for `key`: a string check, nothing imported."""
+    modules = ALLOWED_CLASS_MODULES[key]
+    module_name, _, class_name = name.rpartition(".")
+    if module_name not in modules or not class_name.isidentifier():
+        allowed = [f"{module}.<Class>" for module in modules]
+        raise ConfigError(
+            f"{where}: {key}: {name!r} is not allowed; a config may name only the project's "
+            f"classes {allowed} (nothing else is imported: the zoo would construct it with the "
+            "config's arguments)"
+        )
+
+
+def _import_class(name: str, base: type, where: str, key: str) -> type:
+    """The allowed class at dotted path `name` (importlib, no eval), which must be defined in
+    its module (not imported into it) and subclass `base`."""
+    _check_allowed(name, where, key)
     module_name, _, class_name = name.rpartition(".")
     try:
         found = getattr(importlib.import_module(module_name), class_name)
     except (ImportError, AttributeError, ValueError) as error:
-        raise ConfigError(f"{where}: cannot import {name!r}: {error}") from error
-    if not (isinstance(found, type) and issubclass(found, base)):
-        raise ConfigError(f"{where}: {name!r} is not a {base.__module__}.{base.__name__} subclass")
+        raise ConfigError(f"{where}: {key}: cannot import {name!r}: {error}") from error
+    if not isinstance(found, type) or found.__module__ != module_name:
+        raise ConfigError(
+            f"{where}: {key}: {name!r} is not a class defined in {module_name} (the allow-list "
+            "takes the project's own classes, not what its modules import)"
+        )
+    if not issubclass(found, base):
+        raise ConfigError(
+            f"{where}: {key}: {name!r} is not a {base.__module__}.{base.__name__} subclass"
+        )
     return found
 
 
@@ -427,14 +505,18 @@ def _positive_int(value: Any, where: str) -> int:
 
 
 __all__ = [
+    "ALLOWED_CLASS_MODULES",
     "ALLOWED_NAMES",
     "CONFIG_SUFFIXES",
     "REPLAY_BUFFERS",
+    "REPO_ROOT",
     "UNSUPPORTED_ZOO_KEYS",
     "RunConfig",
+    "config_record",
     "default_config_path",
     "load_config_file",
     "load_run_config",
     "parse_entry",
     "parse_zoo_value",
+    "recorded_config_path",
 ]
