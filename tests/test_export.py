@@ -3,9 +3,10 @@ no torch or unpickling when loading, and refusals of files that could run someon
 
 Models here are built directly (untrained, weights redrawn so that actions span the action space,
 PPO's get clipped and SAC's tanh is exercised) with VecNormalize statistics from random rollouts;
-the shipped agents in data/agents/ are checked too. Equality: max |ONNX - SB3 deterministic
-action| < 1e-5 on 1000 observations from env rollouts (and on the export's own check, 1000
-observations sampled from the space with the normalised entries drawn like the training data).
+every shipped agent in data/agents/ (each directory holding a model.onnx) is checked too.
+Equality: max |ONNX - SB3 deterministic action| < 1e-5 on 1000 observations from env rollouts
+(and on the export's own check, 1000 observations sampled from the space with the normalised
+entries drawn like the training data).
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ import arm_envs  # noqa: F401
 from baselines import load_policy
 from baselines.evaluate import evaluate
 from baselines.policy import ObservationError
+from baselines.rl import export as export_module
 from baselines.rl import onnx_policy
 from baselines.rl.agents import GoalErrorPolicy, SB3Agent, load_agent, load_sb3
 from baselines.rl.export import (
@@ -54,7 +56,8 @@ torch.set_num_threads(1)
 
 ROOT = Path(__file__).resolve().parent.parent
 AGENTS = ROOT / "data" / "agents"
-SHIPPED = ["ArmReach-v0_ppo", "ArmReach-v0_sac", "ArmReach-v0_ppo_torque"]
+#: every shipped agent with an export (globbed: agents are added and retrained)
+SHIPPED = sorted(path.parent.name for path in AGENTS.glob(f"*/{ONNX_FILE}"))
 EE_DELTA = {"control_mode": "ee_delta"}
 #: max |difference| per case, printed at the end of the module (pytest -s) for the report
 DIFFERENCES: dict[str, float] = {}
@@ -213,7 +216,7 @@ def test_any_activation_exports_exactly(activation: type[torch.nn.Module], tmp_p
         n_steps=64,
         policy_kwargs={"net_arch": [16, 16], "activation_fn": activation},
     )
-    export_onnx(model, vecnormalize, tmp_path, check=0)
+    export_onnx(model, vecnormalize, tmp_path, env_id="ArmTrack-v0", env_kwargs={}, check=0)
     policy = load_onnx(tmp_path, gym.make("ArmTrack-v0"))
     observations = _observations("ArmTrack-v0", {}, n=200)
     assert compare_with_sb3(policy, model, vecnormalize, observations) < TOLERANCE
@@ -222,7 +225,7 @@ def test_any_activation_exports_exactly(activation: type[torch.nn.Module], tmp_p
 def test_unsupported_models_are_refused_by_name(tmp_path: Path) -> None:
     model, vecnormalize = _model("ppo", "ArmTrack-v0", "MlpPolicy", {}, n_steps=64, use_sde=True)
     with pytest.raises(ExportError, match="gSDE"):
-        export_onnx(model, vecnormalize, tmp_path)
+        export_onnx(model, vecnormalize, tmp_path, env_id="ArmTrack-v0", env_kwargs={})
     assert not (tmp_path / ONNX_FILE).exists()
 
 
@@ -249,11 +252,21 @@ def test_the_export_is_deterministic_and_carries_its_metadata(exported: dict) ->
     assert not any(node.metadata_props for node in first.graph.node)
 
 
+def test_every_shipped_agent_is_checked() -> None:
+    """The glob finds the agents this project ships (more may come), and each agent directory
+    with a model.zip has its export."""
+    assert {"ArmReach-v0_ppo", "ArmReach-v0_sac", "ArmReach-v0_ppo_torque"} <= set(SHIPPED)
+    without = [
+        path.parent.name
+        for path in AGENTS.glob("*/model.zip")
+        if not (path.parent / ONNX_FILE).is_file()
+    ]
+    assert not without, f"export them: python -m baselines.rl.export data/agents/NAME ({without})"
+
+
 @pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_agents_load_from_onnx_and_equal_their_sb3_model(name: str) -> None:
     path = AGENTS / name
-    if not (path / ONNX_FILE).is_file():
-        pytest.fail(f"{path} has no {ONNX_FILE}: export it (python -m baselines.rl.export {path})")
     run = json.loads((path / "run.json").read_text())
     env = gym.make(run["env_id"], **run["env_kwargs"])
     policy = load_policy(f"{run['algo']}:{path}", env)
@@ -573,7 +586,9 @@ def test_files_that_are_not_onnx_are_refused(
         load_onnx(path, env)
 
 
-def test_spaces_that_do_not_fit_the_env_are_errors_naming_the_field(exported: dict) -> None:
+def test_spaces_that_do_not_fit_the_env_are_errors_naming_the_field(
+    exported: dict, tmp_path: Path
+) -> None:
     path = exported["ppo_goal_error"]["dir"] / ONNX_FILE
     with pytest.raises(AgentLoadError, match=rf"{path}: exported for control_mode 'ee_delta'"):
         load_onnx(path, gym.make("ArmReach-v0", control_mode="torque"))
@@ -582,11 +597,10 @@ def test_spaces_that_do_not_fit_the_env_are_errors_naming_the_field(exported: di
         load_onnx(
             exported["ppo_mlp_box"]["dir"], gym.make("ArmTrack-v0", control_mode="joint_position")
         )
-    # a file without a recorded control mode: the action space still has to fit
-    no_mode = exported["sac_her"]["dir"] / "no_mode.onnx"
-    export_onnx(exported["sac_her"]["model"], exported["sac_her"]["vecnormalize"], no_mode, check=0)
+    # (a file claiming the env's mode: its action space still has to fit)
+    sac = _edited(exported["sac_her"]["dir"] / ONNX_FILE, tmp_path, control_mode="torque")
     with pytest.raises(AgentLoadError, match=r"action shape \[3\] does not match .*\(7,\)"):
-        load_onnx(no_mode, gym.make("ArmReach-v0", control_mode="torque"))
+        load_onnx(sac, gym.make("ArmReach-v0", control_mode="torque"))
     with pytest.raises(AgentLoadError, match=r"a Dict observation .* but the env's is Box"):
         load_onnx(path, gym.make("ArmTrack-v0"))
     bounds = np.full(3, 2.0, np.float32)
@@ -596,6 +610,118 @@ def test_spaces_that_do_not_fit_the_env_are_errors_naming_the_field(exported: di
     box = exported["ppo_mlp_box"]["dir"]
     with pytest.raises(AgentLoadError, match=rf"{box / ONNX_FILE}: observation shapes"):
         load_onnx(box, gym.make("ArmImpedance-v0"))
+
+
+def _edited(source: Path, directory: Path, **changes: str | None) -> Path:
+    """A copy of the export at `source` in `directory`, with metadata entries changed (None:
+    removed); keys without the arm_envs. prefix."""
+    model = onnx.load(source)
+    for key, value in changes.items():
+        _set_metadata(f"arm_envs.{key}", value)(model)
+    path = directory / ONNX_FILE
+    directory.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(model.SerializeToString())
+    return path
+
+
+def test_a_file_without_a_control_mode_is_refused_for_an_env_with_one(
+    exported: dict, tmp_path: Path
+) -> None:
+    """torque, torque_gravcomp, joint_position and joint_delta share the 7-D [-1, 1] space."""
+    box = exported["ppo_mlp_box"]["dir"] / ONNX_FILE  # (torque on ArmTrack-v0)
+    no_mode = _edited(box, tmp_path, control_mode=None)
+    for mode in ("torque", "torque_gravcomp", "joint_position", "joint_delta"):
+        env = gym.make("ArmTrack-v0", control_mode=mode)
+        assert env.action_space == gym.make("ArmTrack-v0").action_space  # (why it is refused)
+        with pytest.raises(
+            AgentLoadError, match=rf"{no_mode}: records no arm_envs\.control_mode, .*\('{mode}'"
+        ):
+            load_onnx(no_mode, env)
+    assert load_onnx(no_mode).action_space.shape == (7,)  # without an env: the file's spaces
+
+
+def test_the_env_id_and_the_action_scaling_kwargs_must_match(
+    exported: dict, tmp_path: Path
+) -> None:
+    box = exported["ppo_mlp_box"]["dir"] / ONNX_FILE
+    other = _edited(box, tmp_path / "other", env_id="ArmImpedance-v0")
+    with pytest.raises(AgentLoadError, match=r"exported for ArmImpedance-v0, but the env is Arm"):
+        load_onnx(other, gym.make("ArmTrack-v0"))
+    assert isinstance(load_onnx(box, gym.make("arm_envs:ArmTrack-v0")), OnnxPolicy)
+    # ee_delta, trained with the default ee_max_step (unrecorded): a larger step is refused
+    reach = exported["ppo_goal_error"]["dir"] / ONNX_FILE
+    wider = gym.make("ArmReach-v0", control_mode="ee_delta", ee_max_step=0.05)
+    with pytest.raises(
+        AgentLoadError,
+        match=r"exported for ee_max_step=0.02 \(the registered default, unrecorded\), but the "
+        r"env has ee_max_step=0.05",
+    ):
+        load_onnx(reach, wider)
+    # what is not an ee_delta action's scale does not matter to it
+    assert isinstance(
+        load_onnx(reach, gym.make("ArmReach-v0", control_mode="ee_delta", joint_max_step=0.1)),
+        OnnxPolicy,
+    )
+    recorded = _edited(
+        reach,
+        tmp_path / "recorded",
+        env_kwargs=json.dumps({"control_mode": "ee_delta", "ee_max_step": 0.05, "kp": 300}),
+    )
+    with pytest.raises(AgentLoadError, match=r"ee_max_step=0.05 \(recorded\), but .*0.02"):
+        load_onnx(recorded, gym.make("ArmReach-v0", control_mode="ee_delta", kp=300.0))
+    with pytest.raises(AgentLoadError, match=r"kp=300 \(recorded\), but the env has kp=None"):
+        load_onnx(recorded, wider)
+    both = gym.make("ArmReach-v0", control_mode="ee_delta", ee_max_step=0.05, kp=[300.0] * 7)
+    assert isinstance(load_onnx(recorded, both), OnnxPolicy)
+
+
+def test_the_export_records_a_control_mode_or_refuses(exported: dict, tmp_path: Path) -> None:
+    case = exported["sac_her"]
+    model, vecnormalize = case["model"], case["vecnormalize"]
+    with pytest.raises(ExportError, match=r"without the env id .*\(--env and --env-kwargs\)"):
+        export_onnx(model, vecnormalize, tmp_path, check=0)
+    # an env that cannot be made here: the run's env_kwargs' control mode is recorded
+    report = export_onnx(
+        model, vecnormalize, tmp_path, env_id="Elsewhere-v0", env_kwargs=EE_DELTA, check=0
+    )
+    assert load_onnx(report.path).metadata["control_mode"] == "ee_delta"
+    with pytest.raises(ExportError, match=r"cannot record the control mode: gym.make\('Else"):
+        export_onnx(model, vecnormalize, tmp_path, env_id="Elsewhere-v0", env_kwargs={}, check=0)
+    # the env the kwargs describe must be the model's: ArmReach-v0 defaults to torque (7-D)
+    with pytest.raises(ExportError, match=r"the model does not fit ArmReach-v0 with env_kwargs"):
+        export_onnx(model, vecnormalize, tmp_path, env_id="ArmReach-v0", env_kwargs={}, check=0)
+
+
+@pytest.mark.parametrize("failure", ["disagrees", "check raises", "loader refuses"])
+def test_a_failed_export_leaves_the_existing_file_as_it_was(
+    failure: str, exported: dict, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    case = exported["ppo_goal_error"]
+    good = (case["dir"] / ONNX_FILE).read_bytes()
+    (tmp_path / ONNX_FILE).write_bytes(good)
+    if failure == "disagrees":
+        monkeypatch.setattr(export_module, "compare_with_sb3", lambda *args: 1.0)
+        expected: tuple[type[Exception], str] = (ExportError, "nothing was written")
+    elif failure == "check raises":
+
+        def broken(*args: Any) -> float:
+            raise RuntimeError("onnxruntime fell over")
+
+        monkeypatch.setattr(export_module, "compare_with_sb3", broken)
+        expected = (RuntimeError, "fell over")
+    else:
+        monkeypatch.setattr(onnx_policy, "MAX_BYTES", 100)
+        expected = (ExportError, "fails its own loader, nothing was written: .*larger than")
+    with pytest.raises(expected[0], match=expected[1]):
+        export_onnx(
+            case["model"],
+            case["vecnormalize"],
+            tmp_path,
+            env_id=case["env_id"],
+            env_kwargs=case["env_kwargs"],
+        )
+    assert (tmp_path / ONNX_FILE).read_bytes() == good
+    assert sorted(path.name for path in tmp_path.iterdir()) == [ONNX_FILE]  # no temporary left
 
 
 def test_without_an_env_the_spaces_come_from_the_file(exported: dict) -> None:
@@ -658,3 +784,33 @@ def test_export_cli_and_train_export(tmp_path: Path, capsys: pytest.CaptureFixtu
         policy.metadata["source"]["model_sha256"]
         == hashlib.sha256((run / "model.zip").read_bytes()).hexdigest()
     )
+
+
+@pytest.mark.slow
+def test_a_failed_export_at_the_end_of_training_leaves_run_json_complete(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import baselines.rl.training as training
+    from baselines.rl.zoo_config import config_record
+
+    config = tmp_path / "ppo.yml"
+    config.write_text(SMALL_PPO)
+    run = tmp_path / "run"
+
+    def failing(*args: Any) -> Any:
+        raise ExportError("the export failed")
+
+    monkeypatch.setattr(training, "export_trained", failing)
+    quiet = {"progress_bar": False, "verbose": 0, "eval_episodes": 1}
+    with pytest.raises(ExportError, match="the export failed"):
+        train("ppo", "ArmReach-v0", config=config, out=run, timesteps=128, export=True, **quiet)
+    record = json.loads((run / "run.json").read_text())
+    assert record["num_timesteps"] == 128 and record["final_eval"]["steps"] == 128
+    assert record["config"] == config_record(config) == str(config.resolve())  # (outside the repo)
+    assert (run / "learning_curve.png").is_file() and not (run / ONNX_FILE).exists()
+    # the CLI exports it then, the env given explicitly (as for a model trained elsewhere)
+    kwargs = json.dumps(EE_DELTA)
+    assert main([str(run), "--env", "ArmReach-v0", "--env-kwargs", kwargs, "--check", "100"]) == 0
+    assert load_onnx(run).metadata["control_mode"] == "ee_delta"
+    assert main([str(run), "--env-kwargs", "[1]"]) == 2
+    assert "must be a JSON object" in capsys.readouterr().err

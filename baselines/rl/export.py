@@ -3,10 +3,15 @@
     python -m baselines.rl.export RUN_DIR [OUT_DIR]
 
 writes OUT_DIR/model.onnx (default: beside the run's model.zip) from a run directory or a model
-.zip and its VecNormalize statistics, then checks it: the actions of the loaded file
-(`baselines.rl.onnx_policy`, onnxruntime) must equal `model.predict(obs, deterministic=True)` to
-TOLERANCE on `--check` observations, or nothing is written. The file's layout (inputs, output,
-metadata) is described in `baselines.rl.onnx_policy`.
+.zip and its VecNormalize statistics. The serialised bytes are checked in memory first: loaded
+through `baselines.rl.onnx_policy` (onnxruntime), their actions must equal
+`model.predict(obs, deterministic=True)` to TOLERANCE on `--check` observations; only then are
+they written (atomically), so a failed export leaves an existing model.onnx as it was. The file
+records the env id, env kwargs and control mode the model was trained with (from the model's run
+record, or --env / --env-kwargs for a model trained elsewhere, e.g. by rl_zoo3): an export
+without a control mode is refused, since the loader needs it to tell torque, torque_gravcomp,
+joint_position and joint_delta apart. The file's layout (inputs, output, metadata) is described
+in `baselines.rl.onnx_policy`.
 
 The export follows SB3's guide ("Exporting models"): `torch.onnx.export` of a module that wraps
 the policy's actor, to which this module adds what `predict` does around the network, so that the
@@ -48,7 +53,7 @@ from stable_baselines3.sac.policies import Actor
 from torch import nn
 
 import arm_envs  # noqa: F401  (registers the env ids whose control mode the metadata records)
-from baselines.policy import Observation
+from baselines.policy import Observation, _entry_shapes
 from baselines.rl.onnx_policy import (
     ACTION_OUTPUT,
     FORMAT,
@@ -58,6 +63,7 @@ from baselines.rl.onnx_policy import (
     OnnxPolicy,
     all_graphs,
     load_onnx,
+    load_onnx_bytes,
 )
 from baselines.rundir import RUN_JSON, AgentLoadError, atomic_write, resolve_agent_path
 
@@ -233,26 +239,72 @@ def _metadata(
         "normalization": json.dumps(normalization),
         "source": json.dumps({key: source.get(key) for key in SOURCE_KEYS}),
     }
-    if env_id:
-        meta["env_id"] = env_id
-        meta["env_kwargs"] = json.dumps(env_kwargs or {})
-        mode = _control_mode(env_id, env_kwargs or {})
-        if mode is not None:
-            meta["control_mode"] = mode
+    if not env_id:
+        raise ExportError(
+            "cannot export without the env id and env kwargs the model was trained with: the "
+            "file must record its control mode (torque, torque_gravcomp, joint_position and "
+            "joint_delta share one action space); pass env_id and env_kwargs (--env and "
+            "--env-kwargs)"
+        )
+    meta["env_id"] = env_id
+    meta["env_kwargs"] = json.dumps(env_kwargs or {})
+    meta["control_mode"] = _control_mode(actor, env_id, env_kwargs or {})
     return {META + key: value for key, value in meta.items()}
 
 
-def _control_mode(env_id: str, env_kwargs: dict[str, Any]) -> str | None:
-    """The control mode the env runs in with these kwargs (its default included), if it has one."""
+def _control_mode(actor: OnnxableActor, env_id: str, env_kwargs: dict[str, Any]) -> str:
+    """The control mode the env runs in with these kwargs (its default included), whose spaces
+    must be the model's; where the env cannot be made, env_kwargs' control_mode; else an
+    ExportError."""
+    given = env_kwargs.get("control_mode")
     try:
         env = gym.make(env_id, **env_kwargs)
-    except Exception:  # an env id of another package, or kwargs of another version: unrecorded
-        return None
+    except Exception as error:  # (an env id of another package, kwargs of another version)
+        if isinstance(given, str) and given:
+            return given
+        raise ExportError(
+            f"cannot record the control mode: gym.make({env_id!r}, **{env_kwargs}) failed "
+            f"({type(error).__name__}: {error}) and env_kwargs names no control_mode"
+        ) from error
     try:
         mode = getattr(env.unwrapped, "control_mode", None)
-        return mode if isinstance(mode, str) else None
+        if not isinstance(mode, str):
+            if isinstance(given, str) and given:
+                return given
+            raise ExportError(
+                f"cannot record the control mode: {env_id} has no control_mode attribute and "
+                "env_kwargs names none"
+            )
+        _check_fits(actor, env, f"{env_id} with env_kwargs {env_kwargs}")
+        return mode
     finally:
         env.close()
+
+
+def _check_fits(actor: OnnxableActor, env: gym.Env, what: str) -> None:
+    """The model's spaces must be the env's: else the recorded env id, kwargs or mode are not
+    the ones it was trained with."""
+    try:
+        shapes = _entry_shapes(env.observation_space)
+    except TypeError:
+        shapes = None
+    action = env.action_space
+    fits = (
+        shapes == actor.shapes
+        and isinstance(action, spaces.Box)
+        and action.shape == actor.action_space.shape
+        and np.array_equal(
+            np.asarray(action.low, np.float32), np.asarray(actor.action_space.low, np.float32)
+        )
+        and np.array_equal(
+            np.asarray(action.high, np.float32), np.asarray(actor.action_space.high, np.float32)
+        )
+    )
+    if not fits:
+        raise ExportError(
+            f"the model does not fit {what} (observation {shapes}, action {action}; the model "
+            f"has {actor.shapes}, {actor.action_space}): not the env it was trained in"
+        )
 
 
 def onnx_model(
@@ -325,29 +377,34 @@ def export_onnx(
     seed: int = 0,
 ) -> ExportReport:
     """Write `model`'s deterministic actor to OUT/model.onnx (or to OUT itself if it names a
-    .onnx file), then check it.
+    .onnx file), once its bytes pass the check.
 
-    The check loads the file back through `load_onnx` and compares its actions with
-    `model.predict(deterministic=True)` on `check` observations sampled from the model's
-    observation space; a difference above TOLERANCE removes the file and raises ExportError.
+    `env_id` and `env_kwargs` (required) are what the model was trained with: the file records
+    them and the control mode. The check loads the serialised bytes through the loader
+    (`load_onnx_bytes`: the same refusals as for a stranger's file) and compares their actions
+    with `model.predict(deterministic=True)` on `check` observations sampled from the model's
+    observation space; a difference above TOLERANCE, or any failure, raises ExportError (or the
+    failure) with nothing written: an existing file at the path stays as it was. The write is
+    atomic.
     """
     out = Path(out)
     path = out if out.suffix == ".onnx" else out / ONNX_FILE
     data = onnx_model(model, vecnormalize, source, env_id, env_kwargs).SerializeToString()
-    atomic_write(path, lambda temporary: Path(temporary).write_bytes(data))
+    try:
+        policy = load_onnx_bytes(data, name=path)
+    except AgentLoadError as error:
+        raise ExportError(
+            f"the export fails its own loader, nothing was written: {error}"
+        ) from error
     difference = 0.0
     if check > 0:
-        try:
-            difference = compare_with_sb3(load_onnx(path), model, vecnormalize, check, seed)
-        except BaseException:
-            path.unlink(missing_ok=True)
-            raise
+        difference = compare_with_sb3(policy, model, vecnormalize, check, seed)
         if not difference < TOLERANCE:
-            path.unlink(missing_ok=True)
             raise ExportError(
                 f"the exported actor's actions differ from the SB3 model's by {difference:.3g} "
                 f"(> {TOLERANCE}); nothing was written"
             )
+    atomic_write(path, lambda temporary: Path(temporary).write_bytes(data))
     return ExportReport(path, difference, check)
 
 
@@ -425,13 +482,21 @@ def _like_training(
 
 # ============================================================================ an agent on disk
 def export_agent(
-    path: str | Path, out: str | Path | None = None, algo: str | None = None, check: int = 1000
+    path: str | Path,
+    out: str | Path | None = None,
+    algo: str | None = None,
+    check: int = 1000,
+    env_id: str | None = None,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> ExportReport:
     """Export the SB3 agent at `path` (a run directory or a model .zip) to OUT/model.onnx.
 
     OUT defaults to the directory of the model zip. Loading `path` unpickles it (the model zip
-    and vecnormalize.pkl): export only what you trust. The run's run.json is copied to OUT when
-    OUT has none, so that `baselines.evaluate` finds the env kwargs the agent was trained with.
+    and vecnormalize.pkl): export only what you trust. The env id and kwargs recorded are the
+    model's run record's (baselines.train saves it in the zip); `env_id` and `env_kwargs`, where
+    given, replace them (a model trained elsewhere has none). The run's run.json is copied to
+    OUT when OUT has none, so that `baselines.evaluate` finds the env kwargs the agent was
+    trained with.
     """
     from baselines.rl.agents import RUN_INFO_ATTRIBUTE, load_sb3, trained_algo
 
@@ -454,8 +519,8 @@ def export_agent(
         vecnormalize,
         out,
         source=source,
-        env_id=run.get("env_id"),
-        env_kwargs=run.get("env_kwargs"),
+        env_id=env_id if env_id is not None else run.get("env_id"),
+        env_kwargs=env_kwargs if env_kwargs is not None else run.get("env_kwargs"),
         check=check,
     )
     directory = report.path.parent
@@ -510,10 +575,26 @@ def main(argv: list[str] | None = None) -> int:
         default=1000,
         help="observations on which to compare the export with the SB3 model (default 1000)",
     )
+    parser.add_argument(
+        "--env",
+        default=None,
+        help="the env id the model was trained on (default: the model's run record)",
+    )
+    parser.add_argument(
+        "--env-kwargs",
+        type=json.loads,
+        default=None,
+        help='its env kwargs as a JSON object, e.g. \'{"control_mode": "ee_delta"}\' '
+        "(default: the model's run record)",
+    )
     args = parser.parse_args(argv)
     th.set_num_threads(1)
     try:
-        report = export_agent(args.sb3_path, args.out, args.algo, args.check)
+        if args.env_kwargs is not None and not isinstance(args.env_kwargs, dict):
+            raise ValueError(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
+        report = export_agent(
+            args.sb3_path, args.out, args.algo, args.check, args.env, args.env_kwargs
+        )
     except (AgentLoadError, ExportError, FileNotFoundError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -20,9 +20,18 @@ The file (format "arm_envs.onnx_policy", version 1):
                "shapes": {key: [dims]}} or {"type": "Box", "shape": [dims]}), arm_envs.action
                (JSON: {"shape", "low", "high"}) are required; arm_envs.normalization (JSON, for the
                reader: the statistics themselves are graph constants), arm_envs.env_id,
-               arm_envs.env_kwargs (JSON object), arm_envs.control_mode (checked against the
-               env's) and arm_envs.source (JSON: model_file, model_sha256, num_timesteps,
-               versions) say where it came from
+               arm_envs.env_kwargs (JSON object), arm_envs.control_mode and arm_envs.source
+               (JSON: model_file, model_sha256, num_timesteps, versions) say where it came from;
+               baselines.rl.export always writes env_id, env_kwargs and control_mode
+
+Loading into an env checks more than the spaces, since torque, torque_gravcomp, joint_position
+and joint_delta all take 7 numbers in [-1, 1]: the file must record a control mode, equal to the
+env's (a file without one is refused for an env that has a control mode; load it with env=None
+to get the file's own spaces); the env's id must be the recorded env_id (where the env has a
+spec); and the kwargs that scale the action in that mode (ee_max_step in ee_delta,
+joint_max_step in joint_delta, kp and kd in the position modes: `ACTION_SCALING_KWARGS`) must
+equal the recorded env_kwargs' values, a key the file does not record standing for the env id's
+registered default.
 
 Why loading a stranger's file runs none of their code: the file is parsed as protobuf (no pickle,
 no import); models with operators outside the standard domains ("", "ai.onnx", "ai.onnx.ml"),
@@ -62,6 +71,15 @@ ALGOS = ("ppo", "sac")
 #: the operator domains of the ONNX standard, whose operators onnxruntime implements itself
 STANDARD_DOMAINS = ("", "ai.onnx", "ai.onnx.ml")
 ACTION_OUTPUT = "action"
+#: per control mode, the env kwargs that change what an action means (its scale, the gains that
+#: turn it into torque): they must be the ones the actor was trained with
+ACTION_SCALING_KWARGS: dict[str, tuple[str, ...]] = {
+    "torque": (),
+    "torque_gravcomp": (),
+    "joint_position": ("kp", "kd"),
+    "joint_delta": ("joint_max_step", "kp", "kd"),
+    "ee_delta": ("ee_max_step", "kp", "kd"),
+}
 #: the largest file this loader reads (a 64x64 actor is about 30 kB)
 MAX_BYTES = 256 << 20
 _DTYPES: dict[int, np.dtype] = {
@@ -323,7 +341,8 @@ def _spaces(meta: dict[str, Any]) -> tuple[spaces.Space, spaces.Box]:
 
 def check_env(meta: dict[str, Any], env: gym.Env, path: Path) -> None:
     """The env must be one the actor was exported for: observation keys and shapes, action shape
-    and bounds, and the control mode where the file and the env both name one."""
+    and bounds, the control mode (which the file must record when the env has one), the env id
+    and the action-scaling kwargs (see the module docstring)."""
     trained = ""
     if meta["env_id"]:
         trained = (
@@ -344,8 +363,16 @@ def check_env(meta: dict[str, Any], env: gym.Env, path: Path) -> None:
             f"observation shapes {meta['shapes']} do not match the env's observation space "
             f"{space}{trained}",
         )
-    # Spaces alone do not tell torque from joint_position or torque_gravcomp (7 numbers each).
+    # Spaces alone do not tell torque, torque_gravcomp, joint_position and joint_delta apart
+    # (7 numbers in [-1, 1] each): the file must say which mode its actions are for.
     mode = getattr(env.unwrapped, "control_mode", None)
+    if isinstance(mode, str) and not meta["control_mode"]:
+        _fail(
+            path,
+            f"records no {META}control_mode, so it cannot be checked against the env's "
+            f"({mode!r}; torque, torque_gravcomp, joint_position and joint_delta share one action "
+            "space); re-export it with python -m baselines.rl.export, which records the mode",
+        )
     if meta["control_mode"] and isinstance(mode, str) and mode != meta["control_mode"]:
         _fail(
             path,
@@ -367,6 +394,40 @@ def check_env(meta: dict[str, Any], env: gym.Env, path: Path) -> None:
                 f"action {bound} {meta[bound].tolist()} does not match the env's action space "
                 f"{bound} {theirs.tolist()}{trained}",
             )
+    spec = getattr(env.unwrapped, "spec", None) or env.spec
+    if spec is None or not meta["env_id"]:
+        return  # (an env made without gym.make, or a file without an env id: nothing to compare)
+    env_id = str(meta["env_id"]).split(":")[-1]
+    if spec.id.split(":")[-1] != env_id:
+        _fail(path, f"exported for {meta['env_id']}, but the env is {spec.id}{trained}")
+    recorded = meta["env_kwargs"] or {}
+    try:
+        defaults = gym.spec(env_id).kwargs
+    except gym.error.Error:
+        defaults = {}
+    for key in ACTION_SCALING_KWARGS.get(meta["control_mode"] or "", ()):
+        if key not in spec.kwargs or (key not in recorded and key not in defaults):
+            continue
+        ours = recorded.get(key, defaults.get(key))
+        if not _same_value(ours, spec.kwargs[key]):
+            origin = "recorded" if key in recorded else "the registered default, unrecorded"
+            _fail(
+                path,
+                f"exported for {key}={ours!r} ({origin}), but the env has "
+                f"{key}={spec.kwargs[key]!r}: the same action means another motion{trained}",
+            )
+
+
+def _same_value(a: Any, b: Any) -> bool:
+    """Whether two env kwargs are equal: None only equals None; numbers and per-joint lists
+    compare as float arrays (300 equals 300.0, a number equals a list of it)."""
+    if a is None or b is None:
+        return a is None and b is None
+    try:
+        first, second = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
+    except (TypeError, ValueError):
+        return bool(a == b)
+    return bool(np.array_equal(first, second))
 
 
 # ================================================================================ the policy
@@ -449,7 +510,17 @@ def load_onnx(path: str | Path, env: gym.Env | None = None, threads: int = 1) ->
     size = file.stat().st_size
     if size > MAX_BYTES:
         _fail(file, f"{size} bytes, larger than this loader reads ({MAX_BYTES})")
-    data = file.read_bytes()
+    return load_onnx_bytes(file.read_bytes(), env, threads, file)
+
+
+def load_onnx_bytes(
+    data: bytes, env: gym.Env | None = None, threads: int = 1, name: str | Path = "<bytes>"
+) -> OnnxPolicy:
+    """`load_onnx` of a file's contents held in memory (the export checks its bytes before it
+    writes them); `name` stands for the file in error messages and the policy's name."""
+    file = Path(name)
+    if len(data) > MAX_BYTES:
+        _fail(file, f"{len(data)} bytes, larger than this loader reads ({MAX_BYTES})")
     try:
         model = onnx.load_model_from_string(data)
     except (DecodeError, ValueError, RuntimeError) as error:
@@ -476,6 +547,7 @@ def load_onnx(path: str | Path, env: gym.Env | None = None, threads: int = 1) ->
 
 
 __all__ = [
+    "ACTION_SCALING_KWARGS",
     "FORMAT",
     "FORMAT_VERSION",
     "ONNX_FILE",
@@ -487,5 +559,6 @@ __all__ = [
     "check_model_safety",
     "find_onnx",
     "load_onnx",
+    "load_onnx_bytes",
     "read_metadata",
 ]

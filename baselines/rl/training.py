@@ -51,6 +51,7 @@ from baselines.rl.train_envs import VEC_ENVS, build_vec_env, check_goal_env, mak
 from baselines.rl.zoo_config import (
     ALLOWED_NAMES,
     RunConfig,
+    config_record,
     load_config_file,
     load_run_config,
     parse_entry,
@@ -191,7 +192,7 @@ def train(
         "normalize": run_config.normalize is not None,
         "seed": settings.seed,
         "n_envs": settings.n_envs,
-        "config": run_config.source,
+        "config": config_record(run_config.source),
     }
     if settings.checkpoint:
         model, clock, rows = _restore(
@@ -263,13 +264,14 @@ def train(
     if checkpoints.last_saved != model.num_timesteps:
         checkpoints.save()
     _save_final(model, run_dir)
+    title = run_title(algo, env_id, settings.env_kwargs, run_config.uses_her)
+    plot_learning_curve(curve.rows, run_dir / CURVE_PNG, title=title)
+    # run.json complete before the export, which may fail (and leaves model.zip usable)
+    _update_run_json(run_dir, curve.rows, int(model.num_timesteps), settings.total)
     if export or (run_dir / ONNX_FILE).exists():
         report = export_trained(model, run_dir)
         if verbose:
             print(report)
-    title = run_title(algo, env_id, settings.env_kwargs, run_config.uses_her)
-    plot_learning_curve(curve.rows, run_dir / CURVE_PNG, title=title)
-    _update_run_json(run_dir, curve.rows, int(model.num_timesteps), settings.total)
     return TrainResult(
         model,
         run_dir,
