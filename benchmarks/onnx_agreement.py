@@ -3,7 +3,8 @@
     python benchmarks/onnx_agreement.py [--agents DIR] [--observations 1000] [--calls 2000]
                                         [--json FILE] [--quick]
 
-For every agent directory in data/agents/ (model.zip + model.onnx + run.json): half of
+For every agent directory in data/agents/ (model.zip + model.onnx + run.json; one with a
+model.zip and no model.onnx is listed and fails the run): half of
 `--observations` are real env observations, from episodes (seeds 0, 1, ...) that the exported
 policy drives in the env and settings the agent was trained in; the other half are sampled from
 the observation space, the normalised entries drawn like the training data (mean + std * N(0, 1)
@@ -120,6 +121,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     if not directories:
         raise SystemExit(f"no agent with model.zip and {ONNX_FILE} under {args.agents}")
+    # every shipped agent is covered: one with a model.zip and no export is a failure
+    unexported = sorted(
+        path.parent.name
+        for path in args.agents.glob("*/model.zip")
+        if not (path.parent / ONNX_FILE).is_file()
+    )
     results = [measure(directory, args.observations, args.calls) for directory in directories]
     header = ["agent", "algo", "obs", "max |diff| rollout", "max |diff| space", "ONNX us", "SB3 us"]
     table = [
@@ -136,8 +143,10 @@ def main(argv: list[str] | None = None) -> int:
     ]
     print(common.markdown_table(header, table))
     print(f"(tolerance {TOLERANCE}; predict: median of {args.calls} single-observation calls)")
+    if unexported:
+        print(f"not exported (no {ONNX_FILE}, not measured): {', '.join(unexported)}")
     common.write_result(args, "onnx_agreement", results, values={"tolerance": TOLERANCE})
-    return 0 if all(r["within_tolerance"] for r in results) else 1
+    return 0 if all(r["within_tolerance"] for r in results) and not unexported else 1
 
 
 if __name__ == "__main__":
