@@ -150,15 +150,22 @@ def table_columns(entry: dict[str, Any], results: list[dict[str, Any]]) -> list[
     return [m for m in wanted if any(m in r["metrics"] for r in results)]
 
 
+#: The env kwargs that belong to an agent rather than to the task: its control mode and the
+#: mode's settings (servo gains, step sizes). An agent runs with its own; the other kwargs are
+#: task settings, which an entry's must match.
+AGENT_KWARGS = ("control_mode", "kp", "kd", "ee_max_step", "joint_max_step")
+
+
 def shipped_agents(
     env_id: str, env_kwargs: dict[str, Any] | None = None
 ) -> list[tuple[str, dict[str, Any]]]:
     """(policy spec, env kwargs to run it with) of every agent in data/agents/ trained on
     `env_id` with the task settings of `env_kwargs`.
 
-    An agent acts in the control mode it was trained in, on the entry's settings; an agent
-    trained with other task settings (ArmTrack-v0's task reference, where the entry asks for
-    the joint one) belongs to another entry and is left out."""
+    An agent acts in the control mode it was trained in (with that mode's settings,
+    `AGENT_KWARGS`), on the entry's settings; an agent trained with other task settings
+    (ArmTrack-v0's task reference, where the entry asks for the joint one) belongs to another
+    entry and is left out."""
     env_kwargs = dict(env_kwargs or {})
     found = []
     for meta_path in sorted(AGENTS_DIR.glob(f"*/{RUN_JSON}")):
@@ -166,7 +173,7 @@ def shipped_agents(
         if meta.get("env_id") != env_id:
             continue
         trained = dict(meta.get("env_kwargs") or {})
-        settings = {key: value for key, value in trained.items() if key != "control_mode"}
+        settings = {key: value for key, value in trained.items() if key not in AGENT_KWARGS}
         if any(env_kwargs.get(key) != value for key, value in settings.items()):
             continue
         found.append((f"{meta['algo']}:{meta_path.parent}", {**env_kwargs, **trained}))

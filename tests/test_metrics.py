@@ -212,7 +212,7 @@ def test_shipped_agents_fit_only_the_entries_of_their_task_settings(tmp_path, mo
     for name, kwargs in (
         ("joint_agent", {"control_mode": "torque_gravcomp", "reference": "joint"}),
         ("task_agent", {"control_mode": "ee_delta", "reference": "task"}),
-        ("reach_agent", {"control_mode": "ee_delta"}),
+        ("reach_agent", {"control_mode": "ee_delta", "kp": 100.0}),
     ):
         (tmp_path / name).mkdir()
         env_id = "ArmReach-v0" if name == "reach_agent" else "ArmTrack-v0"
@@ -229,7 +229,8 @@ def test_shipped_agents_fit_only_the_entries_of_their_task_settings(tmp_path, mo
     task = compare.shipped_agents("ArmTrack-v0", {"control_mode": "torque", "reference": "task"})
     assert [spec for spec, _ in task] == [f"ppo:{tmp_path / 'task_agent'}"]
     reach = compare.shipped_agents("ArmReach-v0", {"control_mode": "torque"})
-    assert reach == [(f"ppo:{tmp_path / 'reach_agent'}", {"control_mode": "ee_delta"})]
+    # (the servo gains are the agent's, like its control mode)
+    assert reach == [(f"ppo:{tmp_path / 'reach_agent'}", {"control_mode": "ee_delta", "kp": 100.0})]
 
 
 # ----------------------------------------------------------------- violations
