@@ -320,6 +320,8 @@ def onnx_model(
         raise ValueError(f"unknown source key(s) {unknown}; valid: {list(SOURCE_KEYS)}")
     model.policy.set_training_mode(False)
     actor = OnnxableActor(model, vecnormalize).to("cpu").eval()
+    # (first: a missing env id or control mode fails before the trace)
+    metadata = _metadata(actor, source or {}, env_id, env_kwargs)
     batch = th.export.Dim("batch")
     # torch's exporter reports its progress on stdout and warns about things of its own (a
     # missing torchvision, axis renaming): quiet here, errors still raise.
@@ -360,7 +362,7 @@ def onnx_model(
         f"{FORMAT} {FORMAT_VERSION}, see baselines/rl/onnx_policy.py)."
     )
     del proto.metadata_props[:]
-    for key, value in _metadata(actor, source or {}, env_id, env_kwargs).items():
+    for key, value in metadata.items():
         proto.metadata_props.add(key=key, value=value)
     onnx.checker.check_model(proto, full_check=True)
     return proto
