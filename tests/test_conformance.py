@@ -9,8 +9,9 @@ from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 from arm_envs import ENV_IDS
+from arm_envs.control import CONTROL_MODES
 
-MODES = ["torque", "joint_position", "ee_delta"]
+MODES = list(CONTROL_MODES)
 
 
 def supported(env_id: str) -> list[str]:

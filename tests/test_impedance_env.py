@@ -281,7 +281,7 @@ def test_success_asks_the_arm_to_press_where_the_reference_is_in_the_surface():
     assert last_press > 0
     hover = np.zeros(3)  # the arm stays where it starts, 10-30 cm off the table
     for step in range(1, 251):
-        _, reward, _, _, info = env.step(hover)
+        *_, info = env.step(hover)
         assert info["max_contact_force"] == 0.0
         if info["pressing"]:
             assert info["reward_position"] == -info["position_error"]

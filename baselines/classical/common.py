@@ -439,7 +439,13 @@ def load_nominal_arm(env: gym.Env, model_xml: str | Path | None = None) -> Arm:
     expected: dict[str, int] = {}
     if "q" in layout:
         expected["the observation's q"] = layout["q"].stop - layout["q"].start
-    if getattr(base, "control_mode", None) in ("torque", "joint_position"):
+    # (the modes with one action per joint)
+    if getattr(base, "control_mode", None) in (
+        "torque",
+        "torque_gravcomp",
+        "joint_position",
+        "joint_delta",
+    ):
         expected["the action"] = int(np.prod(cast(gym.spaces.Box, env.action_space).shape))
     wrong = [f"{size} ({what})" for what, size in expected.items() if size != arm.n]
     if wrong or not expected:
