@@ -61,7 +61,8 @@ def test_checkers(reference, mode):
 
 
 def test_ee_delta_cannot_track_a_joint_reference():
-    with pytest.raises(ValueError, match=r"valid: \['torque', 'joint_position'\]"):
+    valid = r"valid: \['torque', 'torque_gravcomp', 'joint_position', 'joint_delta'\]"
+    with pytest.raises(ValueError, match=valid):
         make(reference="joint", control_mode="ee_delta")
     with pytest.raises(
         ValueError, match=r"control_mode 'force' is not available.*valid: \['torque'"
