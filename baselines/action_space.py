@@ -14,8 +14,8 @@ directory, so a later call with other --algos or --modes evaluates only what cha
 holds every complete run in OUT, whichever call trained it.
 
 Writes OUT/action_space.md (the table), OUT/action_space.json and OUT/action_space.png (the
-curves' `final_within_1cm_rate`: the fraction of evaluation episodes whose final distance is at
-most 1 cm, against env steps and against wall-clock seconds,
+curves' `final_within_1cm_rate`, the fraction of evaluation episodes whose final distance is at
+most 1 cm, and their success rate at 5 cm, against env steps and against wall-clock seconds,
 one line per algorithm and mode), and a run directory per agent (OUT/<algo>_<mode>; a run of
 another seed there is refused). Runs of a mode or algorithm not asked for this time join the
 table when they are complete at this call's budget.
@@ -254,44 +254,51 @@ def _cell(value: float | None) -> str:
 
 
 def _plot(path: Path, rows: list[dict[str, Any]]) -> None:
+    """Two rows of panels, against env steps and wall-clock seconds: the curves' fraction of
+    episodes ending within 1 cm (`final_within_1cm_rate`), and their success rate (the env's
+    5 cm rule)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    figure, axes = plt.subplots(2, 2, figsize=(11, 7), sharey=True)
     colours = dict(
         zip(MODES, ("tab:red", "tab:orange", "tab:blue", "tab:purple", "tab:green"), strict=True)
+    )
+    curves = (
+        ("final_within_1cm_rate", "final distance <= 1 cm (%)"),
+        ("success_rate", "success at 5 cm (%)"),
     )
     for row in rows:
         curve = row["curve"]
         if not curve:
             continue
-        label = (
-            f"{row['algo'].upper()}{'+HER' if row['algo'] == 'sac' else ''} {row['control_mode']}"
-        )
+        algo = row["algo"].upper() + ("+HER" if row["algo"] == "sac" else "")
         style = "-" if row["algo"] == "ppo" else "--"
-        within = [100.0 * point.get("final_within_1cm_rate", float("nan")) for point in curve]
-        for axis, key in ((axes[0], "steps"), (axes[1], "wall_clock_s")):
-            axis.plot(
-                [point[key] for point in curve],
-                within,
-                style,
-                marker="o",
-                markersize=3,
-                color=colours.get(row["control_mode"], "black"),
-                label=label,
-            )
-    axes[0].set_xlabel("env steps")
-    axes[1].set_xlabel("wall-clock s (training + evaluation)")
-    axes[0].set_ylabel("final distance <= 1 cm (% of the curve's episodes)")
-    for axis in axes:
-        axis.set_xscale("log")
-        axis.set_ylim(-2, 102)
-        axis.grid(alpha=0.3)
-    axes[1].legend(fontsize=8, loc="upper left")
+        for line, (key, _) in enumerate(curves):
+            values = [100.0 * point.get(key, float("nan")) for point in curve]
+            for column, x in enumerate(("steps", "wall_clock_s")):
+                axes[line, column].plot(
+                    [point[x] for point in curve],
+                    values,
+                    style,
+                    marker="o",
+                    markersize=3,
+                    color=colours.get(row["control_mode"], "black"),
+                    label=f"{algo} {row['control_mode']}",
+                )
+    for line, (_, label) in enumerate(curves):
+        axes[line, 0].set_ylabel(label)
+        for axis in axes[line]:
+            axis.set_xscale("log")
+            axis.set_ylim(-2, 102)
+            axis.grid(alpha=0.3)
+    axes[1, 0].set_xlabel("env steps")
+    axes[1, 1].set_xlabel("wall-clock s (training + evaluation)")
+    axes[0, 1].legend(fontsize=7, loc="upper left")
     figure.suptitle(
-        f"{ENV_ID}: final distance within 1 cm by control mode (PPO solid, SAC+HER dashed)"
+        f"{ENV_ID} by control mode (PPO solid, SAC+HER dashed; the learning curves' episodes)"
     )
     figure.tight_layout()
     figure.savefig(path, dpi=90)
