@@ -63,14 +63,21 @@ ArmTrack-v0:
     features_extractor_kwargs: {pairs: [[20, 0, 7], [27, 7, 7]]}
 
 # ArmImpedance-v0 (flat observation: q, dq, ee position and velocity, then the reference's
-# position and velocity from index 20, phase). Control mode for RL: ee_delta. TrackingErrorPolicy
-# with the errors ee_pos_ref - ee_pos and ee_vel_ref - ee_vel, as for ArmTrack-v0. The task's
-# success asks for the force limit at every substep and the recoveries after the pulses, not for
-# contact: see data/agents/ArmImpedance-v0_ppo/README.md for what the agent does at the surface.
+# position and velocity from index 20, phase). Control mode for RL: ee_delta, with servo gains a
+# quarter of the defaults (kp) and half (kd): with the default, stiff servos a target a few mm
+# into the table already exceeds the 30 N limit, and PPO learns to stay off the surface (500k
+# steps: no contact at all, so no success since the task asks for contact). TrackingErrorPolicy
+# with the errors ee_pos_ref - ee_pos and ee_vel_ref - ee_vel, as for ArmTrack-v0. Measured on 2
+# shared CPU cores: data/agents/ArmImpedance-v0_ppo/README.md (it presses, but does not meet the
+# force limit and the recoveries together: the observation holds no force, and the servo
+# target it moves is hidden).
 ArmImpedance-v0:
-  env_kwargs: {control_mode: ee_delta}
+  env_kwargs:
+    control_mode: ee_delta
+    kp: [200.0, 200.0, 100.0, 100.0, 50.0, 25.0, 12.5]
+    kd: [40.0, 40.0, 20.0, 20.0, 7.5, 4.0, 2.0]
   n_envs: 8
-  n_timesteps: 500000
+  n_timesteps: 1000000
   policy: baselines.rl.agents.TrackingErrorPolicy
   normalize: false
   n_steps: 256
