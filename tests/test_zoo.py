@@ -21,10 +21,15 @@ import gymnasium as gym
 import pytest
 import yaml
 
-pytest.importorskip("rl_zoo3")
-import rl_zoo3.exp_manager
+# (first through baselines.rl.zoo_config, which undoes rl_zoo3's patch of Gymnasium's TimeLimit
+# for this process: the other test modules' envs must stay as they are)
+from baselines.rl.zoo_config import gymnasium_kept_as_is
+
+with gymnasium_kept_as_is():
+    pytest.importorskip("rl_zoo3")
+    import rl_zoo3.exp_manager
+    from rl_zoo3.exp_manager import ExperimentManager
 import torch
-from rl_zoo3.exp_manager import ExperimentManager
 
 import arm_envs  # noqa: F401
 from baselines.config import CONFIG_DIR, ConfigError
@@ -115,6 +120,23 @@ def test_every_entry_builds_its_model_as_rl_zoo_reads_it(
     if isinstance(ours.policy, type):
         assert isinstance(model.policy, ours.policy)
     model.env.close()
+
+
+def test_reading_configs_leaves_gymnasium_unpatched() -> None:
+    """rl_zoo3's import replaces Gymnasium's TimeLimit (its envs then add
+    info["TimeLimit.truncated"]); the project's reading undoes it, so importing baselines.train
+    changes no env."""
+    import gymnasium.wrappers
+    import numpy
+
+    assert gymnasium.wrappers.TimeLimit.__module__.startswith("gymnasium.")
+    assert "TimeLimit" not in vars(gym.envs.registration)
+    assert "bool8" not in vars(numpy)
+    env = gym.make("ArmReach-v0")
+    env.reset(seed=0)
+    for _ in range(150):
+        *_, truncated, info = env.step(env.action_space.sample())
+    assert truncated and "TimeLimit.truncated" not in info
 
 
 def test_baselines_train_evaluates_no_config_string(

@@ -47,7 +47,6 @@ from typing import Any
 
 import gymnasium as gym
 import torch as th
-from rl_zoo3.exp_manager import ExperimentManager
 from stable_baselines3 import HerReplayBuffer
 from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
@@ -57,6 +56,40 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 import arm_envs  # (registers the env ids, which the zoo's ExperimentManager looks up)
 from baselines.config import CONFIG_DIR, ConfigError, load_yaml
 from baselines.rl.agents import algo_class
+
+
+@contextlib.contextmanager
+def gymnasium_kept_as_is() -> Iterator[None]:
+    """Undo, on leaving, what importing rl_zoo3 does to other libraries: rl_zoo3.gym_patches
+    replaces Gymnasium's TimeLimit (so every env made afterwards adds
+    info["TimeLimit.truncated"] at its time limit) and sets numpy.bool8. The project reads
+    configs with the zoo's code but keeps Gymnasium's envs as they are; `python -m
+    rl_zoo3.train` and `baselines.zoo` run the zoo with its patch, as it expects."""
+    import gymnasium.envs.registration
+    import gymnasium.wrappers
+    import gymnasium.wrappers.common
+    import numpy
+
+    places = (gymnasium.wrappers, gymnasium.wrappers.common, gymnasium.envs.registration)
+    # (what each module held under the name before: the registration module holds none)
+    saved = [vars(place).get("TimeLimit", _ABSENT) for place in places]
+    had_bool8 = "bool8" in vars(numpy)
+    try:
+        yield
+    finally:
+        for place, original in zip(places, saved, strict=True):
+            if original is _ABSENT:
+                vars(place).pop("TimeLimit", None)
+            else:
+                vars(place)["TimeLimit"] = original
+        if not had_bool8:
+            vars(numpy).pop("bool8", None)
+
+
+_ABSENT = object()
+
+with gymnasium_kept_as_is():
+    from rl_zoo3.exp_manager import ExperimentManager
 
 #: The repository root (configs/' parent): run.json records a config inside it relative to it.
 REPO_ROOT = CONFIG_DIR.parent
