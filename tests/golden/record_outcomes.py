@@ -97,6 +97,8 @@ def _cases() -> list[dict[str, Any]]:
         _case("reach/torque/seed2", reach, SHORT, seed=2, action_seed=2),
         _case("reach/joint_position", reach, SHORT, kwargs={"control_mode": "joint_position"}),
         _case("reach/ee_delta", reach, SHORT, kwargs={"control_mode": "ee_delta"}),
+        _case("reach/torque_gravcomp", reach, SHORT, kwargs={"control_mode": "torque_gravcomp"}),
+        _case("reach/joint_delta", reach, SHORT, kwargs={"control_mode": "joint_delta"}),
         _case("reach/sparse", reach, SHORT, kwargs={"reward_type": "sparse"}),
         _case(
             "reach/sparse/ee_delta/near_target",
