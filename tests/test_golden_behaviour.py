@@ -1,5 +1,7 @@
-"""The envs behave bit for bit as at 919b2a9: every case of tests/golden/record_outcomes.py,
-run with the current code, returns what was recorded there (tests/golden/outcomes.json):
+"""The envs behave bit for bit as at 31e301b (as at 919b2a9, but for ArmImpedance-v0's
+contact-asking reward and success, its press info, and the new modes' cases): every case of
+tests/golden/record_outcomes.py, run with the current code, returns what was recorded there
+(tests/golden/outcomes.json):
 the same observations, rewards, flags and infos, values and types, at every reset and step.
 
 On a difference the failure names the case, the first event that differs (the reset or the

@@ -1,10 +1,10 @@
 """Record what the envs return, bit for bit, for a fixed list of cases: the golden outcomes that
 `tests/test_golden_behaviour.py` holds the current code to.
 
-    PYTHONPATH=/tmp/pre .venv/bin/python tests/golden/record_outcomes.py --source /tmp/pre
+    PYTHONPATH=/tmp/pre .venv/bin/python /tmp/pre/tests/golden/record_outcomes.py --source /tmp/pre
 
-records against the checkout in --source (a worktree of the reference commit, 919b2a9: `git
-worktree add /tmp/pre 919b2a9`) and writes tests/golden/outcomes.json. Re-record only when a
+records against the checkout in --source (a worktree of the reference commit, 31e301b: `git
+worktree add /tmp/pre 31e301b`) and writes tests/golden/outcomes.json. Re-record only when a
 change of behaviour is intended (or MuJoCo / numpy changed), and say so in the commit.
 
 A case is a run of events: the reset ("R"), then steps ("S"), with a reset after every episode
@@ -45,7 +45,7 @@ PART_HEX = 8
 FORMAT = 1
 #: The commit the recording is of (the behaviour the refactor keeps); re-recording from another
 #: commit changes it here.
-REFERENCE_COMMIT = "919b2a9"
+REFERENCE_COMMIT = "31e301b"
 
 # ------------------------------------------------------------------ the cases
 #: The full episodes (the registered max_episode_steps, the TimeLimit's truncation).
@@ -565,7 +565,7 @@ def main(argv: list[str] | None = None) -> int:
         "--source",
         type=Path,
         required=True,
-        help="the checkout whose arm_envs is recorded (e.g. a worktree of 919b2a9)",
+        help="the checkout whose arm_envs is recorded (e.g. a worktree of 31e301b)",
     )
     parser.add_argument("--out", type=Path, default=OUTCOMES)
     args = parser.parse_args(argv)
