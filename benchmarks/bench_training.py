@@ -13,8 +13,11 @@ is of the training env's kind), with no evaluation or checkpoint inside the run 
 one and no progress bar: collecting the rollouts plus PPO's updates (and saving the model). The
 best round of each is kept. One torch thread, as `baselines.train` uses.
 
-The three runs must train the same agent (the vector envs are equal step for step): each row
-says whether its final policy weights equal DummyVecEnv's, bit for bit.
+Each row says whether its final policy weights equal DummyVecEnv's, bit for bit. The native env
+trains the same agent (its steps equal DummyVecEnv's). SubprocVecEnv's episodes are the same too
+(observations equal bit for bit), but its rewards reach PPO as float64 (it stacks the workers'
+Python floats) where DummyVecEnv stores float32, so its updates differ in the last bits and so
+do its weights.
 
 --json (benchmarks/common.py's schema): `rows` {vec_env, timesteps, seconds (best round),
 steps_per_second, speedup_vs_dummy, same_weights_as_dummy, rounds_seconds (every round)}.
