@@ -10,11 +10,13 @@ Episode i is reset with seed + i, so every policy meets the same targets and dis
 two policies compare side by side.
 Metrics are computed by the evaluator from `info` and the simulation's actuator forces; the policy
 sees only observations. A metric whose `info` key an env does not report is left out (no column),
-never guessed. Besides the env's own `success_rate`:
+never guessed.
 
-- `success_rate_at_1cm`, `success_rate_at_1mm`: the fraction of episodes that succeed by the
-  env's own rule (its final `is_success`: on ArmImpedance-v0 the force limit and the recoveries
-  too), were not ended by a safety stop, and whose end-effector error (`distance` on ArmReach,
+- `success_rate`: the fraction of episodes that succeed by the env's own rule (the final
+  `is_success`: on ArmImpedance-v0 the force limit, the recoveries and the contact too) and were
+  not ended by a safety stop (a halted robot has not done its task, whatever its state then).
+- `success_rate_at_1cm`, `success_rate_at_1mm`: the fraction of episodes that succeed (as
+  `success_rate` counts them) and whose end-effector error (`distance` on ArmReach,
   `ee_error` on ArmTrack, `position_error` on ArmImpedance) is within the threshold (<=) at
   every step whose end time lies within the last 0.5 s of the episode (with 0.02 s steps: the
   last 26 step ends, T - 0.5 s ... T). An episode shorter than 0.5 s never counts.
@@ -96,8 +98,10 @@ def episode_metrics(
     final = infos[-1]
     tau = np.array(trace.tau)
     dq = np.array(trace.dq) if trace.dq else np.zeros((1, len(torque_limits)))
+    stopped = any(info.get("safety_stop") for info in infos)
+    succeeded = bool(final.get("is_success", False)) and not stopped
     metrics: dict[str, float] = {
-        "success": float(bool(final.get("is_success", False))),
+        "success": float(succeeded),
         "return": float(np.sum(trace.rewards)),
         "torque_rms_nm": float(np.sqrt(np.mean(tau**2))),
         "torque_effort": float(np.mean(np.sum((tau / torque_limits) ** 2, axis=1))),
@@ -109,9 +113,6 @@ def episode_metrics(
     error_key = next((key for key in ERROR_KEYS if key in final), None)
     if error_key is not None:
         errors = np.array([info.get(error_key, np.nan) for info in infos], dtype=np.float64)
-        succeeded = bool(final.get("is_success", False)) and not any(
-            info.get("safety_stop") for info in infos
-        )
         for name, threshold in STRICT_THRESHOLDS.items():
             held = succeeded and held_within(errors, dt, threshold)
             metrics[f"success_at_{name}"] = float(held)

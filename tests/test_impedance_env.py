@@ -272,7 +272,7 @@ def test_compliant_controller_passes_and_a_stiff_one_exceeds_the_limit():
 
 def test_success_asks_the_arm_to_press_where_the_reference_is_in_the_surface():
     """A policy that stays off the surface meets the force limit but not the task: success
-    needs contact at half the press steps at least (pending until the last one), and a press
+    needs contact at half the press steps at least (judged after the last one), and a press
     step without contact costs the whole position error."""
     env = make(control_mode="ee_delta")
     task = env.unwrapped.task
@@ -285,15 +285,27 @@ def test_success_asks_the_arm_to_press_where_the_reference_is_in_the_surface():
         assert info["max_contact_force"] == 0.0
         if info["pressing"]:
             assert info["reward_position"] == -info["position_error"]
-        assert info["is_success"] == (step <= last_press), step  # pending, then failed
+        assert not info["is_success"], step  # the press ahead, then failed
     assert info["press_steps"] > 20 and info["press_contact_steps"] == 0
     lenient = make(control_mode="ee_delta", min_contact_fraction=0.0)
     lenient.reset(seed=2, options={"disturbance": False})
-    for _ in range(250):
+    for step in range(1, 251):
         *_, info = lenient.step(hover)
-    assert info["is_success"]
+        assert info["is_success"] == (step > last_press)  # no contact asked: after the press
     soft = run_episode(make(), seed=2, stiffness=SOFT[0], damping=SOFT[1])
     assert soft["press_contact_steps"] >= 0.5 * soft["press_steps"] > 0 and soft["is_success"]
+
+
+def test_an_episode_cut_short_before_its_press_fails():
+    """Success is not given while the press is ahead, so an episode whose time limit comes
+    before it ends unsuccessful, whatever the controller."""
+    short = gym.make("ArmImpedance-v0", max_episode_steps=30)
+    obs, _ = short.reset(seed=2, options={"disturbance": False})
+    assert short.unwrapped.task.rows.last_press_step[0] > 30
+    for step in range(1, 31):
+        obs, _, _, truncated, info = short.step(impedance(short, obs, *SOFT))
+        assert not info["is_success"] and truncated == (step == 30)
+    assert info["max_contact_force"] <= 30.0  # (the force limit alone would have passed)
 
 
 def test_pulse_recovery_decides_success():

@@ -265,6 +265,8 @@ def test_strict_success_needs_the_envs_own_success_and_no_safety_stop():
     stopped = [dict(info) for info in held]
     stopped[-1]["safety_stop"] = "joint4 velocity 1.5 rad/s beyond its limit 1.309 rad/s"
     assert metrics_of(stopped)["success_at_1cm"] == 0.0
+    assert metrics_of(stopped)["success"] == 0.0  # a halted robot has not done its task
+    assert metrics_of(held)["success"] == 1.0
 
 
 def test_violation_rates_are_the_fraction_of_steps():

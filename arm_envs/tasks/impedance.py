@@ -191,16 +191,17 @@ class ImpedanceTask(Task):
     Surface: `surface_friction` (sliding friction coefficient) and `surface_timeconst` (the
     contact's solref time constant, s; MuJoCo's default is 0.02, keep it >= 2 timesteps).
 
-    Success (`is_success`, so far): the contact force has stayed at or under `force_limit` at
+    Success (`is_success`, at a step): the contact force has stayed at or under `force_limit` at
     every physics substep; after each pulse the position error was within `return_tolerance`
     m at every step of its recovery window: from `recovery_time` s after the pulse ended, for
     another `recovery_hold` s (given pulses: or until the next pulse starts; a pulse followed by
     another before its recovery time is up is not judged on its own); and the arm pressed: it
     touched the surface (any contact force during the step) at no fewer than
     `min_contact_fraction` of the press steps, the steps whose reference lies at least half the
-    penetration inside the surface (`info["press_steps"]`, `info["press_contact_steps"]`; judged
-    once the last press step is past, pending before). Without it a policy that never touches
-    the surface would meet the force limit by staying away.
+    penetration inside the surface (`info["press_steps"]`, `info["press_contact_steps"]`),
+    judged once the last press step is past: before it `is_success` is False (the press is still
+    to come), so an episode cut short before its press has not succeeded. Without the contact a
+    policy that never touches the surface would meet the force limit by staying away.
 
     Tool tilt (`info["tool_tilt"]`, rad): the angle between the tool axis (the end-effector
     site's z axis) and the surface normal at the step's final state; 0 when the tool presses
@@ -729,10 +730,9 @@ class ImpedanceTask(Task):
                 (rows.max_contact_force <= self.force_limit)
                 & (rows.pulses_recovered == rows.pulses_checked)
                 & ~rows.window_failed
-                & (
-                    (step <= rows.last_press_step)  # (pending until the press is over)
-                    | (rows.press_contact_steps >= self.min_contact_fraction * rows.press_steps)
-                )
+                # (not yet, while the press is ahead: an episode cut short before it fails)
+                & (step > rows.last_press_step)
+                & (rows.press_contact_steps >= self.min_contact_fraction * rows.press_steps)
             ),
         }
         if action is not None:  # (a reset has no substeps: its one force is the reset state's)
