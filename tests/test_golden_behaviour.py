@@ -1,4 +1,4 @@
-"""The envs behave bit for bit as at 31e301b (as at 919b2a9, but for ArmImpedance-v0's
+"""The envs behave bit for bit as at d8889bc (as at 919b2a9, but for ArmImpedance-v0's
 contact-asking reward and success, its press info, and the new modes' cases): every case of
 tests/golden/record_outcomes.py, run with the current code, returns what was recorded there
 (tests/golden/outcomes.json):

@@ -3,8 +3,8 @@
 
     PYTHONPATH=/tmp/pre .venv/bin/python /tmp/pre/tests/golden/record_outcomes.py --source /tmp/pre
 
-records against the checkout in --source (a worktree of the reference commit, 31e301b: `git
-worktree add /tmp/pre 31e301b`) and writes tests/golden/outcomes.json. Re-record only when a
+records against the checkout in --source (a worktree of the reference commit, d8889bc: `git
+worktree add /tmp/pre d8889bc`) and writes tests/golden/outcomes.json. Re-record only when a
 change of behaviour is intended (or MuJoCo / numpy changed), and say so in the commit.
 
 A case is a run of events: the reset ("R"), then steps ("S"), with a reset after every episode
@@ -45,7 +45,7 @@ PART_HEX = 8
 FORMAT = 1
 #: The commit the recording is of (the behaviour the refactor keeps); re-recording from another
 #: commit changes it here.
-REFERENCE_COMMIT = "31e301b"
+REFERENCE_COMMIT = "d8889bc"
 
 # ------------------------------------------------------------------ the cases
 #: The full episodes (the registered max_episode_steps, the TimeLimit's truncation).
@@ -565,7 +565,7 @@ def main(argv: list[str] | None = None) -> int:
         "--source",
         type=Path,
         required=True,
-        help="the checkout whose arm_envs is recorded (e.g. a worktree of 31e301b)",
+        help="the checkout whose arm_envs is recorded (e.g. a worktree of d8889bc)",
     )
     parser.add_argument("--out", type=Path, default=OUTCOMES)
     args = parser.parse_args(argv)
