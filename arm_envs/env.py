@@ -1042,7 +1042,8 @@ ArmTrackEnv = task_env(
     the episode, so `max_episode_steps=N` is honoured (past duration + hold the reference holds
     its final point; for another `duration` pass the matching N as well); constructed
     directly, the task truncates at duration + hold (see `ArmEnv.follows_time_limit`).
-    Control modes: torque and joint_position; ee_delta too for the task reference.
+    Control modes: torque, torque_gravcomp, joint_position, joint_delta; ee_delta too for the
+    task reference.
     Reset options: `reference` ({"start_qpos", "goal_qpos"} or {"start_qpos", "goal_pos"}, any
     subset; the rest is sampled) and `qpos` (start somewhere else than the reference's start).
     """,
@@ -1065,20 +1066,23 @@ ArmImpedanceEnv = task_env(
     Contact forces are judged at every physics substep. Reward: `position_weight` * -(position
     error in free motion, tangential error near the surface, m) + `force_weight` * -(the step's
     peak contact force above `force_limit`, N) + `effort_weight` * -(sum of squared torques /
-    torque limits); terms in `info` with `position_error`, `contact_force` (arm-surface, via
-    mj_contactForce, at the step's last substep), `contact_force_peak` (the largest over the
+    torque limits); terms in `info` with `position_error`, `contact_force` (arm-surface, the
+    contact sensor's reading at the step's last substep), `contact_force_peak` (the largest over the
     step's substeps), `contact_force_substeps` (each substep's, after a step), `max_contact_force`
     (the episode's largest peak), `tool_tilt` (rad, the tool axis against the surface normal),
     `external_force` (the pulse, N), `free_motion`, `pulses_recovered`, `pulses_checked`,
-    `phase`. `is_success` (so far): the contact force never exceeded `force_limit` at any
-    substep, and after every pulse the arm was back within `return_tolerance` m of p0 within
-    `recovery_time` s and stayed there for `recovery_hold` s.
+    `pressing` (the step's reference at least half the penetration inside the surface),
+    `press_steps`, `press_contact_steps` (so far), `phase`. `is_success`: the contact force never
+    exceeded `force_limit` at any substep, after every pulse the arm was back within
+    `return_tolerance` m of p0 within `recovery_time` s and stayed there for `recovery_hold` s,
+    and it touched the surface at `min_contact_fraction` of the press steps (False until the
+    last press step is past).
 
     Episode: sum(segment_durations) + hold = 5.0 s, 250 steps by default (the registered
     max_episode_steps). Made by `gym.make`, the TimeLimit alone ends the episode, so
     `max_episode_steps=N` is honoured (past the reference's end it holds its final point, no
     pulses); constructed directly, the task truncates at its end (`ArmEnv.follows_time_limit`).
-    Control modes: torque, joint_position, ee_delta.
+    Control modes: torque, torque_gravcomp, joint_position, joint_delta, ee_delta.
     Reset options: `reference` ({"start_qpos", "free_move", "slide"}, any subset), `disturbance`
     (True: random pulses, False: none, or a list of {"time", "duration", "force"}), `qpos`.
     """,

@@ -4,7 +4,8 @@
 #   python -m rl_zoo3.train --algo ppo --env ArmReach-v0 --gym-packages arm_envs \
 #       --conf-file configs/ppo.yml --env-kwargs control_mode:"'ee_delta'"
 # rl_zoo3 (2.9.2) builds its evaluation env, and rl_zoo3.record_video its env, without an entry's
-# env_kwargs: give them again with --env-kwargs (README.md, "Reinforcement learning").
+# env_kwargs: give them all again with --env-kwargs (README.md, "Reinforcement learning": the
+# command line's replace the entry's, so ArmImpedance-v0 needs its kp and kd there too).
 # Dicts are YAML mappings (env_kwargs must be one: the zoo hands it to gym.make as is). The zoo's
 # "dict(...)" strings also work for policy_kwargs, normalize and replay_buffer_kwargs; rl_zoo3
 # eval()s them, baselines.train parses them as literals (baselines/rl/zoo_config.py).
@@ -39,10 +40,11 @@ ArmReach-v0:
 # the MLP also gets the tracking errors q_ref - q and dq_ref - dq (the `pairs`: reference start,
 # measured start, length, into the observation), unnormalised (joint angles and speeds are of
 # order one, and the errors must stay errors). Measured on 2 shared CPU cores, the numbers in
-# data/agents/ArmTrack-v0_ppo/README.md. What did not learn in 300k-1M steps (final joint error
-# 0.14-2.5 rad against the 0.05 rad RMS success): joint_position (absolute servo targets), with or
-# without the error features and VecNormalize; torque_gravcomp with the error features. The
-# task reference needs other errors: configs/ppo_track_task.yml.
+# data/agents/ArmTrack-v0_ppo/README.md. What did not learn (seed 0, 200k-400k steps each,
+# stopped on a plateau, not shipped; docs/rl.md): joint_position (absolute servo targets), with
+# VecNormalize or with the error features (final joint error 1.2-2.6 rad against the 0.05 rad RMS
+# success); torque_gravcomp with the error features (0.13 rad, joints up to 1.9x their speed
+# limits). The task reference needs other errors: configs/ppo_track_task.yml.
 ArmTrack-v0:
   env_kwargs: {control_mode: joint_delta, reference: joint}
   n_envs: 8
@@ -65,8 +67,9 @@ ArmTrack-v0:
 # ArmImpedance-v0 (flat observation: q, dq, ee position and velocity, then the reference's
 # position and velocity from index 20, phase). Control mode for RL: ee_delta, with servo gains a
 # quarter of the defaults (kp) and half (kd): with the default, stiff servos a target a few mm
-# into the table already exceeds the 30 N limit, and PPO learns to stay off the surface (500k
-# steps: no contact at all, so no success since the task asks for contact). TrackingErrorPolicy
+# into the table already exceeds the 30 N limit, and PPO learns to stay off the surface (seed 0,
+# stopped at 425k steps, not shipped: at most one of the 74 press steps in contact, no success,
+# since the task asks for contact). TrackingErrorPolicy
 # with the errors ee_pos_ref - ee_pos and ee_vel_ref - ee_vel, as for ArmTrack-v0. Measured on 2
 # shared CPU cores: data/agents/ArmImpedance-v0_ppo/README.md (it presses, but does not meet the
 # force limit and the recoveries together: the observation holds no force, and the servo

@@ -9,8 +9,8 @@
 # ArmTrack-v0 with reference="task" (flat observation: q, dq, ee position and velocity, then
 # ee_pos_ref, ee_vel_ref, ee_acc_ref from index 20, phase). Control mode for RL: ee_delta.
 # TrackingErrorPolicy with the errors ee_pos_ref - ee_pos and ee_vel_ref - ee_vel (without them
-# PPO with VecNormalize ends 300k steps at 16 cm RMS, no success). Measured on 2 shared CPU cores:
-# data/agents/ArmTrack-v0_ppo_task/README.md.
+# PPO with VecNormalize ends 300k steps at 10 cm RMS, no success; seed 0, not shipped).
+# Measured on 2 shared CPU cores: data/agents/ArmTrack-v0_ppo_task/README.md.
 ArmTrack-v0:
   env_kwargs: {control_mode: ee_delta, reference: task}
   n_envs: 8
