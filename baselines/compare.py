@@ -22,6 +22,7 @@ What OUT receives, `<entry>` being `entry_slug(env, env_kwargs)` (e.g. ArmTrack-
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import sys
 import time
@@ -156,6 +157,30 @@ def table_columns(entry: dict[str, Any], results: list[dict[str, Any]]) -> list[
 AGENT_KWARGS = ("control_mode", "kp", "kd", "ee_max_step", "joint_max_step")
 
 
+def env_defaults(env_id: str) -> dict[str, Any]:
+    """The env kwargs `gym.make(env_id)` uses when given none: the registered ones over the env
+    class's own defaults."""
+    spec = gym.spec(env_id)
+    creator = gym.envs.registration.load_env_creator(spec.entry_point)  # type: ignore[arg-type]
+    defaults = {
+        name: parameter.default
+        for name, parameter in inspect.signature(creator).parameters.items()
+        if parameter.default is not inspect.Parameter.empty
+    }
+    return {**defaults, **spec.kwargs}
+
+
+def agent_label(spec: str, kwargs: dict[str, Any], env_id: str) -> str:
+    """ "ppo (ee_delta)", or "ppo (ee_delta; kp, kd)" for an agent run with other than the
+    default settings of its control mode."""
+    defaults = env_defaults(env_id)
+    changed = [
+        key for key in AGENT_KWARGS[1:] if key in kwargs and kwargs[key] != defaults.get(key)
+    ]
+    mode = kwargs.get("control_mode", defaults.get("control_mode", "torque"))
+    return f"{spec.split(':')[0]} ({mode}{'; ' + ', '.join(changed) if changed else ''})"
+
+
 def shipped_agents(
     env_id: str, env_kwargs: dict[str, Any] | None = None
 ) -> list[tuple[str, dict[str, Any]]]:
@@ -173,8 +198,14 @@ def shipped_agents(
         if meta.get("env_id") != env_id:
             continue
         trained = dict(meta.get("env_kwargs") or {})
-        settings = {key: value for key, value in trained.items() if key not in AGENT_KWARGS}
-        if any(env_kwargs.get(key) != value for key, value in settings.items()):
+        # Both sides resolved against the env's defaults: a setting one of them leaves out is
+        # its default (an agent trained on the defaults does not fit an entry on a wall).
+        defaults = env_defaults(env_id)
+        keys = (set(trained) | set(env_kwargs)) - set(AGENT_KWARGS)
+        if any(
+            trained.get(key, defaults.get(key)) != env_kwargs.get(key, defaults.get(key))
+            for key in keys
+        ):
             continue
         found.append((f"{meta['algo']}:{meta_path.parent}", {**env_kwargs, **trained}))
     return found
@@ -201,12 +232,9 @@ def run_entry(
         # agents by their directory name (ArmReach-v0_ppo, ..._ppo_torque), policies by name
         plot_name = Path(spec.partition(":")[2]).name if ":" in spec else spec
         plot_dir = out / "trajectories" / slug / plot_name
-        # a trained agent: named by algorithm and control mode
-        name = (
-            f"{spec.split(':')[0]} ({kwargs.get('control_mode', 'torque')})"
-            if ":" in spec
-            else spec
-        )
+        # a trained agent: named by algorithm and control mode, and the mode's settings it
+        # changed (its servo gains, its step size), which the entry's title does not show
+        name = agent_label(spec, kwargs, env_id) if ":" in spec else spec
         result = evaluate(
             env_id,
             spec,

@@ -231,6 +231,13 @@ def test_shipped_agents_fit_only_the_entries_of_their_task_settings(tmp_path, mo
     reach = compare.shipped_agents("ArmReach-v0", {"control_mode": "torque"})
     # (the servo gains are the agent's, like its control mode)
     assert reach == [(f"ppo:{tmp_path / 'reach_agent'}", {"control_mode": "ee_delta", "kp": 100.0})]
+    # An entry's setting the agent's run.json leaves out is compared with the env's default: the
+    # joint agent (reference "joint", the default) fits an entry that names no reference.
+    assert [s for s, _ in compare.shipped_agents("ArmTrack-v0", {"control_mode": "torque"})] == [
+        f"ppo:{tmp_path / 'joint_agent'}"
+    ]
+    # and an agent trained on the defaults does not fit an entry with other task settings
+    assert compare.shipped_agents("ArmReach-v0", {"distance_threshold": 0.01}) == []
 
 
 # ----------------------------------------------------------------- violations
@@ -485,3 +492,12 @@ def test_comparison_writes_each_entrys_table_beside_the_whole(tmp_path, monkeypa
     assert [row.split(" | ")[0] for row in reach_rows] == ["| policy", "| ik", "| joint_trajectory"]
     results = json.loads((out / "comparison.json").read_text())
     assert [r["policy"] for r in results] == ["ik", "joint_trajectory", "computed_torque"]
+
+
+def test_an_agents_label_names_the_control_mode_settings_it_changed():
+    assert compare.agent_label("sac:d", {"control_mode": "ee_delta"}, "ArmReach-v0") == (
+        "sac (ee_delta)"
+    )
+    soft = {"control_mode": "ee_delta", "kp": [1.0] * 7, "kd": [0.1] * 7, "ee_max_step": 0.02}
+    # (ee_max_step at its default is not named)
+    assert compare.agent_label("ppo:d", soft, "ArmImpedance-v0") == "ppo (ee_delta; kp, kd)"
