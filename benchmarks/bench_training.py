@@ -19,8 +19,10 @@ trains the same agent (its steps equal DummyVecEnv's). SubprocVecEnv's episodes 
 Python floats) where DummyVecEnv stores float32, so its updates differ in the last bits and so
 do its weights.
 
---json (benchmarks/common.py's schema): `rows` {vec_env, timesteps, seconds (best round),
-steps_per_second, speedup_vs_dummy, same_weights_as_dummy, rounds_seconds (every round)}.
+--json (benchmarks/common.py's schema): `rows` {vec_env, timesteps (the env steps run: whole
+rollouts), seconds (best round), steps_per_second, speedup_vs_dummy, same_weights_every_round
+(the rounds' final weights equal: the run is deterministic), same_weights_as_dummy,
+rounds_seconds (every round)}.
 """
 
 from __future__ import annotations
@@ -58,8 +60,9 @@ def weights_digest(model_zip: Path) -> str:
     return digest.hexdigest()
 
 
-def train_once(vec_env: str, timesteps: int, seed: int, out: Path) -> tuple[float, str]:
-    """Training seconds of one run (its evaluations left out), and its final weights' digest."""
+def train_once(vec_env: str, timesteps: int, seed: int, out: Path) -> tuple[float, int, str]:
+    """Training seconds of one run (its evaluations left out), the env steps it took (whole
+    rollouts: at least `timesteps`) and its final weights' digest."""
     from baselines.rl.training import train
 
     train(
@@ -75,21 +78,23 @@ def train_once(vec_env: str, timesteps: int, seed: int, out: Path) -> tuple[floa
         verbose=0,
     )
     meta = json.loads((out / "run.json").read_text())
-    return float(meta["final_eval"]["train_s"]), weights_digest(out / "model.zip")
+    seconds = float(meta["final_eval"]["train_s"])
+    return seconds, int(meta["num_timesteps"]), weights_digest(out / "model.zip")
 
 
 def main(argv: list[str] | None = None) -> dict:
     args = common.parse(parser(), argv, quick={"timesteps": 4096, "rounds": 1})
     th.set_num_threads(1)
     seconds: dict[str, list[float]] = {name: [] for name in args.vec_envs}
-    digests: dict[str, str] = {}
+    digests: dict[str, list[str]] = {name: [] for name in args.vec_envs}
+    steps: dict[str, int] = {}
     with tempfile.TemporaryDirectory(prefix="bench_training_") as scratch:
         for round_index in range(args.rounds):
             for name in args.vec_envs:
                 out = Path(scratch) / f"{name}_{round_index}"
-                elapsed, digest = train_once(name, args.timesteps, args.seed, out)
+                elapsed, steps[name], digest = train_once(name, args.timesteps, args.seed, out)
                 seconds[name].append(elapsed)
-                digests[name] = digest
+                digests[name].append(digest)
                 print(f"round {round_index + 1}: {name:8s} {elapsed:7.1f} s", flush=True)
     dummy = min(seconds["dummy"]) if "dummy" in seconds else None
     rows = []
@@ -98,12 +103,13 @@ def main(argv: list[str] | None = None) -> dict:
         rows.append(
             {
                 "vec_env": name,
-                "timesteps": args.timesteps,
+                "timesteps": steps[name],
                 "seconds": best,
-                "steps_per_second": args.timesteps / best,
+                "steps_per_second": steps[name] / best,
                 "speedup_vs_dummy": None if dummy is None else dummy / best,
+                "same_weights_every_round": len(set(digests[name])) == 1,
                 "same_weights_as_dummy": (
-                    None if "dummy" not in digests else digests[name] == digests["dummy"]
+                    None if "dummy" not in digests else digests[name][0] == digests["dummy"][0]
                 ),
                 "rounds_seconds": seconds[name],
             }

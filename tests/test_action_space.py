@@ -70,13 +70,44 @@ def test_the_training_benchmark_runs_every_vector_env_and_compares_their_weights
     finally:
         sys.path.remove(str(ROOT / "benchmarks"))
     out = tmp_path / "training.json"
-    data = bench_training.main(["--quick", "--json", str(out)])
+    data = bench_training.main(["--quick", "--rounds", "2", "--json", str(out)])
     assert json.loads(out.read_text()) == data
     rows = {row["vec_env"]: row for row in data["rows"]}
     assert set(rows) == {"native", "subproc", "dummy"}
     for row in rows.values():
-        assert row["timesteps"] == 4096 and row["seconds"] > 0
+        assert row["timesteps"] == 4096 and row["seconds"] > 0 and len(row["rounds_seconds"]) == 2
+        assert row["same_weights_every_round"] is True  # each training is deterministic
     assert rows["native"]["same_weights_as_dummy"] is True  # the same training, bit for bit
-    assert rows["dummy"]["same_weights_as_dummy"] is True
     # (SubprocVecEnv hands PPO float64 rewards, DummyVecEnv float32: its weights may differ)
-    assert isinstance(rows["subproc"]["same_weights_as_dummy"], bool)
+
+
+@pytest.mark.slow
+def test_subprocvecenv_steps_the_same_episodes_as_dummyvecenv():
+    """What docs/rl.md says of SubprocVecEnv: the same observations bit for bit; only the
+    rewards' dtype differs (float64 against DummyVecEnv's float32), by at most a float32 ulp."""
+    import numpy as np
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    def run(cls):
+        venv = make_vec_env(
+            "arm_envs:ArmReach-v0",  # (the workers import arm_envs, which registers the id)
+            n_envs=2,
+            seed=0,
+            vec_env_cls=cls,
+            env_kwargs={"control_mode": "ee_delta"},
+        )
+        rng = np.random.default_rng(0)
+        observations, rewards = [venv.reset()["observation"].copy()], []
+        for _ in range(160):  # past an episode's end (150 steps): the autoreset too
+            obs, reward, _, _ = venv.step(rng.uniform(-1, 1, (2, 3)).astype(np.float32))
+            observations.append(obs["observation"].copy())
+            rewards.append(reward.copy())
+        venv.close()
+        return np.array(observations), np.array(rewards)
+
+    dummy_obs, dummy_rewards = run(DummyVecEnv)
+    subproc_obs, subproc_rewards = run(SubprocVecEnv)
+    np.testing.assert_array_equal(subproc_obs, dummy_obs)
+    assert dummy_rewards.dtype == np.float32 and subproc_rewards.dtype == np.float64
+    np.testing.assert_array_equal(subproc_rewards.astype(np.float32), dummy_rewards)
