@@ -449,3 +449,22 @@ def test_shipped_agent_loads_and_reaches(name: str) -> None:
         f"{name} no longer reaches the seed-0 target (final distance {info['distance']:.3f} m): "
         "did the env change? Retrain with the command in its README.md"
     )
+
+
+def test_a_run_records_the_code_it_trained_with():
+    """run.json's "code": the checkout's commit (from git itself, independently) and whether
+    tracked files differed from it."""
+    import subprocess
+
+    from baselines.rl.training import code_version
+    from baselines.rl.zoo_config import REPO_ROOT
+
+    done = subprocess.run(
+        ["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=REPO_ROOT, check=False
+    )
+    code = code_version()
+    if done.returncode != 0:  # (not a git checkout: nothing to record)
+        assert code == {"git_commit": None, "git_dirty": None}
+        return
+    assert code["git_commit"] == done.stdout.strip()
+    assert isinstance(code["git_dirty"], bool)

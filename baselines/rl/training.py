@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import subprocess
 import sys
 import warnings
 from dataclasses import dataclass
@@ -50,6 +51,7 @@ from baselines.rl.export import ONNX_FILE, ExportReport, export_onnx, versions
 from baselines.rl.train_envs import VEC_ENVS, build_vec_env, check_goal_env, make_env_factory
 from baselines.rl.zoo_config import (
     ALLOWED_NAMES,
+    REPO_ROOT,
     RunConfig,
     config_record,
     load_config_file,
@@ -551,8 +553,33 @@ def _write_run_json(
         "hyperparams": config.raw,
         "command": command,
         "versions": _versions(),
+        "code": code_version(),
     }
     atomic_write_text(run_dir / RUN_JSON, json.dumps(record, indent=2, default=str))
+
+
+def code_version() -> dict[str, Any]:
+    """The project's code a run trained with: the git commit of the checkout `baselines` is
+    imported from and whether tracked files differed from it (None for both outside a git
+    checkout, e.g. an installed wheel)."""
+
+    def git(*args: str) -> str | None:
+        try:
+            done = subprocess.run(
+                ["git", *args],
+                capture_output=True,
+                text=True,
+                cwd=REPO_ROOT,
+                check=False,
+                timeout=30,
+            )
+        except (OSError, subprocess.TimeoutExpired):
+            return None
+        return done.stdout.strip() if done.returncode == 0 else None
+
+    commit = git("rev-parse", "HEAD")
+    status = git("status", "--porcelain", "--untracked-files=no") if commit else None
+    return {"git_commit": commit, "git_dirty": None if status is None else bool(status)}
 
 
 def _read_run_json(run_dir: Path) -> dict[str, Any]:
