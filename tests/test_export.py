@@ -657,6 +657,9 @@ def test_the_env_id_and_the_action_scaling_kwargs_must_match(
         r"env has ee_max_step=0.05",
     ):
         load_onnx(reach, wider)
+    # an action held for another time (frame_skip physics steps) is another motion too
+    with pytest.raises(AgentLoadError, match=r"exported for frame_skip=10 .*env has frame_skip=5"):
+        load_onnx(reach, gym.make("ArmReach-v0", control_mode="ee_delta", frame_skip=5))
     # what is not an ee_delta action's scale does not matter to it
     assert isinstance(
         load_onnx(reach, gym.make("ArmReach-v0", control_mode="ee_delta", joint_max_step=0.1)),

@@ -28,10 +28,10 @@ Loading into an env checks more than the spaces, since torque, torque_gravcomp, 
 and joint_delta all take 7 numbers in [-1, 1]: the file must record a control mode, equal to the
 env's (a file without one is refused for an env that has a control mode; load it with env=None
 to get the file's own spaces); the env's id must be the recorded env_id (where the env has a
-spec); and the kwargs that scale the action in that mode (ee_max_step in ee_delta,
-joint_max_step in joint_delta, kp and kd in the position modes: `ACTION_SCALING_KWARGS`) must
-equal the recorded env_kwargs' values, a key the file does not record standing for the env id's
-registered default.
+spec); and the kwargs that scale the action in that mode (frame_skip in every mode, ee_max_step
+in ee_delta, joint_max_step in joint_delta, kp and kd in the position modes:
+`ACTION_SCALING_KWARGS`) must equal the recorded env_kwargs' values, a key the file does not
+record standing for the env id's registered default.
 
 Why loading a stranger's file runs none of their code: the file is parsed as protobuf (no pickle,
 no import); models with operators outside the standard domains ("", "ai.onnx", "ai.onnx.ml"),
@@ -72,13 +72,14 @@ ALGOS = ("ppo", "sac")
 STANDARD_DOMAINS = ("", "ai.onnx", "ai.onnx.ml")
 ACTION_OUTPUT = "action"
 #: per control mode, the env kwargs that change what an action means (its scale, the gains that
-#: turn it into torque): they must be the ones the actor was trained with
+#: turn it into torque, how long it is held: frame_skip physics steps): they must be the ones the
+#: actor was trained with
 ACTION_SCALING_KWARGS: dict[str, tuple[str, ...]] = {
-    "torque": (),
-    "torque_gravcomp": (),
-    "joint_position": ("kp", "kd"),
-    "joint_delta": ("joint_max_step", "kp", "kd"),
-    "ee_delta": ("ee_max_step", "kp", "kd"),
+    "torque": ("frame_skip",),
+    "torque_gravcomp": ("frame_skip",),
+    "joint_position": ("frame_skip", "kp", "kd"),
+    "joint_delta": ("frame_skip", "joint_max_step", "kp", "kd"),
+    "ee_delta": ("frame_skip", "ee_max_step", "kp", "kd"),
 }
 #: the largest file this loader reads (a 64x64 actor is about 30 kB)
 MAX_BYTES = 256 << 20
