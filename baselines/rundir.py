@@ -27,6 +27,7 @@ import os
 import pickle
 import re
 import struct
+import subprocess
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
@@ -91,6 +92,25 @@ def atomic_write(path: str | Path, write: Callable[[str], Any]) -> Path:
         raise
     _fsync_directory(path.parent)
     return path
+
+
+def code_version(root: str | Path) -> dict[str, Any]:
+    """The code in the git checkout at `root`: its commit and whether tracked files differ from
+    it (None for both outside a git checkout, e.g. an installed wheel). What a run records of the
+    code it trained with, and a benchmark of the code it measured."""
+
+    def git(*args: str) -> str | None:
+        try:
+            done = subprocess.run(
+                ["git", *args], capture_output=True, text=True, cwd=root, check=False, timeout=30
+            )
+        except (OSError, subprocess.TimeoutExpired):
+            return None
+        return done.stdout.strip() if done.returncode == 0 else None
+
+    commit = git("rev-parse", "HEAD")
+    status = git("status", "--porcelain", "--untracked-files=no") if commit else None
+    return {"git_commit": commit, "git_dirty": None if status is None else bool(status)}
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:

@@ -51,12 +51,13 @@ import json
 import math
 import os
 import platform
-import subprocess
 import sys
 import time
 from collections.abc import Callable, Hashable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
+
+from baselines.rundir import code_version
 
 SCHEMA = 1
 #: The fields of a result, in the order written.
@@ -154,20 +155,7 @@ def dumps(data: Any) -> str:
 def machine() -> dict[str, Any]:
     """Where the benchmark ran: CPUs, load, Python, the versions that matter, the commit."""
 
-    def git(*args: str) -> str:
-        try:
-            done = subprocess.run(
-                ["git", *args],
-                capture_output=True,
-                text=True,
-                cwd=REPO_ROOT,
-                check=False,
-                timeout=30,
-            )
-        except (OSError, subprocess.TimeoutExpired):
-            return ""
-        return done.stdout.strip()
-
+    code = code_version(REPO_ROOT)
     versions: dict[str, str | None] = {}
     for package in ("mujoco", "gymnasium", "numpy", "mink"):
         try:
@@ -181,8 +169,8 @@ def machine() -> dict[str, Any]:
         "platform": platform.platform(),
         "mujoco_gl": os.environ.get("MUJOCO_GL"),
         "versions": versions,
-        "git_commit": git("rev-parse", "--short", "HEAD"),
-        "git_dirty": bool(git("status", "--porcelain", "--untracked-files=no")),
+        "git_commit": (code["git_commit"] or "")[:7],
+        "git_dirty": bool(code["git_dirty"]),
     }
 
 

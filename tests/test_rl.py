@@ -456,13 +456,13 @@ def test_a_run_records_the_code_it_trained_with():
     tracked files differed from it."""
     import subprocess
 
-    from baselines.rl.training import code_version
     from baselines.rl.zoo_config import REPO_ROOT
+    from baselines.rundir import code_version
 
     done = subprocess.run(
         ["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=REPO_ROOT, check=False
     )
-    code = code_version()
+    code = code_version(REPO_ROOT)
     if done.returncode != 0:  # (not a git checkout: nothing to record)
         assert code == {"git_commit": None, "git_dirty": None}
         return

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import subprocess
 import sys
 import warnings
 from dataclasses import dataclass
@@ -72,6 +71,7 @@ from baselines.rundir import (
     AgentLoadError,
     atomic_write,
     atomic_write_text,
+    code_version,
     read_latest_checkpoint,
     remove_stale_temporaries,
 )
@@ -553,33 +553,9 @@ def _write_run_json(
         "hyperparams": config.raw,
         "command": command,
         "versions": _versions(),
-        "code": code_version(),
+        "code": code_version(REPO_ROOT),
     }
     atomic_write_text(run_dir / RUN_JSON, json.dumps(record, indent=2, default=str))
-
-
-def code_version() -> dict[str, Any]:
-    """The project's code a run trained with: the git commit of the checkout `baselines` is
-    imported from and whether tracked files differed from it (None for both outside a git
-    checkout, e.g. an installed wheel)."""
-
-    def git(*args: str) -> str | None:
-        try:
-            done = subprocess.run(
-                ["git", *args],
-                capture_output=True,
-                text=True,
-                cwd=REPO_ROOT,
-                check=False,
-                timeout=30,
-            )
-        except (OSError, subprocess.TimeoutExpired):
-            return None
-        return done.stdout.strip() if done.returncode == 0 else None
-
-    commit = git("rev-parse", "HEAD")
-    status = git("status", "--porcelain", "--untracked-files=no") if commit else None
-    return {"git_commit": commit, "git_dirty": None if status is None else bool(status)}
 
 
 def _read_run_json(run_dir: Path) -> dict[str, Any]:
