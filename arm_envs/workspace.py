@@ -76,9 +76,11 @@ class Workspace:
 
     def unreachable(self, point: np.ndarray) -> str | None:
         """Why the site cannot be at `point` (a finite 3-vector), or None if it can."""
-        distance = float(np.linalg.norm(point - self.shoulder))
+        # math.hypot scales its arguments: finite for any finite point (np.linalg.norm squares
+        # first, so a coordinate beyond ~1e154 m gave an overflow warning and "inf m").
+        distance = math.hypot(*(float(value) for value in np.subtract(point, self.shoulder)))
         if point[2] < 0.0:
-            return f"below the floor (z = {point[2]:.3f} m < 0)"
+            return f"below the floor (z = {_metres(point[2])} m < 0)"
         if math.hypot(point[0], point[1]) < self.base_radius and point[2] < self.base_height:
             return (
                 f"inside the base (within {self.base_radius:.3f} m of its axis and below "
@@ -86,7 +88,7 @@ class Workspace:
             )
         if distance > self.outer_radius:
             return (
-                f"beyond the arm's reach: {distance:.3f} m from the shoulder at "
+                f"beyond the arm's reach: {_metres(distance)} m from the shoulder at "
                 f"{self.shoulder.round(4).tolist()}, reach {self.outer_radius:.3f} m"
             )
         if distance < self.inner_radius:
@@ -103,6 +105,12 @@ class Workspace:
         if reason is not None:
             raise ValueError(f"{name} {np.asarray(value).tolist()} is out of reach: {reason}")
         return value
+
+
+def _metres(value: float) -> str:
+    """A length for a message: millimetres as "0.956"; an absurd one as "1.73e+300", not as
+    its three hundred digits."""
+    return f"{value:.3f}" if abs(value) < 1e6 else f"{value:.3g}"
 
 
 def _inner_radius(

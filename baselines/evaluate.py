@@ -10,7 +10,9 @@ Episode i is reset with seed + i, so every policy meets the same targets and dis
 two policies compare side by side.
 Metrics are computed by the evaluator from `info` and the simulation's actuator forces; the policy
 sees only observations. A metric whose `info` key an env does not report is left out (no column),
-never guessed.
+never guessed. `--json` is strict JSON, written atomically: a metric without a value (NaN, e.g.
+the time to success where no episode succeeded) is `null`. The `--json`, `--plot` and `--video`
+paths are checked before the first episode.
 
 - `success_rate`: the fraction of episodes that succeed by the env's own rule (the final
   `is_success`: on ArmImpedance-v0 the force limit, the recoveries and the contact too) and were
@@ -52,6 +54,7 @@ import numpy as np
 import arm_envs  # noqa: F401  (registers the env ids)
 from baselines import load_policy
 from baselines.output_names import entry_slug
+from baselines.outputs import check_output_arguments, output_folder, write_json
 from baselines.rollout import EpisodeTrace, run_episode
 from baselines.rundir import trained_env_kwargs
 from baselines.video import EpisodeRecorder, check_video_dir, policy_stem, safe_stem
@@ -319,9 +322,13 @@ def evaluate(
     into one MP4 there, `video_name`.mp4 (default: the env id, its kwargs and the policy, as
     compare names its files), captioned with `video_label` (default: the policy's name); the
     result's "video" is its path. The folder is checked before any episode runs. Recording
-    changes nothing the policy or the metrics see (frames are drawn between steps)."""
+    changes nothing the policy or the metrics see (frames are drawn between steps).
+    `plot_dir` is checked (a folder, writable) before any episode runs too: a bad one found
+    only after the evaluation would lose it."""
     if not (isinstance(episodes, int) and episodes > 0):
         raise ValueError(f"episodes must be a positive int, got {episodes!r}")
+    if plot_dir is not None:
+        plot_dir = output_folder(plot_dir, "plot_dir")
     if video_dir is not None:
         if isinstance(video_episodes, bool) or not (
             isinstance(video_episodes, int) and video_episodes > 0
@@ -459,6 +466,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--video-episodes needs --video DIR")
     if args.video_episodes < 1:
         parser.error(f"--video-episodes must be a positive integer, got {args.video_episodes}")
+    # Before any episode: a --json or --plot path found unusable after the run would lose it
+    # (--video is checked by `evaluate` itself, writer included, before its first episode).
+    check_output_arguments(
+        parser, files={"--json": args.json}, folders={"--plot": args.plot, "--video": args.video}
+    )
     try:
         result = evaluate(
             args.env,
@@ -480,9 +492,8 @@ def main(argv: list[str] | None = None) -> int:
         f"seeds {result['seed']}..{result['seed'] + result['episodes'] - 1}"
     )
     print(format_table([result]))
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(result, indent=2))
+    if args.json:  # strict JSON (a NaN metric as null), written atomically
+        write_json(args.json, result)
     for plot in result.get("plots", []):
         print(f"wrote {plot}")
     if "video" in result:

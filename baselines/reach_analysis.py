@@ -1,6 +1,7 @@
 """Reachability analysis of desired end-effector positions (the course's exercise, as a tool).
 
     python -m baselines.reach_analysis data/desired_end_effector_positions.npy [--json OUT]
+        [--max-targets N]
 
 For each target (an N x 3 array of positions in metres, world frame) it solves position IK with
 and without the nullspace posture term, then decides whether the target is reachable *in the
@@ -8,15 +9,26 @@ scene*: IK alone would happily put the flange below the floor or fold the arm in
 converged solution still has to be free of contact with the floor and base. It prints per target:
 reachable or not and why, the residual distance, the joint solution, its distance to the posture,
 and the iterations.
+
+The targets file is a `.npy` file of one array (`np.save`), read without unpickling anything: an
+(N, 3) array of finite numbers, 1 <= N <= `MAX_TARGETS` (`--max-targets` raises the bound; each
+target takes two IK solves, about 20 ms). Real floating-point dtypes up to 64 bits (float16,
+float32, float64, either byte order) and integers are converted to float64, exactly (an integer
+that float64 cannot hold exactly is refused); every other dtype (bool, complex, long double,
+strings, datetimes, objects, structured records) and every other format (.npz archives, pickles,
+text) is refused with an error naming the file and what it holds. A progress bar (tqdm, where it
+is installed) shows on stderr while the targets are solved. `--json` is strict JSON (no NaN or
+Infinity tokens), written atomically; its path is checked before the first solve.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import os
 import sys
+from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import mujoco
 import numpy as np
@@ -24,23 +36,135 @@ import numpy as np
 from arm_envs.ik import solve_ik
 from arm_envs.robot import COURSE_POSTURE, HOME_QPOS, SCENE_XML, Arm
 from arm_envs.workspace import Workspace
+from baselines.outputs import check_output_arguments, write_json
+
+#: The most targets one analysis takes unless told otherwise (`max_targets`, `--max-targets`):
+#: about half an hour of IK solves on one core, shown with a progress bar.
+MAX_TARGETS = 100_000
+#: How a file of another format starts, to name it in the error.
+_FOREIGN_MAGIC = (
+    (b"PK\x03\x04", "a zip archive (an .npz of several arrays?): save one array with np.save"),
+    (b"PK\x05\x06", "an empty zip archive"),
+    (b"\x80", "a pickle, which is never unpickled: save a numeric array with np.save"),
+)
 
 
-def load_targets(path: str | Path) -> np.ndarray:
-    """An (N, 3) float array of finite positions from a .npy file, or a clear error."""
+class TargetsError(ValueError):
+    """A targets file or array that is not an (N, 3) set of finite positions; the message names
+    the file (or `targets`) and what was found."""
+
+
+def load_targets(path: str | os.PathLike[str], max_targets: int = MAX_TARGETS) -> np.ndarray:
+    """An (N, 3) float64 array of finite positions from a .npy file, or a clear error (a
+    FileNotFoundError where the file is missing, else a `TargetsError`, a ValueError, naming the
+    file). The header is read first: a file of the wrong dtype, shape or size is refused before
+    its data is read, and nothing is ever unpickled."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"targets must be a path to a .npy file, got {type(path).__name__}")
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise FileNotFoundError(f"targets file not found: {path}")
+    if not path.is_file():
+        raise TargetsError(f"{path}: not a file (a .npy file of an N x 3 array is expected)")
     try:
-        targets = np.load(path, allow_pickle=False)
-    except (ValueError, OSError) as error:
-        raise ValueError(f"{path}: not a numeric .npy array ({error})") from error
-    if targets.ndim != 2 or targets.shape[1] != 3 or not np.issubdtype(targets.dtype, np.number):
-        raise ValueError(f"{path}: expected an N x 3 array of positions, got shape {targets.shape}")
-    if not np.all(np.isfinite(targets)):
-        bad = np.flatnonzero(~np.all(np.isfinite(targets), axis=1)).tolist()
-        raise ValueError(f"{path}: rows {bad} are not finite")
-    return targets.astype(np.float64)
+        with path.open("rb") as stream:
+            shape, dtype = _npy_header(stream, path)
+            _check_layout(shape, dtype, str(path), max_targets)
+            stream.seek(0)
+            targets = np.lib.format.read_array(stream, allow_pickle=False)
+    except OSError as error:
+        raise TargetsError(f"{path}: cannot be read ({error.strerror or error})") from error
+    except (ValueError, EOFError) as error:
+        if isinstance(error, TargetsError):
+            raise
+        raise TargetsError(f"{path}: not a whole .npy array ({error})") from error
+    return check_targets(targets, str(path), max_targets)
+
+
+def check_targets(
+    targets: Any, source: str = "targets", max_targets: int = MAX_TARGETS
+) -> np.ndarray:
+    """`targets` as a C-contiguous (N, 3) float64 array of finite positions (the dtypes the
+    module docstring lists, converted exactly), or a `TargetsError` naming `source`."""
+    if isinstance(targets, np.ndarray):
+        array = targets
+    else:
+        try:
+            array = np.asarray(targets)
+        except (ValueError, TypeError) as error:  # ragged lists
+            raise TargetsError(f"{source}: not an N x 3 array of positions ({error})") from error
+    _check_layout(array.shape, array.dtype, source, max_targets)
+    if array.dtype.kind in "iu" and np.any((array > 2**53) | (array < -(2**53))):
+        raise TargetsError(
+            f"{source}: integer positions beyond 2**53 cannot be held exactly as float64"
+        )
+    converted = np.ascontiguousarray(array, dtype=np.float64)
+    finite = np.isfinite(converted).all(axis=1)
+    if not finite.all():
+        bad = np.flatnonzero(~finite)
+        listed = bad[:10].tolist()
+        more = f" (and {bad.size - 10} more)" if bad.size > 10 else ""
+        raise TargetsError(f"{source}: rows {listed}{more} are not finite")
+    return converted
+
+
+def _npy_header(stream: IO[bytes], path: Path) -> tuple[tuple[int, ...], np.dtype[Any]]:
+    """The shape and dtype of the .npy file open in `stream` (its header only), or a
+    TargetsError naming another format."""
+    start = stream.read(8)
+    if not start:
+        raise TargetsError(f"{path}: the file is empty (a .npy file of an N x 3 array is expected)")
+    for magic, what in _FOREIGN_MAGIC:
+        if start.startswith(magic) and what:
+            raise TargetsError(f"{path}: {what}, not a .npy file")
+    if not start.startswith(b"\x93NUMPY"):
+        raise TargetsError(
+            f"{path}: not a .npy file (text or another format: {start[:8]!r}...); save the "
+            "targets with np.save(path, array)"
+        )
+    stream.seek(0)
+    try:
+        version = np.lib.format.read_magic(stream)
+        if version == (1, 0):
+            shape, _, dtype = np.lib.format.read_array_header_1_0(stream)
+        elif version == (2, 0):
+            shape, _, dtype = np.lib.format.read_array_header_2_0(stream)
+        else:  # (3.0 differs only for structured field names, which are refused anyway)
+            raise TargetsError(f"{path}: .npy format version {version} is not supported")
+    except (ValueError, SyntaxError, EOFError) as error:
+        if isinstance(error, TargetsError):
+            raise
+        raise TargetsError(f"{path}: a broken .npy header ({error})") from error
+    return tuple(shape), np.dtype(dtype)
+
+
+def _check_layout(
+    shape: tuple[int, ...], dtype: np.dtype[Any], source: str, max_targets: int
+) -> None:
+    """A TargetsError naming `source` unless `shape` is (N, 3) with 1 <= N <= max_targets and
+    `dtype` one the module docstring accepts."""
+    if dtype.names is not None or dtype.hasobject:
+        what = "an object (pickled)" if dtype.hasobject else "a structured"
+        raise TargetsError(
+            f"{source}: expected an N x 3 array of numbers, got {what} array of dtype {dtype}"
+        )
+    accepted = (dtype.kind == "f" and dtype.itemsize <= 8) or dtype.kind in "iu"
+    if not accepted:
+        raise TargetsError(
+            f"{source}: expected real numbers (float16/32/64 or integers), got dtype {dtype}"
+        )
+    if len(shape) != 2 or shape[1] != 3:
+        raise TargetsError(
+            f"{source}: expected an N x 3 array of positions, got shape {tuple(shape)}"
+        )
+    if shape[0] < 1:
+        raise TargetsError(f"{source}: holds no targets (shape {tuple(shape)})")
+    if shape[0] > max_targets:
+        raise TargetsError(
+            f"{source}: {shape[0]} targets, more than the {max_targets} one analysis takes "
+            f"(about {20 * shape[0] / 1000 / 60:.0f} min of IK solves); split the file or "
+            "raise the bound (--max-targets)"
+        )
 
 
 def _collisions(model: mujoco.MjModel, data: mujoco.MjData, q: np.ndarray) -> list[str]:
@@ -56,14 +180,22 @@ def _collisions(model: mujoco.MjModel, data: mujoco.MjData, q: np.ndarray) -> li
     return sorted(touched)
 
 
-def analyse(targets: np.ndarray, posture: np.ndarray = COURSE_POSTURE) -> list[dict[str, Any]]:
-    """One record per target, in input order."""
+def analyse(
+    targets: Any,
+    posture: np.ndarray = COURSE_POSTURE,
+    max_targets: int = MAX_TARGETS,
+    progress: bool = False,
+) -> list[dict[str, Any]]:
+    """One record per target, in input order. `targets` is checked as `check_targets` checks
+    it (an (N, 3) array, at most `max_targets` rows); `progress`: a progress bar on stderr."""
+    targets = check_targets(targets, "targets", max_targets)
     model = mujoco.MjModel.from_xml_path(str(SCENE_XML))
     arm = Arm(model)
     data = mujoco.MjData(model)
     workspace = Workspace.of(arm)
     records = []
-    for index, target in enumerate(targets):
+    rows: Iterable[np.ndarray] = _progress(targets) if progress else targets
+    for index, target in enumerate(rows):
         solves: dict[str, dict[str, Any]] = {}
         for name, use_posture in (("plain", None), ("nullspace", posture)):
             result = solve_ik(arm, target, q0=HOME_QPOS, posture=use_posture)
@@ -108,6 +240,22 @@ def analyse(targets: np.ndarray, posture: np.ndarray = COURSE_POSTURE) -> list[d
     return records
 
 
+def _progress(targets: np.ndarray) -> Iterator[np.ndarray]:
+    """The rows of `targets`, with a progress bar on stderr: tqdm's where it is installed (the
+    rl extra), else a line every 5 %."""
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        count = len(targets)
+        every = max(1, count // 20)
+        for index, target in enumerate(targets):
+            yield target
+            if (index + 1) % every == 0 or index + 1 == count:
+                print(f"reach_analysis: {index + 1}/{count} targets", file=sys.stderr)
+        return
+    yield from tqdm(targets, desc="targets", unit="target", file=sys.stderr, leave=False)
+
+
 def format_records(records: list[dict[str, Any]]) -> str:
     lines = [
         "| # | target (m) | reachable | reason | residual plain / nullspace (m) "
@@ -135,16 +283,26 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("targets", help="an N x 3 .npy file of end-effector positions (m)")
     parser.add_argument("--json", default=None, help="write the records as a JSON list here")
+    parser.add_argument(
+        "--max-targets",
+        type=int,
+        default=MAX_TARGETS,
+        metavar="N",
+        help=f"refuse a file of more targets than this (default {MAX_TARGETS}, ~20 ms each)",
+    )
     args = parser.parse_args(argv)
+    if args.max_targets < 1:
+        parser.error(f"--max-targets must be a positive integer, got {args.max_targets}")
+    check_output_arguments(parser, files={"--json": args.json})  # before the first solve
     try:
-        records = analyse(load_targets(args.targets))
-    except (ValueError, FileNotFoundError) as error:
+        targets = load_targets(args.targets, args.max_targets)
+        records = analyse(targets, max_targets=args.max_targets, progress=True)
+    except (ValueError, TypeError, FileNotFoundError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     print(format_records(records))
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(records, indent=2))
+    if args.json:  # strict JSON (a non-finite number as null), written atomically
+        write_json(args.json, records)
     return 0
 
 
