@@ -30,12 +30,12 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import math
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from baselines.outputs import check_output_arguments, finite_json_value, strict_json
 from baselines.rundir import atomic_write_text
 
 ENV_ID = "ArmReach-v0"
@@ -48,6 +48,8 @@ EVALUATIONS = 10
 #: In each run directory: the final evaluation's metrics and what they were measured on.
 EVALUATION_FILE = "action_space_evaluation.json"
 CURVE_EPISODES = 20
+#: What the study writes in OUT (besides a run directory per agent).
+OUTPUT_FILES = ("action_space.md", "action_space.json", "action_space.png")
 COLUMNS = (
     "success_rate",
     "success_rate_at_1cm",
@@ -164,9 +166,7 @@ def _evaluation(
         ENV_ID, f"{algo}:{run_dir}", episodes=episodes, seed=seed, env_kwargs={"control_mode": mode}
     )
     metrics = dict(result["metrics"])
-    atomic_write_text(
-        cached, json.dumps(_finite({"key": key, "metrics": metrics}), allow_nan=False) + "\n"
-    )
+    atomic_write_text(cached, strict_json({"key": key, "metrics": metrics}, indent=None))
     return metrics
 
 
@@ -216,35 +216,20 @@ def write_outputs(
         ]
         lines.append("| " + " | ".join(cells) + " |")
     atomic_write_text(out / "action_space.md", "\n".join(lines) + "\n")
-    atomic_write_text(
+    atomic_write_text(  # strict JSON: a NaN is written as null
         out / "action_space.json",
-        json.dumps(
-            _finite(
-                {
-                    "env": ENV_ID,
-                    "episodes": episodes,
-                    "seed": seed,
-                    "budgets": budgets,
-                    "rows": rows,
-                }
-            ),
+        strict_json(
+            {"env": ENV_ID, "episodes": episodes, "seed": seed, "budgets": budgets, "rows": rows},
             indent=1,
-            allow_nan=False,  # strict JSON: a NaN is written as null
-        )
-        + "\n",
+        ),
     )
     _plot(out / "action_space.png", rows)
 
 
 def _finite(value: Any) -> Any:
-    """`value` with every NaN or infinity (nested in dicts and lists) replaced by None."""
-    if isinstance(value, dict):
-        return {key: _finite(item) for key, item in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(item) for item in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
+    """`value` with every NaN or infinity (nested in dicts and lists) replaced by None (as
+    `baselines.outputs.finite_json_value`, which the JSON files are written with)."""
+    return finite_json_value(value)
 
 
 def _cell(value: float | None) -> str:
@@ -306,7 +291,15 @@ def _plot(path: Path, rows: list[dict[str, Any]]) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    # Before any training: a --out found unusable after hours of it would lose the study.
+    out = Path(args.out)
+    check_output_arguments(
+        parser,
+        folders={"--out": out},
+        files={f"--out's {name}": out / name for name in OUTPUT_FILES},
+    )
     budgets = dict(QUICK_BUDGETS) if args.quick else dict(BUDGETS)
     if args.ppo_steps is not None:
         budgets["ppo"] = args.ppo_steps

@@ -72,13 +72,13 @@ def check_output_arguments(
     """Check a command line's output paths right after parsing, before any work: `files` and
     `folders` map an option ("--json") to its value (None: not given). A bad one ends the
     program through `parser.error` (exit status 2, the message naming the option)."""
-    try:
-        for argument, value in (files or {}).items():
-            if value is not None:
-                output_file(value, argument)
+    try:  # (the folders first: a file below a bad folder is refused as the folder)
         for argument, value in (folders or {}).items():
             if value is not None:
                 output_folder(value, argument)
+        for argument, value in (files or {}).items():
+            if value is not None:
+                output_file(value, argument)
     except ValueError as error:
         parser.error(str(error))
 

@@ -57,7 +57,8 @@ from collections.abc import Callable, Hashable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
-from baselines.rundir import code_version
+from baselines.outputs import check_output_arguments
+from baselines.rundir import atomic_write_text, code_version
 
 SCHEMA = 1
 #: The fields of a result, in the order written.
@@ -125,6 +126,11 @@ def parse(
         script = script.relative_to(REPO_ROOT)
     args._command = ["python", str(script), *argv]
     args._started = started
+    # Before the measuring: a --json (or --plot) path found unusable after minutes of it would
+    # lose the results. parser.error: exit status 2, the message naming the option.
+    check_output_arguments(
+        parser, files={f"--{name}": getattr(args, name, None) for name in ("json", "plot")}
+    )
     return args
 
 
@@ -209,8 +215,8 @@ def write_result(
 ) -> dict[str, Any]:
     """The result (strict, as written), written to `args.json` when it is set."""
     data = finite(result(args, benchmark, rows, tables=tables, values=values, errors=errors))
-    if getattr(args, "json", None):
-        Path(args.json).write_text(dumps(data) + "\n", encoding="utf-8")
+    if getattr(args, "json", None):  # atomically: the old file or the whole new one
+        atomic_write_text(args.json, dumps(data) + "\n")
     return data
 
 

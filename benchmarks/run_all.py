@@ -51,6 +51,8 @@ from typing import Any
 import common
 import docs_page
 
+from baselines.outputs import check_output_arguments
+
 BENCH_DIR = Path(__file__).resolve().parent
 REPO_ROOT = BENCH_DIR.parent
 
@@ -567,6 +569,8 @@ def main(argv: list[str] | None = None) -> int:
         "--report-only", action="store_true", help="run nothing: rebuild the reports from OUT"
     )
     args = parser.parse_args(argv)
+    # Before any benchmark runs: an --out or --docs found unusable afterwards loses the runs.
+    check_output_arguments(parser, folders={"--out": args.out}, files={"--docs": args.docs})
     out: Path = args.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
     if args.docs is not None and (args.quick or args.only):

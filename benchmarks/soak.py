@@ -66,6 +66,7 @@ import arm_envs  # noqa: F401  (registers the ids)
 from arm_envs import ENV_IDS
 from arm_envs.control import CONTROL_MODES
 from arm_envs.limits import LIMIT_KEYS
+from baselines.rundir import atomic_write_text
 
 if TYPE_CHECKING:
     from arm_envs.env import ArmEnv
@@ -489,7 +490,7 @@ def main(argv: list[str] | None = None) -> int:
     for failure in report["failures"]:
         print(f"FAIL {failure}")
     if args.json:
-        args.json.write_text(common.dumps(report) + "\n")
+        atomic_write_text(args.json, common.dumps(report) + "\n")
     return 0 if report["ok"] else 1
 
 
