@@ -86,6 +86,11 @@ class TorqueControl:
         """`data.ctrl` for a batch of actions (N, n), row by row what `apply` writes."""
         return actions * self._scale
 
+    def hold_controls(self, q: np.ndarray) -> np.ndarray:
+        """The controls of a drive that has no command yet (an episode's start under an action
+        delay): no torque."""
+        return np.zeros(self._scale.size)
+
 
 def _compensate_gravity_through_actuators(spec: mujoco.MjSpec) -> None:
     """Switch on MuJoCo's gravity compensation, applied through the actuators: the compensating
@@ -125,6 +130,11 @@ class _ServoControl:
             actuator.ctrlrange = joint.range
             actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
         _compensate_gravity_through_actuators(spec)
+
+    def hold_controls(self, q: np.ndarray) -> np.ndarray:
+        """The controls of a drive that has no command yet (an episode's start under an action
+        delay): hold the configuration q."""
+        return np.array(q, dtype=np.float64)
 
     def bind(self, arm: Arm, data: mujoco.MjData) -> None:
         self.arm = arm

@@ -33,10 +33,19 @@ from arm_envs import checks
 from arm_envs.control import CONTROL_MODES, ControlMode, make_control
 from arm_envs.limits import ArmLimits, LimitVerdicts, judge
 from arm_envs.numeric import clip
+from arm_envs.perturbations import (
+    MeasurementNoise,
+    Perturbation,
+    PerturbedWorld,
+    add_payload_body,
+    checked,
+    checked_randomization,
+    perturbation_rng,
+)
 from arm_envs.physics import StepPhysics, StepRecords
 from arm_envs.robot import SCENE_XML, Arm
 from arm_envs.tasks.base import ArmState, EpisodeRows, Evaluation, Task
-from arm_envs.tasks.impedance import ImpedanceTask
+from arm_envs.tasks.impedance import SURFACE_GEOM, ImpedanceTask
 from arm_envs.tasks.reach import ReachTask
 from arm_envs.tasks.track import TrackTask
 from arm_envs.workspace import Workspace
@@ -188,6 +197,13 @@ class ArmEnv(gym.Env):
             and the limit) when a joint leaves its range or exceeds its velocity limit at any
             physics substep, as the robot's own safety controller would. Either way every
             step's info reports the violations (`arm_envs.limits`).
+        perturbation: the simulated world's departure from the nominal arm in every episode
+            (a dict of `arm_envs.perturbations.Perturbation` fields: payload, link masses and
+            centres of mass, joint friction, torque gain, action delay, observation noise,
+            contact; None: nominal). The controllers' models never see it.
+        randomize: {field: (low, high)}: fields of the perturbation drawn per episode
+            (domain randomisation), on top of `perturbation`. A reset's
+            `options["perturbation"]` sets one episode's perturbation outright.
         render_mode: "human", "rgb_array" or "depth_array".
         width, height, camera_name, default_camera_config: offscreen rendering settings (the
             model's offscreen buffer grows to width x height where it is smaller).
@@ -224,6 +240,8 @@ class ArmEnv(gym.Env):
         ee_max_step: float = 0.02,
         joint_max_step: float = 0.05,
         safety_stop: bool = False,
+        perturbation: Perturbation | Mapping[str, Any] | None = None,
+        randomize: Mapping[str, Any] | None = None,
         render_mode: str | None = None,
         width: int = 480,
         height: int = 480,
@@ -292,6 +310,22 @@ class ArmEnv(gym.Env):
         )
         task.build(spec)
         self.control.configure(spec)
+        arm_dofs = _count_dofs(spec)
+        #: Every episode's perturbation unless a reset's options or `randomize` say otherwise.
+        self.perturbation = checked(perturbation, "perturbation", arm_dofs)
+        #: The perturbation fields drawn per episode (`arm_envs.perturbations.Randomization`).
+        self.randomization = checked_randomization(randomize)
+        # (after the control mode's gravity compensation: the payload has none)
+        _add_payload(spec, ee_site)
+        delay_capacity = max(
+            self.perturbation.delay_substeps(self.frame_skip),
+            int(self.randomization.largest("action_delay")) * self.frame_skip
+            + int(self.randomization.largest("substep_latency")),
+        )
+        if delay_capacity:
+            # MuJoCo's actuator delay reads the controls from a history of this many samples
+            for actuator in spec.actuators:
+                actuator.nsample = delay_capacity + 2
         # No constraint-solver warm start: the next state is then a function of the physics
         # state (time, qpos, qvel, act) and the controls alone, so a saved state replays bit for
         # bit and the arms step on MuJoCo's batch threads (which start every rollout cold) bit
@@ -312,6 +346,25 @@ class ArmEnv(gym.Env):
             )
         self.control.bind(self.arm, self._data)
         self.task.bind(self.model, self.arm, self.dt)
+        surface_name = getattr(task, "surface_name", None)
+        self._world = PerturbedWorld(
+            self.model,
+            arm_bodies=self.model.jnt_bodyid[self.model.dof_jntid],
+            dof_ids=np.arange(self.model.nv),
+            surface_geom=mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, SURFACE_GEOM),
+            surface_normal=None if surface_name is None else task.surface.normal,  # type: ignore[attr-defined]
+            delay_capacity=delay_capacity,
+        )
+        self._world.apply(self.perturbation, self.frame_skip)  # (refuses what cannot apply)
+        #: This episode's perturbation (set at every reset).
+        self.episode_perturbation = self.perturbation
+        self._perturbation_rng: np.random.Generator | None = None
+        self._noise = MeasurementNoise(
+            self.arm,
+            self._dt,
+            task.observation_layout,
+            goal=isinstance(task.observation_space, spaces.Dict),
+        )
         self.safety_stop = bool(safety_stop)
         #: The limits every physics substep is judged against (`arm_envs.limits`; views of
         #: `arm`'s arrays, so an edit made in place to them is judged from the next step on).
@@ -407,10 +460,16 @@ class ArmEnv(gym.Env):
         self._sync()
         super().reset(seed=seed)
         self._set_truncation()
+        if seed is not None or self._perturbation_rng is None:
+            self._perturbation_rng = perturbation_rng(self.np_random)
+        options, episode_perturbation = self._episode_perturbation(options)
         qpos = self.task.reset(self.np_random, self.arm, options)
+        self._world.apply(episode_perturbation, self.frame_skip)
+        self.episode_perturbation = episode_perturbation
         mujoco.mj_resetData(self.model, self._data)
         self._data.qpos[:] = qpos
         self.control.reset(qpos)
+        self._world.hold_delayed_controls(self._data, self.control.hold_controls(qpos))
         self._place_marker()
         mujoco.mj_forward(self.model, self._data)
         self._reader.read(out=self.measured[0])
@@ -419,13 +478,41 @@ class ArmEnv(gym.Env):
         self._needs_reset = False
         sensors = self._data.sensordata[None, None] if self.task.reads_sensors else None
         evaluation = self.task.evaluate(self.task.rows, self.state, None, sensors)
-        self._last_observation = row_observation(evaluation.observation, 0)
+        self._noise.reset(episode_perturbation, self._perturbation_rng)
+        self._last_observation = self._noise.corrupt(
+            row_observation(evaluation.observation, 0), first=True
+        )
         info = row_info(evaluation.info, 0)
         for term in self.task.reward_terms:
             del info[term]
         if self.render_mode == "human":
             self.render()
         return self._last_observation, info
+
+    def _episode_perturbation(
+        self, options: dict[str, Any] | None
+    ) -> tuple[dict[str, Any] | None, Perturbation]:
+        """The task's options (without "perturbation") and the episode's perturbation: the
+        options' where given, else `perturbation` with the `randomize` fields drawn."""
+        assert self._perturbation_rng is not None  # (made by reset before)
+        if isinstance(options, dict) and "perturbation" in options:
+            options = dict(options)
+            given = options.pop("perturbation")
+            return options, checked(given, "options['perturbation']", self.arm.n)
+        if not self.randomization.ranges:
+            return options, self.perturbation
+        drawn = self.randomization.sample(self._perturbation_rng, self.perturbation, self.arm.n)
+        return options, drawn
+
+    @property
+    def noisy_observations(self) -> bool:
+        """Whether this episode's observations carry measurement noise."""
+        return self._noise.active
+
+    def observe_noisily(self, observation: Any) -> Any:
+        """A step's observation (one arm's) as the episode's noisy sensors give it, written in
+        place (unchanged without observation noise); for a vector env's rows."""
+        return self._noise.corrupt(observation, first=False)
 
     @property
     def state(self) -> ArmState:
@@ -509,6 +596,11 @@ class ArmEnv(gym.Env):
                 self.measured.copy(),
                 self.measured_time.copy(),
                 self._last_observation,
+                (
+                    self.episode_perturbation,
+                    _generator_state(self._perturbation_rng),
+                    _episode_attributes(self._noise),
+                ),
             ),
             self._shared_memo(),
         )
@@ -548,16 +640,25 @@ class ArmEnv(gym.Env):
         size = mujoco.mj_stateSize(self.model, SAVED_STATE)
         if (
             physics.shape != (size,)
-            or len(saved.episode) != 6
+            or len(saved.episode) != 7
             or set(saved.episode[0]) != set(_episode_attributes(self.task))
         ):
             raise ValueError(
                 f"this state was saved from a different env (physics state of {physics.shape} "
                 f"values, this env's has {size}; or another task)"
             )
-        task, rows, control, measured, measured_time, observation = copy.deepcopy(
+        task, rows, control, measured, measured_time, observation, world = copy.deepcopy(
             saved.episode, self._shared_memo()
         )
+        perturbation, generator, noise = world
+        self._world.apply(perturbation, self.frame_skip)
+        self.episode_perturbation = perturbation
+        if generator is not None:
+            self._perturbation_rng = np.random.Generator(np.random.PCG64())
+            self._perturbation_rng.bit_generator.state = generator
+        vars(self._noise).update(noise)
+        if self._perturbation_rng is not None:
+            self._noise.rng = self._perturbation_rng
         mujoco.mj_setState(self.model, self._data, physics, SAVED_STATE)
         vars(self.task).update(task)
         self.task.rows.restore(rows)
@@ -662,7 +763,7 @@ class ArmEnv(gym.Env):
         if scored.diverged:
             return self.diverged_outcome(self._last_observation)
         evaluation, verdicts = scored.evaluation, scored.verdicts
-        observation = row_observation(evaluation.observation, 0)
+        observation = self._noise.corrupt(row_observation(evaluation.observation, 0), first=False)
         info = row_info(evaluation.info, 0)
         info.update(verdicts.info(0))
         terminated = bool(evaluation.terminated[0])
@@ -916,6 +1017,20 @@ def _checked_visual_options(options: Any) -> dict[int, bool]:
             raise ValueError(f"visual_options flag {flag!r} is not in [0, {count})")
         checked[int(flag)] = bool(value)
     return checked
+
+
+def _generator_state(rng: np.random.Generator | None) -> Mapping[str, Any] | None:
+    return None if rng is None else copy.deepcopy(rng.bit_generator.state)
+
+
+def _add_payload(spec: mujoco.MjSpec, ee_site: str) -> None:
+    """The payload body (`arm_envs.perturbations`) at the flange: the site "flange" where the
+    scene has one, else the end-effector site."""
+    names = [site.name for site in spec.sites]
+    site = spec.site("flange" if "flange" in names else ee_site)
+    if site is None:
+        return  # (the missing ee site is reported once the model is compiled)
+    add_payload_body(spec, site.parent.name, np.array(site.pos))
 
 
 def _no_display() -> bool:

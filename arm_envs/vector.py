@@ -366,6 +366,9 @@ class ArmVectorEnv(VectorEnv):
         diverged = {stepping[row]: row for row in scored.diverged}
         last = {i: _copied(row_observation(self._observations, i)) for i in diverged}
         self._write(at, evaluation.observation)
+        for i in stepping:
+            if envs[i].noisy_observations and i not in diverged:
+                envs[i].observe_noisily(row_observation(self._observations, i))
         rewards[at] = evaluation.reward
         terminated[at] = evaluation.terminated
         truncated[at] = evaluation.truncated

@@ -125,7 +125,7 @@ WALL = Surface(
     extent=np.array([0.5, 0.5]),
     posture=np.array([0.0, 0.2, 0.0, -1.8, 0.0, -0.4, 0.0]),
 )
-_SURFACE_GEOM = "impedance_surface"
+SURFACE_GEOM = "impedance_surface"
 #: The contact sensor: the net arm-surface contact force (N, world frame), 3 numbers.
 CONTACT_SENSOR = "impedance_contact_force"
 #: A step's place in the recovery windows (`rows.window`): in none, in one, its last step.
@@ -312,7 +312,7 @@ class ImpedanceTask(Task):
         scene_class = spec.find_default("scene")
         extra = {} if scene_class is None else {"default": scene_class}
         spec.worldbody.add_geom(
-            name=_SURFACE_GEOM,
+            name=SURFACE_GEOM,
             type=mujoco.mjtGeom.mjGEOM_BOX,
             size=list(surface.box_half_size),
             pos=list(surface.box_pos),
@@ -335,7 +335,7 @@ class ImpedanceTask(Task):
             name=CONTACT_SENSOR,
             type=mujoco.mjtSensor.mjSENS_CONTACT,
             objtype=mujoco.mjtObj.mjOBJ_GEOM,
-            objname=_SURFACE_GEOM,
+            objname=SURFACE_GEOM,
             reftype=mujoco.mjtObj.mjOBJ_XBODY,  # a subtree
             refname=_arm_root(spec),
             intprm=[1 << int(mujoco.mjtConDataField.mjCONDATA_FORCE), _NETFORCE, 1],

@@ -1,0 +1,432 @@
+"""Perturbations (arm_envs.perturbations): each does measurably what it says, checked against an
+independent computation; the controllers' models never see them; same seed, same episode."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+
+import arm_envs.env
+from arm_envs.perturbations import BOUNDS, FIELD_NAMES, PAYLOAD_BODY
+from arm_envs.robot import IIWA14_XML, Arm
+from arm_envs.vector import ArmVectorEnv
+
+POSTURE = np.array([1.0, 1.0, -1.0, -1.0, 1.0, 1.0, 1.0])
+GRAVITY = 9.81
+
+
+def _gravity_torque(env: gym.Env, q: np.ndarray) -> np.ndarray:
+    """The simulated model's gravity torque at q (RNEA with dq = ddq = 0, on a data of its own)."""
+    model = env.unwrapped.model
+    data = mujoco.MjData(model)
+    data.qpos[:] = q
+    mujoco.mj_forward(model, data)
+    result = np.zeros(model.nv)
+    mujoco.mj_rne(model, data, 0, result)
+    return result
+
+
+def _point_height(q: np.ndarray, offset: np.ndarray) -> float:
+    """The height of a point fixed in the flange frame at `offset`, on the nominal arm alone."""
+    arm = Arm.from_xml(IIWA14_XML, ee_site="flange")
+    position, rotation = arm.fk(q)
+    return float((position + rotation @ offset)[2])
+
+
+def test_payload_raises_the_gravity_torque_by_m_g_dz_dq():
+    # An independent computation: the payload's potential energy m g z(q), differentiated
+    # numerically through the nominal arm's forward kinematics, is the torque it adds.
+    mass, com = 5.0, np.array([0.02, -0.01, 0.05])
+    nominal = gym.make("ArmReach-v0")
+    loaded = gym.make("ArmReach-v0", perturbation={"payload_mass": mass, "payload_com": com})
+    nominal.reset(seed=0)
+    loaded.reset(seed=0)
+    added = _gravity_torque(loaded, POSTURE) - _gravity_torque(nominal, POSTURE)
+    step = 1e-6
+    expected = np.zeros(7)
+    for joint in range(7):
+        up, down = POSTURE.copy(), POSTURE.copy()
+        up[joint] += step
+        down[joint] -= step
+        expected[joint] = (
+            mass * GRAVITY * (_point_height(up, com) - _point_height(down, com)) / (2 * step)
+        )
+    np.testing.assert_allclose(added, expected, atol=1e-5)
+    assert abs(added[1]) > 10.0  # joint 2 carries it: tens of N m at this posture
+
+
+def test_payload_is_not_compensated_by_the_drive_but_link_masses_are_nominal():
+    # torque_gravcomp: the drive compensates the nominal arm only (no payload, nominal masses)
+    for perturbation, compensates_all in (({"payload_mass": 3.0}, False), ({}, True)):
+        env = gym.make("ArmReach-v0", control_mode="torque_gravcomp", perturbation=perturbation)
+        env.reset(seed=0)
+        model = env.unwrapped.model
+        data = mujoco.MjData(model)
+        data.qpos[:] = POSTURE
+        mujoco.mj_forward(model, data)
+        gravity = _gravity_torque(env, POSTURE)
+        if compensates_all:
+            np.testing.assert_allclose(data.qfrc_gravcomp, gravity, atol=1e-9)
+        else:
+            assert np.abs(gravity - data.qfrc_gravcomp).max() > 5.0
+    scaled = gym.make(
+        "ArmReach-v0", control_mode="torque_gravcomp", perturbation={"link_mass_scale": 1.5}
+    )
+    nominal = gym.make("ArmReach-v0", control_mode="torque_gravcomp")
+    for env in (scaled, nominal):
+        env.reset(seed=0)
+    compensation = []
+    for env in (scaled, nominal):
+        model = env.unwrapped.model
+        data = mujoco.MjData(model)
+        data.qpos[:] = POSTURE
+        mujoco.mj_forward(model, data)
+        compensation.append(data.qfrc_gravcomp.copy())
+    np.testing.assert_allclose(compensation[0], compensation[1], atol=1e-9)
+    # the simulated gravity is that of a reference model compiled with the links' masses x 1.5
+    spec = mujoco.MjSpec.from_file(str(IIWA14_XML))
+    for body in spec.bodies:
+        if body.name.startswith("link"):
+            body.mass *= 1.5
+    reference = spec.compile()
+    data = mujoco.MjData(reference)
+    data.qpos[:] = POSTURE
+    mujoco.mj_forward(reference, data)
+    expected = np.zeros(7)
+    mujoco.mj_rne(reference, data, 0, expected)
+    np.testing.assert_allclose(_gravity_torque(scaled, POSTURE), expected, atol=1e-9)
+
+
+def _torque_run(perturbation: dict, actions: np.ndarray) -> tuple[np.ndarray, list[dict]]:
+    env = gym.make("ArmReach-v0", control_mode="torque", perturbation=perturbation)
+    env.reset(seed=3)
+    positions, infos = [], []
+    for action in actions:
+        _observation, _, _, _, info = env.step(action)
+        positions.append(env.unwrapped.data.qpos.copy())
+        infos.append(info)
+    return np.array(positions), infos
+
+
+def test_an_action_delay_of_two_steps_shifts_the_response_by_two_steps():
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-0.3, 0.3, size=(30, 7)).astype(np.float32)
+    held = np.zeros((2, 7), dtype=np.float32)  # the drives' hold: no torque before a command
+    delayed, _ = _torque_run({"action_delay": 2}, actions)
+    shifted, _ = _torque_run({}, np.concatenate([held, actions[:-2]]))
+    np.testing.assert_array_equal(delayed, shifted)
+    undelayed, _ = _torque_run({}, actions)
+    assert not np.allclose(delayed, undelayed)
+
+
+def test_substep_latency_holds_the_previous_controls_for_that_many_substeps():
+    env = gym.make("ArmReach-v0", control_mode="torque", perturbation={"substep_latency": 3})
+    env.reset(seed=0)
+    base = env.unwrapped
+    first, second = np.full(7, 0.1, dtype=np.float32), np.full(7, -0.2, dtype=np.float32)
+    env.step(first)
+    records = []
+    original = base.physics.step
+
+    def recording(models, datas):
+        result = original(models, datas)
+        records.append(result.qfrc_actuator.copy())
+        return result
+
+    base.physics.step = recording
+    env.step(second)
+    gravcomp_free = records[0][0]  # (torque mode: the joint torque is the actuator's alone)
+    limits = base.arm.torque_limits
+    np.testing.assert_allclose(gravcomp_free[:3], np.tile(0.1 * limits, (3, 1)))
+    np.testing.assert_allclose(gravcomp_free[3:], np.tile(-0.2 * limits, (7, 1)))
+
+
+@pytest.mark.parametrize("field, std", [("q_noise_std", 0.01), ("dq_noise_std", 0.05)])
+def test_observation_noise_has_the_stated_standard_deviation(field, std):
+    env = gym.make("ArmTrack-v0", control_mode="joint_delta", perturbation={field: std})
+    part = slice(0, 7) if field == "q_noise_std" else slice(7, 14)
+    errors = []
+    env.reset(seed=0)
+    zero = np.zeros(7, dtype=np.float32)
+    for _ in range(400):
+        observation, *_ = env.step(zero)
+        data = env.unwrapped.data
+        truth = data.qpos if field == "q_noise_std" else data.qvel
+        errors.append(observation[part] - truth)
+    errors = np.array(errors)
+    # 2800 draws: the sample deviation lies within 5 % of the stated one (about 4 sigma)
+    assert abs(errors.std() / std - 1.0) < 0.05
+    assert abs(errors.mean()) < 4 * std / np.sqrt(errors.size)
+
+
+def test_noisy_ee_position_and_velocity_are_estimated_from_the_noisy_q():
+    env = gym.make("ArmReach-v0", control_mode="joint_delta", perturbation={"q_noise_std": 0.01})
+    observation, _ = env.reset(seed=1)
+    arm = Arm.from_xml(IIWA14_XML)
+    previous = observation["observation"][14:17].copy()
+    np.testing.assert_array_equal(observation["observation"][17:20], np.zeros(3))
+    for _ in range(3):
+        observation, _, _, _, info = env.step(np.zeros(7, dtype=np.float32))
+        vector = observation["observation"]
+        np.testing.assert_allclose(vector[14:17], arm.fk(vector[:7])[0], atol=1e-12)
+        np.testing.assert_allclose(vector[17:20], (vector[14:17] - previous) / 0.02, atol=1e-9)
+        np.testing.assert_array_equal(observation["achieved_goal"], vector[14:17])
+        previous = vector[14:17].copy()
+        # the task scores the true state
+        true_ee = env.unwrapped.data.site_xpos[env.unwrapped.arm.site_id]
+        assert info["distance"] == pytest.approx(
+            np.linalg.norm(true_ee - observation["desired_goal"]), abs=1e-12
+        )
+
+
+def test_friction_damping_and_torque_gain_change_the_model_as_stated():
+    perturbation = {
+        "joint_frictionloss": [1, 2, 3, 4, 5, 6, 7],
+        "joint_damping_scale": 4.0,
+        "torque_gain": 0.8,
+        "link_com_scale": 1.2,
+    }
+    env = gym.make("ArmReach-v0", control_mode="joint_position", perturbation=perturbation)
+    nominal = gym.make("ArmReach-v0", control_mode="joint_position")
+    env.reset(seed=0)
+    nominal.reset(seed=0)
+    model, reference = env.unwrapped.model, nominal.unwrapped.model
+    np.testing.assert_array_equal(model.dof_frictionloss, np.arange(1, 8))
+    np.testing.assert_allclose(model.dof_damping, 4.0 * reference.dof_damping)
+    links = reference.jnt_bodyid
+    np.testing.assert_allclose(model.body_ipos[links], 1.2 * reference.body_ipos[links])
+    # the servo's torque for the same command and state is 0.8 of the nominal one
+    for target in (model, reference):
+        data = mujoco.MjData(target)
+        data.qpos[:] = POSTURE
+        data.qvel[:] = 0.1
+        data.ctrl[:] = POSTURE + 0.01
+        mujoco.mj_forward(target, data)
+        if target is model:
+            force = data.actuator_force.copy()
+        else:
+            np.testing.assert_allclose(force, 0.8 * data.actuator_force, rtol=1e-12)
+
+
+def test_coulomb_friction_holds_a_small_torque():
+    # a joint torque below the frictionloss barely moves the arm's last joint (the drive holds
+    # the arm against gravity; none acts on joint 7 about its own axis at the straight-up
+    # posture); MuJoCo's friction is a soft constraint, which lets it creep a little
+    q = np.zeros(7)
+    travel = {}
+    for friction in (0.0, 5.0):
+        env = gym.make(
+            "ArmReach-v0",
+            control_mode="torque_gravcomp",
+            perturbation={"joint_frictionloss": friction},
+        )
+        env.reset(seed=0, options={"qpos": q})
+        action = np.zeros(7, dtype=np.float32)
+        action[6] = 2.0 / 40.0  # 2 N m on joint 7
+        for _ in range(10):
+            env.step(action)
+        travel[friction] = abs(env.unwrapped.data.qpos[6])
+    assert travel[0.0] > 0.2  # free: 2 N m spins the wrist
+    assert travel[5.0] < 0.02 * travel[0.0]
+
+
+def test_surface_offset_stiffness_and_friction():
+    env = gym.make(
+        "ArmImpedance-v0",
+        control_mode="torque",
+        perturbation={
+            "surface_offset": 0.01,
+            "surface_stiffness_scale": 4.0,
+            "surface_friction_scale": 2.0,
+        },
+    )
+    nominal = gym.make("ArmImpedance-v0", control_mode="torque")
+    for e in (env, nominal):
+        e.reset(seed=0)
+    geom = mujoco.mj_name2id(env.unwrapped.model, mujoco.mjtObj.mjOBJ_GEOM, "impedance_surface")
+    model, reference = env.unwrapped.model, nominal.unwrapped.model
+    np.testing.assert_allclose(model.geom_pos[geom] - reference.geom_pos[geom], [0, 0, 0.01])
+    assert model.geom_solref[geom, 0] == pytest.approx(reference.geom_solref[geom, 0] / 2.0)
+    assert model.geom_friction[geom, 0] == pytest.approx(2.0 * reference.geom_friction[geom, 0])
+    data = env.unwrapped.data
+    mujoco.mj_forward(model, data)
+    assert data.geom_xpos[geom][2] == pytest.approx(
+        nominal.unwrapped.data.geom_xpos[geom][2] + 0.01
+    )
+    with pytest.raises(ValueError, match="surface"):
+        gym.make("ArmReach-v0", perturbation={"surface_offset": 0.01})
+
+
+#: A clearly non-nominal value of every field.
+PERTURBED_VALUES = {
+    "payload_mass": 5.0,
+    "payload_com": [0.05, -0.02, 0.03],
+    "link_mass_scale": 1.5,
+    "link_com_scale": 1.5,
+    "joint_frictionloss": 2.0,
+    "joint_damping_scale": 4.0,
+    "torque_gain": 0.7,
+    "action_delay": 2,
+    "substep_latency": 3,
+    "q_noise_std": 0.01,
+    "dq_noise_std": 0.05,
+    "surface_stiffness_scale": 4.0,
+    "surface_friction_scale": 2.0,
+    "surface_offset": 0.01,
+}
+MODEL_FIELDS = (
+    "body_mass",
+    "body_ipos",
+    "body_inertia",
+    "body_gravcomp",
+    "dof_damping",
+    "dof_frictionloss",
+    "actuator_gainprm",
+    "actuator_biasprm",
+    "actuator_delay",
+)
+
+
+def test_every_field_has_a_perturbed_value():
+    assert set(PERTURBED_VALUES) == set(FIELD_NAMES)
+    for field, value in PERTURBED_VALUES.items():
+        low, high = BOUNDS[field]
+        assert np.all((low <= np.asarray(value)) & (np.asarray(value) <= high))
+
+
+@pytest.mark.parametrize("field", FIELD_NAMES)
+def test_the_controllers_model_is_untouched_by_every_perturbation(field):
+    from baselines import make_policy
+
+    env_id = "ArmImpedance-v0" if field.startswith("surface") else "ArmTrack-v0"
+    perturbed = gym.make(env_id, perturbation={field: PERTURBED_VALUES[field]})
+    nominal = gym.make(env_id)
+    observation, _ = nominal.reset(seed=4)
+    perturbed.reset(seed=4)
+    name = "impedance" if env_id == "ArmImpedance-v0" else "computed_torque"
+    policies = [make_policy(name, env) for env in (perturbed, nominal)]
+    fresh = Arm.from_xml(IIWA14_XML)
+    for policy in policies:
+        model = policy.arm.model
+        assert model is not perturbed.unwrapped.model
+        for attribute in MODEL_FIELDS:
+            np.testing.assert_array_equal(
+                getattr(model, attribute), getattr(fresh.model, attribute)
+            )
+    # the same observation gives the same action: nothing of the perturbation reached them
+    actions = [policy.predict(observation, deterministic=True)[0] for policy in policies]
+    np.testing.assert_array_equal(actions[0], actions[1])
+
+
+def test_same_seed_same_randomised_episode_and_the_same_task_as_nominal():
+    ranges = {
+        "payload_mass": (0.0, 5.0),
+        "torque_gain": (0.8, 1.2),
+        "action_delay": (0, 2),
+        "q_noise_std": (0.0, 0.01),
+        "link_mass_scale": (0.8, 1.2),
+    }
+
+    def episode(randomize):
+        env = gym.make("ArmReach-v0", control_mode="joint_delta", randomize=randomize)
+        rng = np.random.default_rng(7)
+        observations, perturbations = [], []
+        for seed in (11, None, None):
+            observation, _ = env.reset(seed=seed)
+            perturbations.append(env.unwrapped.episode_perturbation)
+            observations.append(observation["desired_goal"].copy())
+            for _ in range(5):
+                observation, *_ = env.step(rng.uniform(-1, 1, 7).astype(np.float32))
+                observations.append(observation["observation"].copy())
+        return np.concatenate(observations), perturbations
+
+    first, drawn = episode(ranges)
+    again, drawn_again = episode(ranges)
+    np.testing.assert_array_equal(first, again)
+    assert drawn == drawn_again
+    assert drawn[0] != drawn[1]  # a new draw per episode
+    assert 0.0 <= drawn[0].payload_mass <= 5.0 and drawn[0].action_delay in (0, 1, 2)
+    # the targets are those of the nominal world for the same seed
+    nominal = gym.make("ArmReach-v0", control_mode="joint_delta")
+    randomised = gym.make("ArmReach-v0", control_mode="joint_delta", randomize=ranges)
+    for seed in range(5):
+        a, _ = nominal.reset(seed=seed)
+        b, _ = randomised.reset(seed=seed)
+        np.testing.assert_array_equal(a["desired_goal"], b["desired_goal"])
+
+
+def test_reset_options_set_one_episode_and_the_next_goes_back():
+    env = gym.make("ArmReach-v0", perturbation={"payload_mass": 1.0})
+    env.reset(seed=0, options={"perturbation": {"payload_mass": 4.0}})
+    payload = mujoco.mj_name2id(env.unwrapped.model, mujoco.mjtObj.mjOBJ_BODY, PAYLOAD_BODY)
+    assert env.unwrapped.model.body_mass[payload] == 4.0
+    env.reset()
+    assert env.unwrapped.model.body_mass[payload] == 1.0
+    with pytest.raises(ValueError, match="delay buffer"):
+        env.reset(options={"perturbation": {"action_delay": 1}})
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"perturbation": {"payload_mass": -1.0}}, r"perturbation\['payload_mass'\] must be"),
+        ({"perturbation": {"payload_mass": 1e9}}, r"payload_mass"),
+        ({"perturbation": {"torque_gain": [1.0, 1.0]}}, r"7 numbers"),
+        ({"perturbation": {"action_delay": 1.5}}, r"action_delay"),
+        ({"perturbation": {"payload": 1.0}}, r"unknown perturbation field"),
+        ({"perturbation": {"q_noise_std": float("nan")}}, r"q_noise_std"),
+        ({"perturbation": [1, 2]}, r"perturbation must be a dict"),
+        ({"randomize": {"payload_mass": (5.0, 1.0)}}, r"low <= high"),
+        ({"randomize": {"action_delay": (0.0, 1.5)}}, r"integers"),
+        ({"randomize": {"payload_mass": 3.0}}, r"range"),
+        ({"randomize": {"gain": (0, 1)}}, r"unknown randomize field"),
+    ],
+)
+def test_bad_perturbations_give_clear_errors(kwargs, match):
+    with pytest.raises((ValueError, TypeError), match=match):
+        gym.make("ArmReach-v0", **kwargs)
+
+
+def test_the_vector_env_plays_the_perturbed_episodes_of_single_envs():
+    kwargs = {
+        "control_mode": "joint_delta",
+        "randomize": {"payload_mass": (0.0, 5.0), "action_delay": (0, 2), "q_noise_std": (0, 0.02)},
+    }
+    vector = ArmVectorEnv(arm_envs.env.ArmReachEnv, 3, max_episode_steps=20, **kwargs)
+    singles = [gym.make("ArmReach-v0", max_episode_steps=20, **kwargs) for _ in range(3)]
+    observations, _ = vector.reset(seed=5)
+    rng = np.random.default_rng(0)
+    single_obs = [env.reset(seed=5 + i)[0] for i, env in enumerate(singles)]
+    for step in range(45):
+        actions = rng.uniform(-1, 1, (3, 7)).astype(np.float32)
+        observations, rewards, _terminated, _truncated, _ = vector.step(actions)
+        for i, env in enumerate(singles):
+            if step in (20, 41):  # NEXT_STEP autoreset: this step reset sub-env i
+                single_obs[i] = env.reset()[0]
+            else:
+                single_obs[i], reward, *_ = env.step(actions[i])
+                assert rewards[i] == reward
+            np.testing.assert_array_equal(
+                observations["observation"][i], single_obs[i]["observation"]
+            )
+
+
+def test_a_saved_state_restores_the_perturbed_episode():
+    env = gym.make(
+        "ArmReach-v0",
+        control_mode="joint_delta",
+        randomize={"payload_mass": (0.0, 5.0), "action_delay": (0, 2), "q_noise_std": (0, 0.02)},
+    )
+    env.reset(seed=2)
+    rng = np.random.default_rng(1)
+    actions = rng.uniform(-1, 1, (10, 7)).astype(np.float32)
+    for action in actions[:3]:
+        env.step(action)
+    saved = env.unwrapped.get_state()
+    first = [env.step(action)[0]["observation"].copy() for action in actions[3:]]
+    env.reset()  # another episode (another draw) in between
+    env.unwrapped.set_state(saved)
+    again = [env.step(action)[0]["observation"].copy() for action in actions[3:]]
+    np.testing.assert_array_equal(np.array(first), np.array(again))
