@@ -1,12 +1,14 @@
 """Hyperparameter files in RL Baselines3 Zoo's format, read by the zoo's own code.
 
 `load_run_config("ppo", "ArmReach-v0")` is the env's entry of configs/ppo.yml as a `RunConfig`.
-rl_zoo3's `ExperimentManager` reads the file (`read_hyperparameters`: the env's entry, else a
-`default` one) and preprocesses the entry (`_preprocess_hyperparams`: n_envs, n_timesteps,
-env_kwargs, normalize, schedules such as "lin_0.001", train_freq lists, a policy class by dotted
-path, env_wrapper, callback); action noise is the zoo's too (`RunConfig.model_kwargs`, which
-needs the env's action space). So `python -m baselines.train` and
-`python -m rl_zoo3.train --conf-file configs/ppo.yml` read a file the same way.
+The file is read by `baselines.config.load_yaml` (bounded size and alias expansion, duplicate
+and non-string keys refused), the entry picked as rl_zoo3's `read_hyperparameters` picks it (the
+env's entry, else a `default` one), and rl_zoo3's `ExperimentManager` preprocesses the entry
+(`_preprocess_hyperparams`: n_envs, n_timesteps, env_kwargs, normalize, schedules such as
+"lin_0.001", train_freq lists, a policy class by dotted path, env_wrapper, callback); action
+noise is the zoo's too (`RunConfig.model_kwargs`, which needs the env's action space). So
+`python -m baselines.train` and `python -m rl_zoo3.train --conf-file configs/ppo.yml` read a
+file the same way.
 
 What this module adds to the zoo's reading, and why:
 
@@ -18,12 +20,13 @@ What this module adds to the zoo's reading, and why:
   .yml/.yaml files are read (the zoo exec()s a .py config).
 - A dotted path (policy, env_wrapper, callback) must name a class defined in one of the project's
   modules for that kind (`ALLOWED_CLASS_MODULES`: baselines.rl.agents, baselines.rl.wrappers,
-  baselines.rl.callbacks), checked as a string before anything is imported, then a subclass of
-  the expected base: the zoo constructs these with the keyword arguments the YAML gives, and an
-  arbitrary class (SB3's CheckpointCallback, gymnasium's RecordVideo) would write files wherever
-  its arguments say. The project's own classes still take their arguments from the config
-  (ProgressFileCallback's path, AtomicCheckpointCallback's run_dir: files they write), so
-  training with a stranger's config writes where it says; reading one runs nothing.
+  baselines.rl.callbacks), checked as a string before anything is imported, in every entry of
+  the file (not only the one a run reads), then a subclass of the expected base: the zoo
+  constructs these with the keyword arguments the YAML gives, and an arbitrary class (SB3's
+  CheckpointCallback, gymnasium's RecordVideo) would write files wherever its arguments say.
+  The project's own classes still take their arguments from the config (ProgressFileCallback's
+  path, AtomicCheckpointCallback's run_dir: files they write), so training with a stranger's
+  config writes where it says; reading one runs nothing.
 - Errors that name the key and the file: an unknown key (a typo the zoo would hand to the
   algorithm's constructor) with the valid ones; an env_kwargs that is no YAML mapping (the zoo
   hands it to gym.make as is); zoo keys baselines.train cannot honour (`UNSUPPORTED_ZOO_KEYS`:
@@ -190,19 +193,18 @@ def load_config_file(algo: str, path: str | Path | None = None) -> dict[str, Run
     the key "default" with env_id "default"."""
     algo_class(algo)
     path = _config_path(algo, path)
-    content = load_yaml(path)
+    content = _read_file(path)
     configs = {}
-    for key in content:
-        env_id = str(key)
+    for env_id in content:  # (load_yaml refuses keys that are not strings)
         if env_id == "default":
-            configs[env_id] = _read_default(algo, content[key], path, content)
+            configs[env_id] = _read_default(algo, content[env_id], path, content)
             continue
         if env_id not in gym.registry:
             raise ConfigError(
                 f"{path}: entry {env_id!r} is not a registered env id (nor 'default'); "
                 f"arm_envs registers {sorted(arm_envs.ENV_IDS)}"
             )
-        configs[env_id] = _read_entry(algo, env_id, path)
+        configs[env_id] = _read_entry(algo, env_id, path, content)
     return configs
 
 
@@ -270,20 +272,37 @@ def _config_path(algo: str, path: str | Path | None) -> Path:
     return path
 
 
-def _read_entry(algo: str, env_id: str, path: Path) -> RunConfig:
-    """`env_id`'s entry in `path`, read by the zoo's read_hyperparameters (the entry, else
-    `default`), after our own look, which gives the errors a clear message."""
+def _read_file(path: Path) -> dict[str, Any]:
+    """The file's entries (`load_yaml`: bounded, no duplicate or non-string keys), every
+    entry's class names checked against the allow-list (strings only, nothing imported)."""
     content = load_yaml(path)
+    for key, entry in content.items():
+        if isinstance(entry, dict):
+            _check_names(entry, f"{path}: {key}")
+    return content
+
+
+def _read_entry(
+    algo: str, env_id: str, path: Path, content: dict[str, Any] | None = None
+) -> RunConfig:
+    """`env_id`'s entry in `path` (the entry, else `default`, as the zoo's read_hyperparameters
+    picks it), with errors that name the key and the file. `content`: the file as `_read_file`
+    read it (read here if None).
+
+    The file is read by `load_yaml` only, not by the zoo's read_hyperparameters: that re-reads
+    it with PyYAML's plain safe_load (no bounds; duplicate keys last-wins) and pprints the
+    entry, which expands whatever the entry's aliases share."""
+    if content is None:
+        content = _read_file(path)
     if env_id not in content and "default" not in content:
         raise ConfigError(
             f"{path}: no {algo.upper()} hyperparameters for {env_id!r}; it has "
             f"{sorted(content)}. Add an entry (copy a similar env's) or pass --config FILE"
         )
-    if not isinstance(content.get(env_id, content.get("default")), dict):
+    entry = content[env_id] if env_id in content else content["default"]
+    if not isinstance(entry, dict):
         raise ConfigError(f"{path}: entry {env_id!r} must be a mapping of hyperparameters")
     manager = _manager(algo, env_id, path)
-    with _quiet():
-        entry, _ = manager.read_hyperparameters()
     return _preprocess(algo, env_id, entry, str(path), manager)
 
 
@@ -409,11 +428,28 @@ def _defused(hyperparams: dict[str, Any], where: str) -> dict[str, Any]:
     return hyperparams
 
 
+def _check_names(entry: dict[str, Any], where: str) -> None:
+    """Every class an entry names by dotted path (policy, env_wrapper, callback) must be on the
+    allow-list: a check of the strings, before anything is imported. Done for every entry of a
+    file, not only the one a run reads: `python -m rl_zoo3.train` with the same file would
+    import what the others name."""
+    policy = entry.get("policy")
+    if isinstance(policy, str) and "." in policy:
+        _check_allowed(policy, where, "policy")
+    for key in ("env_wrapper", "callback"):
+        for name in _class_names(entry.get(key), where, key):
+            _check_allowed(name, where, key)
+    if "vec_env_wrapper" in entry:  # (the zoo imports it; baselines.train supports none)
+        raise ConfigError(
+            f"{where}: key 'vec_env_wrapper' is an RL Zoo option baselines.train does not support"
+        )
+
+
 def _check_policy(algo: str, policy: Any, where: str) -> None:
     aliases = algo_class(algo).policy_aliases
     if isinstance(policy, str) and "." in policy:  # a policy class by dotted path, as in the zoo
         _import_class(policy, BasePolicy, where, "policy")
-    elif policy not in aliases:
+    elif not isinstance(policy, str) or policy not in aliases:
         raise ConfigError(
             f"{where}: unknown policy {policy!r} for {algo.upper()}; "
             f"valid: {sorted(aliases)} or a dotted path to a policy class"
@@ -423,23 +459,34 @@ def _check_policy(algo: str, policy: Any, where: str) -> None:
 def _check_classes(value: Any, base: type, where: str, key: str) -> None:
     """The zoo's forms of env_wrapper and callback ("module.Class", {"module.Class": {kwargs}},
     or a list of those): each name must be an allowed class (`_import_class`) of `base`."""
+    names = _class_names(value, where, key)
+    for name in names:  # (every name checked against the allow-list before any import)
+        _check_allowed(name, where, key)
+    for name in names:
+        _import_class(name, base, where, key)
+
+
+def _class_names(value: Any, where: str, key: str) -> list[str]:
+    """The class names of the zoo's forms of env_wrapper / callback ("module.Class",
+    {"module.Class": {kwargs}}, or a list of those); a ConfigError for any other form."""
     if value is None:
-        return
-    items = value if isinstance(value, list) else [value]
+        return []
     names = []
-    for item in items:
+    for item in value if isinstance(value, list) else [value]:
         if isinstance(item, dict) and len(item) == 1:
-            item = next(iter(item))
+            name, kwargs = next(iter(item.items()))
+            if not isinstance(kwargs, dict):  # (the zoo calls Class(**kwargs))
+                raise ConfigError(
+                    f"{where}: {key}: {name!r}'s arguments must be a mapping, got {kwargs!r}"
+                )
+            item = name
         if not isinstance(item, str):
             raise ConfigError(
                 f"{where}: {key}: expected 'module.Class' or {{'module.Class': {{...}}}}, "
                 f"got {item!r}"
             )
         names.append(item)
-    for name in names:  # (every name checked against the allow-list before any import)
-        _check_allowed(name, where, key)
-    for name in names:
-        _import_class(name, base, where, key)
+    return names
 
 
 def _check_allowed(name: str, where: str, key: str) -> None:
