@@ -32,7 +32,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-import arm_envs  # noqa: F401
+import arm_envs
+from baselines import policy_names
 from baselines.config import CONFIG_DIR, ConfigError, load_yaml
 from baselines.evaluate import evaluate, format_table
 from baselines.output_names import entry_slug
@@ -112,33 +113,132 @@ DEFAULT_METRICS = (
 )
 
 
+#: The most episodes one entry may ask for (the shipped entries ask for 50-100; a run of 10^5
+#: reach episodes takes about a day), so that a config cannot ask for a run without end.
+MAX_EPISODES = 100_000
+#: Seeds are drawn as numpy / Gymnasium seeds of episodes seed, seed + 1, ...
+MAX_SEED = 2**32 - 1
+#: Keyword arguments gym.make takes itself, besides the env's constructor's.
+MAKE_KWARGS = ("max_episode_steps", "disable_env_checker")
+
+
 def load_entries(path: str | Path) -> list[dict[str, Any]]:
+    """The entries of a comparison config (configs/compare.yaml's form), every value checked
+    before any episode runs: an error names the file, the entry (index and env id) and the key,
+    and a value of the wrong type is refused, never coerced (episodes: "3", 2.5 or true).
+
+    Nothing a config names is imported or loaded from elsewhere: `env` must be a registered env
+    id (Gymnasium's "module:Env-v0" form would import the module), `policies` the classical
+    policies by name (trained agents come from data/agents/ only, `shipped_agents`)."""
     config = load_yaml(path)
     entries = config.get("comparisons")
     if not isinstance(entries, list) or not entries:
         raise ConfigError(f"{path}: needs a non-empty list under 'comparisons'")
-    unknown_top = sorted(str(key) for key in set(config) - {"comparisons"})
+    unknown_top = sorted(set(config) - {"comparisons"})
     if unknown_top:
         raise ConfigError(f"{path}: unknown key(s) {unknown_top}; valid: ['comparisons']")
     for i, entry in enumerate(entries):
-        if not isinstance(entry, dict):
-            raise ConfigError(f"{path}: comparisons[{i}] must be a mapping")
-        unknown = sorted(str(key) for key in set(entry) - set(ENTRY_KEYS))
+        _check_entry(entry, f"{path}: comparisons[{i}]")
+    return entries
+
+
+def _check_entry(entry: Any, where: str) -> None:
+    """One entry of a comparison config, or a ConfigError that starts with `where`."""
+    if not isinstance(entry, dict):
+        raise ConfigError(f"{where} must be a mapping, got {_shown(entry)}")
+    unknown = sorted(set(entry) - set(ENTRY_KEYS))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {unknown}; valid: {list(ENTRY_KEYS)}")
+    if "env" not in entry:
+        raise ConfigError(f"{where} needs an 'env'")
+    env_id = entry["env"]
+    if not isinstance(env_id, str) or ":" in env_id or env_id not in gym.registry:
+        raise ConfigError(
+            f"{where}: env: {_shown(env_id)} is not a registered env id (a config names no "
+            f"module to import); arm_envs registers {sorted(arm_envs.ENV_IDS)}"
+        )
+    where = f"{where} ({env_id})"
+    env_kwargs = entry.get("env_kwargs")
+    if env_kwargs is not None:
+        if not isinstance(env_kwargs, dict):
+            raise ConfigError(
+                f"{where}: env_kwargs must be a mapping such as {{control_mode: torque}}, "
+                f"got {_shown(env_kwargs)}"
+            )
+        valid = env_kwarg_names(env_id)
+        unknown = sorted(set(env_kwargs) - set(valid))
         if unknown:
             raise ConfigError(
-                f"{path}: comparisons[{i}]: unknown key(s) {unknown}; valid: {list(ENTRY_KEYS)}"
+                f"{where}: env_kwargs: unknown key(s) {unknown} for {env_id}; valid: {valid}"
             )
-        if "env" not in entry:
-            raise ConfigError(f"{path}: comparisons[{i}] needs an 'env'")
-        metrics = entry.get("metrics")
-        if metrics is not None and not (
-            isinstance(metrics, list) and all(isinstance(m, str) for m in metrics)
-        ):
+        if "render_mode" in env_kwargs:
             raise ConfigError(
-                f"{path}: comparisons[{i}]: 'metrics' must be a list of metric names "
-                f"(e.g. [success_rate, success_rate_at_1cm]), got {metrics!r}"
+                f"{where}: env_kwargs: render_mode is not a comparison setting (pass --video "
+                "DIR to record the episodes)"
             )
-    return entries
+    policies = entry.get("policies")
+    if policies is not None:
+        names = policy_names()
+        if not isinstance(policies, list):
+            raise ConfigError(
+                f"{where}: policies must be a list of classical policy names (e.g. [ik, osc]), "
+                f"got {_shown(policies)}"
+            )
+        for policy in policies:
+            if not isinstance(policy, str) or policy not in names:
+                raise ConfigError(
+                    f"{where}: policies: {_shown(policy)} is not a classical policy; valid: "
+                    f"{names} (trained agents are added from data/agents/ by themselves)"
+                )
+        repeated = sorted({p for p in policies if policies.count(p) > 1})
+        if repeated:
+            raise ConfigError(f"{where}: policies: {repeated} listed more than once")
+    if "episodes" in entry:
+        _check_int(entry["episodes"], f"{where}: episodes", 1, MAX_EPISODES)
+    if "seed" in entry:
+        _check_int(entry["seed"], f"{where}: seed", 0, MAX_SEED)
+    metrics = entry.get("metrics")
+    if metrics is not None and not (
+        isinstance(metrics, list) and all(isinstance(m, str) for m in metrics)
+    ):
+        raise ConfigError(
+            f"{where}: 'metrics' must be a list of metric names "
+            f"(e.g. [success_rate, success_rate_at_1cm]), got {_shown(metrics)}"
+        )
+
+
+def check_entry_envs(entries: list[dict[str, Any]], path: str | Path) -> None:
+    """Make (and close) each entry's env once, before any episode: a bad env_kwargs value (a
+    control mode that does not exist, a negative threshold) is an error naming the file and the
+    entry now, not after the entries before it have run for an hour."""
+    for i, entry in enumerate(entries):
+        try:
+            gym.make(entry["env"], **(entry.get("env_kwargs") or {})).close()
+        except (ValueError, TypeError, gym.error.Error, FileNotFoundError) as error:
+            raise ConfigError(
+                f"{path}: comparisons[{i}] ({entry['env']}): env_kwargs: {error}"
+            ) from error
+
+
+def env_kwarg_names(env_id: str) -> list[str]:
+    """The keyword arguments `gym.make(env_id, ...)` takes: the env constructor's (every
+    registered kwarg among them) and gym.make's own."""
+    spec = gym.spec(env_id)
+    creator = gym.envs.registration.load_env_creator(spec.entry_point)  # type: ignore[arg-type]
+    parameters = inspect.signature(creator).parameters
+    return sorted({*parameters, *spec.kwargs, *MAKE_KWARGS})
+
+
+def _check_int(value: Any, where: str, low: int, high: int) -> None:
+    # (bool is an int in Python, and YAML's `true`; a float or "3" is refused, not rounded)
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ConfigError(f"{where} must be an integer in [{low}, {high}], got {_shown(value)}")
+
+
+def _shown(value: Any) -> str:
+    """`value` for an error message: its repr, cut short (a config may hold a long string)."""
+    text = repr(value)
+    return text if len(text) <= 80 else f"{text[:77]}..."
 
 
 def table_columns(entry: dict[str, Any], results: list[dict[str, Any]]) -> list[str]:
@@ -326,6 +426,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.video is None and args.video_episodes != 1:
         parser.error("--video-episodes needs --video DIR")
+    if args.episodes is not None and not 1 <= args.episodes <= MAX_EPISODES:
+        parser.error(f"--episodes must be an integer in [1, {MAX_EPISODES}], got {args.episodes}")
     if args.video_episodes < 1:
         parser.error(f"--video-episodes must be a positive integer, got {args.video_episodes}")
     out = Path(args.out)
@@ -333,6 +435,7 @@ def main(argv: list[str] | None = None) -> int:
     started = time.perf_counter()
     try:
         entries = load_entries(args.config)
+        check_entry_envs(entries, args.config)
         video_dir = None
         if args.video is not None:  # before any episode: a bad folder fails at once
             video_dir = check_video_dir(args.video)
