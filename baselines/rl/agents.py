@@ -12,15 +12,19 @@ it by the same naming rules. The model zip records how it was trained in `arm_en
 Both SB3 files are pickles: loading one runs whatever code its author put in it. A directory that
 also holds an ONNX export (model.onnx, `baselines.rl.onnx_policy`) is loaded from that instead,
 without unpickling anything (and refused if it was not exported from the model.zip beside it);
-`onnx:PATH` insists on the ONNX file, and `ppo:DIR/model.zip` on the SB3 one.
+`onnx:PATH` insists on the ONNX file, and `ppo:DIR/model.zip` on the SB3 one. A directory whose
+export is there but unusable (a model.onnx that is a directory or a dangling link, MODEL.ONNX,
+half of the removed actor.json + actor.npz format, a killed export's temporary) is refused,
+never loaded from its pickles instead (`baselines.rundir.agent_export`). A model zip is checked
+whole (`baselines.rundir.read_model_data`: members, sizes, compression, CRCs, the JSON part's
+size and nesting) before SB3 reads it, so a malformed archive is an AgentLoadError naming it.
 """
 
 from __future__ import annotations
 
 import hashlib
-import json
 import pickle
-import zipfile
+import re
 from pathlib import Path
 from typing import Any, cast
 
@@ -36,13 +40,15 @@ from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import VecNormalize
 
 from baselines.policy import Observation, Policy, _batch_size
-from baselines.rl.onnx_policy import OnnxPolicy, find_onnx, load_onnx
+from baselines.rl.onnx_policy import OnnxPolicy, load_onnx
 from baselines.rundir import (
     CORRUPT_FILE_ERRORS,
     MODEL_FILE,
     AgentLoadError,
+    agent_export,
     expected_statistics,
     read_latest_checkpoint,
+    read_model_data,
     resolve_agent_path,
 )
 
@@ -72,18 +78,11 @@ def read_run_info(model_path: str | Path) -> dict[str, Any]:
     """What a model zip says about itself without building it: our run metadata and its policy.
 
     Returns {"run": the arm_envs_run dict or {}, "policy_module": "stable_baselines3.sac.policies"
-    or the like}.
+    or the like}. The whole archive is checked first (`baselines.rundir.read_model_data`: every
+    member read through, the JSON part bounded), so a corrupt, encrypted, oversized or deeply
+    nested archive is an AgentLoadError naming the file, here and before SB3 reads it.
     """
-    model_path = Path(model_path)
-    try:
-        with zipfile.ZipFile(model_path) as archive:
-            data = json.loads(archive.read("data"))
-    except FileNotFoundError:
-        raise
-    except CORRUPT_FILE_ERRORS as error:
-        raise AgentLoadError(
-            f"{model_path}: not a Stable-Baselines3 model archive ({type(error).__name__}: {error})"
-        ) from error
+    data = read_model_data(model_path)
     policy = data.get("policy_class")
     module = policy.get("__module__", "") if isinstance(policy, dict) else ""
     run = data.get(RUN_INFO_ATTRIBUTE)
@@ -121,8 +120,12 @@ def load_model(
     model_path = Path(model_path)
     if not model_path.is_file():
         raise FileNotFoundError(f"model file not found: {model_path}")
-    info = read_run_info(model_path)
+    info = read_run_info(model_path)  # (checks the archive before SB3 unpickles from it)
     trained_algo = info["run"].get("algo") or _algo_of_module(info["policy_module"])
+    if not (trained_algo is None or (isinstance(trained_algo, str) and trained_algo in ALGOS)):
+        raise AgentLoadError(
+            f"{model_path}: its arm_envs_run records algo {trained_algo!r}; valid: {sorted(ALGOS)}"
+        )
     if trained_algo is not None and trained_algo != algo.lower():
         raise AgentLoadError(
             f"{model_path} holds a {trained_algo.upper()} model, not {algo.upper()}; "
@@ -354,10 +357,12 @@ def load_agent(algo: str, path: str | Path, env: gym.Env) -> Policy:
     if onnx_only:
         return load_onnx(path, env)
     algo_class(algo)
-    exported = find_onnx(path)
+    # The one decision of which file `path` loads from: an export that is there but unusable is
+    # refused (naming it, and how to load the pickles by name), never replaced by the pickles.
+    exported = agent_export(path, algo.lower())
     if exported is None:
         model, vecnormalize, model_path, _ = load_sb3(algo, path)
-        _check_spaces(model, env, model_path, getattr(model, RUN_INFO_ATTRIBUTE, None) or {})
+        _check_spaces(model, env, model_path, _run_record(model))
         label = f"{algo.lower()}:{path}"
         action_space = cast(spaces.Box, env.action_space)
         return SB3Agent(model, env.observation_space, action_space, vecnormalize, name=label)
@@ -379,7 +384,7 @@ def load_sb3(
     `path` (a run directory or a model .zip). Unpickles them: for files you trust."""
     model_path, statistics_path = resolve_agent_path(path)
     model = load_model(algo, model_path)
-    run = getattr(model, RUN_INFO_ATTRIBUTE, None) or {}
+    run = _run_record(model)
     if run.get("normalize") and statistics_path is None:
         raise AgentLoadError(
             f"{model_path} was trained with VecNormalize but its statistics are missing: "
@@ -389,6 +394,12 @@ def load_sb3(
     if vecnormalize is not None:
         vecnormalize.training = False
     return model, vecnormalize, model_path, statistics_path
+
+
+def _run_record(model: BaseAlgorithm) -> dict[str, Any]:
+    """The model's arm_envs_run record ({} where it has none, or one that is no object)."""
+    run = getattr(model, RUN_INFO_ATTRIBUTE, None)
+    return run if isinstance(run, dict) else {}
 
 
 def trained_algo(model_path: str | Path) -> str | None:
@@ -405,7 +416,19 @@ def _check_export_matches_model(exported: Path, model_path: Path, policy: OnnxPo
     exported_from = (policy.metadata["source"] or {}).get("model_sha256")
     if exported_from is None:
         return
-    digest = hashlib.sha256(model_path.read_bytes()).hexdigest()
+    if not (isinstance(exported_from, str) and re.fullmatch(r"[0-9a-f]{64}", exported_from)):
+        raise AgentLoadError(
+            f"{exported}: metadata arm_envs.source.model_sha256 must be a SHA-256 (64 hex "
+            f"digits), got {exported_from!r}"
+        )
+    try:
+        digest_of = hashlib.sha256()
+        with model_path.open("rb") as stream:
+            while chunk := stream.read(1 << 20):
+                digest_of.update(chunk)
+        digest = digest_of.hexdigest()
+    except OSError as error:
+        raise AgentLoadError(f"{model_path}: cannot be read ({error})") from error
     if digest != exported_from:
         directory = model_path.parent
         raise AgentLoadError(
@@ -418,7 +441,9 @@ def _check_export_matches_model(exported: Path, model_path: Path, policy: OnnxPo
 
 def _check_spaces(model: BaseAlgorithm, env: gym.Env, path: Path, run: dict[str, Any]) -> None:
     trained = (
-        f" (trained on {run['env_id']} with env_kwargs {run.get('env_kwargs', {})})" if run else ""
+        f" (trained on {run.get('env_id')} with env_kwargs {run.get('env_kwargs', {})})"
+        if run
+        else ""
     )
     for what, model_space, env_space in (
         ("observation", model.observation_space, env.observation_space),

@@ -45,7 +45,7 @@ numpy, gymnasium, onnx and onnxruntime only (`pip install -e ".[onnx]"`).
 
 from __future__ import annotations
 
-import json
+import os
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, NoReturn, cast
@@ -58,9 +58,14 @@ from google.protobuf.message import DecodeError
 from gymnasium import spaces
 
 from baselines.policy import Observation, Policy, _entries, _entry_shapes
-from baselines.rundir import AgentLoadError
+from baselines.rundir import (
+    MAX_ONNX_BYTES,
+    ONNX_FILE,
+    AgentLoadError,
+    agent_export,
+    load_json_bounded,
+)
 
-ONNX_FILE = "model.onnx"
 FORMAT = "arm_envs.onnx_policy"
 FORMAT_VERSION = 1
 #: the prefix of this project's metadata_props keys
@@ -82,7 +87,7 @@ ACTION_SCALING_KWARGS: dict[str, tuple[str, ...]] = {
     "ee_delta": ("frame_skip", "ee_max_step", "kp", "kd"),
 }
 #: the largest file this loader reads (a 64x64 actor is about 30 kB)
-MAX_BYTES = 256 << 20
+MAX_BYTES = MAX_ONNX_BYTES
 _DTYPES: dict[int, np.dtype] = {
     onnx.TensorProto.FLOAT: np.dtype(np.float32),
     onnx.TensorProto.DOUBLE: np.dtype(np.float64),
@@ -90,14 +95,13 @@ _DTYPES: dict[int, np.dtype] = {
 
 
 def find_onnx(path: str | Path) -> Path | None:
-    """The model.onnx that `path` names (the file, or a directory holding one), else None."""
-    path = Path(path)
-    if path.is_dir():
-        candidate = path / ONNX_FILE
-        return candidate if candidate.is_file() else None
-    if path.suffix == ".onnx" and path.is_file():
-        return path
-    return None
+    """The model.onnx that `path` names (the file, or a directory holding one), else None.
+
+    An export that is there but cannot be loaded (a model.onnx that is a directory or a
+    dangling link, MODEL.ONNX, the removed actor.json / actor.npz format) is an AgentLoadError
+    naming it, not None: see `baselines.rundir.agent_export`, which this is.
+    """
+    return agent_export(path)
 
 
 # ======================================================================= checking the file
@@ -189,13 +193,11 @@ def check_model_safety(model: onnx.ModelProto, path: Path) -> None:
 
 
 def _json(path: Path, key: str, text: str) -> Any:
-    def reject(constant: str) -> NoReturn:
-        raise ValueError(f"{constant} is not valid JSON")
-
+    """A metadata value's JSON: strict (no NaN / Infinity), its nesting bounded."""
     try:
-        return json.loads(text, parse_constant=reject)
-    except ValueError as error:
-        _fail(path, f"metadata {META}{key}: not valid JSON ({error})")
+        return load_json_bounded(text, f"metadata {META}{key}", constants=False)
+    except AgentLoadError as error:
+        _fail(path, str(error))
 
 
 def _shape(path: Path, field: str, value: Any) -> tuple[int, ...]:
@@ -498,7 +500,8 @@ def load_onnx(path: str | Path, env: gym.Env | None = None, threads: int = 1) ->
     observations). `threads`: onnxruntime's intra-op threads (one suits a small MLP best).
     """
     given = Path(path)
-    file = given / ONNX_FILE if given.is_dir() else given
+    # (a directory: its export as agent_export finds it, which refuses a broken one)
+    file = (agent_export(given) or given / ONNX_FILE) if given.is_dir() else given
     if not file.is_file():
         hint = ""
         if given.is_dir():
@@ -507,11 +510,15 @@ def load_onnx(path: str | Path, env: gym.Env | None = None, threads: int = 1) ->
                 f"baselines.rl.export {given}, or load its SB3 files with ppo:PATH / sac:PATH if "
                 "you trust them)"
             )
+        elif os.path.lexists(file):
+            _fail(file, "not a regular file (a directory, a dangling link, a device)")
         raise FileNotFoundError(f"ONNX policy not found: {file}{hint}")
-    size = file.stat().st_size
-    if size > MAX_BYTES:
-        _fail(file, f"{size} bytes, larger than this loader reads ({MAX_BYTES})")
-    return load_onnx_bytes(file.read_bytes(), env, threads, file)
+    try:  # (read at most one byte past the bound: the file may grow, or lie in its size)
+        with file.open("rb") as stream:
+            data = stream.read(MAX_BYTES + 1)
+    except OSError as error:
+        _fail(file, f"cannot be read ({error})")
+    return load_onnx_bytes(data, env, threads, file)
 
 
 def load_onnx_bytes(
