@@ -133,7 +133,11 @@ class Perturbation:
 
     @property
     def is_nominal(self) -> bool:
-        return not self.changes()
+        """Whether this is the nominal world (a massless payload's position changes nothing)."""
+        changed = self.changes()
+        if self.payload_mass == 0.0:
+            changed.pop("payload_com", None)
+        return not changed
 
     def delay_substeps(self, frame_skip: int) -> int:
         """The delay between an action and the drives acting on it, in physics substeps."""
