@@ -86,10 +86,10 @@ class TorqueControl:
         """`data.ctrl` for a batch of actions (N, n), row by row what `apply` writes."""
         return actions * self._scale
 
-    def hold_controls(self, q: np.ndarray) -> np.ndarray:
-        """The controls of a drive that has no command yet (an episode's start under an action
-        delay): no torque."""
-        return np.zeros(self._scale.size)
+    def hold_controls(self, q: np.ndarray, gravity: np.ndarray) -> np.ndarray:
+        """The controls that held the arm at rest at q before the episode (what the drives act on
+        until the first delayed action arrives): the nominal model's gravity torque `gravity`."""
+        return np.clip(gravity, -self._scale, self._scale)
 
 
 def _compensate_gravity_through_actuators(spec: mujoco.MjSpec) -> None:
@@ -103,6 +103,7 @@ def _compensate_gravity_through_actuators(spec: mujoco.MjSpec) -> None:
 
 
 class GravityCompensatedTorqueControl(TorqueControl):
+    # (hold_controls: no torque on top of the drive's own compensation)
     """`torque_gravcomp`: `torque` with the arm's gravity compensation added underneath, as robot
     drives offer it (the iiwa's "gravity-compensated torque" mode): the action is the joint
     torque on top of the torque that holds the arm against gravity, divided by the torque limits.
@@ -114,6 +115,10 @@ class GravityCompensatedTorqueControl(TorqueControl):
 
     def configure(self, spec: mujoco.MjSpec) -> None:
         _compensate_gravity_through_actuators(spec)
+
+    def hold_controls(self, q: np.ndarray, gravity: np.ndarray) -> np.ndarray:
+        """No torque on top of the drive's own gravity compensation (see `TorqueControl`)."""
+        return np.zeros(self._scale.size)
 
 
 class _ServoControl:
@@ -131,9 +136,9 @@ class _ServoControl:
             actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
         _compensate_gravity_through_actuators(spec)
 
-    def hold_controls(self, q: np.ndarray) -> np.ndarray:
-        """The controls of a drive that has no command yet (an episode's start under an action
-        delay): hold the configuration q."""
+    def hold_controls(self, q: np.ndarray, gravity: np.ndarray) -> np.ndarray:
+        """The controls that held the arm at rest at q before the episode (what the servos act on
+        until the first delayed action arrives): the target q."""
         return np.array(q, dtype=np.float64)
 
     def bind(self, arm: Arm, data: mujoco.MjData) -> None:

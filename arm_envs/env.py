@@ -355,6 +355,9 @@ class ArmEnv(gym.Env):
             surface_normal=None if surface_name is None else task.surface.normal,  # type: ignore[attr-defined]
             delay_capacity=delay_capacity,
         )
+        #: The scene as compiled, before any perturbation: the nominal world, for the torques
+        #: that held the arm at rest before an episode under an action delay.
+        self._nominal_model = copy.deepcopy(self.model) if delay_capacity else None
         self._world.apply(self.perturbation, self.frame_skip)  # (refuses what cannot apply)
         #: This episode's perturbation (set at every reset).
         self.episode_perturbation = self.perturbation
@@ -469,7 +472,9 @@ class ArmEnv(gym.Env):
         mujoco.mj_resetData(self.model, self._data)
         self._data.qpos[:] = qpos
         self.control.reset(qpos)
-        self._world.hold_delayed_controls(self._data, self.control.hold_controls(qpos))
+        if self._world.delay_capacity:
+            held = self.control.hold_controls(qpos, self._nominal_gravity(qpos))
+            self._world.hold_delayed_controls(self._data, held)
         self._place_marker()
         mujoco.mj_forward(self.model, self._data)
         self._reader.read(out=self.measured[0])
@@ -508,6 +513,18 @@ class ArmEnv(gym.Env):
     def noisy_observations(self) -> bool:
         """Whether this episode's observations carry measurement noise."""
         return self._noise.active
+
+    def _nominal_gravity(self, qpos: np.ndarray) -> np.ndarray:
+        """The nominal world's gravity torque at qpos (RNEA at rest)."""
+        model = self._nominal_model
+        assert model is not None  # (made where there is a delay buffer)
+        data = mujoco.MjData(model)
+        data.qpos[:] = qpos
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        gravity = np.zeros(model.nv)
+        mujoco.mj_rne(model, data, 0, gravity)
+        return gravity
 
     def observe_noisily(self, observation: Any) -> Any:
         """A step's observation (one arm's) as the episode's noisy sensors give it, written in

@@ -13,10 +13,13 @@ agents know only what they were trained on. Each field is one axis of the robust
 - joint friction: `joint_frictionloss` (Coulomb, N m, MuJoCo's dof frictionloss; the nominal arm
   has none) and `joint_damping_scale` (viscous, over the nominal 0.5 N m s/rad);
 - `torque_gain`: each drive's torque over the torque it was asked for (its command and its
-  servo terms; the torque limits still bound what the joint receives);
+  servo terms, not the drive's own gravity compensation; the torque limits still bound what the
+  joint receives);
 - delay: `action_delay` env steps plus `substep_latency` physics substeps between an action and
-  the drives acting on it (MuJoCo's actuator delay: the drives hold the controls of the
-  episode's start until the first action arrives; a drive's own servo loop is not delayed);
+  the drives acting on it (MuJoCo's actuator delay). Until the first action arrives the drives
+  act on the controls that held the arm at rest before the episode: the servo target q0 in the
+  position modes, the nominal model's gravity torque at q0 in `torque` mode, nothing on top of
+  the drive's compensation in `torque_gravcomp`. A drive's own servo loop is not delayed;
 - observation noise: Gaussian noise of standard deviation `q_noise_std` (rad) and
   `dq_noise_std` (rad/s) on the measured q and dq in the observation; the end-effector position
   in the observation is then the forward kinematics of the noisy q, and its velocity the

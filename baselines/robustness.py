@@ -284,6 +284,10 @@ def _entry(spec: Any, where: str) -> Entry:
         )
     if not policies and not agents:
         raise ConfigError(f"{where}: no policies and no agents")
+    for agent in agents:  # (found now, not after an hour of other cells)
+        location = Path(agent.partition(":")[2])
+        if not location.exists():
+            raise ConfigError(f"{where}: agents: {agent!r}: {location} not found")
     try:
         gym.make(env_id, **env_kwargs).close()
     except (ValueError, TypeError, gym.error.Error, FileNotFoundError) as error:

@@ -99,26 +99,31 @@ def test_payload_is_not_compensated_by_the_drive_but_link_masses_are_nominal():
     np.testing.assert_allclose(_gravity_torque(scaled, POSTURE), expected, atol=1e-9)
 
 
-def _torque_run(perturbation: dict, actions: np.ndarray) -> tuple[np.ndarray, list[dict]]:
+def _torque_run(perturbation: dict, actions: list[np.ndarray]) -> np.ndarray:
     env = gym.make("ArmReach-v0", control_mode="torque", perturbation=perturbation)
     env.reset(seed=3)
-    positions, infos = [], []
+    positions = []
     for action in actions:
-        _observation, _, _, _, info = env.step(action)
+        env.step(action)
         positions.append(env.unwrapped.data.qpos.copy())
-        infos.append(info)
-    return np.array(positions), infos
+    return np.array(positions)
 
 
 def test_an_action_delay_of_two_steps_shifts_the_response_by_two_steps():
     rng = np.random.default_rng(0)
-    actions = rng.uniform(-0.3, 0.3, size=(30, 7)).astype(np.float32)
-    held = np.zeros((2, 7), dtype=np.float32)  # the drives' hold: no torque before a command
-    delayed, _ = _torque_run({"action_delay": 2}, actions)
-    shifted, _ = _torque_run({}, np.concatenate([held, actions[:-2]]))
-    np.testing.assert_array_equal(delayed, shifted)
-    undelayed, _ = _torque_run({}, actions)
-    assert not np.allclose(delayed, undelayed)
+    actions = list(rng.uniform(-0.3, 0.3, size=(30, 7)).astype(np.float32))
+    # until the first action arrives, the drives hold what held the arm at rest: the nominal
+    # model's gravity torque at the start (computed here on the arm's own MJCF)
+    env = gym.make("ArmReach-v0", control_mode="torque")
+    env.reset(seed=3)
+    start = env.unwrapped.data.qpos.copy()
+    limits = env.unwrapped.arm.torque_limits
+    held = Arm.from_xml(IIWA14_XML).gravity(start) / limits
+    delayed = _torque_run({"action_delay": 2}, actions)
+    shifted = _torque_run({}, [held, held, *actions[:-2]])
+    np.testing.assert_allclose(delayed, shifted, rtol=0, atol=1e-10)
+    undelayed = _torque_run({}, actions)
+    assert np.abs(delayed - undelayed).max() > 1e-3
 
 
 def test_substep_latency_holds_the_previous_controls_for_that_many_substeps():
