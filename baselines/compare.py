@@ -113,8 +113,8 @@ DEFAULT_METRICS = (
 )
 
 
-#: The most episodes one entry may ask for (the shipped entries ask for 50-100; a run of 10^5
-#: reach episodes takes about a day), so that a config cannot ask for a run without end.
+#: The most episodes one entry may ask for (the shipped entries ask for 50-100), so that a
+#: config cannot ask for a run without end.
 MAX_EPISODES = 100_000
 #: Seeds are drawn as numpy / Gymnasium seeds of episodes seed, seed + 1, ...
 MAX_SEED = 2**32 - 1
