@@ -436,8 +436,17 @@ def study_results(
                 "levels": list(axis.levels),
                 "policies": per_policy,
             }
+        nominal = {
+            policy: by_cell[(entry.slug, policy, "nominal", None)] for policy in entry.policies
+        }
         entries.append(
-            {"env": entry.env, "env_kwargs": entry.env_kwargs, "slug": entry.slug, "axes": axes}
+            {
+                "env": entry.env,
+                "env_kwargs": entry.env_kwargs,
+                "slug": entry.slug,
+                "nominal": nominal,
+                "axes": axes,
+            }
         )
     return {"episodes": study.episodes, "seed": study.seed, "entries": entries}
 
@@ -456,11 +465,12 @@ def markdown(record: dict[str, Any]) -> str:
         "",
         f"Each cell: {record['episodes']} episodes, seeds {record['seed']}.."
         f"{record['seed'] + record['episodes'] - 1} (the same for every cell). Success is the "
-        "env's own `is_success` at the episode's end (safety-stopped episodes count as failures).",
+        "env's own `is_success` at the episode's end.",
         "",
     ]
     for entry in record["entries"]:
         lines += [f"## {entry['env']} {strict_json(entry['env_kwargs'], None).strip()}", ""]
+        lines += _breaking_points(entry)
         shown = [*TABLE_METRICS.get(entry["env"], ("success_rate",)), *SHARED_METRICS]
         for name, axis in entry["axes"].items():
             lines += [f"### {name}: {axis['label']}", ""]
@@ -478,6 +488,44 @@ def markdown(record: dict[str, Any]) -> str:
                     lines.append(f"| {label} | {metric} | {cells} |")
             lines.append("")
     return "\n".join(lines)
+
+
+#: A policy fails a level where its success rate there is below this.
+FAILING_SUCCESS = 0.5
+
+
+def failing_levels(levels: list[dict[str, Any]]) -> list[float]:
+    """The levels whose success rate is below `FAILING_SUCCESS`, in the axis's order."""
+    return [
+        float(level["level"])
+        for level in levels
+        if level["metrics"].get("success_rate", 0.0) < FAILING_SUCCESS
+    ]
+
+
+def _breaking_points(entry: dict[str, Any]) -> list[str]:
+    """The summary table: each policy's nominal success and, per axis, the levels it fails."""
+    axes = entry["axes"]
+    policies = list(next(iter(axes.values()))["policies"]) if axes else []
+    lines = [
+        f"The levels at which each policy's success rate falls below {FAILING_SUCCESS:g} "
+        "('none': it holds at every level; 'nominal': it fails unperturbed).",
+        "",
+        "| policy | nominal success | " + " | ".join(axes) + " |",
+        "|" + "---|" * (len(axes) + 2),
+    ]
+    for policy in policies:
+        nominal = entry["nominal"][policy]["metrics"].get("success_rate")
+        cells = []
+        for axis in axes.values():
+            if nominal is None or nominal < FAILING_SUCCESS:
+                cells.append("nominal")
+                continue
+            failing = failing_levels(axis["policies"][policy])
+            cells.append(", ".join(_level_text(level) for level in failing) or "none")
+        row = f"| {policy_label(policy)} | {_value_text(nominal)} | " + " | ".join(cells) + " |"
+        lines.append(row)
+    return [*lines, ""]
 
 
 def _level_text(value: float) -> str:
