@@ -263,6 +263,7 @@ def add_payload_body(spec: mujoco.MjSpec, flange_body: str, flange_offset: np.nd
     body.explicitinertial = True
     body.mass = 0.0
     body.inertia = [0.0, 0.0, 0.0]
+    body.ipos = [0.0, 0.0, 0.0]  # (MjSpec's default is unset: NaN)
     body.gravcomp = 0.0
 
 
@@ -305,6 +306,10 @@ class PerturbedWorld:
                 "geom_friction",
             )
         }
+        #: Whether the model's mass distribution differs from the nominal one (its derived
+        #: constants then follow it: `_set_constants`).
+        self._masses_changed = False
+        self._scratch: mujoco.MjData | None = None
 
     def apply(self, perturbation: Perturbation, frame_skip: int) -> None:
         """Set the model to the nominal world changed by `perturbation` (it acts from the next
@@ -346,6 +351,14 @@ class PerturbedWorld:
                 "`perturbation` or `randomize` delay at least this large"
             )
         model.actuator_delay[:] = delay * model.opt.timestep
+        masses_changed = not (
+            np.array_equal(model.body_mass, nominal["body_mass"])
+            and np.array_equal(model.body_ipos, nominal["body_ipos"])
+            and np.array_equal(model.body_inertia, nominal["body_inertia"])
+        )
+        if masses_changed or self._masses_changed:
+            self._set_constants()
+        self._masses_changed = masses_changed
         surface = SURFACE_FIELDS
         changed = {key for key in surface if getattr(perturbation, key) != NOMINAL_VALUES[key]}
         if changed and self.surface_geom < 0:
@@ -364,6 +377,14 @@ class PerturbedWorld:
             normal = self.surface_normal if self.surface_normal is not None else np.zeros(3)
             # (the normal points from the free side into the surface: towards the arm is -normal)
             model.geom_pos[geom] = nominal["geom_pos"][geom] - perturbation.surface_offset * normal
+
+    def _set_constants(self) -> None:
+        """Recompute what MuJoCo derives from the masses when it compiles (subtree masses, the
+        inverse weights that scale the constraints' softness, ...): `mj_setConst`, as after any
+        change of a model's inertial fields."""
+        if self._scratch is None:
+            self._scratch = mujoco.MjData(self.model)
+        mujoco.mj_setConst(self.model, self._scratch)
 
     def hold_delayed_controls(self, data: mujoco.MjData, controls: np.ndarray) -> None:
         """Fill the actuators' history with `controls`, which the drives then act on until the

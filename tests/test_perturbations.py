@@ -99,6 +99,37 @@ def test_payload_is_not_compensated_by_the_drive_but_link_masses_are_nominal():
     np.testing.assert_allclose(_gravity_torque(scaled, POSTURE), expected, atol=1e-9)
 
 
+def test_the_models_derived_constants_follow_its_masses():
+    # what MuJoCo derives from the masses at compile time (subtree masses, the inverse weights
+    # that scale constraint softness) equals that of a model compiled with the perturbed masses
+    scale = 1.4
+    env = gym.make("ArmReach-v0", perturbation={"link_mass_scale": scale, "payload_mass": 2.0})
+    env.reset(seed=0)
+    model = env.unwrapped.model
+    spec = mujoco.MjSpec.from_file(str(env.unwrapped.xml_file))
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_WARMSTART
+    for body in spec.bodies:
+        if body.name.startswith("link"):
+            body.mass *= scale
+            body.inertia = [scale * value for value in body.inertia]
+    site = spec.site("flange")
+    payload = site.parent.add_body(name="payload", pos=list(site.pos))
+    payload.explicitinertial = True
+    payload.mass = 2.0
+    payload.inertia = [0.4 * 2.0 * 0.05**2] * 3
+    payload.ipos = [0.0, 0.0, 0.0]
+    reference = spec.compile()
+    for name in ("body_subtreemass", "dof_invweight0", "body_invweight0"):
+        ours = getattr(model, name)
+        theirs = getattr(reference, name)
+        np.testing.assert_allclose(ours[: theirs.shape[0]], theirs, rtol=1e-9, err_msg=name)
+    # and back to the nominal constants at the next nominal episode
+    env.reset(options={"perturbation": {}})
+    nominal = gym.make("ArmReach-v0").unwrapped.model
+    for name in ("body_subtreemass", "dof_invweight0", "body_invweight0"):
+        np.testing.assert_array_equal(getattr(model, name), getattr(nominal, name), err_msg=name)
+
+
 def _torque_run(perturbation: dict, actions: list[np.ndarray]) -> np.ndarray:
     env = gym.make("ArmReach-v0", control_mode="torque", perturbation=perturbation)
     env.reset(seed=3)
