@@ -37,7 +37,7 @@ from baselines import policy_names
 from baselines.config import CONFIG_DIR, ConfigError, load_yaml
 from baselines.evaluate import evaluate, format_table
 from baselines.output_names import entry_slug
-from baselines.rundir import RUN_JSON
+from baselines.rundir import RUN_JSON, trained_env_kwargs
 from baselines.video import check_video_dir
 
 # entry_slug is defined in baselines.output_names; baselines.watch imports it from here.
@@ -272,13 +272,17 @@ def env_defaults(env_id: str) -> dict[str, Any]:
 
 def agent_label(spec: str, kwargs: dict[str, Any], env_id: str) -> str:
     """ "ppo (ee_delta)", or "ppo (ee_delta; kp, kd)" for an agent run with other than the
-    default settings of its control mode."""
+    default settings of its control mode; an agent in data/agents/<env id>_<name> is called by
+    its name ("ppo_dr (ee_delta)")."""
     defaults = env_defaults(env_id)
     changed = [
         key for key in AGENT_KWARGS[1:] if key in kwargs and kwargs[key] != defaults.get(key)
     ]
     mode = kwargs.get("control_mode", defaults.get("control_mode", "torque"))
-    return f"{spec.split(':')[0]} ({mode}{'; ' + ', '.join(changed) if changed else ''})"
+    algo, _, location = spec.partition(":")
+    folder = Path(location).name
+    name = folder.removeprefix(f"{env_id}_") if folder.startswith(f"{env_id}_") else algo
+    return f"{name} ({mode}{'; ' + ', '.join(changed) if changed else ''})"
 
 
 def shipped_agents(
@@ -297,7 +301,9 @@ def shipped_agents(
         meta = json.loads(meta_path.read_text())
         if meta.get("env_id") != env_id:
             continue
-        trained = dict(meta.get("env_kwargs") or {})
+        # the agent's own record (its model.onnx's metadata, else its model zip's), never the
+        # run.json's kwargs: nothing ties a run.json to the model (baselines.rundir)
+        trained = trained_env_kwargs(meta_path.parent)
         # Both sides resolved against the env's defaults: a setting one of them leaves out is
         # its default (an agent trained on the defaults does not fit an entry on a wall).
         defaults = env_defaults(env_id)

@@ -8,6 +8,7 @@ averaged per episode instead of pooled over steps, tilt over every step instead 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -208,16 +209,33 @@ def test_press_metrics_say_whether_a_policy_touched_the_surface_where_asked_to()
     assert summary["press_force_mean"] == pytest.approx(2.5)
 
 
+def _agent_with_record(directory, env_id, kwargs, run_json_kwargs=None):
+    """An agent directory whose model.onnx records `kwargs` (a shipped export, its metadata
+    rewritten), with a run.json that says `run_json_kwargs` (default: the same)."""
+    import onnx
+
+    directory.mkdir()
+    model = onnx.load(str(Path(__file__).parent.parent / "data/agents/ArmTrack-v0_ppo/model.onnx"))
+    for prop in model.metadata_props:
+        if prop.key == "arm_envs.env_kwargs":
+            prop.value = json.dumps(kwargs)
+        elif prop.key == "arm_envs.env_id":
+            prop.value = env_id
+        elif prop.key == "arm_envs.control_mode":
+            prop.value = kwargs["control_mode"]
+    onnx.save(model, str(directory / "model.onnx"))
+    meta = {"algo": "ppo", "env_id": env_id, "env_kwargs": run_json_kwargs or kwargs}
+    (directory / "run.json").write_text(json.dumps(meta))
+
+
 def test_shipped_agents_fit_only_the_entries_of_their_task_settings(tmp_path, monkeypatch):
     for name, kwargs in (
         ("joint_agent", {"control_mode": "torque_gravcomp", "reference": "joint"}),
         ("task_agent", {"control_mode": "ee_delta", "reference": "task"}),
         ("reach_agent", {"control_mode": "ee_delta", "kp": 100.0}),
     ):
-        (tmp_path / name).mkdir()
         env_id = "ArmReach-v0" if name == "reach_agent" else "ArmTrack-v0"
-        meta = {"algo": "ppo", "env_id": env_id, "env_kwargs": kwargs}
-        (tmp_path / name / "run.json").write_text(json.dumps(meta))
+        _agent_with_record(tmp_path / name, env_id, kwargs)
     monkeypatch.setattr(compare, "AGENTS_DIR", tmp_path)
     joint = compare.shipped_agents("ArmTrack-v0", {"control_mode": "torque", "reference": "joint"})
     assert joint == [
@@ -236,8 +254,24 @@ def test_shipped_agents_fit_only_the_entries_of_their_task_settings(tmp_path, mo
     assert [s for s, _ in compare.shipped_agents("ArmTrack-v0", {"control_mode": "torque"})] == [
         f"ppo:{tmp_path / 'joint_agent'}"
     ]
-    # and an agent trained on the defaults does not fit an entry with other task settings
+    # and an agent (whose record names no task setting: trained on the defaults) does not fit
+    # an entry with other task settings
     assert compare.shipped_agents("ArmReach-v0", {"distance_threshold": 0.01}) == []
+
+
+def test_a_run_json_beside_an_agent_changes_nothing_of_how_it_is_scored(tmp_path, monkeypatch):
+    _agent_with_record(
+        tmp_path / "ArmReach-v0_ppo",
+        "ArmReach-v0",
+        {"control_mode": "ee_delta"},
+        run_json_kwargs={"control_mode": "ee_delta", "distance_threshold": 1.0, "xml_file": "x"},
+    )
+    monkeypatch.setattr(compare, "AGENTS_DIR", tmp_path)
+    assert compare.shipped_agents("ArmReach-v0", {"control_mode": "torque"}) == [
+        (f"ppo:{tmp_path / 'ArmReach-v0_ppo'}", {"control_mode": "ee_delta"})
+    ]
+    label = compare.agent_label(f"ppo:{tmp_path / 'ArmReach-v0_ppo_dr'}", {}, "ArmReach-v0")
+    assert label == "ppo_dr (torque)"
 
 
 # ----------------------------------------------------------------- violations
