@@ -11,6 +11,12 @@ checkpoints/ (atomic; `--resume` continues from the newest) and tb/ (TensorBoard
 --export, also model.onnx: the deterministic policy in ONNX, normalisation inside, checked
 against the SB3 model (baselines.rl.export); it loads with onnxruntime, without torch or
 unpickling (`--policy onnx:OUT`), and `--policy ALGO:OUT` then prefers it.
+
+One training at a time per OUT: a second one fails at once (exit status 2), naming the pid that
+holds the directory. Ctrl-C finishes the current rollout and its update, writes a checkpoint and
+exits with status 130 (a second Ctrl-C stops at once, without a checkpoint of the cut rollout);
+`--resume` continues from the newest checkpoint, after checking run.json and
+checkpoints/latest.json field by field.
 """
 
 from __future__ import annotations
@@ -108,6 +114,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # Ctrl-C before or after the training (its own are handled there)
+        print("\ninterrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     try:  # deferred: torch and SB3, so that a missing `rl` extra gets this message
         from baselines.rl.training import train

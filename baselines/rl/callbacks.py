@@ -3,7 +3,8 @@
 `LearningCurveCallback` evaluates at fixed env-step intervals on the same episodes each time and
 writes the learning curve; `AtomicCheckpointCallback` writes checkpoints that a killed run resumes
 from; `ProgressFileCallback` keeps a file holding the step count. `RunClock` measures the run's
-wall-clock time across resumes, the evaluation time apart.
+wall-clock time across resumes, the evaluation time apart. `DeferredInterrupt` and
+`InterruptCallback` move a Ctrl-C to the next point where a checkpoint is consistent.
 
 RL Zoo constructs a config's `callback:` entries from their YAML keyword arguments alone, before
 any env exists. `AtomicCheckpointCallback` and `ProgressFileCallback` need nothing more;
@@ -20,8 +21,12 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
+import sys
+import threading
 import time
 from pathlib import Path
+from types import FrameType, TracebackType
 from typing import Any
 
 import gymnasium as gym
@@ -383,6 +388,81 @@ class ProgressFileCallback(BaseCallback):
             self._fd = None
 
 
+class TrainingInterrupted(KeyboardInterrupt):
+    """The deferred Ctrl-C, raised where a checkpoint is consistent (see `DeferredInterrupt`)."""
+
+
+class DeferredInterrupt:
+    """Ctrl-C (SIGINT) during training, deferred to the next point where a checkpoint holds
+    exactly what it counts.
+
+    A KeyboardInterrupt raised wherever the signal strikes lands mid-rollout: PPO's weights have
+    not learnt from the steps collected so far, SAC's replay buffer holds transitions that no
+    gradient step has used, VecNormalize has counted them. A checkpoint saved there counts
+    steps that were never trained on. So, while this is entered (main thread only: Python runs
+    signal handlers there), the first SIGINT only sets `requested`; `InterruptCallback` raises
+    `TrainingInterrupted` at the start of the next rollout (after the update), where
+    `AtomicCheckpointCallback` takes its checkpoints too. A second SIGINT raises
+    KeyboardInterrupt at once: the run stops without a new checkpoint (the newest complete one
+    stays the latest).
+    """
+
+    def __init__(self, stream: Any = None) -> None:
+        self.requested = False
+        self._previous: Any = None
+        self._installed = False
+        self._stream = stream
+
+    def _handle(self, signum: int, frame: FrameType | None) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        print(
+            "\ninterrupt: stopping after the current rollout and update, with a checkpoint "
+            "(Ctrl-C again to stop at once, without one)",
+            file=self._stream or sys.stderr,
+            flush=True,
+        )
+
+    def __enter__(self) -> DeferredInterrupt:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+            self._installed = True
+        return self
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        error: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
+        if self._installed:
+            # (None: a handler not installed from Python; the default is the closest)
+            previous = signal.SIG_DFL if self._previous is None else self._previous
+            signal.signal(signal.SIGINT, previous)
+            self._installed = False
+
+
+class InterruptCallback(BaseCallback):
+    """Raises `TrainingInterrupted` at the start of a rollout once `interrupt.requested`.
+
+    The start of a rollout is the consistent point of both kinds of algorithm: the previous
+    rollout has been collected and trained on (PPO's update, SAC's gradient steps), as for
+    `AtomicCheckpointCallback`'s checkpoints.
+    """
+
+    def __init__(self, interrupt: DeferredInterrupt) -> None:
+        super().__init__(0)
+        self.interrupt = interrupt
+
+    def _on_rollout_start(self) -> None:
+        if self.interrupt.requested:
+            raise TrainingInterrupted(f"interrupted at {self.model.num_timesteps} steps")
+
+    def _on_step(self) -> bool:
+        return True
+
+
 def read_progress_file(path: str | Path) -> int:
     """The step count a ProgressFileCallback last wrote to `path`."""
     return int(Path(path).read_text().strip())
@@ -390,9 +470,12 @@ def read_progress_file(path: str | Path) -> int:
 
 __all__ = [
     "AtomicCheckpointCallback",
+    "DeferredInterrupt",
+    "InterruptCallback",
     "LearningCurveCallback",
     "ProgressFileCallback",
     "RunClock",
+    "TrainingInterrupted",
     "ZooLearningCurveCallback",
     "read_progress_file",
 ]

@@ -3,11 +3,23 @@
 `build_vec_env` makes `n_envs` monitored copies of a config's env (gym.make plus the config's
 wrappers; the Monitor records `is_success`, which the learning curve reads); `check_goal_env`
 refuses HER on an env without goals before any file is written.
+
+SubprocVecEnv's workers ignore Ctrl-C: a terminal sends SIGINT to the whole process group, and
+a worker that took it would end its loop (SB3's `_worker` breaks on KeyboardInterrupt), or die
+starting up, so the parent's next step or close meets a reset pipe (ConnectionResetError)
+instead of saving its checkpoint. Only the training process handles the interrupt
+(`callbacks.DeferredInterrupt`). The workers are started with SIGINT blocked, which they keep
+from their first instruction on (the "spawn" start method: exec keeps the signal mask; SB3's
+default, "forkserver", forks them from a server whose mask is clear, and they would die to a
+Ctrl-C while importing), and ignore it once their env factory runs.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import signal
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from multiprocessing import resource_tracker
 from typing import Any, cast
 
 import gymnasium as gym
@@ -24,16 +36,26 @@ VEC_ENVS: dict[str, type[VecEnv]] = {
     "native": ArmSB3VecEnv,  # arm_envs' own vector env: all arms' physics in one batch
 }
 GOAL_KEYS = ("observation", "achieved_goal", "desired_goal")
+#: how SubprocVecEnv's workers start: with the parent's signal mask (see the module notes)
+SUBPROCESS_START = "spawn"
 
 
 def make_env_factory(
-    env_id: str, wrapper: Callable[[gym.Env], gym.Env] | None = None
+    env_id: str,
+    wrapper: Callable[[gym.Env], gym.Env] | None = None,
+    ignore_interrupts: bool = False,
 ) -> Callable[..., gym.Env]:
     """A picklable-enough env constructor: gym.make plus the config's env_wrapper (the zoo's
-    `get_wrapper_class` callable, which applies every wrapper the entry names)."""
+    `get_wrapper_class` callable, which applies every wrapper the entry names).
+
+    `ignore_interrupts`: the process that calls it ignores SIGINT from then on (for a
+    SubprocVecEnv worker, which calls it once, before its command loop; see the module notes).
+    """
     spec = gym.spec(env_id)
 
     def make(**kwargs: Any) -> gym.Env:
+        if ignore_interrupts:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
         env = spec.make(**kwargs)
         return env if wrapper is None else wrapper(env)
 
@@ -77,15 +99,46 @@ def build_vec_env(
         )
         native.seed(seed)
         return native
-    return make_vec_env(
-        make_env_factory(config.env_id, config.env_wrapper),
-        n_envs=n_envs,
-        seed=seed,
-        env_kwargs=env_kwargs,
-        # (dummy or subproc: native returned above)
-        vec_env_cls=cast("type[DummyVecEnv] | type[SubprocVecEnv]", VEC_ENVS[vec_env]),
-        monitor_kwargs={"info_keywords": ("is_success",)},
-    )
+    subprocesses = vec_env == "subproc"
+    with _interrupts_held(subprocesses):
+        return make_vec_env(
+            make_env_factory(config.env_id, config.env_wrapper, ignore_interrupts=subprocesses),
+            n_envs=n_envs,
+            seed=seed,
+            env_kwargs=env_kwargs,
+            # (dummy or subproc: native returned above)
+            vec_env_cls=cast("type[DummyVecEnv] | type[SubprocVecEnv]", VEC_ENVS[vec_env]),
+            vec_env_kwargs={"start_method": SUBPROCESS_START} if subprocesses else None,
+            monitor_kwargs={"info_keywords": ("is_success",)},
+        )
 
 
-__all__ = ["GOAL_KEYS", "VEC_ENVS", "build_vec_env", "check_goal_env", "make_env_factory"]
+@contextmanager
+def _interrupts_held(hold: bool) -> Iterator[None]:
+    """SIGINT blocked in this thread while the block runs (where `hold`), then delivered.
+
+    Processes started meanwhile inherit the blocked signal (fork and exec keep the signal mask),
+    which covers a worker from its start until its env factory ignores SIGINT; this process
+    receives a Ctrl-C pressed meanwhile once the block ends.
+    """
+    if not hold or not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    # Started first: starting multiprocessing's resource tracker (which every spawn needs)
+    # unblocks SIGINT in the thread that starts it, so the workers would get a clear mask.
+    resource_tracker.ensure_running()
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+__all__ = [
+    "GOAL_KEYS",
+    "SUBPROCESS_START",
+    "VEC_ENVS",
+    "build_vec_env",
+    "check_goal_env",
+    "make_env_factory",
+]

@@ -9,6 +9,14 @@ and wall-clock seconds, `baselines.rl.curves`), and checkpoints atomically
 (`baselines.rl.callbacks`), so that `train(..., resume=True)` continues a killed run from its last
 checkpoint: model, replay buffer, VecNormalize statistics, step count and clock. What the run
 directory holds is listed in `baselines.rundir`.
+
+A run holds its directory's lock (`baselines.rl.run_lock`) from before it reads anything there to
+its last write: a second training into the same directory fails at once. A resume trusts no
+field of run.json or checkpoints/latest.json unchecked (`baselines.rl.run_records`): the
+checkpoint must be this run's, in its directory, of the step count latest.json gives. Ctrl-C
+waits for the end of the current rollout and update (`callbacks.DeferredInterrupt`), so the
+checkpoint it writes holds weights trained on every step it counts; a second Ctrl-C stops at
+once, without one.
 """
 
 from __future__ import annotations
@@ -16,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import json
 import sys
+import uuid
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,12 +40,16 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from baselines.config import ConfigError
-from baselines.rl.agents import RUN_INFO_ATTRIBUTE, algo_class, load_model
+from baselines.outputs import finite_json_value
+from baselines.rl.agents import RUN_INFO_ATTRIBUTE, algo_class, load_model, read_run_info
 from baselines.rl.callbacks import (
     AtomicCheckpointCallback,
+    DeferredInterrupt,
+    InterruptCallback,
     LearningCurveCallback,
     ProgressFileCallback,
     RunClock,
+    TrainingInterrupted,
     read_progress_file,
 )
 from baselines.rl.curves import (
@@ -47,6 +60,16 @@ from baselines.rl.curves import (
     write_curve,
 )
 from baselines.rl.export import ONNX_FILE, ExportReport, export_onnx, versions
+from baselines.rl.run_lock import RunLock
+from baselines.rl.run_records import (
+    SEED_LIMIT,
+    RunRecordError,
+    check_checkpoint_run,
+    check_checkpoint_steps,
+    read_checkpoint_record,
+    read_resumed_curve,
+    read_run_record,
+)
 from baselines.rl.train_envs import VEC_ENVS, build_vec_env, check_goal_env, make_env_factory
 from baselines.rl.zoo_config import (
     ALLOWED_NAMES,
@@ -61,7 +84,6 @@ from baselines.rl.zoo_config import (
 from baselines.rundir import (
     CHECKPOINT_DIR,
     CORRUPT_FILE_ERRORS,
-    CURVE_CSV,
     CURVE_PNG,
     LATEST_FILE,
     MODEL_FILE,
@@ -72,7 +94,6 @@ from baselines.rundir import (
     atomic_write,
     atomic_write_text,
     code_version,
-    read_latest_checkpoint,
     remove_stale_temporaries,
 )
 
@@ -107,8 +128,13 @@ class _Settings:
     eval_freq: int | None
     checkpoint_freq: int | None
     eval_episodes: int | None
-    #: the latest checkpoint's record (read_latest_checkpoint) of a resumed run, else None
+    #: the latest checkpoint's record (run_records.read_checkpoint_record) of a resumed run
     checkpoint: dict[str, Any] | None = None
+    #: a resumed run's run.json (run_records.read_run_record), else None
+    record: dict[str, Any] | None = None
+    #: what tells this run's files from another's (run.json and the model's run record); None
+    #: for a resumed run of before run ids
+    run_id: str | None = None
 
     @property
     def done(self) -> int:
@@ -171,21 +197,66 @@ def train(
         "checkpoint_freq": checkpoint_freq,
         "eval_episodes": eval_episodes,
     }
-    if resume:
-        settings = _resumed_settings(
-            run_dir, algo, env_id, config, timesteps, env_kwargs, n_envs, schedule_given
-        )
-    else:
-        settings = _new_settings(
-            run_dir, algo, env_id, config, timesteps, seed, env_kwargs, n_envs, schedule_given
-        )
-    _complete_and_check(settings)
+    # One writer per run directory, from before its files are read (a resume reads them) to
+    # the last one written: a second run into it fails here, having touched nothing.
+    with RunLock(run_dir):
+        if resume:
+            settings = _resumed_settings(
+                run_dir, algo, env_id, config, timesteps, env_kwargs, n_envs, schedule_given
+            )
+        else:
+            settings = _new_settings(
+                run_dir, algo, env_id, config, timesteps, seed, env_kwargs, n_envs, schedule_given
+            )
+        _complete_and_check(settings)
+        _probe_env(env_id, settings, run_dir)
+        with DeferredInterrupt() as interrupt:  # (see _run: Ctrl-C waits for a rollout's end)
+            train_env, eval_env = _build_envs(settings, vec_env)
+            try:
+                return _run(
+                    settings,
+                    algo,
+                    env_id,
+                    run_dir,
+                    train_env,
+                    eval_env,
+                    interrupt,
+                    vec_env=vec_env,
+                    progress_bar=progress_bar,
+                    verbose=verbose,
+                    command=command,
+                    progress_file=progress_file,
+                    export=export,
+                )
+            finally:
+                train_env.close()
+                eval_env.close()
+
+
+def _run(
+    settings: _Settings,
+    algo: str,
+    env_id: str,
+    run_dir: Path,
+    train_env: VecEnv,
+    eval_env: VecEnv,
+    interrupt: DeferredInterrupt,
+    vec_env: str,
+    progress_bar: bool,
+    verbose: int,
+    command: str | None,
+    progress_file: str | Path | None,
+    export: bool,
+) -> TrainResult:
+    """The run itself, in a locked run directory, its envs built (and closed by the caller).
+
+    Ctrl-C: `interrupt` (entered by the caller) defers the first one to the start of the next
+    rollout, where the checkpoint is consistent: it is saved there, and TrainingInterrupted
+    (a KeyboardInterrupt) raised. A second Ctrl-C stops at once, without a checkpoint of the
+    rollout it cut (the newest complete checkpoint stays the latest).
+    """
     assert settings.eval_freq is not None and settings.checkpoint_freq is not None
     assert settings.eval_episodes is not None  # (all filled in by _complete_and_check)
-    _probe_env(env_id, settings)
-
-    run_dir.mkdir(parents=True, exist_ok=True)
-    train_env, eval_env = _build_envs(settings, vec_env)
     run_config, done = settings.run_config, settings.done
     run_info = {
         "algo": algo,
@@ -196,10 +267,11 @@ def train(
         "n_envs": settings.n_envs,
         "config": config_record(run_config.source),
     }
+    if settings.run_id is not None:  # (a run of before run ids, resumed, has none)
+        run_info["run_id"] = settings.run_id
     if settings.checkpoint:
-        model, clock, rows = _restore(
-            algo, settings.checkpoint, settings.seed, train_env, run_dir, verbose
-        )
+        assert settings.record is not None  # (a resumed run's run.json)
+        model, clock, rows = _restore(algo, settings, train_env, run_dir, verbose)
     else:
         model = _new_model(run_config, train_env, settings.seed, max(verbose - 1, 0), run_dir)
         clock, rows = RunClock(), []
@@ -229,7 +301,13 @@ def train(
     checkpoints.model = model
     checkpoints.last_saved = done
     progress = ProgressFileCallback(progress_file) if progress_file is not None else None
-    callbacks: list[BaseCallback] = [curve, checkpoints, *run_config.callbacks]
+    # (the interrupt last: the rollout's checkpoint, when one is due, is written first)
+    callbacks: list[BaseCallback] = [
+        curve,
+        checkpoints,
+        *run_config.callbacks,
+        InterruptCallback(interrupt),
+    ]
     if progress is not None:
         callbacks.insert(0, progress)
     remaining = settings.total - done
@@ -242,27 +320,40 @@ def train(
                 tb_log_name="run",
                 progress_bar=progress_bar,
             )
+            # (training done, its last rollout trained on: a consistent checkpoint, and the
+            # final evaluation below need not be waited for to keep it)
+            if checkpoints.last_saved != model.num_timesteps:
+                checkpoints.save()
+            if interrupt.requested:
+                raise TrainingInterrupted(f"interrupted at {model.num_timesteps} steps")
+        except TrainingInterrupted:
+            steps = int(model.num_timesteps)
+            if steps == done and settings.checkpoint is None:
+                what = "before its first step; nothing to checkpoint. Start it again"
+            else:
+                if checkpoints.last_saved != steps:
+                    checkpoints.save()
+                what = "after the rollout's update; checkpoint written. Continue with --resume"
+            print(f"\ninterrupted at {steps} steps, {what} --out {run_dir}", file=sys.stderr)
+            raise
         except KeyboardInterrupt:
-            checkpoints.save()
             print(
-                f"\ninterrupted at {model.num_timesteps} steps; checkpoint written. Continue with "
-                f"--resume --out {run_dir}",
+                f"\ninterrupted at {model.num_timesteps} steps, mid-rollout: not checkpointed "
+                f"(its steps were not trained on); the newest checkpoint is at "
+                f"{checkpoints.last_saved} steps. Continue with --resume --out {run_dir}",
                 file=sys.stderr,
             )
             raise
         finally:
-            train_env.close()
             if progress is not None:
                 progress.close()
         curve.evaluate_now()  # the run's last point, unless an evaluation just happened
     else:
-        train_env.close()
         if verbose:
             print(
                 f"{run_dir}: already at {done} >= {settings.total} steps; rewriting the final "
                 "files only"
             )
-    eval_env.close()
     if checkpoints.last_saved != model.num_timesteps:
         checkpoints.save()
     _save_final(model, run_dir)
@@ -301,25 +392,35 @@ def _resumed_settings(
             f"--resume continues {run_dir} with the hyperparameters in its {RUN_JSON}; "
             "drop --config"
         )
-    checkpoint = read_latest_checkpoint(run_dir)
-    remove_stale_temporaries(run_dir)
-    saved = _read_run_json(run_dir)
+    latest = run_dir / CHECKPOINT_DIR / LATEST_FILE
+    if not latest.is_file():  # (the first thing a resume needs, so the first it names)
+        raise FileNotFoundError(f"no checkpoint to resume from: {latest} does not exist")
+    saved = read_run_record(run_dir)
     _check_resume_matches(saved, algo, env_id, env_kwargs, n_envs, run_dir)
     hyperparams = dict(saved["hyperparams"])
     if "env_kwargs" in hyperparams:
         # the env kwargs the run used (config and --env-kwargs merged): also for a run.json of
         # before the configs held YAML mappings, whose env_kwargs is a "dict(...)" string
         hyperparams["env_kwargs"] = dict(saved["env_kwargs"])
+    run_config = parse_entry(algo, saved["env_id"], hyperparams, str(run_dir / RUN_JSON))
+    checkpoint = read_checkpoint_record(
+        run_dir,
+        normalized=run_config.normalize is not None,
+        off_policy=issubclass(algo_class(algo), OffPolicyAlgorithm),
+    )
+    remove_stale_temporaries(run_dir)
     return _Settings(
-        run_config=parse_entry(algo, saved["env_id"], hyperparams, str(run_dir / RUN_JSON)),
+        run_config=run_config,
         env_kwargs=dict(saved["env_kwargs"]),
-        n_envs=int(saved["n_envs"]),
-        seed=int(saved["seed"]),
+        n_envs=saved["n_envs"],
+        seed=saved["seed"],
         total=int(timesteps if timesteps is not None else saved["total_timesteps"]),
         eval_freq=_given_or_saved(schedule, saved, "eval_freq"),
         checkpoint_freq=_given_or_saved(schedule, saved, "checkpoint_freq"),
         eval_episodes=_given_or_saved(schedule, saved, "eval_episodes"),
         checkpoint=checkpoint,
+        record=saved,
+        run_id=saved["run_id"],
     )
 
 
@@ -358,6 +459,7 @@ def _new_settings(
         eval_freq=schedule["eval_freq"],
         checkpoint_freq=schedule["checkpoint_freq"],
         eval_episodes=schedule["eval_episodes"],
+        run_id=uuid.uuid4().hex,
     )
 
 
@@ -380,10 +482,18 @@ def _complete_and_check(settings: _Settings) -> None:
             raise ValueError(f"{name} must be a positive int, got {value!r}")
 
 
-def _probe_env(env_id: str, settings: _Settings) -> None:
+def _probe_env(env_id: str, settings: _Settings, run_dir: Path) -> None:
     """One env made and closed: the goal check and a clear error for bad env kwargs, before any
-    file is made."""
-    probe = make_env_factory(env_id, settings.run_config.env_wrapper)(**settings.env_kwargs)
+    file is made (naming run.json where a resumed run's kwargs come from)."""
+    try:
+        probe = make_env_factory(env_id, settings.run_config.env_wrapper)(**settings.env_kwargs)
+    except (ValueError, TypeError, gym.error.Error) as error:
+        if settings.record is None:
+            raise
+        raise RunRecordError(
+            f"{run_dir / RUN_JSON}: field 'env_kwargs' {settings.env_kwargs!r} does not make "
+            f"{env_id}: {error}"
+        ) from error
     try:
         if settings.run_config.uses_her:
             check_goal_env(probe, env_id)
@@ -400,16 +510,19 @@ def _check_resume_matches(
     run_dir: Path,
 ) -> None:
     mismatches = []
-    if saved.get("algo") != algo:
-        mismatches.append(f"algo {algo!r} (the run is {saved.get('algo')!r})")
-    if saved.get("env_id", "").split(":")[-1] != env_id.split(":")[-1]:
-        mismatches.append(f"env {env_id!r} (the run is {saved.get('env_id')!r})")
-    if env_kwargs and {**saved.get("env_kwargs", {}), **env_kwargs} != saved.get("env_kwargs"):
-        mismatches.append(f"env_kwargs {env_kwargs} (the run has {saved.get('env_kwargs')})")
-    if n_envs is not None and n_envs != saved.get("n_envs"):
-        mismatches.append(f"n_envs {n_envs} (the run has {saved.get('n_envs')})")
+    # (saved: read_run_record's, every field below checked)
+    if saved["algo"] != algo:
+        mismatches.append(f"algo {algo!r} (the run is {saved['algo']!r})")
+    if saved["env_id"].split(":")[-1] != env_id.split(":")[-1]:
+        mismatches.append(f"env {env_id!r} (the run is {saved['env_id']!r})")
+    if env_kwargs and {**saved["env_kwargs"], **env_kwargs} != saved["env_kwargs"]:
+        mismatches.append(f"env_kwargs {env_kwargs} (the run has {saved['env_kwargs']})")
+    if n_envs is not None and n_envs != saved["n_envs"]:
+        mismatches.append(f"n_envs {n_envs} (the run has {saved['n_envs']})")
     if mismatches:
-        raise ValueError(f"--resume {run_dir}: " + "; ".join(mismatches))
+        raise ValueError(
+            f"--resume {run_dir}: " + "; ".join(mismatches) + f" (from {run_dir / RUN_JSON})"
+        )
 
 
 # ====================================================================== envs and model
@@ -420,7 +533,7 @@ def _build_envs(settings: _Settings, vec_env: str) -> tuple[VecEnv, VecEnv]:
     assert settings.eval_episodes is not None  # (filled in by _complete_and_check)
     run_config = settings.run_config
     # a resumed run meets new episodes, not a replay of the first ones
-    env_seed = settings.seed + settings.done
+    env_seed = _offset_seed(settings.seed, settings.done)
     train_env = build_vec_env(run_config, settings.env_kwargs, settings.n_envs, env_seed, vec_env)
     if run_config.normalize is not None:
         checkpoint = settings.checkpoint
@@ -440,24 +553,35 @@ def _build_envs(settings: _Settings, vec_env: str) -> tuple[VecEnv, VecEnv]:
     return train_env, eval_env
 
 
+def _offset_seed(seed: int, steps: int) -> int:
+    """`seed + steps` where numpy takes it (a seed < 2**32): a resumed run's new seed."""
+    return (seed + steps) % SEED_LIMIT
+
+
 def _restore(
     algo: str,
-    checkpoint: dict[str, Any],
-    seed: int,
+    settings: _Settings,
     train_env: VecEnv,
     run_dir: Path,
     verbose: int,
 ) -> tuple[BaseAlgorithm, RunClock, list[dict[str, float]]]:
-    """(model, clock, curve rows) of a resumed run, from its latest checkpoint's record."""
+    """(model, clock, curve rows) of a resumed run, from its latest checkpoint's record; the
+    model checked against latest.json and run.json (run_records.check_restored_model)."""
+    checkpoint, record = settings.checkpoint, settings.record
+    assert checkpoint is not None and record is not None
     done = checkpoint["num_timesteps"]
+    model_path = checkpoint["files"]["model"]
+    # another run's model is refused before anything of it is unpickled
+    check_checkpoint_run(read_run_info(model_path)["run"], checkpoint, record, run_dir)
     model = load_model(
         algo,
-        checkpoint["files"]["model"],
+        model_path,
         env=train_env,
         tensorboard_log=str(run_dir / TB_DIR),
         verbose=max(verbose - 1, 0),
     )
-    model.set_random_seed(seed + done)
+    check_checkpoint_steps(int(model.num_timesteps), checkpoint, run_dir)
+    model.set_random_seed(_offset_seed(settings.seed, done))
     buffer = checkpoint["files"].get("replay_buffer")
     if isinstance(model, OffPolicyAlgorithm) and buffer is not None:
         try:
@@ -466,8 +590,8 @@ def _restore(
                 model.load_replay_buffer(buffer, truncate_last_traj=True)
         except CORRUPT_FILE_ERRORS as error:
             raise AgentLoadError(f"{buffer}: not a readable replay buffer ({error!r})") from error
-    clock = RunClock(checkpoint.get("wall_clock_s", 0.0), checkpoint.get("eval_s", 0.0))
-    rows = [row for row in read_curve(run_dir / CURVE_CSV) if row["steps"] <= done]
+    clock = RunClock(checkpoint["wall_clock_s"], checkpoint["eval_s"])
+    rows = read_resumed_curve(run_dir, done)
     if verbose:
         print(f"resuming {run_dir} from the checkpoint at {done} steps", flush=True)
     return model, clock, rows
@@ -555,7 +679,13 @@ def _write_run_json(
         "versions": _versions(),
         "code": code_version(REPO_ROOT),
     }
-    atomic_write_text(run_dir / RUN_JSON, json.dumps(record, indent=2, default=str))
+    atomic_write_text(run_dir / RUN_JSON, _strict_json(record))
+
+
+def _strict_json(record: dict[str, Any]) -> str:
+    """JSON (RFC 8259): a non-finite number (an evaluation's NaN success rate) as null, not
+    Python's NaN; what is not JSON (a config value) as its str."""
+    return json.dumps(finite_json_value(record), indent=2, allow_nan=False, default=str) + "\n"
 
 
 def _read_run_json(run_dir: Path) -> dict[str, Any]:
@@ -575,7 +705,7 @@ def _update_run_json(run_dir: Path, rows: list[dict[str, float]], steps: int, to
     record["total_timesteps"] = total
     record["final_eval"] = rows[-1] if rows else None
     record["first_95"] = reached
-    atomic_write_text(run_dir / RUN_JSON, json.dumps(record, indent=2, default=str))
+    atomic_write_text(run_dir / RUN_JSON, _strict_json(record))
 
 
 # The names this module offered before the configs, callbacks and curves got modules of their
