@@ -201,9 +201,11 @@ def test_interrupted_run_leaves_a_checkpoint_to_resume_from(
         with pytest.raises(KeyboardInterrupt):
             train("ppo", "ArmReach-v0", config=config, out=out, eval_freq=300, **QUIET)
     latest = json.loads((out / "checkpoints" / "latest.json").read_text())
-    assert latest["num_timesteps"] == 300  # saved where Ctrl-C struck, not at a checkpoint step
+    # a KeyboardInterrupt mid-rollout (not the deferred SIGINT) checkpoints nothing of the cut
+    # rollout: the newest checkpoint is the one at its start
+    assert latest["num_timesteps"] == 256
     resumed = train("ppo", "ArmReach-v0", out=out, resume=True, timesteps=512, **QUIET)
-    assert resumed.resumed_from == 300
+    assert resumed.resumed_from == 256
     assert resumed.num_timesteps >= 512  # PPO finishes its last rollout (256 steps here)
 
 
