@@ -2,8 +2,10 @@
 
 The env owns the simulation (`model`, `data`, as in Gymnasium's `MujocoEnv`); the task decides
 what is asked and how it is scored; the control mode turns actions into joint torques. The env
-also keeps `arm`, an `Arm` on the env's model with its own `MjData`, so code that needs the arm's
-kinematics never disturbs the simulation.
+also keeps `arm`, an `Arm` on a copy of the model as compiled (the nominal world: a perturbation,
+`arm_envs.perturbations`, changes `model` and never `arm`) with its own `MjData`, so code that
+needs the arm's kinematics or nominal dynamics (the control modes, the tasks' sampling) never
+disturbs the simulation and never sees the perturbed world.
 
 Timing: physics at 2 ms (the MJCF's timestep), `frame_skip` = 10 substeps per env step, so the
 agent acts at 50 Hz (`env.dt` = 0.02 s). All three control modes are stable at that rate: torque
@@ -34,13 +36,14 @@ from arm_envs.control import CONTROL_MODES, ControlMode, make_control
 from arm_envs.limits import ArmLimits, LimitVerdicts, judge
 from arm_envs.numeric import clip
 from arm_envs.perturbations import (
+    SURFACE_FIELDS,
     MeasurementNoise,
     Perturbation,
     PerturbedWorld,
     add_payload_body,
     checked,
     checked_randomization,
-    perturbation_rng,
+    perturbation_rngs,
 )
 from arm_envs.physics import StepPhysics, StepRecords
 from arm_envs.robot import SCENE_XML, Arm
@@ -339,7 +342,9 @@ class ArmEnv(gym.Env):
         offscreen.offheight = max(int(offscreen.offheight), int(height))
         self._dt = float(self.model.opt.timestep) * self.frame_skip
         self._data = mujoco.MjData(self.model)
-        self.arm = Arm(self.model, ee_site=ee_site)
+        # (on a copy: the perturbations edit `model` in place, and what the control modes and the
+        # tasks compute with the arm, such as a reference's feasibility, must stay nominal)
+        self.arm = Arm(copy.deepcopy(self.model), ee_site=ee_site)
         if self.model.nu != self.arm.n:
             raise ValueError(
                 f"xml_file must have one actuator per joint ({self.arm.n}), it has {self.model.nu}"
@@ -355,13 +360,19 @@ class ArmEnv(gym.Env):
             surface_normal=None if surface_name is None else task.surface.normal,  # type: ignore[attr-defined]
             delay_capacity=delay_capacity,
         )
-        #: The scene as compiled, before any perturbation: the nominal world, for the torques
-        #: that held the arm at rest before an episode under an action delay.
-        self._nominal_model = copy.deepcopy(self.model) if delay_capacity else None
         self._world.apply(self.perturbation, self.frame_skip)  # (refuses what cannot apply)
+        surface_ranges = sorted(set(self.randomization.ranges) & set(SURFACE_FIELDS))
+        if surface_ranges and self._world.surface_geom < 0:
+            raise ValueError(
+                f"randomize: {surface_ranges} act on the impedance task's surface; this env has "
+                "none"
+            )
         #: This episode's perturbation (set at every reset).
         self.episode_perturbation = self.perturbation
+        #: The generators of the randomised draws and of the observation noise: independent of
+        #: the task's (`np_random`) and of each other (made at a seeded reset).
         self._perturbation_rng: np.random.Generator | None = None
+        self._noise_rng: np.random.Generator | None = None
         self._noise = MeasurementNoise(
             self.arm,
             self._dt,
@@ -464,7 +475,7 @@ class ArmEnv(gym.Env):
         super().reset(seed=seed)
         self._set_truncation()
         if seed is not None or self._perturbation_rng is None:
-            self._perturbation_rng = perturbation_rng(self.np_random)
+            self._perturbation_rng, self._noise_rng = perturbation_rngs(self.np_random)
         options, episode_perturbation = self._episode_perturbation(options)
         qpos = self.task.reset(self.np_random, self.arm, options)
         self._world.apply(episode_perturbation, self.frame_skip)
@@ -473,7 +484,7 @@ class ArmEnv(gym.Env):
         self._data.qpos[:] = qpos
         self.control.reset(qpos)
         if self._world.delay_capacity:
-            held = self.control.hold_controls(qpos, self._nominal_gravity(qpos))
+            held = self.control.hold_controls(qpos, self.arm.gravity(qpos))  # (nominal)
             self._world.hold_delayed_controls(self._data, held)
         self._place_marker()
         mujoco.mj_forward(self.model, self._data)
@@ -483,7 +494,8 @@ class ArmEnv(gym.Env):
         self._needs_reset = False
         sensors = self._data.sensordata[None, None] if self.task.reads_sensors else None
         evaluation = self.task.evaluate(self.task.rows, self.state, None, sensors)
-        self._noise.reset(episode_perturbation, self._perturbation_rng)
+        assert self._noise_rng is not None  # (made above)
+        self._noise.reset(episode_perturbation, self._noise_rng)
         self._last_observation = self._noise.corrupt(
             row_observation(evaluation.observation, 0), first=True
         )
@@ -513,18 +525,6 @@ class ArmEnv(gym.Env):
     def noisy_observations(self) -> bool:
         """Whether this episode's observations carry measurement noise."""
         return self._noise.active
-
-    def _nominal_gravity(self, qpos: np.ndarray) -> np.ndarray:
-        """The nominal world's gravity torque at qpos (RNEA at rest)."""
-        model = self._nominal_model
-        assert model is not None  # (made where there is a delay buffer)
-        data = mujoco.MjData(model)
-        data.qpos[:] = qpos
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_comPos(model, data)
-        gravity = np.zeros(model.nv)
-        mujoco.mj_rne(model, data, 0, gravity)
-        return gravity
 
     def observe_noisily(self, observation: Any) -> Any:
         """A step's observation (one arm's) as the episode's noisy sensors give it, written in
@@ -673,9 +673,8 @@ class ArmEnv(gym.Env):
         if generator is not None:
             self._perturbation_rng = np.random.Generator(np.random.PCG64())
             self._perturbation_rng.bit_generator.state = generator
-        vars(self._noise).update(noise)
-        if self._perturbation_rng is not None:
-            self._noise.rng = self._perturbation_rng
+        vars(self._noise).update(noise)  # (its generator's state included)
+        self._noise_rng = self._noise.rng
         mujoco.mj_setState(self.model, self._data, physics, SAVED_STATE)
         vars(self.task).update(task)
         self.task.rows.restore(rows)

@@ -350,7 +350,10 @@ class PerturbedWorld:
                 f"delay buffer ({self.delay_capacity} substeps); make the env with a "
                 "`perturbation` or `randomize` delay at least this large"
             )
-        model.actuator_delay[:] = delay * model.opt.timestep
+        # MuJoCo reads the delayed control from its history at time t - delay, zero-order hold:
+        # half a step short of d steps, so that the clock's rounding (t is a sum of timesteps)
+        # never tips the lookup onto the sample before (exactly d substeps back, at any t)
+        model.actuator_delay[:] = (delay - 0.5) * model.opt.timestep if delay else 0.0
         masses_changed = not (
             np.array_equal(model.body_mass, nominal["body_mass"])
             and np.array_equal(model.body_ipos, nominal["body_ipos"])
@@ -442,8 +445,13 @@ class MeasurementNoise:
         return observation
 
 
-def perturbation_rng(seed_source: np.random.Generator) -> np.random.Generator:
-    """A generator for the perturbations, independent of the task's draws: a child of the
-    env's seed sequence (spawning leaves the env's own stream untouched)."""
+def perturbation_rngs(
+    seed_source: np.random.Generator,
+) -> tuple[np.random.Generator, np.random.Generator]:
+    """Two generators, for the randomised draws and for the observation noise, independent of
+    the task's draws and of each other (so an episode's draw does not depend on how many steps
+    the previous episode had): children of the env's seed sequence (spawning leaves the env's
+    own stream untouched)."""
     seed_seq = cast(np.random.SeedSequence, seed_source.bit_generator.seed_seq)
-    return np.random.Generator(np.random.PCG64(seed_seq.spawn(1)[0]))
+    draws, noise = seed_seq.spawn(2)
+    return np.random.Generator(np.random.PCG64(draws)), np.random.Generator(np.random.PCG64(noise))

@@ -157,6 +157,36 @@ def test_an_action_delay_of_two_steps_shifts_the_response_by_two_steps():
     assert np.abs(delayed - undelayed).max() > 1e-3
 
 
+@pytest.mark.parametrize("steps, substeps", [(1, 0), (2, 5), (0, 7)])
+def test_the_delay_is_exact_at_every_substep_of_a_long_run(steps, substeps):
+    # 30 s of torque commands: at every physics substep the joint torque is the command of
+    # exactly steps * frame_skip + substeps substeps earlier (the clock's rounding never tips it)
+    env = gym.make(
+        "ArmReach-v0",
+        control_mode="torque",
+        max_episode_steps=2000,
+        perturbation={"action_delay": steps, "substep_latency": substeps},
+    )
+    base = env.unwrapped
+    env.reset(seed=0)
+    delivered = []
+    original = base.physics.step
+
+    def recording(models, datas):
+        result = original(models, datas)
+        delivered.append(result.qfrc_actuator[0].copy())
+        return result
+
+    base.physics.step = recording
+    actions = np.random.default_rng(1).uniform(-0.05, 0.05, (1500, 7)).astype(np.float32)
+    for action in actions:
+        env.step(action)
+    commanded = np.repeat(actions.astype(np.float64) * base.arm.torque_limits, 10, axis=0)
+    delay = steps * 10 + substeps
+    got = np.concatenate(delivered)[delay:]
+    np.testing.assert_allclose(got, commanded[: len(got)], rtol=0, atol=1e-9)
+
+
 def test_substep_latency_holds_the_previous_controls_for_that_many_substeps():
     env = gym.make("ArmReach-v0", control_mode="torque", perturbation={"substep_latency": 3})
     env.reset(seed=0)
@@ -391,6 +421,27 @@ def test_same_seed_same_randomised_episode_and_the_same_task_as_nominal():
         a, _ = nominal.reset(seed=seed)
         b, _ = randomised.reset(seed=seed)
         np.testing.assert_array_equal(a["desired_goal"], b["desired_goal"])
+
+
+def test_the_track_references_are_those_of_the_nominal_world():
+    # the reference's feasibility check runs on the nominal arm, never on the perturbed world
+    ranges = {"link_mass_scale": (2.0, 4.0), "payload_mass": (10.0, 20.0)}
+    nominal = gym.make("ArmTrack-v0", reference="joint")
+    randomised = gym.make("ArmTrack-v0", reference="joint", randomize=ranges)
+    heavy = gym.make("ArmTrack-v0", reference="joint")
+    for seed in range(40):
+        a, _ = nominal.reset(seed=seed)
+        b, _ = randomised.reset(seed=seed)
+        options = {"perturbation": {"link_mass_scale": 4.0, "payload_mass": 20.0}}
+        c, _ = heavy.reset(seed=seed, options=options)
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(a, c)
+    assert heavy.unwrapped.arm.model is not heavy.unwrapped.model
+
+
+def test_a_surface_range_without_a_surface_is_refused_naming_randomize():
+    with pytest.raises(ValueError, match=r"randomize: \['surface_offset'\]"):
+        gym.make("ArmReach-v0", randomize={"surface_offset": (-0.01, 0.01)})
 
 
 def test_reset_options_set_one_episode_and_the_next_goes_back():
