@@ -41,7 +41,7 @@ from baselines import policy_names
 from baselines.config import CONFIG_DIR, ConfigError, load_yaml
 from baselines.output_names import entry_slug
 from baselines.outputs import output_folder, strict_json
-from baselines.rundir import atomic_write_text
+from baselines.rundir import AGENT_ENV_KWARGS, atomic_write_text, trained_env_kwargs
 
 ROBUSTNESS_YAML = CONFIG_DIR / "robustness.yaml"
 #: Metrics that measure this machine rather than the policy: left out, so that results are the
@@ -59,8 +59,6 @@ TABLE_METRICS: dict[str, tuple[str, ...]] = {
     ),
 }
 SHARED_METRICS = ("episodes_with_violation_rate", "torque_rms_nm_mean", "diverged_episodes")
-#: The agent-owned env kwargs (as in the comparison): an agent runs with its own.
-AGENT_KWARGS = ("control_mode", "kp", "kd", "ee_max_step", "joint_max_step")
 AXIS_KEYS = ("label", "field", "fields", "fixed", "levels", "envs")
 ENTRY_KEYS = ("env", "env_kwargs", "policies", "agents")
 TOP_KEYS = ("episodes", "seed", "axes", "entries", "quick")
@@ -101,6 +99,21 @@ class Entry:
     @property
     def slug(self) -> str:
         return entry_slug(self.env, self.env_kwargs)
+
+    def policy_kwargs(self, policy: str) -> dict[str, Any]:
+        """The env kwargs `policy` runs with: the entry's; for an agent, without those its own
+        record sets (its control mode, the mode's settings, its observation's reference), which
+        the agent brings (`baselines.rundir.AGENT_ENV_KWARGS`)."""
+        if ":" not in policy:
+            return dict(self.env_kwargs)
+        return {k: v for k, v in self.env_kwargs.items() if k not in AGENT_ENV_KWARGS}
+
+    def control_mode(self, policy: str) -> str:
+        """The control mode `policy` acts in (an agent's: the one it was trained in)."""
+        if ":" in policy:
+            recorded = trained_env_kwargs(policy.partition(":")[2])
+            return str(recorded.get("control_mode", "torque"))
+        return str(self.env_kwargs.get("control_mode", "torque"))
 
 
 @dataclass(frozen=True)
@@ -168,6 +181,8 @@ def load_study(path: str | Path, quick: bool = False, episodes: int | None = Non
     if not isinstance(entries_config, list) or not entries_config:
         raise ConfigError(f"{where} must be a non-empty list of entries, got {entries_config!r}")
     entries = [_entry(spec, f"{where}[{i}]") for i, spec in enumerate(entries_config)]
+    for i, entry in enumerate(entries):
+        _check_axes_fit(entry, axes, f"{where}[{i}]")
     if episodes is not None:
         count = _int(episodes, "--episodes", 1, MAX_EPISODES)
     return Study(count, seed, tuple(axes), tuple(entries))
@@ -246,6 +261,28 @@ def _axis(name: Any, spec: Any, where: str) -> Axis:
     return axis
 
 
+#: The agent-recorded kwargs that set how it drives the arm: an agent keeps its own, whatever the
+#: entry's (the classical policies') are.
+_DRIVE_KWARGS = ("control_mode", "frame_skip", "kp", "kd", "ee_max_step", "joint_max_step")
+
+
+def _check_axes_fit(entry: Entry, axes: Sequence[Axis], where: str) -> None:
+    """Make the entry's env once per axis at its last level: a field the env cannot take (a
+    surface on an env without one) is an error now, naming the axis, not a failed cell later."""
+    import gymnasium as gym
+
+    for axis in axes:
+        if not axis.applies_to(entry.env):
+            continue
+        perturbation = axis.perturbation(axis.levels[-1])
+        try:
+            gym.make(entry.env, **entry.env_kwargs, perturbation=perturbation).close()
+        except (ValueError, TypeError) as error:
+            raise ConfigError(
+                f"{where}: axis {axis.name!r} on {entry.env}: {error} (limit the axis with `envs:`)"
+            ) from error
+
+
 def _fewer_levels(axis: Axis, keep: int) -> Axis:
     """`axis` with `keep` of its levels, evenly spread, first and last included."""
     if keep >= len(axis.levels):
@@ -288,6 +325,18 @@ def _entry(spec: Any, where: str) -> Entry:
         location = Path(agent.partition(":")[2])
         if not location.exists():
             raise ConfigError(f"{where}: agents: {agent!r}: {location} not found")
+        try:
+            recorded = trained_env_kwargs(location)
+        except ValueError as error:
+            raise ConfigError(f"{where}: agents: {agent!r}: {error}") from error
+        # a task setting the agent's observation depends on (ArmTrack's reference) must be the
+        # entry's, or the agent would be scored on another task than the entry's policies
+        for key in set(recorded) & set(env_kwargs) - set(_DRIVE_KWARGS):
+            if recorded[key] != env_kwargs[key]:
+                raise ConfigError(
+                    f"{where}: agents: {agent!r} was trained with {key}={recorded[key]!r}, the "
+                    f"entry's env_kwargs say {env_kwargs[key]!r}"
+                )
     try:
         gym.make(env_id, **env_kwargs).close()
     except (ValueError, TypeError, gym.error.Error, FileNotFoundError) as error:
@@ -302,9 +351,7 @@ def cells_of(study: Study) -> list[tuple[Entry, Cell, str, float | None]]:
     rows: list[tuple[Entry, Cell, str, float | None]] = []
     for entry in study.entries:
         for policy in entry.policies:
-            kwargs = dict(entry.env_kwargs)
-            if ":" in policy:  # an agent: its own control mode and settings
-                kwargs = {key: value for key, value in kwargs.items() if key not in AGENT_KWARGS}
+            kwargs = entry.policy_kwargs(policy)
             rows.append(
                 (
                     entry,
@@ -336,16 +383,24 @@ def _is_nominal(perturbation: dict[str, Any]) -> bool:
 
 
 def run_cell(cell: Cell) -> dict[str, Any]:
-    """One cell's metrics (every metric of `baselines.evaluate`, the timing ones left out)."""
+    """One cell's metrics (every metric of `baselines.evaluate`, the timing ones left out); a
+    cell that fails gives {"error": ...} instead, and the study goes on."""
     if ":" in cell.policy and not cell.policy.startswith("onnx:"):  # an SB3 agent: torch
         import torch
 
         torch.set_num_threads(1)  # (one thread per worker: the workers are the parallelism)
     from baselines.evaluate import evaluate
 
-    result = evaluate(
-        cell.env, cell.policy, episodes=cell.episodes, seed=cell.seed, env_kwargs=cell.env_kwargs
-    )
+    try:
+        result = evaluate(
+            cell.env,
+            cell.policy,
+            episodes=cell.episodes,
+            seed=cell.seed,
+            env_kwargs=cell.env_kwargs,
+        )
+    except Exception as error:  # (one broken cell must not lose the others' hour of work)
+        return {"metrics": {}, "error": f"{type(error).__name__}: {error}"}
     metrics = {k: v for k, v in result["metrics"].items() if k not in TIMING_METRICS}
     return {"metrics": metrics, "safety_stops": result.get("safety_stops", {})}
 
@@ -393,12 +448,16 @@ def run_cells(
         pending = {task.remote(cell): i for i, cell in enumerate(cells)}
         results: list[dict[str, Any] | None] = [None] * len(cells)
         waiting = list(pending)
-        while waiting:
-            ready, waiting = ray.wait(waiting, num_returns=1)
-            for reference in ready:
-                results[pending[reference]] = ray.get(reference)
-            if progress:
-                progress(len(cells) - len(waiting), len(cells))
+        try:
+            while waiting:
+                ready, waiting = ray.wait(waiting, num_returns=1)
+                for reference in ready:
+                    results[pending[reference]] = ray.get(reference)
+                if progress:
+                    progress(len(cells) - len(waiting), len(cells))
+        finally:
+            for reference in waiting:  # (an interrupt: leave no task running on a cluster)
+                ray.cancel(reference, force=True)
         return [result for result in results if result is not None]
     finally:
         if started_here:
@@ -444,6 +503,10 @@ def study_results(
                 "env": entry.env,
                 "env_kwargs": entry.env_kwargs,
                 "slug": entry.slug,
+                "labels": {
+                    policy: f"{policy_label(policy)} ({entry.control_mode(policy)})"
+                    for policy in entry.policies
+                },
                 "nominal": nominal,
                 "axes": axes,
             }
@@ -484,9 +547,20 @@ def markdown(record: dict[str, Any]) -> str:
                     if all(value is None for value in values):
                         continue
                     cells = " | ".join(_value_text(value) for value in values)
-                    label = policy_label(policy) if metric == shown[0] else ""
+                    label = entry["labels"][policy] if metric == shown[0] else ""
                     lines.append(f"| {label} | {metric} | {cells} |")
             lines.append("")
+    failed = [
+        f"- {entry['env']} {entry['labels'][policy]}, {name} = {_level_text(level['level'])}: "
+        f"{level['error']}"
+        for entry in record["entries"]
+        for name, axis in entry["axes"].items()
+        for policy, levels in axis["policies"].items()
+        for level in levels
+        if "error" in level
+    ]
+    if failed:
+        lines += ["## Cells that failed (no metrics)", "", *failed, ""]
     return "\n".join(lines)
 
 
@@ -523,7 +597,8 @@ def _breaking_points(entry: dict[str, Any]) -> list[str]:
                 continue
             failing = failing_levels(axis["policies"][policy])
             cells.append(", ".join(_level_text(level) for level in failing) or "none")
-        row = f"| {policy_label(policy)} | {_value_text(nominal)} | " + " | ".join(cells) + " |"
+        label = entry["labels"][policy]
+        row = f"| {label} | {_value_text(nominal)} | " + " | ".join(cells) + " |"
         lines.append(row)
     return [*lines, ""]
 
@@ -561,7 +636,8 @@ def plot(record: dict[str, Any], out: Path) -> list[Path]:
             for policy, levels in axis["policies"].items():
                 success = [level["metrics"].get("success_rate", float("nan")) for level in levels]
                 style = "--" if ":" in policy else "-"
-                panel.plot(axis["levels"], success, style, marker="o", label=policy_label(policy))
+                label = entry["labels"][policy]
+                panel.plot(axis["levels"], success, style, marker="o", label=label)
             panel.set_title(name, fontsize=10)
             panel.set_xlabel(axis["label"], fontsize=8)
             panel.set_ylabel("success rate")
@@ -635,6 +711,10 @@ def main(argv: list[str] | None = None) -> int:
         f"robustness: {len(cells)} cells in {elapsed:.1f} s; wrote {out / 'robustness.md'}, "
         f"{out / 'robustness.json'}, " + ", ".join(str(p) for p in figures)
     )
+    errors = [result["error"] for result in results if "error" in result]
+    if errors:
+        print(f"robustness: {len(errors)} cell(s) failed (listed in robustness.md): {errors[0]}")
+        return 1
     return 0
 
 

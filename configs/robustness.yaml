@@ -10,6 +10,13 @@
 # entries: an env id, its env kwargs (the classical policies run with all of them; an agent keeps
 # its own control mode and the mode's settings, as in the comparison), the classical policies and
 # the trained agents (a policy spec: onnx:PATH loads without torch, in any Ray worker).
+#
+# Drives: the torque-mode entries run the classical controllers through the motors alone, the
+# agents in the servo modes they were trained in (ee_delta, joint_delta: PD servos inside MuJoCo
+# at every substep, on top of the drive's own nominal gravity compensation), so the same
+# perturbation meets two kinds of loop. The joint_position entries put classical controllers on
+# those same servos, and the torque-mode agent (ArmReach-v0_ppo_torque) drives the motors as the
+# torque-mode controllers do: compare within a drive as well as across.
 episodes: 30
 seed: 0
 
@@ -61,11 +68,18 @@ entries:
     agents:
       - onnx:data/agents/ArmReach-v0_ppo/model.onnx
       - onnx:data/agents/ArmReach-v0_ppo_dr/model.onnx
+      - onnx:data/agents/ArmReach-v0_ppo_torque/model.onnx
+  - env: ArmReach-v0
+    env_kwargs: {control_mode: joint_position}
+    policies: [joint_trajectory, resolved_rate]
   - env: ArmTrack-v0
     env_kwargs: {control_mode: torque, reference: joint}
     policies: [joint_trajectory, computed_torque]
     agents:
       - onnx:data/agents/ArmTrack-v0_ppo/model.onnx
+  - env: ArmTrack-v0
+    env_kwargs: {control_mode: joint_position, reference: joint}
+    policies: [joint_trajectory]
   - env: ArmImpedance-v0
     env_kwargs: {control_mode: torque}
     policies: [impedance, osc, stiff_joint]

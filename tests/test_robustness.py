@@ -47,11 +47,16 @@ def test_the_shipped_study_and_its_quick_slice_load():
     envs = {entry.env for entry in study.entries}
     assert envs == {"ArmReach-v0", "ArmTrack-v0", "ArmImpedance-v0"}
     # RL on every env, and domain-randomised agents beside the nominal ones for reach and impedance
+    agents = {env: [] for env in envs}
     for entry in study.entries:
-        agents = [policy for policy in entry.policies if ":" in policy]
-        assert agents, entry.env
-        if entry.env in ("ArmReach-v0", "ArmImpedance-v0"):
-            assert any("_dr" in agent for agent in agents)
+        agents[entry.env] += [policy for policy in entry.policies if ":" in policy]
+    for env, specs in agents.items():
+        assert specs, env
+        if env in ("ArmReach-v0", "ArmImpedance-v0"):
+            assert any("_dr" in spec for spec in specs) and any("_dr" not in s for s in specs)
+    # classical controllers on the agents' servo drives too, not only on the motors
+    modes = {(e.env, e.env_kwargs.get("control_mode")) for e in study.entries}
+    assert {("ArmReach-v0", "joint_position"), ("ArmReach-v0", "torque")} <= modes
     quick = load_study(ROBUSTNESS_YAML, quick=True)
     assert all(len(axis.levels) == 3 for axis in quick.axes)
     assert quick.episodes < study.episodes
