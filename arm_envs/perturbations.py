@@ -25,8 +25,11 @@ agents know only what they were trained on. Each field is one axis of the robust
   in the observation is then the forward kinematics of the noisy q, and its velocity the
   difference of consecutive noisy positions over the control period, as a controller reading
   encoders would estimate them. The task scores the true state;
-- contact (ArmImpedance-v0): `surface_stiffness_scale` (the contact stiffness over the task's:
-  MuJoCo's solref time constant divided by its square root), `surface_friction_scale` and
+- contact (ArmImpedance-v0): `surface_stiffness_scale` (the contact's reference stiffness over
+  the task's: MuJoCo's solref time constant divided by its square root; the force per depth
+  follows it monotonically but not in proportion, since solimp's impedance, a function of the
+  depth, takes part: x1.6 at scale 4, x0.31 at 0.25 under the impedance controller's press,
+  tests/test_perturbations.py), `surface_friction_scale` and
   `surface_offset` (m, the surface moved along its normal towards the arm: positive presses
   earlier, negative leaves the reference short of it). The task's reference and its scoring keep
   the nominal surface: where the controller believes the surface to be.
@@ -301,7 +304,7 @@ class PerturbedWorld:
                 "actuator_gainprm",
                 "actuator_biasprm",
                 "actuator_delay",
-                "geom_pos",
+                "body_pos",
                 "geom_solref",
                 "geom_friction",
             )
@@ -379,7 +382,10 @@ class PerturbedWorld:
             )
             normal = self.surface_normal if self.surface_normal is not None else np.zeros(3)
             # (the normal points from the free side into the surface: towards the arm is -normal)
-            model.geom_pos[geom] = nominal["geom_pos"][geom] - perturbation.surface_offset * normal
+            # The surface's body moves, not the geom within it: MuJoCo culls a body's geoms by
+            # bounds computed once in the body's frame.
+            body = int(model.geom_bodyid[geom])
+            model.body_pos[body] = nominal["body_pos"][body] - perturbation.surface_offset * normal
 
     def _set_constants(self) -> None:
         """Recompute what MuJoCo derives from the masses when it compiles (subtree masses, the

@@ -298,31 +298,104 @@ def test_coulomb_friction_holds_a_small_torque():
     assert travel[5.0] < 0.02 * travel[0.0]
 
 
-def test_surface_offset_stiffness_and_friction():
+def _press(perturbation: dict) -> tuple[float, float]:
+    """The impedance controller's press on the table: the tool's true height when the contact
+    sensor first reads a force, and the median contact force over the deepest penetration
+    MuJoCo reports (N/m) while pressing with more than 5 N."""
+    from baselines import make_policy
+
+    env = gym.make("ArmImpedance-v0", control_mode="torque", perturbation=perturbation)
+    observation, _ = env.reset(seed=0, options={"disturbance": False})
+    policy = make_policy("impedance", env)
+    base = env.unwrapped
+    geom = mujoco.mj_name2id(base.model, mujoco.mjtObj.mjOBJ_GEOM, "impedance_surface")
+    first, stiffness = None, []
+    for _ in range(250):
+        action, _ = policy.predict(observation, deterministic=True)
+        observation, _, _, _, info = env.step(action)
+        data = base.data
+        depths = [
+            -data.contact[i].dist
+            for i in range(data.ncon)
+            if geom in (data.contact[i].geom1, data.contact[i].geom2)
+        ]
+        if first is None and info["contact_force_peak"] > 0:
+            first = float(data.site_xpos[base.arm.site_id][2])
+        if depths and info["contact_force"] > 5.0:
+            stiffness.append(info["contact_force"] / max(depths))
+    assert first is not None and stiffness
+    return first, float(np.median(stiffness))
+
+
+def test_the_table_moved_up_is_touched_that_much_higher():
+    # measured through the contact itself (the force sensor, the tool's true height), not the
+    # model field the perturbation writes
+    nominal, _ = _press({})
+    higher, _ = _press({"surface_offset": 0.01})
+    lower, _ = _press({"surface_offset": -0.01})
+    assert higher - nominal == pytest.approx(0.01, abs=1e-3)
+    assert nominal - lower == pytest.approx(0.01, abs=1e-3)
+
+
+def test_a_stiffer_table_gives_more_force_per_depth():
+    # MuJoCo's soft contact: solref's time constant / sqrt(scale) scales the reference
+    # stiffness; the force per penetration follows monotonically (solimp's impedance, which
+    # also depends on the depth, takes part: measured x1.6 at scale 4, x0.31 at 0.25)
+    _, nominal = _press({})
+    _, stiff = _press({"surface_stiffness_scale": 4.0})
+    _, soft = _press({"surface_stiffness_scale": 0.25})
+    assert 1.3 < stiff / nominal < 4.5
+    assert 0.15 < soft / nominal < 0.6
+
+
+def test_surface_friction_and_the_model_fields():
     env = gym.make(
         "ArmImpedance-v0",
         control_mode="torque",
-        perturbation={
-            "surface_offset": 0.01,
-            "surface_stiffness_scale": 4.0,
-            "surface_friction_scale": 2.0,
-        },
+        perturbation={"surface_stiffness_scale": 4.0, "surface_friction_scale": 2.0},
     )
     nominal = gym.make("ArmImpedance-v0", control_mode="torque")
     for e in (env, nominal):
         e.reset(seed=0)
     geom = mujoco.mj_name2id(env.unwrapped.model, mujoco.mjtObj.mjOBJ_GEOM, "impedance_surface")
     model, reference = env.unwrapped.model, nominal.unwrapped.model
-    np.testing.assert_allclose(model.geom_pos[geom] - reference.geom_pos[geom], [0, 0, 0.01])
     assert model.geom_solref[geom, 0] == pytest.approx(reference.geom_solref[geom, 0] / 2.0)
     assert model.geom_friction[geom, 0] == pytest.approx(2.0 * reference.geom_friction[geom, 0])
-    data = env.unwrapped.data
-    mujoco.mj_forward(model, data)
-    assert data.geom_xpos[geom][2] == pytest.approx(
-        nominal.unwrapped.data.geom_xpos[geom][2] + 0.01
-    )
     with pytest.raises(ValueError, match="surface"):
         gym.make("ArmReach-v0", perturbation={"surface_offset": 0.01})
+
+
+def _wrist_motion(perturbation: dict, torque: float, speed: float) -> np.ndarray:
+    """Joint 7's velocity over 10 steps from `speed` rad/s under `torque` N m, the arm upright
+    and held by the drive's gravity compensation (nothing else acts about joint 7's axis)."""
+    env = gym.make("ArmReach-v0", control_mode="torque_gravcomp", perturbation=perturbation)
+    env.reset(seed=0, options={"qpos": np.zeros(7)})
+    velocity = np.zeros(7)
+    velocity[6] = speed
+    env.unwrapped.set_state(np.zeros(7), velocity)
+    action = np.zeros(7, dtype=np.float32)
+    action[6] = torque / 40.0
+    speeds = []
+    for _ in range(10):
+        env.step(action)
+        speeds.append(env.unwrapped.data.qvel[6])
+    return np.array(speeds)
+
+
+def test_damping_slows_a_spinning_wrist_that_many_times_faster():
+    # free decay dq(t) = dq0 exp(-D t / I): the decay rate scales with the damping
+    rates = {}
+    for scale in (1.0, 4.0):
+        speeds = _wrist_motion({"joint_damping_scale": scale}, 0.0, 1.0)
+        rates[scale] = -np.log(speeds[-1] / speeds[0]) / (9 * 0.02)
+    assert rates[4.0] / rates[1.0] == pytest.approx(4.0, rel=0.05)
+
+
+def test_torque_gain_scales_the_wrists_acceleration():
+    # from rest, the first step's speed gain is (gain x torque) / I over the step, to first order
+    full = _wrist_motion({}, 2.0, 0.0)[0]
+    weak = _wrist_motion({"torque_gain": 0.8}, 2.0, 0.0)[0]
+    assert weak / full == pytest.approx(0.8, rel=0.01)
 
 
 #: A clearly non-nominal value of every field.

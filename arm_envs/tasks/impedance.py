@@ -126,6 +126,8 @@ WALL = Surface(
     posture=np.array([0.0, 0.2, 0.0, -1.8, 0.0, -0.4, 0.0]),
 )
 SURFACE_GEOM = "impedance_surface"
+#: The surface's static body (the box's pose).
+SURFACE_BODY = "impedance_surface_body"
 #: The contact sensor: the net arm-surface contact force (N, world frame), 3 numbers.
 CONTACT_SENSOR = "impedance_contact_force"
 #: A step's place in the recovery windows (`rows.window`): in none, in one, its last step.
@@ -305,17 +307,21 @@ class ImpedanceTask(Task):
     # ----------------------------------------------------------------- set-up
     def build(self, spec: mujoco.MjSpec) -> None:
         """Add the surface as a static box of the scene's collision class, and the contact
-        sensor that reads the force between it and the arm."""
+        sensor that reads the force between it and the arm. The box has a (static) body of its
+        own, so that moving the body moves it: MuJoCo's collision bounds of a body's geoms are
+        computed once, in the body's frame (a geom moved within its body would be culled by its
+        old bounds)."""
         if self.surface_name is None:
             return
         surface = self.surface
         scene_class = spec.find_default("scene")
         extra = {} if scene_class is None else {"default": scene_class}
-        spec.worldbody.add_geom(
+        body = spec.worldbody.add_body(name=SURFACE_BODY, pos=list(surface.box_pos))
+        body.add_geom(
             name=SURFACE_GEOM,
             type=mujoco.mjtGeom.mjGEOM_BOX,
             size=list(surface.box_half_size),
-            pos=list(surface.box_pos),
+            pos=[0.0, 0.0, 0.0],
             rgba=[0.55, 0.42, 0.3, 1.0],
             # Scene geoms collide with the arm's (contype 2 / conaffinity 1), never each other.
             contype=1,
