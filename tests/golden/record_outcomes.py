@@ -45,7 +45,7 @@ PART_HEX = 8
 FORMAT = 1
 #: The commit the recording is of (the behaviour the refactor keeps); re-recording from another
 #: commit changes it here.
-REFERENCE_COMMIT = "d8889bc"
+REFERENCE_COMMIT = "83e38ea"
 
 # ------------------------------------------------------------------ the cases
 #: The full episodes (the registered max_episode_steps, the TimeLimit's truncation).
