@@ -1,8 +1,8 @@
 """The envs behave bit for bit as at 83e38ea (as at 919b2a9, but for ArmImpedance-v0's
-contact-asking reward and success, its press info, the new modes' cases, and, from 83e38ea, its
-table in a static body of its own, which moves its contacts' numbers in the last bits): every case of
-tests/golden/record_outcomes.py, run with the current code, returns what was recorded there
-(tests/golden/outcomes.json):
+contact-asking reward and success, its press info, the new modes' cases, and, from 83e38ea,
+its table in a static body of its own, which moves its contacts' numbers in the last bits):
+every case of tests/golden/record_outcomes.py, run with the current code, returns what was
+recorded there (tests/golden/outcomes.json):
 the same observations, rewards, flags and infos, values and types, at every reset and step.
 
 On a difference the failure names the case, the first event that differs (the reset or the
