@@ -353,6 +353,10 @@ def real_array(
         ) from error
     fresh = array is not value  # whether the conversion made a new array
     if array.dtype.kind == "O":  # Python ints beyond int64, numbers mixed with None, objects
+        # (numpy's float conversion would take "1.0" or True among them: only real numbers may,
+        # and None, which becomes NaN and is refused as not finite)
+        if not all(item is None or is_real(item) for item in array.ravel().tolist()):
+            raise _refuse(TypeError, name, expected, describe(value))
         try:
             array = np.asarray(value, dtype=np.float64)
         except OverflowError as error:  # a Python int beyond float64
