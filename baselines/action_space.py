@@ -297,7 +297,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     check_output_arguments(
         parser,
-        folders={"--out": out},
+        folders={"--out": args.out},  # (the text: an empty one is refused, not ".")
         files={f"--out's {name}": out / name for name in OUTPUT_FILES},
     )
     budgets = dict(QUICK_BUDGETS) if args.quick else dict(BUDGETS)

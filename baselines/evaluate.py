@@ -468,9 +468,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--video-episodes must be a positive integer, got {args.video_episodes}")
     # Before any episode: a --json or --plot path found unusable after the run would lose it
     # (--video is checked by `evaluate` itself, writer included, before its first episode).
-    check_output_arguments(
-        parser, files={"--json": args.json}, folders={"--plot": args.plot, "--video": args.video}
-    )
+    check_output_arguments(parser, files={"--json": args.json}, folders={"--plot": args.plot})
     try:
         result = evaluate(
             args.env,

@@ -99,7 +99,8 @@ def _writable_ancestor(folder: Path, target: Path, argument: str) -> Path:
     missing ones, or the file itself, is made in), or a ValueError naming `argument`."""
     existing = _existing_ancestor(folder)
     if not existing.is_dir():
-        raise ValueError(f"{argument}: {existing} is a file, so {target} cannot be made below it")
+        what = "a broken link" if existing.is_symlink() and not existing.exists() else "a file"
+        raise ValueError(f"{argument}: {existing} is {what}, so {target} cannot be made below it")
     if not os.access(existing, os.W_OK | os.X_OK):
         raise ValueError(f"{argument}: the folder {existing} is not writable")
     for part in _missing_parts(folder, existing):
@@ -110,7 +111,8 @@ def _writable_ancestor(folder: Path, target: Path, argument: str) -> Path:
 def _existing_ancestor(path: Path) -> Path:
     """The nearest of `path` and its parents that exists (what a mkdir would be made under)."""
     current = path if str(path) else Path(".")
-    while not current.exists() and current != current.parent:
+    # lexists: a dangling link is there (mkdir below or at it fails), though exists() says no
+    while not os.path.lexists(current) and current != current.parent:
         current = current.parent
     return current
 

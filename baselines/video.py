@@ -113,6 +113,48 @@ def scene_option_flags(env: Any, flags: Mapping[int, bool]) -> bool:
     return True
 
 
+def check_render_settings(env: Any) -> None:
+    """Make `env`'s frames whole, or refuse them with a VideoError, before the first one:
+
+    - a frame larger than the model's offscreen buffer (`model.vis.global_.offwidth` x
+      `offheight`, which the env grows to its size when it is made, but which anyone holding
+      the model can shrink later) comes out black beyond the buffer: the buffer is grown back to
+      the frame size and the renderer made anew (through `visual_options`, whose setter does
+      that), or, for an env without that setter, refused;
+    - a non-finite free-camera setting (`default_camera_config`: distance, azimuth, elevation,
+      lookat) gives an all-black frame without an error: refused, naming the key.
+    """
+    base = env.unwrapped
+    camera = getattr(base, "default_camera_config", None)
+    if isinstance(camera, Mapping):
+        for key, value in camera.items():
+            try:
+                numbers = np.asarray(value, dtype=np.float64)
+            except (TypeError, ValueError):
+                continue  # (not a number: the env's own check names it)
+            if not np.all(np.isfinite(numbers)):
+                raise VideoError(
+                    f"default_camera_config[{key!r}] is {value!r}: a non-finite camera setting "
+                    "renders black frames; give finite numbers"
+                )
+    size = getattr(base, "render_size", None)
+    model = getattr(base, "model", None)
+    if size is None or model is None:
+        return
+    width, height = (int(v) for v in size)
+    offscreen = model.vis.global_
+    if offscreen.offwidth >= width and offscreen.offheight >= height:
+        return
+    if getattr(base, "visual_options", None) is None:
+        raise VideoError(
+            f"the frames ({width} x {height}) are larger than the model's offscreen buffer "
+            f"({offscreen.offwidth} x {offscreen.offheight}): they would come out partly black"
+        )
+    offscreen.offwidth = max(int(offscreen.offwidth), width)
+    offscreen.offheight = max(int(offscreen.offheight), height)
+    base.visual_options = base.visual_options  # (the setter makes the renderer anew)
+
+
 _Closing = TypeVar("_Closing", bound="_ClosedOnExit")
 
 
@@ -236,6 +278,7 @@ class EpisodeRecorder(_ClosedOnExit):
                 "recording needs an env made with render_mode='rgb_array', "
                 f"got {getattr(base, 'render_mode', None)!r}"
             )
+        check_render_settings(env)
         if samples is not None:
             base.model.vis.quality.offsamples = int(samples)
         self.env = env
@@ -276,6 +319,12 @@ class EpisodeRecorder(_ClosedOnExit):
 
                 scene_option_flags(self.env, {mujoco.mjtVisFlag.mjVIS_CONTACTPOINT: True})
         image = self.env.render()
+        size = getattr(self.base, "render_size", None)
+        shape = np.shape(image) if image is not None else None
+        if size is not None and shape is not None and tuple(shape[:2]) != (size[1], size[0]):
+            raise VideoError(
+                f"the env rendered a {shape} frame, not its render_size {size} (width, height)"
+            )
         if self.caption:
             image = self._captioned(np.asarray(image), info or {})
         self.writer.add(image)

@@ -33,7 +33,6 @@ import numpy as np
 
 import arm_envs  # noqa: F401  (registers the env ids)
 from baselines.evaluate import parse_json_arg, run_episode, trained_env_kwargs
-from baselines.outputs import check_output_arguments
 
 if TYPE_CHECKING:
     from arm_envs.env import ArmEnv
@@ -214,9 +213,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be a positive integer, got {args.episodes}")
-    # Before any work: a --video folder that cannot be written is refused here (the folder is
-    # made and probed, the writer checked, by check_video_dir below, before the env is made).
-    check_output_arguments(parser, folders={"--video": args.video})
     from baselines import load_policy
     from baselines.output_names import entry_slug
     from baselines.video import VideoError, check_video_dir, policy_stem, safe_stem

@@ -127,10 +127,13 @@ def parse(
     args._command = ["python", str(script), *argv]
     args._started = started
     # Before the measuring: a --json (or --plot) path found unusable after minutes of it would
-    # lose the results. parser.error: exit status 2, the message naming the option.
-    check_output_arguments(
-        parser, files={f"--{name}": getattr(args, name, None) for name in ("json", "plot")}
-    )
+    # lose the results. parser.error: exit status 2, the message naming the option. Their
+    # folders are made here (the scripts' savefig makes none).
+    outputs = {f"--{name}": getattr(args, name, None) for name in ("json", "plot")}
+    check_output_arguments(parser, files=outputs)
+    for path in outputs.values():
+        if path is not None:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
     return args
 
 
