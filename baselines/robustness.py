@@ -64,6 +64,9 @@ ENTRY_KEYS = ("env", "env_kwargs", "policies", "agents")
 TOP_KEYS = ("episodes", "seed", "axes", "entries", "quick")
 QUICK_KEYS = ("episodes", "axes", "levels", "entries")
 MAX_EPISODES = 10_000
+#: What a cluster run leaves out of the checkout Ray ships to the nodes (environments, outputs,
+#: history; Ray refuses a working_dir over 500 MB).
+CLUSTER_EXCLUDES = (".venv", ".git", "runs", "results", "logs", "*.egg-info", "__pycache__")
 
 
 # ===================================================================================== config
@@ -442,7 +445,18 @@ def run_cells(
                 runtime_env={"env_vars": environment},
             )
         else:
-            ray.init(address=address, log_to_driver=False, runtime_env={"env_vars": environment})
+            # On a cluster the workers run in a copy of this checkout that Ray ships to every
+            # node (its working_dir): the same code, configs and agent files, at the same
+            # relative paths. The nodes need the Python packages (pip install -e ".[rl,scale]").
+            ray.init(
+                address=address,
+                log_to_driver=False,
+                runtime_env={
+                    "env_vars": environment,
+                    "working_dir": str(Path.cwd()),
+                    "excludes": list(CLUSTER_EXCLUDES),
+                },
+            )
     try:
         task = ray.remote(num_cpus=1)(run_cell)
         pending = {task.remote(cell): i for i, cell in enumerate(cells)}
