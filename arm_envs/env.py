@@ -79,6 +79,8 @@ WALL_CAMERA_CONFIG = {
     "elevation": -20.0,
     "lookat": np.array([0.4, 0.0, 0.5]),
 }
+#: The camera settings that place the view (checked finite: see `ArmEnv.__init__`).
+CAMERA_POSE_KEYS = frozenset({"distance", "azimuth", "elevation", "lookat"})
 _DIVERGENCE_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADQVEL,
@@ -275,6 +277,15 @@ class ArmEnv(gym.Env):
             unknown = sorted(str(k) for k in default_camera_config if k not in valid)
             if unknown:
                 raise ValueError(f"unknown default_camera_config key(s) {unknown}; valid: {valid}")
+            # MuJoCo draws a non-finite camera pose as an all-black frame, without an error
+            for key in CAMERA_POSE_KEYS & set(default_camera_config):
+                checks.real_array(
+                    f"default_camera_config[{key!r}]",
+                    default_camera_config[key],
+                    (3,) if key == "lookat" else (),
+                    expected="a position (x, y, z) in m" if key == "lookat" else "a number",
+                    restate=True,
+                )
         if render_mode is not None and (
             not isinstance(render_mode, str) or render_mode not in self.metadata["render_modes"]
         ):
@@ -814,6 +825,15 @@ class ArmEnv(gym.Env):
             # The marker body's pose for the frame; the arm's kinematics come out bit for bit
             # the same (mj_kinematics is a function of qpos and the mocap poses only).
             mujoco.mj_kinematics(self.model, self._data)
+        width, height = self.render_size
+        offscreen = self.model.vis.global_
+        if offscreen.offwidth < width or offscreen.offheight < height:
+            # The buffer was shrunk after construction (the model is public): a frame larger
+            # than it comes out black beyond it. Grow it back and make the renderer anew (its
+            # context takes the buffer's size when it is made).
+            offscreen.offwidth = max(int(offscreen.offwidth), width)
+            offscreen.offheight = max(int(offscreen.offheight), height)
+            self.close()
         if self._renderer is None:
             from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
 

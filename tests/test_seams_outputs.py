@@ -410,16 +410,23 @@ def test_a_recorded_frame_is_whole_or_refused(
     camera: dict[str, Any],
     rendered_first: bool,
 ) -> None:
-    """The recorder's check (`check_render_settings`, before its first frame): the buffer grown
-    back to the frame size (and the renderer made anew when one was made with the small
-    buffer), a non-finite camera setting refused naming it."""
-    env = gym.make(
-        "ArmReach-v0",
-        render_mode="rgb_array",
-        width=width,
-        height=height,
-        default_camera_config=camera or None,
-    )
+    """A non-finite camera setting is refused where it is given (the env's constructor), naming
+    it; otherwise the frame is whole, the buffer grown back to the frame size by the env's
+    render (and the recorder's check, `check_render_settings`, before its first frame), the
+    renderer made anew where one was made with the small buffer."""
+    try:
+        env = gym.make(
+            "ArmReach-v0",
+            render_mode="rgb_array",
+            width=width,
+            height=height,
+            default_camera_config=camera or None,
+        )
+    except ValueError as error:
+        assert "default_camera_config" in str(error)
+        assert not _finite_camera(camera)
+        record("render", "refused (non-finite camera)")
+        return
     try:
         env.reset(seed=0)
         base = env.unwrapped
@@ -452,18 +459,15 @@ def test_a_large_frame_after_the_buffer_shrank_is_whole_in_the_clip(tmp_path: Pa
     env.reset(seed=0)
     offscreen = env.unwrapped.model.vis.global_
     offscreen.offwidth, offscreen.offheight = 320, 240
-    assert black_bands(env.render()) != (0, 0)  # what the issue saw: partly black
+    # what the issue saw, partly black, the env's render now grows the buffer back
+    assert black_bands(env.render()) == (0, 0)
+    offscreen.offwidth, offscreen.offheight = 320, 240
     recorder = EpisodeRecorder(env, tmp_path / "clip.mp4", caption=False)
     assert black_bands(env.render()) == (0, 0)
     recorder.abort()
     env.close()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="pending the arm_envs/env.py change in issue 18's report (the env refuses a "
-    "non-finite default_camera_config where it is given); drop this mark when it lands",
-)
 @pytest.mark.parametrize("camera", [{"distance": math.nan}, {"lookat": [0.0, math.inf, 0.0]}])
 def test_the_env_refuses_a_non_finite_camera_where_it_is_given(camera: dict[str, Any]) -> None:
     with pytest.raises(ValueError, match="default_camera_config"):
