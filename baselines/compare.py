@@ -37,7 +37,8 @@ from baselines import policy_names
 from baselines.config import CONFIG_DIR, ConfigError, load_yaml
 from baselines.evaluate import evaluate, format_table
 from baselines.output_names import entry_slug
-from baselines.rundir import RUN_JSON, trained_env_kwargs
+from baselines.outputs import check_output_arguments, write_json
+from baselines.rundir import RUN_JSON, atomic_write_text, trained_env_kwargs
 from baselines.video import check_video_dir
 
 # entry_slug is defined in baselines.output_names; baselines.watch imports it from here.
@@ -437,6 +438,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.video_episodes < 1:
         parser.error(f"--video-episodes must be a positive integer, got {args.video_episodes}")
     out = Path(args.out)
+    # (before any episode: an --out found unusable after the whole comparison would lose it)
+    check_output_arguments(
+        parser,
+        folders={"--out": out},
+        files={f"--out's {name}": out / name for name in ("comparison.md", "comparison.json")},
+    )
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     try:
@@ -457,8 +464,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     markdown = "\n".join(sections)
-    (out / "comparison.md").write_text(markdown)
-    (out / "comparison.json").write_text(json.dumps(everything, indent=2, default=float))
+    atomic_write_text(out / "comparison.md", markdown)
+    write_json(out / "comparison.json", everything)  # strict JSON: a missing value is null
     print(markdown)
     videos = [r["video"] for r in everything if "video" in r]
     print(

@@ -325,7 +325,7 @@ def evaluate(
     changes nothing the policy or the metrics see (frames are drawn between steps).
     `plot_dir` is checked (a folder, writable) before any episode runs too: a bad one found
     only after the evaluation would lose it."""
-    if not (isinstance(episodes, int) and episodes > 0):
+    if isinstance(episodes, bool) or not (isinstance(episodes, int) and episodes > 0):
         raise ValueError(f"episodes must be a positive int, got {episodes!r}")
     if plot_dir is not None:
         plot_dir = output_folder(plot_dir, "plot_dir")

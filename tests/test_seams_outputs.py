@@ -472,3 +472,43 @@ def test_a_large_frame_after_the_buffer_shrank_is_whole_in_the_clip(tmp_path: Pa
 def test_the_env_refuses_a_non_finite_camera_where_it_is_given(camera: dict[str, Any]) -> None:
     with pytest.raises(ValueError, match="default_camera_config"):
         gym.make("ArmReach-v0", render_mode="rgb_array", default_camera_config=camera)
+
+
+def test_compare_checks_its_out_before_any_episode(tmp_path: Path, monkeypatch) -> None:
+    from baselines import compare
+
+    def never(*args: Any, **kwargs: Any) -> Any:
+        raise AssertionError("an episode ran before --out was checked")
+
+    monkeypatch.setattr(compare, "run_entry", never)
+    monkeypatch.setattr(compare, "load_entries", never)
+    blocker = tmp_path / "plain"
+    blocker.write_text("x")
+    for out in (blocker, blocker / "below"):
+        with pytest.raises(SystemExit) as exit_info:
+            compare.main(["--out", str(out)])
+        assert exit_info.value.code == 2
+
+
+def test_compare_writes_strict_json(tmp_path: Path, monkeypatch) -> None:
+    from baselines import compare
+
+    entry = {"env": "ArmReach-v0", "env_kwargs": {}, "policies": ["ik"], "episodes": 1}
+    monkeypatch.setattr(compare, "load_entries", lambda path: [entry])
+    monkeypatch.setattr(compare, "check_entry_envs", lambda entries, path: None)
+    result = {"env": "ArmReach-v0", "policy": "ik", "metrics": {"success_rate": math.nan}}
+    monkeypatch.setattr(compare, "run_entry", lambda *args, **kwargs: ("section", [result]))
+    assert compare.main(["--out", str(tmp_path)]) == 0
+
+    def refuse(token: str) -> None:
+        raise ValueError(token)
+
+    written = json.loads((tmp_path / "comparison.json").read_text(), parse_constant=refuse)
+    assert written[0]["metrics"]["success_rate"] is None
+
+
+def test_evaluate_refuses_a_bool_episode_count() -> None:
+    from baselines.evaluate import evaluate
+
+    with pytest.raises(ValueError, match="episodes must be a positive int"):
+        evaluate("ArmReach-v0", "ik", episodes=True)
