@@ -25,13 +25,11 @@ zip, statistics, ONNX export, run.json) copied to a temporary folder, so no trai
 from __future__ import annotations
 
 import json
-import os
 import pickle
 import shutil
 import struct
 import tempfile
 import zipfile
-from collections import Counter
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -43,8 +41,9 @@ import numpy as np
 import onnx
 import pytest
 import torch
-from hypothesis import HealthCheck, currently_in_test_context, event, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
+from seam_cases import CaseCounts, examples
 
 import arm_envs  # noqa: F401  (registers the env ids)
 from baselines.evaluate import evaluate
@@ -69,44 +68,9 @@ ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = ROOT / "data" / "agents" / "ArmReach-v0_ppo"
 #: what the shipped agent records about itself (model zip and export agree)
 RECORDED = {"control_mode": "ee_delta"}
-_EXAMPLES_OVERRIDE = os.environ.get("ARM_ENVS_HYPOTHESIS_EXAMPLES")
-
-
-def examples(default: int) -> settings:
-    """Hypothesis settings: `default` examples (sized for a few seconds), or the override."""
-    count = int(_EXAMPLES_OVERRIDE) if _EXAMPLES_OVERRIDE else default
-    return settings(
-        max_examples=count,
-        deadline=None,
-        derandomize=_EXAMPLES_OVERRIDE is None,
-        database=None,
-        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-    )
-
-
-# ----------------------------------------------------------------------------- counting
-COUNTS: Counter[tuple[str, str]] = Counter()
-
-
-def record(input_name: str, outcome: str) -> None:
-    COUNTS[(input_name, outcome)] += 1
-    if currently_in_test_context():
-        event(f"{input_name}: {outcome}")
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _report_counts(request: pytest.FixtureRequest) -> Iterator[None]:
-    yield
-    lines = ["", "hypothesis cases tried per input:"]
-    for name in sorted({name for name, _ in COUNTS}):
-        outcomes = {o: n for (key, o), n in COUNTS.items() if key == name}
-        total = outcomes.pop("tried", 0)
-        detail = ", ".join(f"{o} {n}" for o, n in sorted(outcomes.items()))
-        lines.append(f"  {name}: {total} ({detail})")
-    capture = request.config.pluginmanager.get_plugin("capturemanager")
-    if capture is not None:
-        with capture.global_and_fixture_disabled():
-            print("\n".join(lines))
+COUNTS = CaseCounts("hypothesis cases tried per input (test_seams_agents):")
+record = COUNTS.record
+_report_counts = COUNTS.fixture()
 
 
 # ----------------------------------------------------------------------------- fixtures

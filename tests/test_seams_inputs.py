@@ -15,64 +15,27 @@ the end of the module), sized to run in the fast tier: a few seconds a test.
 from __future__ import annotations
 
 import math
-import os
 import pickle
 import warnings
 import zipfile
-from collections import Counter
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, event, given, settings
+from hypothesis import assume, given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
+from seam_cases import CaseCounts, examples
 
 from arm_envs.robot import Arm
 from arm_envs.workspace import Workspace
 from baselines import reach_analysis
 from baselines.reach_analysis import MAX_TARGETS, TargetsError, analyse, check_targets, load_targets
 
-_EXAMPLES_OVERRIDE = os.environ.get("ARM_ENVS_HYPOTHESIS_EXAMPLES")
-
-
-def examples(default: int) -> settings:
-    """As tests/test_properties.py's: `default` examples, derandomized, or the override."""
-    count = int(_EXAMPLES_OVERRIDE) if _EXAMPLES_OVERRIDE else default
-    return settings(
-        max_examples=count,
-        deadline=None,
-        derandomize=_EXAMPLES_OVERRIDE is None,
-        database=None,
-        suppress_health_check=[
-            HealthCheck.too_slow,
-            HealthCheck.data_too_large,
-            HealthCheck.function_scoped_fixture,
-        ],
-    )
-
-
-COUNTS: Counter[tuple[str, str]] = Counter()
-
-
-def record(input_name: str, outcome: str) -> None:
-    COUNTS[(input_name, outcome)] += 1
-    event(f"{input_name}: {outcome}")
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _report_counts(request: pytest.FixtureRequest) -> Iterator[None]:
-    yield
-    lines = ["", "hypothesis cases tried per input (test_seams_inputs):"]
-    for name in sorted({name for name, _ in COUNTS}):
-        outcomes = {outcome: n for (key, outcome), n in COUNTS.items() if key == name}
-        lines.append(f"  {name}: " + ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items())))
-    capture = request.config.pluginmanager.get_plugin("capturemanager")
-    if capture is not None:
-        with capture.global_and_fixture_disabled():
-            print("\n".join(lines))
+COUNTS = CaseCounts("hypothesis cases tried per input (test_seams_inputs):")
+record = COUNTS.record
+_report_counts = COUNTS.fixture()
 
 
 # ----------------------------------------------------------------------------- strategies

@@ -28,16 +28,15 @@ import json
 import math
 import os
 import sys
-from collections import Counter
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
+from seam_cases import CaseCounts, examples
 
 import arm_envs  # noqa: F401  (registers the env ids)
 from baselines import action_space, reach_analysis
@@ -47,45 +46,10 @@ from baselines.video import VideoError, check_render_settings
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import common
 
-_EXAMPLES_OVERRIDE = os.environ.get("ARM_ENVS_HYPOTHESIS_EXAMPLES")
 TARGETS = "data/desired_end_effector_positions.npy"
-
-
-def examples(default: int) -> settings:
-    """As tests/test_properties.py's: `default` examples, derandomized, or the override."""
-    count = int(_EXAMPLES_OVERRIDE) if _EXAMPLES_OVERRIDE else default
-    return settings(
-        max_examples=count,
-        deadline=None,
-        derandomize=_EXAMPLES_OVERRIDE is None,
-        database=None,
-        suppress_health_check=[
-            HealthCheck.too_slow,
-            HealthCheck.data_too_large,
-            HealthCheck.function_scoped_fixture,
-        ],
-    )
-
-
-COUNTS: Counter[tuple[str, str]] = Counter()
-
-
-def record(input_name: str, outcome: str) -> None:
-    COUNTS[(input_name, outcome)] += 1
-    event(f"{input_name}: {outcome}")
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _report_counts(request: pytest.FixtureRequest) -> Iterator[None]:
-    yield
-    lines = ["", "hypothesis cases tried per input (test_seams_outputs):"]
-    for name in sorted({name for name, _ in COUNTS}):
-        outcomes = {outcome: n for (key, outcome), n in COUNTS.items() if key == name}
-        lines.append(f"  {name}: " + ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items())))
-    capture = request.config.pluginmanager.get_plugin("capturemanager")
-    if capture is not None:
-        with capture.global_and_fixture_disabled():
-            print("\n".join(lines))
+COUNTS = CaseCounts("hypothesis cases tried per input (test_seams_outputs):")
+record = COUNTS.record
+_report_counts = COUNTS.fixture()
 
 
 def strict_loads(text: str) -> Any:

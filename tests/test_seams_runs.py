@@ -33,15 +33,14 @@ import sys
 import tempfile
 import threading
 import time
-from collections import Counter
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
+from seam_cases import CaseCounts, examples
 
 pytest.importorskip("stable_baselines3")
 import torch
@@ -75,32 +74,9 @@ ArmReach-v0:
 QUIET: dict[str, Any] = {"progress_bar": False, "verbose": 0, "eval_episodes": 1}
 #: what a clear error is here (AgentLoadError, RunRecordError and ConfigError are ValueErrors)
 CLEAR_ERRORS = (ValueError, TypeError, FileNotFoundError, gym.error.Error)
-_EXAMPLES_OVERRIDE = os.environ.get("ARM_ENVS_HYPOTHESIS_EXAMPLES")
-COUNTS: Counter[tuple[str, str]] = Counter()
-
-
-def examples(default: int) -> settings:
-    count = int(_EXAMPLES_OVERRIDE) if _EXAMPLES_OVERRIDE else default
-    return settings(
-        max_examples=count,
-        deadline=None,
-        derandomize=_EXAMPLES_OVERRIDE is None,
-        database=None,
-        suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
-    )
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _report_counts(request: pytest.FixtureRequest) -> Iterator[None]:
-    yield
-    lines = ["cases tried per test:"]
-    for name in sorted({name for name, _ in COUNTS}):
-        outcomes = ", ".join(f"{o} {n}" for (k, o), n in sorted(COUNTS.items()) if k == name)
-        lines.append(f"  {name}: {outcomes}")
-    capture = request.config.pluginmanager.get_plugin("capturemanager")
-    if capture is not None:
-        with capture.global_and_fixture_disabled():
-            print("\n" + "\n".join(lines))
+COUNTS = CaseCounts("hypothesis cases tried per input (test_seams_runs):")
+record = COUNTS.record
+_report_counts = COUNTS.fixture()
 
 
 def _config(directory: Path) -> Path:
