@@ -660,9 +660,9 @@ def plot(record: dict[str, Any], out: Path) -> list[Path]:
         for panel in list(panels.flat)[count:]:
             panel.axis("off")
         handles, labels = panels.flat[0].get_legend_handles_labels()
-        figure.legend(handles, labels, loc="lower center", ncol=min(len(labels), 7), fontsize=8)
+        figure.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), fontsize=8)
         figure.suptitle(f"{entry['env']} {strict_json(entry['env_kwargs'], None).strip()}")
-        figure.tight_layout(rect=(0, 0.06, 1, 0.97))
+        figure.tight_layout(rect=(0, 0.04 + 0.025 * math.ceil(len(labels) / 4), 1, 0.97))
         path = out / f"robustness_{entry['slug']}.png"
         figure.savefig(path, dpi=90)
         plt.close(figure)
