@@ -291,6 +291,15 @@ def _all_finite(array: np.ndarray) -> bool:
     return bool(np.isfinite(array).all())
 
 
+def _holds_bool(value: object) -> bool:
+    """Whether a (nested) list or tuple holds a bool anywhere."""
+    if isinstance(value, (bool, np.bool_)):
+        return True
+    if isinstance(value, (list, tuple)):
+        return any(_holds_bool(item) for item in value)
+    return False
+
+
 def finite_array(name: str, array: np.ndarray, expected: str | None = None) -> np.ndarray:
     """`array` (a real array) if every entry is finite, else a ValueError
     "{name} must be finite, got [...]" ("{name} must be {expected} with finite entries, got
@@ -369,6 +378,9 @@ def real_array(
         fresh = True
     if array.dtype.kind not in "fiu":  # float, signed or unsigned int
         raise _refuse(TypeError, name, expected, f"dtype {array.dtype} ({describe(value)})")
+    if fresh and isinstance(value, (list, tuple)) and _holds_bool(value):
+        # numpy makes [True, 2, 3] an int array: the bool is only visible in the list
+        raise _refuse(TypeError, name, expected, describe(value))
     if dtype is not None and array.dtype != dtype:
         array = array.astype(dtype)
         fresh = True

@@ -38,7 +38,13 @@ from baselines.config import CONFIG_DIR, ConfigError, load_yaml
 from baselines.evaluate import evaluate, format_table
 from baselines.output_names import entry_slug
 from baselines.outputs import check_output_arguments, write_json
-from baselines.rundir import RUN_JSON, atomic_write_text, trained_env_kwargs
+from baselines.rundir import (
+    MODEL_FILE,
+    ONNX_FILE,
+    agent_identity,
+    atomic_write_text,
+    trained_env_kwargs,
+)
 from baselines.video import check_video_dir
 
 # entry_slug is defined in baselines.output_names; baselines.watch imports it from here.
@@ -298,13 +304,15 @@ def shipped_agents(
     entry and is left out."""
     env_kwargs = dict(env_kwargs or {})
     found = []
-    for meta_path in sorted(AGENTS_DIR.glob(f"*/{RUN_JSON}")):
-        meta = json.loads(meta_path.read_text())
-        if meta.get("env_id") != env_id:
+    for folder in sorted(p for p in AGENTS_DIR.iterdir() if p.is_dir()):
+        if not any((folder / name).exists() for name in (MODEL_FILE, ONNX_FILE)):
+            continue  # (not an agent)
+        # what the agent records about itself (its model.onnx's metadata, else its model zip's),
+        # never a run.json's: nothing ties a run.json to the model (baselines.rundir)
+        algo, trained_env = agent_identity(folder)
+        if trained_env != env_id or algo is None:
             continue
-        # the agent's own record (its model.onnx's metadata, else its model zip's), never the
-        # run.json's kwargs: nothing ties a run.json to the model (baselines.rundir)
-        trained = trained_env_kwargs(meta_path.parent)
+        trained = trained_env_kwargs(folder)
         # Both sides resolved against the env's defaults: a setting one of them leaves out is
         # its default (an agent trained on the defaults does not fit an entry on a wall).
         defaults = env_defaults(env_id)
@@ -314,7 +322,7 @@ def shipped_agents(
             for key in keys
         ):
             continue
-        found.append((f"{meta['algo']}:{meta_path.parent}", {**env_kwargs, **trained}))
+        found.append((f"{algo}:{folder}", {**env_kwargs, **trained}))
     return found
 
 
@@ -377,7 +385,7 @@ def write_entry_table(path: Path, section: str, chart: Path | None) -> Path:
     if chart is not None:
         text += f"\n![{chart.stem}]({chart.relative_to(path.parent).as_posix()})\n"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text)
+    atomic_write_text(path, text)
     return path
 
 

@@ -33,6 +33,7 @@ from typing import IO, Any
 import mujoco
 import numpy as np
 
+from arm_envs.checks import real_array
 from arm_envs.ik import solve_ik
 from arm_envs.robot import COURSE_POSTURE, HOME_QPOS, SCENE_XML, Arm
 from arm_envs.workspace import Workspace
@@ -90,8 +91,10 @@ def check_targets(
         array = targets
     else:
         try:
-            array = np.asarray(targets)
-        except (ValueError, TypeError) as error:  # ragged lists
+            # (the project's one notion of real numbers: no bools or strings among the numbers,
+            # which numpy would turn into numbers)
+            array = real_array(source, targets, dtype=None, finite=False)
+        except (ValueError, TypeError) as error:  # ragged lists, bools, strings, objects
             raise TargetsError(f"{source}: not an N x 3 array of positions ({error})") from error
     _check_layout(array.shape, array.dtype, source, max_targets)
     if array.dtype.kind in "iu" and np.any((array > 2**53) | (array < -(2**53))):

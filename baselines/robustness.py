@@ -40,7 +40,7 @@ from arm_envs.perturbations import FIELD_NAMES, INTEGER_FIELDS, checked
 from baselines import policy_names
 from baselines.config import CONFIG_DIR, ConfigError, load_yaml
 from baselines.output_names import entry_slug
-from baselines.outputs import output_folder, strict_json
+from baselines.outputs import output_file, output_folder, strict_json
 from baselines.rundir import AGENT_ENV_KWARGS, atomic_write_text, trained_env_kwargs
 
 ROBUSTNESS_YAML = CONFIG_DIR / "robustness.yaml"
@@ -266,7 +266,7 @@ def _axis(name: Any, spec: Any, where: str) -> Axis:
 
 #: The agent-recorded kwargs that set how it drives the arm: an agent keeps its own, whatever the
 #: entry's (the classical policies') are.
-_DRIVE_KWARGS = ("control_mode", "frame_skip", "kp", "kd", "ee_max_step", "joint_max_step")
+_DRIVE_KWARGS = tuple(key for key in AGENT_ENV_KWARGS if key != "reference")
 
 
 def _check_axes_fit(entry: Entry, axes: Sequence[Axis], where: str) -> None:
@@ -388,13 +388,13 @@ def _is_nominal(perturbation: dict[str, Any]) -> bool:
 def run_cell(cell: Cell) -> dict[str, Any]:
     """One cell's metrics (every metric of `baselines.evaluate`, the timing ones left out); a
     cell that fails gives {"error": ...} instead, and the study goes on."""
-    if ":" in cell.policy and not cell.policy.startswith("onnx:"):  # an SB3 agent: torch
-        import torch
-
-        torch.set_num_threads(1)  # (one thread per worker: the workers are the parallelism)
-    from baselines.evaluate import evaluate
-
     try:
+        if ":" in cell.policy and not cell.policy.startswith("onnx:"):  # an SB3 agent: torch
+            import torch
+
+            torch.set_num_threads(1)  # (one thread per worker: the workers are the parallelism)
+        from baselines.evaluate import evaluate
+
         result = evaluate(
             cell.env,
             cell.policy,
@@ -466,7 +466,14 @@ def run_cells(
             while waiting:
                 ready, waiting = ray.wait(waiting, num_returns=1)
                 for reference in ready:
-                    results[pending[reference]] = ray.get(reference)
+                    try:
+                        results[pending[reference]] = ray.get(reference)
+                    except ray.exceptions.RayError as error:  # (a crashed worker, say)
+                        message = str(error).strip().splitlines()[-1][:500]
+                        results[pending[reference]] = {
+                            "metrics": {},
+                            "error": f"{type(error).__name__}: {message}",
+                        }
                 if progress:
                     progress(len(cells) - len(waiting), len(cells))
         finally:
@@ -526,6 +533,12 @@ def study_results(
             }
         )
     return {"episodes": study.episodes, "seed": study.seed, "entries": entries}
+
+
+def output_names(study: Study) -> list[str]:
+    """The files the study writes into its --out folder."""
+    figures = [f"robustness_{entry.slug}.png" for entry in study.entries]
+    return ["robustness.json", "robustness.md", *figures]
 
 
 def policy_label(policy: str) -> str:
@@ -696,6 +709,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.address is not None and args.workers is not None:
             raise ValueError("--address joins a cluster with its own CPUs: leave --workers out")
         study = load_study(args.config, quick=args.quick, episodes=args.episodes)
+        # every file the study will write, before the sweep: one found unusable after it would
+        # lose the sweep
+        for name in output_names(study):
+            output_file(out / name, f"--out's {name}")
     except (ValueError, FileNotFoundError) as error:
         parser.error(str(error))
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)

@@ -586,8 +586,39 @@ def trained_env_kwargs(path: str | Path) -> dict[str, Any]:
     return {key: recorded[key] for key in AGENT_ENV_KWARGS if key in recorded}
 
 
+def agent_identity(path: str | Path) -> tuple[str | None, str | None]:
+    """(algorithm, env id) the agent at `path` records about itself, from the file it is loaded
+    from (as `trained_env_kwargs`): model.onnx's arm_envs.algo / arm_envs.env_id metadata, else
+    the model zip's arm_envs_run. Never from a run.json. AgentLoadError for an unreadable file."""
+    location = Path(path)
+    export = agent_export(location)
+    if export is not None:
+        metadata = _export_metadata(export)
+        return metadata.get("arm_envs.algo"), metadata.get("arm_envs.env_id")
+    model = resolve_agent_path(location)[0]
+    run = read_model_data(model).get("arm_envs_run")
+    if not isinstance(run, dict):
+        return None, None
+    algo, env_id = run.get("algo"), run.get("env_id")
+    return (
+        algo if isinstance(algo, str) else None,
+        env_id if isinstance(env_id, str) else None,
+    )
+
+
 def _export_env_kwargs(file: Path) -> Any:
     """The decoded arm_envs.env_kwargs metadata of an ONNX file (None without one)."""
+    metadata = _export_metadata(file)
+    value = metadata.get("arm_envs.env_kwargs")
+    return (
+        None
+        if value is None
+        else load_json_bounded(value, f"{file} (metadata arm_envs.env_kwargs)")
+    )
+
+
+def _export_metadata(file: Path) -> dict[str, str]:
+    """An ONNX file's metadata_props (key -> value; a key twice is an AgentLoadError)."""
     try:
         import onnx  # (deferred: only exports need it, and onnx is an optional dependency)
     except ImportError as error:
@@ -605,12 +636,12 @@ def _export_env_kwargs(file: Path) -> Any:
         model = onnx.load_model_from_string(data)
     except Exception as error:  # protobuf's DecodeError and onnx's own errors
         raise AgentLoadError(f"{file}: not an ONNX model ({type(error).__name__})") from error
-    values = [prop.value for prop in model.metadata_props if prop.key == "arm_envs.env_kwargs"]
-    if len(values) > 1:
-        raise AgentLoadError(f"{file}: metadata key 'arm_envs.env_kwargs' appears twice")
-    return (
-        load_json_bounded(values[0], f"{file} (metadata arm_envs.env_kwargs)") if values else None
-    )
+    metadata: dict[str, str] = {}
+    for prop in model.metadata_props:
+        if prop.key in metadata:
+            raise AgentLoadError(f"{file}: metadata key {prop.key!r} appears twice")
+        metadata[prop.key] = prop.value
+    return metadata
 
 
 __all__ = [

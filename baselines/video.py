@@ -114,18 +114,11 @@ def scene_option_flags(env: Any, flags: Mapping[int, bool]) -> bool:
 
 
 def check_render_settings(env: Any) -> None:
-    """Make `env`'s frames whole, or refuse them with a VideoError, before the first one:
-
-    - a frame larger than the model's offscreen buffer (`model.vis.global_.offwidth` x
-      `offheight`, which the env grows to its size when it is made, but which anyone holding
-      the model can shrink later) comes out black beyond the buffer: the buffer is grown back to
-      the frame size and the renderer made anew (through `visual_options`, whose setter does
-      that), or, for an env without that setter, refused;
-    - a non-finite free-camera setting (`default_camera_config`: distance, azimuth, elevation,
-      lookat) gives an all-black frame without an error: refused, naming the key.
-    """
-    base = env.unwrapped
-    camera = getattr(base, "default_camera_config", None)
+    """Refuse, with a VideoError before the first frame, what would record black frames without
+    an error: a non-finite free-camera setting (`default_camera_config`: distance, azimuth,
+    elevation, lookat), naming the key. (An ArmEnv refuses one when it is made, and its render
+    grows an offscreen buffer shrunk below the frame size back: this covers other envs.)"""
+    camera = getattr(env.unwrapped, "default_camera_config", None)
     if isinstance(camera, Mapping):
         for key, value in camera.items():
             try:
@@ -137,22 +130,6 @@ def check_render_settings(env: Any) -> None:
                     f"default_camera_config[{key!r}] is {value!r}: a non-finite camera setting "
                     "renders black frames; give finite numbers"
                 )
-    size = getattr(base, "render_size", None)
-    model = getattr(base, "model", None)
-    if size is None or model is None:
-        return
-    width, height = (int(v) for v in size)
-    offscreen = model.vis.global_
-    if offscreen.offwidth >= width and offscreen.offheight >= height:
-        return
-    if getattr(base, "visual_options", None) is None:
-        raise VideoError(
-            f"the frames ({width} x {height}) are larger than the model's offscreen buffer "
-            f"({offscreen.offwidth} x {offscreen.offheight}): they would come out partly black"
-        )
-    offscreen.offwidth = max(int(offscreen.offwidth), width)
-    offscreen.offheight = max(int(offscreen.offheight), height)
-    base.visual_options = base.visual_options  # (the setter makes the renderer anew)
 
 
 _Closing = TypeVar("_Closing", bound="_ClosedOnExit")

@@ -57,7 +57,7 @@ from collections.abc import Callable, Hashable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
-from baselines.outputs import check_output_arguments
+from baselines.outputs import check_output_arguments, finite_json_value
 from baselines.rundir import atomic_write_text, code_version
 
 SCHEMA = 1
@@ -139,21 +139,10 @@ def parse(
 
 # =============================================================================== the JSON
 def finite(data: Any) -> Any:
-    """`data` as strict JSON values: non-finite floats -> None, numpy numbers and arrays ->
-    Python numbers and lists, tuples -> lists, paths -> strings, mapping keys -> strings."""
-    if isinstance(data, bool) or data is None or isinstance(data, (str, int)):
-        return data
-    if isinstance(data, float):
-        return data if math.isfinite(data) else None
-    if isinstance(data, Mapping):
-        return {str(key): finite(value) for key, value in data.items()}
-    if isinstance(data, (list, tuple)):
-        return [finite(value) for value in data]
-    if isinstance(data, Path):
-        return str(data)
-    if hasattr(data, "tolist"):  # numpy arrays and scalars
-        return finite(data.tolist())
-    raise TypeError(f"not JSON data: {type(data).__name__} {data!r}")
+    """`data` as strict JSON values (`baselines.outputs.finite_json_value`: non-finite floats ->
+    None, numpy numbers and arrays -> Python numbers and lists, tuples -> lists, paths ->
+    strings, mapping keys -> strings); anything else is left for json.dumps to refuse."""
+    return finite_json_value(data)
 
 
 def dumps(data: Any) -> str:

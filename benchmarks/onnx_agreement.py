@@ -24,7 +24,6 @@ sb3_over_onnx}; `values` {tolerance}.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import time
 from pathlib import Path
@@ -39,6 +38,7 @@ import arm_envs  # noqa: F401
 from baselines.rl.agents import SB3Agent, load_sb3
 from baselines.rl.export import TOLERANCE, compare_with_sb3
 from baselines.rl.onnx_policy import ONNX_FILE, OnnxPolicy, load_onnx
+from baselines.rundir import agent_identity, trained_env_kwargs
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -85,10 +85,13 @@ def median_us(predict: Any, observations: list[Any], calls: int) -> float:
 
 
 def measure(directory: Path, n: int, calls: int) -> dict[str, Any]:
-    run = json.loads((directory / "run.json").read_text())
-    env = gym.make(run["env_id"], **(run.get("env_kwargs") or {}))
+    # (what the agent records about itself, not its run.json: baselines.rundir)
+    algo, env_id = agent_identity(directory)
+    if algo is None or env_id is None:
+        raise ValueError(f"{directory}: the agent records no algorithm or env id")
+    env = gym.make(env_id, **trained_env_kwargs(directory))
     exported = load_onnx(directory / ONNX_FILE, env)
-    model, vecnormalize, _, _ = load_sb3(run["algo"], directory / "model.zip")
+    model, vecnormalize, _, _ = load_sb3(algo, directory / "model.zip")
     agent = SB3Agent(model, env.observation_space, env.action_space, vecnormalize)  # type: ignore[arg-type]
     rows = rollout_observations(exported, env, n - n // 2)
     rollout = compare_with_sb3(exported, model, vecnormalize, stack(rows))
@@ -99,7 +102,7 @@ def measure(directory: Path, n: int, calls: int) -> dict[str, Any]:
     worst = max(rollout, space)
     return {
         "agent": directory.name,
-        "algo": run["algo"],
+        "algo": algo,
         "observations": n,
         "rollout_max_abs_diff": rollout,
         "space_max_abs_diff": space,

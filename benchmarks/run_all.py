@@ -52,6 +52,7 @@ import common
 import docs_page
 
 from baselines.outputs import check_output_arguments
+from baselines.rundir import atomic_write_text
 
 BENCH_DIR = Path(__file__).resolve().parent
 REPO_ROOT = BENCH_DIR.parent
@@ -519,7 +520,7 @@ def write_report(
             lines += ["", f"No usable JSON from this benchmark ({run.name}.json: {problem})."]
         if bench.plot and (out / bench.plot).is_file():
             lines += ["", f"![{bench.name}]({bench.plot})"]
-    (out / "results.md").write_text("\n".join(lines) + "\n")
+    atomic_write_text(out / "results.md", "\n".join(lines) + "\n")
 
 
 def write_reports(
@@ -541,13 +542,13 @@ def write_reports(
         "targets": [asdict(t) for t in targets],
         "benchmarks": results,
     }
-    (out / "results.json").write_text(common.dumps(report) + "\n")
+    atomic_write_text(out / "results.json", common.dumps(report) + "\n")
     page = docs_page.render(info, targets, results, targets_table(targets))
     written = [out / "results.md", out / "results.json", out / "benchmarks.md"]
-    (out / "benchmarks.md").write_text(page)
+    atomic_write_text(out / "benchmarks.md", page)
     if docs is not None:
         docs.parent.mkdir(parents=True, exist_ok=True)
-        docs.write_text(page)
+        atomic_write_text(docs, page)
         written.append(docs)
     print(targets_table(targets))
     print(f"[run_all] wrote {', '.join(map(str, written))}")

@@ -87,7 +87,7 @@ entries:
       - onnx:data/agents/ArmImpedance-v0_ppo/model.onnx
       - onnx:data/agents/ArmImpedance-v0_ppo_dr/model.onnx
 
-# --quick: the same code on a slice, for CI (1-2 minutes): these entries, axes and levels only.
+# --quick: the same code on a slice, for CI (seconds in-process): these entries, axes, levels only.
 quick:
   episodes: 3
   axes: [payload, delay, surface_offset]

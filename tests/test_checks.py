@@ -539,3 +539,13 @@ def test_option_keys_gives_the_options_or_a_clear_error(options):
     else:
         assert result == ({} if options is None else options)
         assert set(result) <= set(valid)
+
+
+def test_a_bool_among_numbers_in_a_list_is_refused():
+    # numpy turns [True, 2, 3] into an int array: the bool is only visible in the list
+    from arm_envs.checks import real_array
+
+    for value in ([True, 2.0, 3.0], [[1.0, 2.0], [3.0, np.True_]], ((1, 2), (2, False))):
+        with pytest.raises(TypeError, match="must be real numbers"):
+            real_array("x", value, dtype=None)
+    assert real_array("x", [1, 2.5, 3]).tolist() == [1.0, 2.5, 3.0]

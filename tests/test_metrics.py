@@ -266,10 +266,19 @@ def test_a_run_json_beside_an_agent_changes_nothing_of_how_it_is_scored(tmp_path
         {"control_mode": "ee_delta"},
         run_json_kwargs={"control_mode": "ee_delta", "distance_threshold": 1.0, "xml_file": "x"},
     )
+    # a run.json that names another env and algorithm, or none at all, or garbage
+    _agent_with_record(tmp_path / "b", "ArmReach-v0", {"control_mode": "ee_delta"})
+    (tmp_path / "b" / "run.json").write_text(json.dumps({"algo": "sac", "env_id": "ArmTrack-v0"}))
+    _agent_with_record(tmp_path / "c", "ArmReach-v0", {"control_mode": "ee_delta"})
+    (tmp_path / "c" / "run.json").unlink()
+    _agent_with_record(tmp_path / "d", "ArmReach-v0", {"control_mode": "ee_delta"})
+    (tmp_path / "d" / "run.json").write_text("{not json")
     monkeypatch.setattr(compare, "AGENTS_DIR", tmp_path)
     assert compare.shipped_agents("ArmReach-v0", {"control_mode": "torque"}) == [
-        (f"ppo:{tmp_path / 'ArmReach-v0_ppo'}", {"control_mode": "ee_delta"})
+        (f"ppo:{tmp_path / name}", {"control_mode": "ee_delta"})
+        for name in ("ArmReach-v0_ppo", "b", "c", "d")
     ]
+    assert compare.shipped_agents("ArmTrack-v0", {"control_mode": "torque"}) == []
     label = compare.agent_label(f"ppo:{tmp_path / 'ArmReach-v0_ppo_dr'}", {}, "ArmReach-v0")
     assert label == "ppo_dr (torque)"
 

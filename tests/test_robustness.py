@@ -141,3 +141,39 @@ def test_results_are_identical_on_one_and_two_ray_workers_and_the_quick_study_ru
         for level in levels
     ]
     assert max(rates) == 1.0 and min(rates) < 0.5
+
+
+def test_a_failing_cell_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
+    import baselines.evaluate
+
+    real = baselines.evaluate.evaluate
+
+    def flaky(env_id, policy, **kwargs):
+        if policy == "osc" and "perturbation" in kwargs["env_kwargs"]:
+            raise RuntimeError("a cell that breaks")
+        return real(env_id, policy, **kwargs)
+
+    monkeypatch.setattr(baselines.evaluate, "evaluate", flaky)
+    out = tmp_path / "out"
+    config = _config(tmp_path, TINY.replace("episodes: 2", "episodes: 1"))
+    assert main(["--config", str(config), "--workers", "1", "--out", str(out)]) == 1
+    record = json.loads((out / "robustness.json").read_text())
+    levels = record["entries"][0]["axes"]["payload"]["policies"]["osc"]
+    assert "a cell that breaks" in levels[1]["error"]
+    assert levels[0]["metrics"]["success_rate"] == 1.0  # the nominal cell ran
+    text = (out / "robustness.md").read_text()
+    assert "Cells that failed" in text and "a cell that breaks" in text
+
+
+def test_every_output_file_is_checked_before_the_sweep(tmp_path, monkeypatch):
+    import baselines.robustness as robustness
+
+    def never(*args, **kwargs):
+        raise AssertionError("the sweep ran before the outputs were checked")
+
+    monkeypatch.setattr(robustness, "run_cells", never)
+    out = tmp_path / "out"
+    (out / "robustness.json").mkdir(parents=True)  # a folder where the JSON goes
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--config", str(_config(tmp_path, TINY)), "--workers", "1", "--out", str(out)])
+    assert exit_info.value.code == 2

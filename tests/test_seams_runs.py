@@ -656,3 +656,18 @@ def test_run_lock_module_needs_only_the_standard_library() -> None:
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     assert module.LOCK_FILE == LOCK_FILE
+
+
+def test_a_planted_link_at_the_lock_path_is_refused_and_its_target_kept(tmp_path: Path) -> None:
+    precious = tmp_path / "precious.txt"
+    precious.write_text("precious data")
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    (run_dir / LOCK_FILE).symlink_to(precious)
+    with pytest.raises(OSError, match="symbolic link"):
+        RunLock(run_dir).acquire()
+    assert precious.read_text() == "precious data"
+    (run_dir / LOCK_FILE).unlink()
+    (run_dir / LOCK_FILE).mkdir()  # not a regular file either
+    with pytest.raises(OSError):
+        RunLock(run_dir).acquire()

@@ -237,7 +237,10 @@ class AtomicCheckpointCallback(BaseCallback):
             "eval_s": self.clock.eval_seconds,
             "files": files,
         }
-        atomic_write_text(self.directory / LATEST_FILE, json.dumps(record, indent=2))
+        # strict JSON, as the readers of latest.json insist (a NaN is refused there)
+        atomic_write_text(
+            self.directory / LATEST_FILE, json.dumps(record, indent=2, allow_nan=False)
+        )
         self.last_saved = steps
         self._prune(steps)
         if self.verbose:

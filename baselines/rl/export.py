@@ -201,6 +201,12 @@ class OnnxableActor(nn.Module):
         )
 
 
+def _strict_json(value: Any) -> str:
+    """Metadata as strict JSON: the loader refuses NaN and Infinity, so the export does not
+    write them (a ValueError here, not a file no one can load)."""
+    return json.dumps(value, allow_nan=False)
+
+
 def _metadata(
     actor: OnnxableActor,
     source: dict[str, Any],
@@ -234,10 +240,10 @@ def _metadata(
         "format": FORMAT,
         "format_version": str(FORMAT_VERSION),
         "algo": actor.algo,
-        "observation": json.dumps(observation),
-        "action": json.dumps(action),
-        "normalization": json.dumps(normalization),
-        "source": json.dumps({key: source.get(key) for key in SOURCE_KEYS}),
+        "observation": _strict_json(observation),
+        "action": _strict_json(action),
+        "normalization": _strict_json(normalization),
+        "source": _strict_json({key: source.get(key) for key in SOURCE_KEYS}),
     }
     if not env_id:
         raise ExportError(
@@ -247,7 +253,7 @@ def _metadata(
             "--env-kwargs)"
         )
     meta["env_id"] = env_id
-    meta["env_kwargs"] = json.dumps(env_kwargs or {})
+    meta["env_kwargs"] = _strict_json(env_kwargs or {})
     meta["control_mode"] = _control_mode(actor, env_id, env_kwargs or {})
     return {META + key: value for key, value in meta.items()}
 

@@ -94,16 +94,6 @@ _DTYPES: dict[int, np.dtype] = {
 }
 
 
-def find_onnx(path: str | Path) -> Path | None:
-    """The model.onnx that `path` names (the file, or a directory holding one), else None.
-
-    An export that is there but cannot be loaded (a model.onnx that is a directory or a
-    dangling link, MODEL.ONNX, the removed actor.json / actor.npz format) is an AgentLoadError
-    naming it, not None: see `baselines.rundir.agent_export`, which this is.
-    """
-    return agent_export(path)
-
-
 # ======================================================================= checking the file
 def _fail(path: Path, message: str) -> NoReturn:
     raise AgentLoadError(f"{path}: {message}")
@@ -565,7 +555,6 @@ __all__ = [
     "all_graphs",
     "check_env",
     "check_model_safety",
-    "find_onnx",
     "load_onnx",
     "load_onnx_bytes",
     "read_metadata",

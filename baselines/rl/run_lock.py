@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import stat
 import warnings
 from pathlib import Path
 from types import TracebackType
@@ -79,10 +80,22 @@ class RunLock:
         while True:
             # (os.open's descriptors are not inherited by spawned or exec'd processes)
             try:
-                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+                # O_NOFOLLOW: a planted link at the lock's path must not have its target
+                # truncated and overwritten with our pid
+                flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
+                fd = os.open(self.path, flags, 0o644)
             except FileNotFoundError:  # a holder that made the directory removed it on release
                 self.run_dir.mkdir(parents=True, exist_ok=True)
                 continue
+            except OSError as error:
+                if error.errno != errno.ELOOP:
+                    raise
+                raise OSError(
+                    error.errno, f"{self.path} is a symbolic link, not a lock file: remove it"
+                ) from None
+            if not stat.S_ISREG(os.fstat(fd).st_mode):
+                os.close(fd)
+                raise OSError(errno.EINVAL, f"{self.path} is not a regular file: remove it")
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError as error:
