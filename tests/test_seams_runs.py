@@ -630,13 +630,19 @@ def test_two_cli_trainings_into_one_out(tmp_path: Path) -> None:
     while not _holder(out):
         assert time.monotonic() < deadline and first.poll() is None
         time.sleep(0.01)
-    second = subprocess.run(
-        _cli(out, config, ["--timesteps", str(ROLLOUT), "--seed", "2"]),
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    # The first run is held still while the second starts (its imports take seconds, in which
+    # the first could finish and the second would meet a finished run instead of a held lock).
+    os.kill(first.pid, signal.SIGSTOP)
+    try:
+        second = subprocess.run(
+            _cli(out, config, ["--timesteps", str(ROLLOUT), "--seed", "2"]),
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    finally:
+        os.kill(first.pid, signal.SIGCONT)
     first_output, _ = first.communicate(timeout=300)
     assert second.returncode == 2, second.stderr
     assert f"{out} is in use" in second.stderr and f"pid {first.pid}" in second.stderr
