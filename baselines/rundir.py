@@ -233,15 +233,7 @@ def read_latest_checkpoint(run_dir: str | Path) -> dict[str, Any]:
     latest = Path(run_dir) / CHECKPOINT_DIR / LATEST_FILE
     if not latest.is_file():
         raise FileNotFoundError(f"no checkpoint to resume from: {latest} does not exist")
-    try:
-        with latest.open("rb") as stream:
-            text = stream.read(MAX_RECORD_BYTES + 1)
-    except OSError as error:
-        raise AgentLoadError(f"{latest}: cannot be read ({error})") from error
-    if len(text) > MAX_RECORD_BYTES:
-        raise AgentLoadError(
-            f"{latest}: larger than a checkpoint record ({MAX_RECORD_BYTES} bytes)"
-        )
+    text = read_bounded(latest, MAX_RECORD_BYTES, "a checkpoint record")
     record = load_json_bounded(text, str(latest), constants=False)
 
     def invalid(message: str) -> AgentLoadError:
@@ -359,6 +351,19 @@ def expected_statistics(model: Path) -> Path:
 
 
 # ================================================================== model zips and their JSON
+def read_bounded(path: Path, limit: int, bound: str) -> bytes:
+    """`path`'s bytes, at most `limit` of them (one past the bound is read: a file may grow, or
+    lie in its size), or an AgentLoadError naming it: unreadable, or "larger than `bound`"."""
+    try:
+        with path.open("rb") as stream:
+            data = stream.read(limit + 1)
+    except OSError as error:
+        raise AgentLoadError(f"{path}: cannot be read ({error})") from error
+    if len(data) > limit:
+        raise AgentLoadError(f"{path}: larger than {bound} ({limit} bytes)")
+    return data
+
+
 def load_json_bounded(
     data: bytes | str, where: str, max_depth: int = MAX_JSON_DEPTH, constants: bool = True
 ) -> Any:
@@ -625,13 +630,7 @@ def _export_metadata(file: Path) -> dict[str, str]:
         raise AgentLoadError(
             f'{file}: reading an ONNX export needs onnx (pip install -e ".[onnx]")'
         ) from error
-    try:
-        with file.open("rb") as stream:
-            data = stream.read(MAX_ONNX_BYTES + 1)
-    except OSError as error:
-        raise AgentLoadError(f"{file}: cannot be read ({error})") from error
-    if len(data) > MAX_ONNX_BYTES:
-        raise AgentLoadError(f"{file}: larger than this loader reads ({MAX_ONNX_BYTES} bytes)")
+    data = read_bounded(file, MAX_ONNX_BYTES, "this loader reads")
     try:
         model = onnx.load_model_from_string(data)
     except Exception as error:  # protobuf's DecodeError and onnx's own errors

@@ -377,19 +377,7 @@ def _check_resumed(result: Any, out: Path) -> None:
 def test_resume_with_any_run_json(
     finished_run: Path, field: str, value: Any, garble: bytes | None
 ) -> None:
-    with tempfile.TemporaryDirectory() as scratch:
-        out = Path(scratch) / "run"
-        shutil.copytree(finished_run, out)
-        path = out / "run.json"
-        if garble is not None:
-            path.write_bytes(garble)
-        else:
-            record = json.loads(path.read_text())
-            _set(record, field, value)
-            path.write_text(json.dumps(record))
-        outcome = _resume_outcome("resume: run.json", out, (str(path),))
-        if not isinstance(outcome, BaseException):
-            _check_resumed(outcome, out)
+    _resume_with_a_changed_record(finished_run, "run.json", field, value, garble)
 
 
 @examples(40)
@@ -401,17 +389,25 @@ def test_resume_with_any_run_json(
 def test_resume_with_any_latest_json(
     finished_run: Path, field: str, value: Any, garble: bytes | None
 ) -> None:
+    _resume_with_a_changed_record(finished_run, "checkpoints/latest.json", field, value, garble)
+
+
+def _resume_with_a_changed_record(
+    finished_run: Path, relative: str, field: str, value: Any, garble: bytes | None
+) -> None:
+    """Resume a copy of the finished run whose record `relative` has `field` set to `value`
+    (or its bytes replaced by `garble`): a clear error naming the file, or a real resume."""
     with tempfile.TemporaryDirectory() as scratch:
         out = Path(scratch) / "run"
         shutil.copytree(finished_run, out)
-        path = out / "checkpoints" / "latest.json"
+        path = out / relative
         if garble is not None:
             path.write_bytes(garble)
         else:
             record = json.loads(path.read_text())
             _set(record, field, value)
             path.write_text(json.dumps(record))
-        outcome = _resume_outcome("resume: latest.json", out, (str(path),))
+        outcome = _resume_outcome(f"resume: {path.name}", out, (str(path),))
         if not isinstance(outcome, BaseException):
             _check_resumed(outcome, out)
 
